@@ -1,0 +1,44 @@
+# hrljax: the commands a researcher types. `make setup` once, then `make test`.
+SHELL := /bin/bash
+PY    ?= python3.11
+VENV  := .venv
+BIN   := $(VENV)/bin
+APT_PACKAGES := libosmesa6 libgl1 libegl1
+export HRLJAX_CACHE_DIR ?= $(CURDIR)/.cache/xla
+
+.PHONY: setup test test-slow bench lint xml clean
+
+## setup: Debian packages for offscreen rendering, .venv, the pinned stack, hrljax editable
+setup:
+	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing Debian packages:$$missing"; \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -c "import hrljax, mujoco, jax; print('hrljax', hrljax.__version__, '| jax', jax.__version__, '| mujoco', mujoco.__version__)"
+
+## test: the default suite (excludes @pytest.mark.slow); under 15 minutes cold on 2 cores
+test:
+	$(BIN)/python -m pytest -n 2 --dist loadfile -q
+
+## test-slow: only the long checks
+test-slow:
+	$(BIN)/python -m pytest -q -m slow
+
+## bench: MJX vs the MuJoCo C library for every registered MJCF env -> benchmarks/envs.json
+bench:
+	$(BIN)/python -m experiments.bench_envs $(BENCH_ARGS)
+
+## xml: regenerate the generated MJCF files (envs_xml/point)
+xml:
+	$(BIN)/python -m hrljax.envs.point.build_xml
+
+lint:
+	$(BIN)/ruff check hrljax tests experiments
+
+clean:
+	rm -rf .cache .pytest_cache

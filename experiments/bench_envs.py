@@ -1,0 +1,178 @@
+"""``make bench``: MJX throughput against the MuJoCo C library, for every registered MJCF env.
+
+For each env, on the same compiled model:
+
+(a) the C library: ``mujoco.rollout`` over ``--c-batch`` initial states with 1 and 2 threads,
+    replaying controls recorded from a random-action MJX rollout of the env (so both sides drive
+    the same actuators with the same kind of signal);
+(b) MJX: ``jit(vmap(step))`` of the full env stack (time limit + auto-reset, random actions drawn
+    inside the program) at B ∈ {64, 256, 1024, 4096}, the batch sharded over all local devices
+    (the Makefile sets one XLA host device per core), as a ``lax.scan`` of ``--chunk`` steps;
+(c) compile time of that program, cold (a fresh persistent-cache folder per bench run unless
+    ``--warm-cache``).
+
+Throughput is in env (control) steps per second; one env step is ``n_frames`` physics steps on
+both sides. Prints a table with MJX-best / C-2-threads and writes ``benchmarks/envs.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import platform
+import sys
+import tempfile
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _parse(argv):
+    p = argparse.ArgumentParser(description="MJX vs MuJoCo C throughput per registered MJCF env")
+    p.add_argument("--envs", nargs="*", default=None, help="env names (default: every MJX env)")
+    p.add_argument("--batches", nargs="*", type=int, default=[64, 256, 1024, 4096])
+    p.add_argument("--chunk", type=int, default=20, help="env steps per jitted call")
+    p.add_argument("--seconds", type=float, default=2.0, help="minimum timed run per point")
+    p.add_argument("--c-batch", type=int, default=256, help="initial states per C rollout")
+    p.add_argument("--c-steps", type=int, default=200, help="env steps per C rollout")
+    p.add_argument("--devices", type=int, default=os.cpu_count() or 1,
+                   help="XLA host devices to shard the batch over (set before JAX starts)")
+    p.add_argument("--warm-cache", action="store_true", help="reuse $HRLJAX_CACHE_DIR (compile times then cached)")
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "envs.json"))
+    return p.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = _parse(argv)
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" not in flags:
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={args.devices}".strip()
+
+    import jax
+    import mujoco
+    import numpy as np
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+    from mujoco import rollout
+    from tqdm import tqdm
+
+    import hrljax
+    from hrljax.envs import wrap
+    from hrljax.io.cache import enable_compilation_cache
+
+    cache = enable_compilation_cache(None if args.warm_cache else tempfile.mkdtemp(prefix="hrljax-bench-"))
+    devices = jax.local_devices()
+    mesh = Mesh(np.array(devices), ("batch",))
+    shard = NamedSharding(mesh, PartitionSpec("batch"))
+    names = args.envs or hrljax.registered(mjx_only=True)
+
+    def mjx_program(env, batch):
+        stack = wrap(env, batch_size=batch)
+        low, high = env.action_bounds.low, env.action_bounds.high
+
+        def chunk(state, key):
+            def body(carry, _):
+                state, key = carry
+                key, sub = jax.random.split(key)
+                action = jax.random.uniform(sub, (batch, env.action_size), minval=low, maxval=high)
+                state = stack.step(state, action)
+                return (state, key), state.data.ctrl
+            (state, key), ctrl = jax.lax.scan(body, (state, key), None, length=args.chunk)
+            return state, ctrl
+
+        return stack, chunk
+
+    def bench_mjx(env, batch):
+        stack, chunk = mjx_program(env, batch)
+        n_dev = len(devices) if batch % len(devices) == 0 else 1
+        sharding = shard if n_dev > 1 else None
+        state = jax.jit(stack.reset, out_shardings=sharding)(jax.random.PRNGKey(0))
+        key = jax.random.PRNGKey(1)
+        if sharding is None:
+            step = jax.jit(chunk, donate_argnums=0)
+        else:  # pin every state leaf (zero-size ones too) to the batch axis, in and out
+            whole = NamedSharding(mesh, PartitionSpec())
+            step = jax.jit(chunk, in_shardings=(sharding, whole), out_shardings=(sharding, whole),
+                           donate_argnums=0)
+        t0 = time.perf_counter()
+        compiled = step.lower(state, key).compile()
+        compile_s = time.perf_counter() - t0
+        state, ctrl = compiled(state, key)
+        jax.block_until_ready(state)
+        calls, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < args.seconds or calls < 3:
+            key, sub = jax.random.split(key)
+            state, ctrl = compiled(state, sub)
+            jax.block_until_ready(state.obs)
+            calls += 1
+        elapsed = time.perf_counter() - t0
+        return {"steps_per_s": calls * args.chunk * batch / elapsed, "compile_s": compile_s,
+                "devices": n_dev}, np.asarray(ctrl)
+
+    def bench_c(env, ctrl_per_env_step):
+        m = env.mj_model
+        d = mujoco.MjData(m)
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state0 = np.zeros(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, d, state0, spec)
+        nb, T = args.c_batch, args.c_steps
+        # ctrl_per_env_step: [chunk, B, nu] recorded from MJX; tile to [nb, T * n_frames, nu].
+        src = np.swapaxes(ctrl_per_env_step, 0, 1).reshape(-1, m.nu)
+        reps = int(np.ceil(nb * T / len(src)))
+        ctrl = np.tile(src, (reps, 1))[: nb * T].reshape(nb, T, m.nu)
+        ctrl = np.repeat(ctrl, env.n_frames, axis=1)
+        out = {}
+        for nthread in (1, 2):
+            datas = [mujoco.MjData(m) for _ in range(nthread)]
+            with rollout.Rollout(nthread=nthread) as r:
+                r.rollout([m] * nb, datas, np.tile(state0, (nb, 1)), ctrl)  # warm-up
+                best = 0.0
+                for _ in range(3):
+                    t0 = time.perf_counter()
+                    r.rollout([m] * nb, datas, np.tile(state0, (nb, 1)), ctrl)
+                    best = max(best, nb * T / (time.perf_counter() - t0))
+            out[f"c_{nthread}thread_steps_per_s"] = best
+        return out
+
+    results = {
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": sys.version.split()[0],
+                    "jax": jax.__version__, "mujoco": mujoco.__version__, "xla_devices": len(devices)},
+        "settings": {"chunk": args.chunk, "batches": args.batches, "c_batch": args.c_batch,
+                     "c_steps": args.c_steps, "cache": str(cache), "warm_cache": args.warm_cache},
+        "envs": {},
+    }
+    bar = tqdm(total=len(names) * len(args.batches), desc="bench", unit="point")
+    for name in names:
+        env = hrljax.make(name)
+        row, ctrl = {"n_frames": env.n_frames, "mjx": {}}, None
+        for batch in args.batches:
+            bar.set_postfix_str(f"{name} B={batch}")
+            row["mjx"][str(batch)], ctrl_b = bench_mjx(env, batch)
+            ctrl = ctrl_b if ctrl is None else ctrl
+            bar.update()
+        row.update(bench_c(env, ctrl))
+        best_b = max(row["mjx"], key=lambda b: row["mjx"][b]["steps_per_s"])
+        row["best_batch"] = int(best_b)
+        row["mjx_best_steps_per_s"] = row["mjx"][best_b]["steps_per_s"]
+        row["ratio_vs_c_2thread"] = row["mjx_best_steps_per_s"] / row["c_2thread_steps_per_s"]
+        row["max_compile_s"] = max(v["compile_s"] for v in row["mjx"].values())
+        results["envs"][name] = row
+    bar.close()
+
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=2) + "\n")
+    head = f"{'env':<14}{'C 1thr':>11}{'C 2thr':>11}" + "".join(f"{'B=' + str(b):>11}" for b in args.batches)
+    print(f"\nenv steps/s ({len(devices)} XLA host devices; compile s in brackets)\n" + head
+          + f"{'MJX/C2':>8}{'compile':>9}")
+    for name, row in results["envs"].items():
+        cells = "".join(f"{row['mjx'][str(b)]['steps_per_s']:>11,.0f}" for b in args.batches)
+        print(f"{name:<14}{row['c_1thread_steps_per_s']:>11,.0f}{row['c_2thread_steps_per_s']:>11,.0f}{cells}"
+              f"{row['ratio_vs_c_2thread']:>8.2f}{row['max_compile_s']:>8.1f}s")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

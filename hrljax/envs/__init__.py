@@ -1,0 +1,15 @@
+"""Environments: the contract (:mod:`.base`), MJX base (:mod:`.mjx_env`), wrappers, registry.
+
+Importing this package registers every built-in env.
+"""
+
+from hrljax.envs.base import Bounds, Env, State
+from hrljax.envs.registry import make, make_config, register, registered
+from hrljax.envs.wrappers import AutoReset, TimeLimit, VmapWrapper, wrap
+
+from hrljax.envs import point as _point  # noqa: F401  (registers point_maze, point_push, point_fall)
+
+__all__ = [
+    "AutoReset", "Bounds", "Env", "State", "TimeLimit", "VmapWrapper",
+    "make", "make_config", "register", "registered", "wrap",
+]

@@ -1,0 +1,143 @@
+"""The environment contract: a frozen :class:`State` pytree and pure ``reset`` / ``step``.
+
+Every hrljax environment — MJX robots and pure-JAX classics alike — is an :class:`Env`:
+
+* ``reset(key, params=None) -> State`` and ``step(state, action) -> State`` are pure functions,
+  safe under ``jit``, ``vmap`` and ``lax.scan``; the env object itself holds only constants
+  (the compiled model, ids, the layout).
+* Parameters that evaluation sweeps change (scale, start range, …) are an env-specific pytree
+  carried in ``State.params``: changing their values changes no shapes, so it never recompiles,
+  and a sweep can ``vmap`` over them. ``reset`` takes them explicitly (default
+  :meth:`Env.default_params`) and ``step`` reads them from the state.
+* Episode bookkeeping (time limit, auto-reset, batching) lives in :mod:`hrljax.envs.wrappers`.
+
+Conventions (as in brax): ``done`` is 1.0 on the step that ends an episode for any reason; a
+time-limit end also sets ``info["truncation"] = 1.0`` so learners can still bootstrap.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+
+@struct.dataclass
+class State:
+    """One environment's state; a batch of them has a leading ``[B]`` axis on every leaf.
+
+    Attributes:
+      data: the physics: ``mjx.Data`` for MJX envs, an env-defined pytree for pure-JAX ones.
+      obs: float32 [observation_size] — the observation after this step (after a reset, when
+        auto-reset restarted the episode; the true final one is then in ``info["final_obs"]``).
+      reward: float32 [] — reward of the step that led here (0 after reset).
+      done: float32 [] — 1.0 if the episode ended on this step (termination or truncation).
+      metrics: dict of float32 [] — per-step quantities worth logging (reward terms, events).
+      info: dict — env and wrapper bookkeeping (``"truncation"``, ``"steps"``, ``"rng"``, …).
+      params: the env's sweepable parameters (a pytree of arrays); see the env's docstring.
+    """
+
+    data: Any
+    obs: jax.Array
+    reward: jax.Array
+    done: jax.Array
+    metrics: dict[str, jax.Array] = struct.field(default_factory=dict)
+    info: dict[str, Any] = struct.field(default_factory=dict)
+    params: Any = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Bounds:
+    """Per-dimension box ``[low, high]``; attacks and normalisers scale by ``high - low``."""
+
+    low: np.ndarray
+    """float32 [n] lower bounds."""
+    high: np.ndarray
+    """float32 [n] upper bounds."""
+
+    def __post_init__(self):
+        low = np.asarray(self.low, np.float32)
+        high = np.asarray(self.high, np.float32)
+        if low.shape != high.shape or low.ndim != 1:
+            raise ValueError(f"Bounds need equal 1-D shapes, got low {low.shape} and high {high.shape}")
+        if np.any(high < low):
+            raise ValueError(f"Bounds with high < low: low={low}, high={high}")
+        object.__setattr__(self, "low", low)
+        object.__setattr__(self, "high", high)
+
+    @property
+    def size(self) -> int:
+        """Number of dimensions n."""
+        return int(self.low.shape[0])
+
+    @property
+    def range(self) -> np.ndarray:
+        """float32 [n] ``high - low``."""
+        return self.high - self.low
+
+    def contains(self, x: jax.Array, atol: float = 1e-5) -> jax.Array:
+        """bool [...]: whether every last-axis entry of ``x`` [..., n] lies inside the box."""
+        return jnp.all((x >= self.low - atol) & (x <= self.high + atol), axis=-1)
+
+
+class Env(abc.ABC):
+    """Abstract environment: constants on the object, everything that changes in :class:`State`."""
+
+    name: str = "env"
+    """Registry name, filled in by :func:`hrljax.envs.registry.register`."""
+
+    @property
+    @abc.abstractmethod
+    def observation_bounds(self) -> Bounds:
+        """Declared observation box; observations stay inside it."""
+
+    @property
+    @abc.abstractmethod
+    def action_bounds(self) -> Bounds:
+        """Declared action box for continuous actions (agents output inside it)."""
+
+    @property
+    def observation_size(self) -> int:
+        """Length of ``State.obs``."""
+        return self.observation_bounds.size
+
+    @property
+    def action_size(self) -> int:
+        """Length of the action vector (for discrete envs, the number of choices)."""
+        return self.action_bounds.size
+
+    @property
+    def discrete_actions(self) -> bool:
+        """True when ``step`` takes an integer action index instead of a vector."""
+        return False
+
+    @property
+    def episode_length(self) -> int:
+        """Default time limit [control steps], applied by :class:`~hrljax.envs.wrappers.TimeLimit`."""
+        return 1000
+
+    def default_params(self) -> Any:
+        """The sweepable parameters used when ``reset`` is given none (a pytree of arrays)."""
+        return {}
+
+    @abc.abstractmethod
+    def reset(self, key: jax.Array, params: Any = None) -> State:
+        """A fresh episode drawn from ``key`` with ``params`` (default :meth:`default_params`)."""
+
+    @abc.abstractmethod
+    def step(self, state: State, action: jax.Array) -> State:
+        """Advances one control step; ``action`` float32 [action_size] (or int32 [] if discrete)."""
+
+    @property
+    def unwrapped(self) -> "Env":
+        """The innermost env (wrappers forward to it)."""
+        return self
+
+    def _params(self, params: Any) -> Any:
+        """``params`` as arrays, or the defaults when None (shared by every ``reset``)."""
+        return jax.tree.map(jnp.asarray, self.default_params() if params is None else params)

@@ -1,0 +1,96 @@
+"""``MjxEnv``: an :class:`~hrljax.envs.base.Env` whose physics is an MJCF model stepped by MJX.
+
+A subclass supplies ``_reset(key, params) -> State`` and ``_step(state, action) -> State`` and
+uses :meth:`MjxEnv.make_data` / :meth:`MjxEnv.physics_step`. This base adds what every robot
+env needs and none should write twice:
+
+* loading ``envs_xml/<path>`` (errors name the file and line) and putting it on the device;
+* ``n_frames`` physics substeps per control step (``dt = n_frames · timestep``);
+* a non-finite guard: a step whose ``qpos``/``qvel`` went NaN or ±inf ends the episode
+  (``done = 1``), keeps the last finite observation, zeroes the reward and counts the event in
+  ``metrics["nonfinite"]``; auto-reset then restores a finite state. Nothing continues silently.
+
+Note (SPEC §0): the numpy fields of ``mjx.Model`` are compile-time constants. Per-episode
+variation belongs in ``mjx.Data`` (``qpos``, ``mocap_pos``) or in the env's ``params`` pytree.
+"""
+
+from __future__ import annotations
+
+import abc
+import pathlib
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from mujoco import mjx
+
+from hrljax.envs.base import Env, State
+from hrljax.envs.loader import load_model, resolve
+
+
+class MjxEnv(Env):
+    """Base for MJX environments.
+
+    Args:
+      xml_path: MJCF file, absolute or relative to ``envs_xml/``.
+      n_frames: physics substeps per control step (≥ 1).
+    """
+
+    def __init__(self, xml_path: str | pathlib.Path, n_frames: int):
+        if int(n_frames) < 1:
+            raise ValueError(f"n_frames must be a positive integer, got {n_frames!r}")
+        self.xml_path = resolve(xml_path)
+        self.mj_model: mujoco.MjModel = load_model(self.xml_path)
+        self.mjx_model: mjx.Model = mjx.put_model(self.mj_model)
+        self.n_frames = int(n_frames)
+        self._data_template: mjx.Data = mjx.make_data(self.mjx_model)
+
+    @property
+    def dt(self) -> float:
+        """Control period [s]: ``n_frames`` × the model's timestep."""
+        return self.n_frames * float(self.mj_model.opt.timestep)
+
+    def make_data(self, qpos: jax.Array, qvel: jax.Array | None = None, **fields: jax.Array) -> mjx.Data:
+        """Fresh physics data at ``qpos`` [nq] (and ``qvel`` [nv], default 0; e.g. ``mocap_pos``).
+
+        Every other field (warm start, contacts, actuator state) is the model's initial value, so
+        no trace of a previous episode leaks into a reset.
+        """
+        qvel = jnp.zeros(self.mj_model.nv) if qvel is None else qvel
+        return self._data_template.replace(qpos=qpos, qvel=qvel, **fields)
+
+    def physics_step(self, data: mjx.Data, ctrl: jax.Array) -> mjx.Data:
+        """Runs ``n_frames`` ``mjx.step`` calls with ``ctrl`` [nu] held fixed."""
+        data = data.replace(ctrl=ctrl)
+
+        def substep(d: mjx.Data, _):
+            return mjx.step(self.mjx_model, d), None
+
+        data, _ = jax.lax.scan(substep, data, None, length=self.n_frames)
+        return data
+
+    def reset(self, key: jax.Array, params: Any = None) -> State:
+        """See :meth:`Env.reset`; adds ``metrics["nonfinite"] = 0``."""
+        state = self._reset(key, self._params(params))
+        return state.replace(metrics={**state.metrics, "nonfinite": jnp.zeros(())})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """See :meth:`Env.step`; applies the non-finite guard described in the module docstring."""
+        new = self._step(state, action)
+        finite = jnp.all(jnp.isfinite(new.data.qpos)) & jnp.all(jnp.isfinite(new.data.qvel))
+        finite &= jnp.all(jnp.isfinite(new.obs))
+        return new.replace(
+            obs=jnp.where(finite, new.obs, state.obs),
+            reward=jnp.where(finite, new.reward, 0.0),
+            done=jnp.where(finite, new.done, 1.0),
+            metrics={**new.metrics, "nonfinite": 1.0 - finite.astype(jnp.float32)},
+        )
+
+    @abc.abstractmethod
+    def _reset(self, key: jax.Array, params: Any) -> State:
+        """Env-specific reset; ``params`` already resolved."""
+
+    @abc.abstractmethod
+    def _step(self, state: State, action: jax.Array) -> State:
+        """Env-specific step; must carry every metric key that ``_reset`` creates."""

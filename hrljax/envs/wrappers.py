@@ -1,0 +1,181 @@
+"""Episode bookkeeping as stacked wrappers: time limit, auto-reset, batching.
+
+The usual stack is built by :func:`wrap`: ``VmapWrapper(AutoReset(TimeLimit(env)))``. Each
+wrapper is itself an :class:`~hrljax.envs.base.Env` and forwards the declared spaces.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from hrljax.envs.base import Bounds, Env, State
+
+
+class Wrapper(Env):
+    """Forwards everything to ``env``; subclasses override ``reset`` / ``step``."""
+
+    def __init__(self, env: Env):
+        self.env = env
+
+    @property
+    def name(self) -> str:  # type: ignore[override]
+        """The wrapped env's registry name."""
+        return self.env.name
+
+    @property
+    def observation_bounds(self) -> Bounds:
+        """Forwarded."""
+        return self.env.observation_bounds
+
+    @property
+    def action_bounds(self) -> Bounds:
+        """Forwarded."""
+        return self.env.action_bounds
+
+    @property
+    def discrete_actions(self) -> bool:
+        """Forwarded."""
+        return self.env.discrete_actions
+
+    @property
+    def episode_length(self) -> int:
+        """Forwarded."""
+        return self.env.episode_length
+
+    def default_params(self) -> Any:
+        """Forwarded."""
+        return self.env.default_params()
+
+    @property
+    def unwrapped(self) -> Env:
+        """The innermost env."""
+        return self.env.unwrapped
+
+    def reset(self, key: jax.Array, params: Any = None) -> State:
+        return self.env.reset(key, params)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        return self.env.step(state, action)
+
+    def __getattr__(self, name: str):
+        # Only reached for attributes the wrapper lacks (e.g. ``dt``, ``layout``, ``mj_model``).
+        if name == "env":
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+
+class TimeLimit(Wrapper):
+    """Ends episodes after ``episode_length`` steps, reported as truncation.
+
+    Adds ``info["steps"]`` (int32 [], steps taken this episode) and ``info["truncation"]``
+    (float32 [], 1.0 only when the limit — not the task — ended the episode). ``done`` is 1.0 on
+    either kind of end; termination is ``done * (1 - truncation)``.
+    """
+
+    def __init__(self, env: Env, episode_length: int | None = None):
+        super().__init__(env)
+        length = env.episode_length if episode_length is None else episode_length
+        if int(length) < 1:
+            raise ValueError(f"episode_length must be >= 1, got {length!r}")
+        self._length = int(length)
+
+    @property
+    def episode_length(self) -> int:
+        """The limit this wrapper applies [steps]."""
+        return self._length
+
+    def reset(self, key: jax.Array, params: Any = None) -> State:
+        state = self.env.reset(key, params)
+        info = {**state.info, "steps": jnp.zeros((), jnp.int32), "truncation": jnp.zeros(())}
+        return state.replace(info=info)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        state = self.env.step(state, action)
+        steps = state.info["steps"] + 1
+        out_of_time = steps >= self._length
+        truncation = jnp.where(out_of_time, 1.0 - state.done, 0.0)
+        done = jnp.where(out_of_time, 1.0, state.done)
+        return state.replace(done=done, info={**state.info, "steps": steps, "truncation": truncation})
+
+
+class AutoReset(Wrapper):
+    """Starts a new episode, drawn from a fresh key, on the step after which ``done`` is 1.
+
+    Keeps a per-env key in ``info["rng"]`` (split every step, so no key is used twice) and puts
+    the true final observation of every step in ``info["final_obs"]`` (equal to ``obs`` unless the
+    episode just ended), for bootstrapping truncated episodes. ``reward``, ``done``,
+    ``metrics`` and ``info["truncation"]`` of the ending step are kept; ``data``, ``obs`` and the
+    remaining ``info`` come from the new episode. The new episode uses the old one's ``params``,
+    so a sweep keeps its setting across resets.
+    """
+
+    def reset(self, key: jax.Array, params: Any = None) -> State:
+        key, rng = jax.random.split(key)
+        state = self.env.reset(key, params)
+        return state.replace(info={**state.info, "rng": rng, "final_obs": state.obs})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        rng, reset_key = jax.random.split(state.info["rng"])
+        stepped = self.env.step(state, action)
+        fresh = self.env.reset(reset_key, state.params)
+        done = stepped.done > 0
+
+        def pick(new, old):
+            return jnp.where(jnp.reshape(done, done.shape + (1,) * (new.ndim - done.ndim)), new, old)
+
+        data = jax.tree.map(pick, fresh.data, stepped.data)
+        obs = pick(fresh.obs, stepped.obs)
+        info = {
+            k: v if k == "truncation" or k not in fresh.info else jax.tree.map(pick, fresh.info[k], v)
+            for k, v in stepped.info.items()
+        }
+        info.update(rng=rng, final_obs=stepped.obs)
+        return stepped.replace(data=data, obs=obs, info=info)
+
+
+class VmapWrapper(Wrapper):
+    """Runs ``batch_size`` envs side by side with ``jax.vmap``.
+
+    ``reset(key, params)`` takes one key (split into ``batch_size``) or a batch of keys
+    ``[batch_size, 2]``-shaped; ``params`` are shared (unbatched) unless ``batched_params`` is
+    set, in which case every leaf has a leading ``[batch_size]`` axis. ``step`` takes
+    ``action`` float32 [batch_size, action_size].
+    """
+
+    def __init__(self, env: Env, batch_size: int, batched_params: bool = False):
+        super().__init__(env)
+        if int(batch_size) < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size!r}")
+        self.batch_size = int(batch_size)
+        self.batched_params = batched_params
+
+    def reset(self, key: jax.Array, params: Any = None) -> State:
+        typed = jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key)
+        single = key.ndim == (0 if typed else 1)
+        keys = jax.random.split(key, self.batch_size) if single else key
+        params = self.env.default_params() if params is None else params
+        return jax.vmap(self.env.reset, in_axes=(0, 0 if self.batched_params else None))(keys, params)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        return jax.vmap(self.env.step)(state, action)
+
+
+def wrap(env: Env, episode_length: int | None = None, auto_reset: bool = True,
+         batch_size: int | None = None) -> Env:
+    """The standard training stack: ``TimeLimit`` → ``AutoReset`` (optional) → ``VmapWrapper``.
+
+    Args:
+      env: a bare env from :func:`hrljax.make`.
+      episode_length: time limit [steps]; default the env's own (500 for the Point envs).
+      auto_reset: restart finished episodes inside ``step``.
+      batch_size: if given, batch that many envs with ``vmap``.
+    """
+    env = TimeLimit(env, episode_length)
+    if auto_reset:
+        env = AutoReset(env)
+    if batch_size is not None:
+        env = VmapWrapper(env, batch_size)
+    return env

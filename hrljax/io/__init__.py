@@ -1,0 +1,1 @@
+"""Input/output: the persistent compilation cache (and later checkpoints, logging, rendering)."""
