@@ -6,7 +6,7 @@ BIN   := $(VENV)/bin
 APT_PACKAGES := libosmesa6 libgl1 libegl1
 export HRLJAX_CACHE_DIR ?= $(CURDIR)/.cache/xla
 
-.PHONY: setup test test-slow bench lint xml clean
+.PHONY: setup test test-slow bench profile lint xml clean
 
 ## setup: Debian packages for offscreen rendering, .venv, the pinned stack, hrljax editable
 setup:
@@ -32,6 +32,10 @@ test-slow:
 ## bench: MJX vs the MuJoCo C library for every registered MJCF env -> benchmarks/envs.json
 bench:
 	$(BIN)/python -m experiments.bench_envs $(BENCH_ARGS)
+
+## profile: where an MJX env step's time goes (ablation) -> benchmarks/profile.json
+profile:
+	$(BIN)/python -m experiments.profile_envs $(PROFILE_ARGS)
 
 ## xml: regenerate the generated MJCF files (envs_xml/point)
 xml:

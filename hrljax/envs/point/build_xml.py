@@ -16,9 +16,12 @@ Choices made for MJX speed on CPU (``../shared/SPEC.md`` §0):
 * the point has no yaw joint: a frictionless sphere's rotation meets no force, so its heading
   is kinematic env state (one DOF less is ~35 % faster under MJX);
 * the PointPush block meets walls through sphere-box pairs only (see :func:`build`);
-* frictionless contacts (``condim = 1``), one Newton iteration (exact for these contact sets:
-  a batched and a per-env run then agree to 1e-7, where CG with 2 iterations drifted by 6 mm in
-  five steps), Euler without implicit damping (``eulerdamp`` off).
+* frictionless contacts (``condim = 1``); one Newton iteration with one line-search step: a
+  batched and a per-env run agree to 0.2 mm after five steps (1e-8 with 4 line-search steps,
+  which cost 15–25 % more; CG with 2 iterations drifted by 6 mm and was slower); Euler
+  without implicit damping (``eulerdamp`` off).
+* PointFall's block drops into the pit on a z slide joint. A mocap parent would save that DOF,
+  but MJX 3.3.3 does not move a mocap body's children (measured: the child stays put).
 """
 
 from __future__ import annotations
@@ -50,7 +53,7 @@ BLOCK_MASS = 1.0
 """Mass of the block [kg]."""
 BLOCK_DAMPING = 10.0
 """Viscous damping on the block's slides [N·s/m], standing in for floor friction."""
-SOLVER = 'solver="Newton" iterations="1" ls_iterations="4"'
+SOLVER = 'solver="Newton" iterations="1" ls_iterations="1"'
 """Constraint solver settings (SPEC §0: low iterations keep MJX fast)."""
 
 

@@ -1,0 +1,111 @@
+"""Where an MJX env step's time goes, by ablation (``make profile``) → ``benchmarks/profile.json``.
+
+For each MJCF env at one batch size (sharded over all host devices, as in ``make bench``) it
+times the same ``lax.scan`` of steps with parts of the pipeline switched off:
+
+* ``env``: the full stack (time limit, auto-reset, reward, observation, physics);
+* ``physics``: ``n_frames`` × ``mjx.step`` only, random controls;
+* ``no_solver``: physics with the constraint solver off (collision detection still runs);
+* ``no_contacts``: physics with contacts off (joint limits still solved);
+* ``smooth``: physics with contacts and constraints off (kinematics, inertia, integration).
+
+Differences between rows attribute time to env logic, the solver, collision detection and
+smooth dynamics. Times are milliseconds per env step for the whole batch, and env steps/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import os
+import pathlib
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--envs", nargs="*", default=None)
+    p.add_argument("--batch", type=int, default=1024)
+    p.add_argument("--chunk", type=int, default=20)
+    p.add_argument("--seconds", type=float, default=2.0)
+    p.add_argument("--devices", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "profile.json"))
+    args = p.parse_args(argv)
+    if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
+                                   + f" --xla_force_host_platform_device_count={args.devices}").strip()
+
+    import jax
+    import mujoco
+    import numpy as np
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+    from mujoco import mjx
+
+    import hrljax
+    from hrljax.envs import wrap
+    from hrljax.io.cache import enable_compilation_cache
+
+    enable_compilation_cache()
+    mesh = Mesh(np.array(jax.local_devices()), ("batch",))
+    shard, whole = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
+    B = args.batch
+    bit = mujoco.mjtDisableBit
+
+    def timed(fn, state):
+        step = jax.jit(fn, in_shardings=(shard, whole), out_shardings=shard, donate_argnums=0)
+        key = jax.random.PRNGKey(1)
+        state = step(state, key)
+        jax.block_until_ready(state)
+        calls, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < args.seconds or calls < 3:
+            key, sub = jax.random.split(key)
+            state = step(state, sub)
+            jax.block_until_ready(state)
+            calls += 1
+        per_step = (time.perf_counter() - t0) / (calls * args.chunk)
+        return {"ms_per_batch_step": 1e3 * per_step, "steps_per_s": B / per_step}
+
+    def scan(step_one):
+        def chunk(state, key):
+            def body(s, k):
+                return step_one(s, k), None
+            return jax.lax.scan(body, state, jax.random.split(key, args.chunk))[0]
+        return chunk
+
+    results = {"batch": B, "devices": len(jax.local_devices()), "envs": {}}
+    for name in args.envs or hrljax.registered(mjx_only=True):
+        env = hrljax.make(name)
+        stack = wrap(env, batch_size=B)
+        low, high = env.action_bounds.low, env.action_bounds.high
+        row = {}
+        state = jax.jit(stack.reset, out_shardings=shard)(jax.random.PRNGKey(0))
+        row["env"] = timed(scan(lambda s, k: stack.step(
+            s, jax.random.uniform(k, (B, env.action_size), minval=low, maxval=high))), state)
+        ctrl_scale = 1.0 / env.dt  # ~ one metre per control step: contacts happen
+        for label, flags in [("physics", 0), ("no_solver", bit.mjDSBL_CONSTRAINT),
+                             ("no_contacts", bit.mjDSBL_CONTACT),
+                             ("smooth", bit.mjDSBL_CONTACT | bit.mjDSBL_CONSTRAINT)]:
+            m = copy.copy(env.mj_model)
+            m.opt.disableflags = m.opt.disableflags | flags
+            ablated = copy.copy(env)  # the env's own physics_step, on the ablated model
+            ablated.mjx_model = mjx.put_model(m)
+
+            def physics(d, k, ablated=ablated, nu=m.nu):
+                ctrl = jax.random.uniform(k, (B, nu), minval=-ctrl_scale, maxval=ctrl_scale)
+                return jax.vmap(ablated.physics_step)(d, ctrl)
+
+            data = jax.device_put(jax.vmap(lambda _: mjx.make_data(ablated.mjx_model))(np.arange(B)), shard)
+            row[label] = timed(scan(physics), data)
+        results["envs"][name] = row
+        print(f"{name}: " + ", ".join(f"{k} {v['ms_per_batch_step']:.2f} ms" for k, v in row.items()))
+    out = pathlib.Path(args.out)
+    out.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
