@@ -3,11 +3,11 @@
 Importing this package registers every built-in env.
 """
 
+from hrljax.envs import classic as _classic  # noqa: F401  (registers mountain_car*, probe_*)
+from hrljax.envs import point as _point  # noqa: F401  (registers point_maze, point_push, point_fall)
 from hrljax.envs.base import Bounds, Env, State
 from hrljax.envs.registry import make, make_config, register, registered
 from hrljax.envs.wrappers import AutoReset, TimeLimit, VmapWrapper, wrap
-
-from hrljax.envs import point as _point  # noqa: F401  (registers point_maze, point_push, point_fall)
 
 __all__ = [
     "AutoReset", "Bounds", "Env", "State", "TimeLimit", "VmapWrapper",

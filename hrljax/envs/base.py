@@ -134,7 +134,7 @@ class Env(abc.ABC):
         """Advances one control step; ``action`` float32 [action_size] (or int32 [] if discrete)."""
 
     @property
-    def unwrapped(self) -> "Env":
+    def unwrapped(self) -> Env:
         """The innermost env (wrappers forward to it)."""
         return self
 

@@ -55,7 +55,10 @@ def test_same_key_same_trajectory_other_key_other(make_env, name):
     _, c = _rollout(env, jax.random.PRNGKey(8))
     for x, y in zip(a, b):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
-    assert not np.array_equal(np.asarray(a[0]), np.asarray(c[0]))
+    if getattr(env.unwrapped, "deterministic", False):  # probes whose reset draws nothing from the key
+        np.testing.assert_array_equal(np.asarray(a[0]), np.asarray(c[0]))
+    else:
+        assert not np.array_equal(np.asarray(a[0]), np.asarray(c[0]))
 
 
 @pytest.mark.parametrize("name", hrljax.registered())

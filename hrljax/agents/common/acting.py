@@ -1,0 +1,100 @@
+"""Acting: mapping normalised actions to an env's box, episode statistics, and a deterministic
+evaluator. Every agent acts through these, so an env's action scaling exists in one place."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from hrljax.envs.base import Env
+from hrljax.envs.wrappers import TimeLimit, VmapWrapper
+
+
+def to_env_action(env: Env, action: jax.Array) -> jax.Array:
+    """Maps a normalised action ``[..., act_dim]`` in [−1, 1] to the env's declared action box."""
+    low, high = env.action_bounds.low, env.action_bounds.high
+    return low + (jnp.clip(action, -1.0, 1.0) + 1.0) * 0.5 * (high - low)
+
+
+@struct.dataclass
+class EpisodeStats:
+    """Running per-env episode return and length, and totals of the episodes that ended.
+
+    Fields with shape [num_envs] are running; the ``ended_*`` scalars accumulate over finished
+    episodes since the last :meth:`reset_totals` (a logging window).
+    """
+
+    ret: jax.Array
+    """float32 [num_envs] return of the episode in progress."""
+    length: jax.Array
+    """int32 [num_envs] steps of the episode in progress."""
+    ended: jax.Array
+    """float32 [] episodes finished in the window."""
+    ended_return: jax.Array
+    """float32 [] sum of their returns."""
+    ended_length: jax.Array
+    """float32 [] sum of their lengths."""
+
+    @classmethod
+    def create(cls, num_envs: int) -> EpisodeStats:
+        """All zeros."""
+        z = jnp.zeros(())
+        return cls(jnp.zeros(num_envs), jnp.zeros(num_envs, jnp.int32), z, z, z)
+
+    def update(self, reward: jax.Array, done: jax.Array) -> EpisodeStats:
+        """Adds one step's ``reward`` and ``done`` (float32 [num_envs])."""
+        ret, length = self.ret + reward, self.length + 1
+        return EpisodeStats(
+            ret=jnp.where(done > 0, 0.0, ret),
+            length=jnp.where(done > 0, 0, length),
+            ended=self.ended + jnp.sum(done),
+            ended_return=self.ended_return + jnp.sum(ret * done),
+            ended_length=self.ended_length + jnp.sum(length * done),
+        )
+
+    def reset_totals(self) -> EpisodeStats:
+        """Clears the window totals, keeping episodes in progress."""
+        z = jnp.zeros(())
+        return self.replace(ended=z, ended_return=z, ended_length=z)
+
+    def summary(self) -> dict[str, jax.Array]:
+        """Mean return and length of the window's episodes (NaN when none ended)."""
+        n = jnp.where(self.ended > 0, self.ended, jnp.nan)
+        return {"episode_return": self.ended_return / n, "episode_length": self.ended_length / n,
+                "episodes": self.ended}
+
+
+class EvalResult(NamedTuple):
+    """Outcome of :func:`evaluate`, one entry per episode."""
+
+    returns: jax.Array
+    """float32 [num_episodes] undiscounted return of each episode."""
+    lengths: jax.Array
+    """int32 [num_episodes] steps until the episode ended (or the limit)."""
+
+
+def evaluate(env: Env, policy: Callable[[Any, jax.Array], jax.Array], params: Any, key: jax.Array,
+             num_episodes: int, env_params: Any = None) -> EvalResult:
+    """Runs ``num_episodes`` episodes in parallel with a deterministic ``policy(params, obs)``.
+
+    ``env`` is the bare env; each episode runs to its first ``done`` or the env's time limit,
+    without auto-reset. Deterministic for a given ``key`` (it only draws the starts).
+    """
+    stack = VmapWrapper(TimeLimit(env), num_episodes)
+    state = stack.reset(key, env_params)
+
+    def body(carry, _):
+        state, ret, length, alive = carry
+        state = stack.step(state, policy(params, state.obs))
+        ret = ret + alive * state.reward
+        length = length + alive.astype(jnp.int32)
+        alive = alive * (1.0 - state.done)
+        return (state, ret, length, alive), None
+
+    init = (state, jnp.zeros(num_episodes), jnp.zeros(num_episodes, jnp.int32), jnp.ones(num_episodes))
+    (_, ret, length, _), _ = jax.lax.scan(body, init, None, length=stack.episode_length)
+    return EvalResult(ret, length)

@@ -1,0 +1,230 @@
+"""DDPG trained end to end under ``jit``; TD3 is this with twin critics, a policy delay and target
+smoothing switched on (:mod:`hrljax.agents.td3`).
+
+Shape of a run (purejaxrl's ``make_train``): ``make_train(config, env)`` returns a
+:class:`Trainer` whose ``init(key)`` builds the whole :class:`OffPolicyState` and whose
+``chunk(state)`` advances it by ``config.chunk_steps`` env steps — each a vectorised env step
+followed by ``updates_per_step`` gradient updates — as one compiled ``lax.scan``. The host loop
+only moves between chunks (to log, checkpoint, draw progress); ``train(key)`` runs every chunk
+inside one jit, and ``jax.vmap(train)`` trains several seeds at once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from hrljax.agents.common.acting import EpisodeStats, to_env_action
+from hrljax.agents.common.noise import OUState, gaussian_noise, ou_init, ou_reset, ou_step
+from hrljax.agents.common.replay import ReplayBuffer, replay_add, replay_init, replay_sample, transition
+from hrljax.agents.common.targets import polyak
+from hrljax.agents.ddpg import losses
+from hrljax.agents.ddpg.networks import Networks, init_params, make_networks
+from hrljax.envs.base import Env
+from hrljax.envs.wrappers import wrap
+
+
+@dataclasses.dataclass(frozen=True)
+class DDPGConfig:
+    """DDPG hyperparameters; defaults from Spinning Up's DDPG (SPEC §8, seed 004's reference)."""
+
+    num_envs: int = 1
+    """Environments stepped in parallel (one vectorised step adds ``num_envs`` transitions)."""
+    total_steps: int = 100_000
+    """Env steps to train for, summed over the parallel envs."""
+    chunk_steps: int = 1_000
+    """Env steps per compiled chunk (a multiple of ``num_envs``); the host logs between chunks."""
+    learning_starts: int = 10_000
+    """Env steps of uniform random actions before the policy acts and updates begin (Spinning Up ``start_steps``)."""
+    batch_size: int = 100
+    """Transitions per gradient update."""
+    buffer_size: int = 1_000_000
+    """Replay capacity [transitions]."""
+    gamma: float = 0.99
+    """Discount factor."""
+    tau: float = 0.005
+    """Polyak rate: the target takes this fraction of the online weights per update (Spinning Up polyak 0.995)."""
+    actor_lr: float = 1e-3
+    """Adam learning rate of the actor."""
+    critic_lr: float = 1e-3
+    """Adam learning rate of the critic(s)."""
+    actor_hidden: tuple[int, ...] = (256, 256)
+    """Actor hidden widths."""
+    critic_hidden: tuple[int, ...] = (256, 256)
+    """Critic hidden widths."""
+    exploration_noise: float = 0.1
+    """Std of the exploration noise, in normalised action units ([−1, 1])."""
+    noise: str = "gaussian"
+    """Exploration noise process: ``"gaussian"`` or ``"ou"`` (Ornstein–Uhlenbeck, θ 0.15, dt 0.01)."""
+    updates_per_step: int = 1
+    """Gradient updates after each vectorised env step."""
+    twin_critics: bool = False
+    """TD3's clipped double Q."""
+    policy_delay: int = 1
+    """Critic updates per actor (and target) update; 2 in TD3."""
+    target_noise: float = 0.0
+    """Std of TD3's target policy smoothing noise (0: off)."""
+    target_noise_clip: float = 0.5
+    """Clip of the target smoothing noise."""
+
+    def __post_init__(self):
+        positive = ["num_envs", "total_steps", "chunk_steps", "batch_size", "buffer_size", "actor_lr",
+                    "critic_lr", "updates_per_step", "policy_delay"]
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ["gamma", "tau"]:
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
+        for name in ["learning_starts", "exploration_noise", "target_noise", "target_noise_clip"]:
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.noise not in ("gaussian", "ou"):
+            raise ValueError(f"noise must be 'gaussian' or 'ou', got {self.noise!r}")
+        if self.chunk_steps % self.num_envs:
+            raise ValueError(f"chunk_steps ({self.chunk_steps}) must be a multiple of num_envs ({self.num_envs})")
+
+
+@struct.dataclass
+class OffPolicyState:
+    """Everything a DDPG/TD3 run holds; checkpointing this pytree resumes the run exactly."""
+
+    actor: Any
+    """Actor parameters."""
+    critic: Any
+    """Critic parameters (leading critic axis inside the twin module)."""
+    actor_target: Any
+    """Target actor parameters."""
+    critic_target: Any
+    """Target critic parameters."""
+    actor_opt: Any
+    """Adam state of the actor."""
+    critic_opt: Any
+    """Adam state of the critic."""
+    buffer: ReplayBuffer
+    """On-device replay buffer."""
+    env_state: Any
+    """Batched env State [num_envs]."""
+    noise: OUState
+    """OU process state [num_envs, act_dim] (unused with Gaussian noise)."""
+    episodes: EpisodeStats
+    """Running episode statistics for logging."""
+    key: jax.Array
+    """The run's PRNG key (split every step; never reused)."""
+    steps: jax.Array
+    """int32 [] env steps taken so far (summed over envs)."""
+    updates: jax.Array
+    """int32 [] critic updates so far."""
+
+
+class Trainer(NamedTuple):
+    """The compiled pieces of a run (see the module docstring)."""
+
+    init: Callable[[jax.Array], OffPolicyState]
+    chunk: Callable[[OffPolicyState], tuple[OffPolicyState, dict]]
+    train: Callable[[jax.Array], tuple[OffPolicyState, dict]]
+    policy: Callable[[Any, jax.Array], jax.Array]
+    """Deterministic policy ``(actor_params, obs [..., obs_dim]) -> env action [..., act_dim]``."""
+    networks: Networks
+    num_chunks: int
+
+
+def make_train(config: DDPGConfig, env: Env) -> Trainer:
+    """Builds the DDPG/TD3 run of ``config`` on the bare ``env`` (wrapped here for training)."""
+    if env.discrete_actions:
+        raise ValueError(f"DDPG/TD3 need continuous actions; env {env.name!r} has discrete actions")
+    stack = wrap(env, batch_size=config.num_envs)
+    obs_dim, act_dim = env.observation_size, env.action_size
+    nets = make_networks(act_dim, config.actor_hidden, config.critic_hidden, config.twin_critics)
+    actor_tx, critic_tx = optax.adam(config.actor_lr), optax.adam(config.critic_lr)
+
+    def init(key: jax.Array) -> OffPolicyState:
+        k_net, k_env, key = jax.random.split(key, 3)
+        actor, critic = init_params(nets, k_net, obs_dim, act_dim)
+        env_state = stack.reset(k_env)
+        one = jax.tree.map(lambda x: x[0], transition(env_state, jnp.zeros((config.num_envs, act_dim)), env_state))
+        return OffPolicyState(
+            actor=actor, critic=critic, actor_target=actor, critic_target=critic,
+            actor_opt=actor_tx.init(actor), critic_opt=critic_tx.init(critic),
+            buffer=replay_init(one, config.buffer_size), env_state=env_state,
+            noise=ou_init((config.num_envs, act_dim)), episodes=EpisodeStats.create(config.num_envs),
+            key=key, steps=jnp.zeros((), jnp.int32), updates=jnp.zeros((), jnp.int32),
+        )
+
+    def explore(ts: OffPolicyState, key: jax.Array):
+        """Normalised exploratory actions [num_envs, act_dim] and the new OU state."""
+        k_rand, k_noise = jax.random.split(key)
+        greedy = nets.actor.apply(ts.actor, ts.env_state.obs)
+        if config.noise == "ou":
+            noise_state, noise = ou_step(ts.noise, k_noise, sigma=config.exploration_noise)
+        else:
+            noise_state = ts.noise
+            noise = gaussian_noise(k_noise, greedy.shape, config.exploration_noise)
+        uniform = jax.random.uniform(k_rand, greedy.shape, minval=-1.0, maxval=1.0)
+        action = jnp.where(ts.steps < config.learning_starts, uniform, jnp.clip(greedy + noise, -1.0, 1.0))
+        return action, noise_state
+
+    def update(ts: OffPolicyState, key: jax.Array):
+        """One critic update, and an actor + target update every ``policy_delay`` critic updates."""
+        k_batch, k_target = jax.random.split(key)
+        batch = replay_sample(ts.buffer, k_batch, config.batch_size)
+        (c_loss, q), grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
+            ts.critic, ts.actor_target, ts.critic_target, batch, k_target, nets, config.gamma,
+            config.target_noise, config.target_noise_clip)
+        c_updates, critic_opt = critic_tx.update(grads, ts.critic_opt, ts.critic)
+        critic = optax.apply_updates(ts.critic, c_updates)
+        ts = ts.replace(critic=critic, critic_opt=critic_opt, updates=ts.updates + 1)
+
+        def actor_step(ts):
+            a_loss, a_grads = jax.value_and_grad(losses.actor_loss)(ts.actor, ts.critic, batch, nets)
+            a_updates, actor_opt = actor_tx.update(a_grads, ts.actor_opt, ts.actor)
+            actor = optax.apply_updates(ts.actor, a_updates)
+            return ts.replace(actor=actor, actor_opt=actor_opt,
+                              actor_target=polyak(ts.actor_target, actor, config.tau),
+                              critic_target=polyak(ts.critic_target, ts.critic, config.tau)), a_loss
+
+        ts, a_loss = jax.lax.cond(ts.updates % config.policy_delay == 0, actor_step,
+                                  lambda ts: (ts, jnp.float32(jnp.nan)), ts)
+        return ts, {"critic_loss": c_loss, "actor_loss": a_loss, "q": q}
+
+    def env_step(ts: OffPolicyState, _):
+        key, k_act, k_update = jax.random.split(ts.key, 3)
+        action, noise_state = explore(ts, k_act)
+        next_state = stack.step(ts.env_state, to_env_action(env, action))
+        buffer = replay_add(ts.buffer, transition(ts.env_state, action, next_state))
+        ts = ts.replace(key=key, env_state=next_state, buffer=buffer,
+                        noise=ou_reset(noise_state, next_state.done),
+                        episodes=ts.episodes.update(next_state.reward, next_state.done),
+                        steps=ts.steps + config.num_envs)
+
+        def learn(ts):
+            ts, logs = jax.lax.scan(update, ts, jax.random.split(k_update, config.updates_per_step))
+            return ts, jax.tree.map(jnp.nanmean, logs)
+
+        nan = jnp.float32(jnp.nan)
+        return jax.lax.cond(ts.steps >= config.learning_starts, learn,
+                            lambda ts: (ts, {"critic_loss": nan, "actor_loss": nan, "q": nan}), ts)
+
+    def chunk(ts: OffPolicyState):
+        ts = ts.replace(episodes=ts.episodes.reset_totals())
+        ts, logs = jax.lax.scan(env_step, ts, None, length=config.chunk_steps // config.num_envs)
+        metrics = {k: jnp.nanmean(v) for k, v in logs.items()}
+        metrics.update(ts.episodes.summary(), steps=ts.steps)
+        return ts, metrics
+
+    num_chunks = -(-config.total_steps // config.chunk_steps)
+
+    def train(key: jax.Array):
+        ts, metrics = jax.lax.scan(lambda ts, _: chunk(ts), init(key), None, length=num_chunks)
+        return ts, metrics
+
+    def policy(actor_params, obs):
+        return to_env_action(env, nets.actor.apply(actor_params, obs))
+
+    return Trainer(init=init, chunk=chunk, train=train, policy=policy, networks=nets, num_chunks=num_chunks)

@@ -1,0 +1,101 @@
+"""DDPG and TD3 on probe environments whose right answers are known (rejax / cleanrl style)."""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import hrljax
+from hrljax.agents.ddpg import DDPGConfig, make_train
+from hrljax.agents.td3 import TD3Config
+
+GAMMA = 0.9
+TINY = dict(num_envs=4, total_steps=3_600, chunk_steps=1_200, learning_starts=200, batch_size=32,
+            buffer_size=2_000, gamma=GAMMA, actor_lr=3e-3, critic_lr=3e-3, tau=0.05,
+            actor_hidden=(32, 32), critic_hidden=(32, 32), updates_per_step=2)
+CONFIGS = {"ddpg": DDPGConfig(**TINY), "td3": TD3Config(**TINY)}
+
+
+@functools.cache
+def _trained(algo: str, probe: str, seed: int = 0):
+    env = hrljax.make(probe)
+    trainer = make_train(CONFIGS[algo], env)
+    state, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(seed))
+    return env, trainer, state, metrics
+
+
+def _q(trainer, state, obs, action):
+    """Critic 0's value at normalised ``action``."""
+    return trainer.networks.critic.apply(state.critic, jnp.asarray(obs), jnp.asarray(action))[0]
+
+
+@pytest.mark.parametrize("algo", sorted(CONFIGS))
+def test_constant_reward_gives_q_one(algo):
+    _, trainer, state, _ = _trained(algo, "probe_constant")
+    actions = jnp.linspace(-1, 1, 9)[:, None]
+    q = _q(trainer, state, jnp.zeros((9, 1)), actions)
+    np.testing.assert_allclose(np.asarray(q), 1.0, atol=0.1)
+
+
+@pytest.mark.parametrize("algo", sorted(CONFIGS))
+def test_observation_dependent_reward(algo):
+    _, trainer, state, _ = _trained(algo, "probe_obs_reward")
+    obs = jnp.array([[-1.0], [1.0]])
+    q = _q(trainer, state, obs, jnp.zeros((2, 1)))
+    np.testing.assert_allclose(np.asarray(q), [-1.0, 1.0], atol=0.15)
+
+
+@pytest.mark.parametrize("algo", sorted(CONFIGS))
+def test_two_steps_discounted(algo):
+    _, trainer, state, _ = _trained(algo, "probe_two_step")
+    q = _q(trainer, state, jnp.array([[0.0], [1.0]]), jnp.zeros((2, 1)))
+    np.testing.assert_allclose(np.asarray(q), [GAMMA, 1.0], atol=0.15)
+
+
+@pytest.mark.parametrize("algo", sorted(CONFIGS))
+def test_policy_learns_the_rewarded_action(algo):
+    env, trainer, state, metrics = _trained(algo, "probe_action_reward")
+    action = trainer.policy(state.actor, jnp.zeros((1, 1)))
+    assert float(action[0, 0]) > 0.8, f"{algo} acts {float(action[0, 0])}, the optimum is +1"
+    assert float(metrics["episode_return"][-1]) > 0.6
+
+
+def test_same_seed_same_parameters_other_seed_different():
+    env = hrljax.make("probe_constant")
+    trainer = make_train(CONFIGS["td3"], env)
+    train = jax.jit(trainer.train)
+    a, b, c = (train(jax.random.PRNGKey(s))[0].actor for s in (0, 0, 1))
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert any(not np.array_equal(np.asarray(x), np.asarray(z)) for x, z in zip(jax.tree.leaves(a), jax.tree.leaves(c)))
+
+
+def test_seeds_vmap_like_separate_runs():
+    env = hrljax.make("probe_constant")
+    trainer = make_train(CONFIGS["ddpg"], env)
+    keys = jax.random.split(jax.random.PRNGKey(5), 2)
+    both, _ = jax.jit(jax.vmap(trainer.train))(keys)
+    one, _ = jax.jit(trainer.train)(keys[1])
+    for x, y in zip(jax.tree.leaves(both.critic), jax.tree.leaves(one.critic)):
+        # Batched matmuls round differently; 3,000 Adam steps amplify that to ~3e-4. A seed mix-up
+        # would differ by the weights' own scale (~0.1).
+        np.testing.assert_allclose(np.asarray(x[1]), np.asarray(y), rtol=1e-2, atol=2e-3)
+
+
+def test_discrete_env_rejected():
+    with pytest.raises(ValueError, match="continuous actions"):
+        make_train(CONFIGS["ddpg"], hrljax.make("probe_constant", discrete=True))
+
+
+@pytest.mark.parametrize("field, value, pattern", [
+    ("actor_lr", -1e-3, "actor_lr must be > 0"),
+    ("gamma", 1.5, r"gamma must be in \[0, 1\]"),
+    ("noise", "pink", "noise must be 'gaussian' or 'ou'"),
+])
+def test_bad_config_names_field(field, value, pattern):
+    with pytest.raises(ValueError, match=pattern):
+        DDPGConfig(**{field: value})
