@@ -59,7 +59,7 @@ def test_two_steps_discounted(algo):
 @pytest.mark.parametrize("algo", sorted(CONFIGS))
 def test_policy_learns_the_rewarded_action(algo):
     env, trainer, state, metrics = _trained(algo, "probe_action_reward")
-    action = trainer.policy(state.actor, jnp.zeros((1, 1)))
+    action = trainer.act(state, jnp.zeros((1, 1)))
     assert float(action[0, 0]) > 0.8, f"{algo} acts {float(action[0, 0])}, the optimum is +1"
     assert float(metrics["episode_return"][-1]) > 0.6
 

@@ -1,5 +1,5 @@
 """DDPG (Lillicrap et al. 2016) trained under jit; see :mod:`.train`."""
 
-from hrljax.agents.ddpg.train import DDPGConfig, OffPolicyState, Trainer, make_train
+from hrljax.agents.ddpg.train import DDPGConfig, OffPolicyState, make_train
 
-__all__ = ["DDPGConfig", "OffPolicyState", "Trainer", "make_train"]
+__all__ = ["DDPGConfig", "OffPolicyState", "make_train"]

@@ -12,8 +12,7 @@ inside one jit, and ``jax.vmap(train)`` trains several seeds at once.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -24,8 +23,9 @@ from hrljax.agents.common.acting import EpisodeStats, to_env_action
 from hrljax.agents.common.noise import OUState, gaussian_noise, ou_init, ou_reset, ou_step
 from hrljax.agents.common.replay import ReplayBuffer, replay_add, replay_init, replay_sample, transition
 from hrljax.agents.common.targets import polyak
+from hrljax.agents.common.trainer import Trainer
 from hrljax.agents.ddpg import losses
-from hrljax.agents.ddpg.networks import Networks, init_params, make_networks
+from hrljax.agents.ddpg.networks import init_params, make_networks
 from hrljax.envs.base import Env
 from hrljax.envs.wrappers import wrap
 
@@ -123,18 +123,6 @@ class OffPolicyState:
     """int32 [] critic updates so far."""
 
 
-class Trainer(NamedTuple):
-    """The compiled pieces of a run (see the module docstring)."""
-
-    init: Callable[[jax.Array], OffPolicyState]
-    chunk: Callable[[OffPolicyState], tuple[OffPolicyState, dict]]
-    train: Callable[[jax.Array], tuple[OffPolicyState, dict]]
-    policy: Callable[[Any, jax.Array], jax.Array]
-    """Deterministic policy ``(actor_params, obs [..., obs_dim]) -> env action [..., act_dim]``."""
-    networks: Networks
-    num_chunks: int
-
-
 def make_train(config: DDPGConfig, env: Env) -> Trainer:
     """Builds the DDPG/TD3 run of ``config`` on the bare ``env`` (wrapped here for training)."""
     if env.discrete_actions:
@@ -224,7 +212,7 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
         ts, metrics = jax.lax.scan(lambda ts, _: chunk(ts), init(key), None, length=num_chunks)
         return ts, metrics
 
-    def policy(actor_params, obs):
-        return to_env_action(env, nets.actor.apply(actor_params, obs))
+    def act(ts: OffPolicyState, obs: jax.Array) -> jax.Array:
+        return to_env_action(env, nets.actor.apply(ts.actor, obs))
 
-    return Trainer(init=init, chunk=chunk, train=train, policy=policy, networks=nets, num_chunks=num_chunks)
+    return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=nets)

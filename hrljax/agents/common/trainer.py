@@ -1,0 +1,33 @@
+"""The one interface every agent's ``make_train(config, env)`` returns.
+
+A run's whole state is one pytree (the agent's ``*State`` dataclass). The host loop
+(:mod:`hrljax.train`) only calls ``init`` once and ``chunk`` repeatedly — logging, checkpointing
+and drawing progress between chunks — so a run can stop and resume at any chunk boundary;
+``train`` is the same run as one program (``jax.vmap(trainer.train)`` trains several seeds).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+
+
+class Trainer(NamedTuple):
+    """Compiled-to-be pieces of one training run."""
+
+    init: Callable[[jax.Array], Any]
+    """``init(key) -> state``: parameters, optimisers, buffers, env state, counters."""
+    chunk: Callable[[Any], tuple[Any, dict]]
+    """``chunk(state) -> (state, metrics)``: ``config.chunk_steps`` env steps plus their updates;
+    metrics are float32 [] scalars (``episode_return``, ``steps``, losses, …)."""
+    train: Callable[[jax.Array], tuple[Any, dict]]
+    """``train(key) -> (state, metrics)``: ``init`` then ``num_chunks`` chunks in one scan; each
+    metric gets a leading [num_chunks] axis."""
+    act: Callable[[Any, jax.Array], jax.Array]
+    """``act(state, obs [..., obs_dim]) -> env action``: the deterministic (greedy) policy."""
+    num_chunks: int
+    """Chunks in the full run (``ceil(total_steps / chunk_steps)``)."""
+    networks: Any = None
+    """The agent's flax modules, for inspection and tests."""
