@@ -6,7 +6,7 @@ BIN   := $(VENV)/bin
 APT_PACKAGES := libosmesa6 libgl1 libegl1
 export HRLJAX_CACHE_DIR ?= $(CURDIR)/.cache/xla
 
-.PHONY: setup test test-slow bench profile lint xml clean
+.PHONY: setup test test-slow bench profile train lint xml clean
 
 ## setup: Debian packages for offscreen rendering, .venv, the pinned stack, hrljax editable
 setup:
@@ -46,3 +46,10 @@ lint:
 
 clean:
 	rm -rf .cache .pytest_cache
+
+## train: python -m hrljax.train --env $(ENV) --algo $(ALGO) $(ARGS)
+ENV  ?= point_maze
+ALGO ?= td3
+ARGS ?=
+train:
+	$(BIN)/python -m hrljax.train --env $(ENV) --algo $(ALGO) $(ARGS)

@@ -203,7 +203,7 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
         ts = ts.replace(episodes=ts.episodes.reset_totals())
         ts, logs = jax.lax.scan(env_step, ts, None, length=config.chunk_steps // config.num_envs)
         metrics = {k: jnp.nanmean(v) for k, v in logs.items()}
-        metrics.update(ts.episodes.summary(), steps=ts.steps)
+        metrics.update(ts.episodes.summary(), steps=ts.steps, updates=ts.updates)
         return ts, metrics
 
     num_chunks = -(-config.total_steps // config.chunk_steps)

@@ -1,0 +1,272 @@
+"""PPO (Schulman et al. 2017) trained end to end under ``jit``, for continuous and discrete actions.
+
+Shape of a run (purejaxrl's ``make_train``): ``make_train(config, env)`` returns a
+:class:`Trainer` whose ``init(key)`` builds the whole :class:`PPOState` and whose
+``chunk(state)`` advances it by ``config.chunk_steps`` env steps, i.e. one or more PPO
+iterations, each three nested ``lax.scan`` stages:
+
+1. rollout: ``num_steps`` vectorised steps of ``num_envs`` envs under the stochastic policy;
+2. GAE (:func:`hrljax.agents.common.gae.gae`): the value of every step's TRUE next observation
+   (``info["final_obs"]``) bootstraps it unless it truly terminated, so time-limit ends
+   bootstrap;
+3. ``update_epochs`` epochs, each a fresh shuffle split into ``num_minibatches`` minibatches, of
+   clipped-surrogate updates (:mod:`.losses`) through ``clip_by_global_norm → adam``.
+
+The host loop only moves between chunks; ``train(key)`` runs every chunk inside one jit, and
+``jax.vmap(train)`` trains several seeds at once. All randomness comes from the key given to
+``init`` / ``train``, split at every use.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from hrljax.agents.common.acting import EpisodeStats, to_env_action
+from hrljax.agents.common.gae import gae
+from hrljax.agents.common.normalise import RunningStats, stats_init, stats_update
+from hrljax.agents.common.replay import transition
+from hrljax.agents.common.trainer import Trainer
+from hrljax.agents.ppo.losses import Batch, ppo_loss
+from hrljax.agents.ppo.networks import Networks, init_params, make_networks, mode, sample
+from hrljax.envs.base import Env
+from hrljax.envs.wrappers import wrap
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """PPO hyperparameters; defaults from CleanRL's ``ppo_continuous_action.py`` (Huang et al.
+    2022, "The 37 implementation details of PPO"), except that its 2048-step rollout of one env
+    is spread over 16 envs × 128 steps (the same 2048 transitions per iteration) so the env
+    batch vectorises. For discrete actions CleanRL's ``ppo.py`` uses ``ent_coef`` 0.01."""
+
+    num_envs: int = 16
+    """Environments stepped in parallel."""
+    num_steps: int = 128
+    """Vectorised steps per rollout; an iteration collects ``num_envs * num_steps`` transitions."""
+    total_steps: int = 1_000_000
+    """Env steps to train for, summed over the parallel envs (CleanRL ``total_timesteps``)."""
+    chunk_steps: int = 20_480
+    """Env steps per compiled chunk, a multiple of ``num_envs * num_steps`` (default: 10 iterations)."""
+    lr: float = 3e-4
+    """Adam learning rate (the initial one when annealed)."""
+    anneal_lr: bool = True
+    """Decay the learning rate linearly to 0 over the run's iterations (CleanRL ``anneal_lr``)."""
+    adam_eps: float = 1e-5
+    """Adam epsilon (CleanRL and purejaxrl use 1e-5)."""
+    gamma: float = 0.99
+    """Discount factor."""
+    gae_lambda: float = 0.95
+    """GAE λ."""
+    update_epochs: int = 10
+    """Passes over each rollout."""
+    num_minibatches: int = 32
+    """Minibatches per pass; must divide ``num_envs * num_steps``."""
+    clip_eps: float = 0.2
+    """Surrogate clip ε (also the value clip when ``clip_value``)."""
+    clip_value: bool = True
+    """Clip the value update around the collection-time value (CleanRL ``clip_vloss``)."""
+    normalise_advantage: bool = True
+    """Standardise advantages within each minibatch (CleanRL ``norm_adv``)."""
+    vf_coef: float = 0.5
+    """Value-loss coefficient."""
+    ent_coef: float = 0.0
+    """Entropy-bonus coefficient (0 for continuous control; CleanRL's discrete ``ppo.py`` uses 0.01)."""
+    max_grad_norm: float = 0.5
+    """Global gradient-norm clip, over actor and critic together."""
+    actor_hidden: tuple[int, ...] = (64, 64)
+    """Actor hidden widths (tanh)."""
+    critic_hidden: tuple[int, ...] = (64, 64)
+    """Critic hidden widths (tanh)."""
+    init_log_std: float = 0.0
+    """Initial log-std of the Gaussian policy, in normalised action units (continuous only)."""
+    normalise_obs: bool = True
+    """Normalise observations with running statistics (CleanRL's ``NormalizeObservation``)."""
+
+    def __post_init__(self):
+        positive = ["num_envs", "num_steps", "total_steps", "chunk_steps", "lr", "adam_eps",
+                    "update_epochs", "num_minibatches", "clip_eps", "max_grad_norm"]
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ["gamma", "gae_lambda"]:
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
+        for name in ["vf_coef", "ent_coef"]:
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        for name in ["actor_hidden", "critic_hidden"]:
+            widths = getattr(self, name)
+            if not widths or any(int(w) < 1 for w in widths):
+                raise ValueError(f"{name} must be non-empty positive widths, got {widths!r}")
+        if self.batch_size % self.num_minibatches:
+            raise ValueError(f"num_minibatches ({self.num_minibatches}) must divide num_envs * num_steps "
+                             f"({self.batch_size})")
+        if self.chunk_steps % self.batch_size:
+            raise ValueError(f"chunk_steps ({self.chunk_steps}) must be a multiple of num_envs * num_steps "
+                             f"({self.batch_size})")
+
+    @property
+    def batch_size(self) -> int:
+        """Transitions per iteration, ``num_envs * num_steps``."""
+        return self.num_envs * self.num_steps
+
+    @property
+    def minibatch_size(self) -> int:
+        """Transitions per gradient update."""
+        return self.batch_size // self.num_minibatches
+
+    @property
+    def iterations_per_chunk(self) -> int:
+        """PPO iterations (rollout + update) per chunk."""
+        return self.chunk_steps // self.batch_size
+
+
+@struct.dataclass
+class PPOState:
+    """Everything a PPO run holds; checkpointing this pytree resumes the run exactly."""
+
+    actor: Any
+    """Actor parameters (with ``log_std`` for continuous actions)."""
+    critic: Any
+    """Critic parameters."""
+    opt: Any
+    """Optimiser (grad clip + Adam) state over ``{"actor": actor, "critic": critic}``."""
+    env_state: Any
+    """Batched env State [num_envs]."""
+    obs_stats: RunningStats
+    """Running observation statistics [obs_dim] (left at the prior when ``normalise_obs`` is off)."""
+    episodes: EpisodeStats
+    """Running episode statistics for logging."""
+    key: jax.Array
+    """The run's PRNG key (split at every use; never reused)."""
+    steps: jax.Array
+    """int32 [] env steps taken so far (summed over envs)."""
+    updates: jax.Array
+    """int32 [] gradient (minibatch) updates so far."""
+
+
+@struct.dataclass
+class Step:
+    """One vectorised rollout step; leaves [num_envs, ...] ([num_steps, num_envs, ...] stacked)."""
+
+    obs: jax.Array
+    """float32 [B, obs_dim] — network input (normalised) the action was taken from."""
+    action: jax.Array
+    """float32 [B, act_dim] unclipped sample, or int32 [B] index."""
+    log_prob: jax.Array
+    """float32 [B] — log π(action | obs)."""
+    value: jax.Array
+    """float32 [B] — V(obs)."""
+    reward: jax.Array
+    """float32 [B] — reward of the step."""
+    done: jax.Array
+    """float32 [B] — 1.0 where the episode ended for any reason."""
+    terminal: jax.Array
+    """float32 [B] — 1.0 where it truly terminated, ``done * (1 - truncation)``."""
+    next_value: jax.Array
+    """float32 [B] — V of the true next observation (``info["final_obs"]``)."""
+
+
+def value(nets: Networks, state: PPOState, obs: jax.Array) -> jax.Array:
+    """The critic's V float32 [...] at raw observations ``obs`` [..., obs_dim] (normalised as in training)."""
+    return nets.critic.apply(state.critic, nets.inputs(state.obs_stats, obs))
+
+
+def make_train(config: PPOConfig, env: Env) -> Trainer:
+    """Builds the PPO run of ``config`` on the bare ``env`` (wrapped here for training)."""
+    stack = wrap(env, batch_size=config.num_envs)
+    obs_dim = env.observation_size
+    nets = make_networks(env.action_size, env.discrete_actions, config.actor_hidden, config.critic_hidden,
+                         config.init_log_std, config.normalise_obs)
+    num_chunks = -(-config.total_steps // config.chunk_steps)
+    updates_per_iteration = config.update_epochs * config.num_minibatches
+    num_iterations = num_chunks * config.iterations_per_chunk
+
+    def learning_rate(count):
+        done_iterations = count // updates_per_iteration
+        return config.lr * (1.0 - done_iterations / num_iterations)
+
+    tx = optax.chain(optax.clip_by_global_norm(config.max_grad_norm),
+                     optax.adam(learning_rate if config.anneal_lr else config.lr, eps=config.adam_eps))
+
+    def observe(stats: RunningStats, obs: jax.Array) -> RunningStats:
+        return stats_update(stats, obs) if config.normalise_obs else stats
+
+    def init(key: jax.Array) -> PPOState:
+        k_net, k_env, key = jax.random.split(key, 3)
+        actor, critic = init_params(nets, k_net, obs_dim)
+        env_state = stack.reset(k_env)
+        return PPOState(
+            actor=actor, critic=critic, opt=tx.init({"actor": actor, "critic": critic}),
+            env_state=env_state, obs_stats=observe(stats_init(obs_dim), env_state.obs),
+            episodes=EpisodeStats.create(config.num_envs), key=key,
+            steps=jnp.zeros((), jnp.int32), updates=jnp.zeros((), jnp.int32),
+        )
+
+    def env_step(ts: PPOState, _):
+        """One vectorised step under the stochastic policy; the stats then take in the new obs."""
+        key, k_act = jax.random.split(ts.key)
+        x = nets.inputs(ts.obs_stats, ts.env_state.obs)
+        action, log_prob = sample(nets, ts.actor, x, k_act)
+        env_action = action if nets.discrete else to_env_action(env, action)
+        next_state = stack.step(ts.env_state, env_action)
+        tr = transition(ts.env_state, action, next_state)
+        stats = observe(ts.obs_stats, next_state.obs)
+        step = Step(obs=x, action=action, log_prob=log_prob, value=nets.critic.apply(ts.critic, x),
+                    reward=tr.reward, done=next_state.done, terminal=tr.terminal,
+                    next_value=nets.critic.apply(ts.critic, nets.inputs(stats, tr.next_obs)))
+        ts = ts.replace(key=key, env_state=next_state, obs_stats=stats,
+                        episodes=ts.episodes.update(next_state.reward, next_state.done),
+                        steps=ts.steps + config.num_envs)
+        return ts, step
+
+    def minibatch_update(ts: PPOState, batch: Batch):
+        params = {"actor": ts.actor, "critic": ts.critic}
+        (loss, logs), grads = jax.value_and_grad(ppo_loss, has_aux=True)(
+            params, batch, nets, config.clip_eps, config.vf_coef, config.ent_coef, config.clip_value,
+            config.normalise_advantage)
+        updates, opt = tx.update(grads, ts.opt, params)
+        params = optax.apply_updates(params, updates)
+        ts = ts.replace(actor=params["actor"], critic=params["critic"], opt=opt, updates=ts.updates + 1)
+        return ts, {**logs, "loss": loss, "grad_norm": optax.global_norm(grads)}
+
+    def epoch(ts: PPOState, batch: Batch):
+        """One shuffled pass over the iteration's ``batch`` [batch_size, ...]."""
+        key, k_perm = jax.random.split(ts.key)
+        perm = jax.random.permutation(k_perm, config.batch_size)
+        shuffled = jax.tree.map(
+            lambda x: jnp.reshape(x[perm], (config.num_minibatches, config.minibatch_size) + x.shape[1:]), batch)
+        return jax.lax.scan(minibatch_update, ts.replace(key=key), shuffled)
+
+    def iteration(ts: PPOState, _):
+        """Rollout → GAE → ``update_epochs`` epochs; logs averaged over the minibatch updates."""
+        ts, steps = jax.lax.scan(env_step, ts, None, length=config.num_steps)
+        advantage, target = gae(steps.reward, steps.value, steps.next_value, steps.terminal, steps.done,
+                                config.gamma, config.gae_lambda)
+        batch = Batch(obs=steps.obs, action=steps.action, log_prob=steps.log_prob, value=steps.value,
+                      advantage=advantage, target=target)
+        batch = jax.tree.map(lambda x: jnp.reshape(x, (config.batch_size,) + x.shape[2:]), batch)
+        ts, logs = jax.lax.scan(lambda ts, _: epoch(ts, batch), ts, None, length=config.update_epochs)
+        return ts, jax.tree.map(jnp.mean, logs)
+
+    def chunk(ts: PPOState):
+        ts = ts.replace(episodes=ts.episodes.reset_totals())
+        ts, logs = jax.lax.scan(iteration, ts, None, length=config.iterations_per_chunk)
+        metrics = {k: jnp.mean(v) for k, v in logs.items()}
+        metrics.update(ts.episodes.summary(), steps=ts.steps)
+        return ts, metrics
+
+    def train(key: jax.Array):
+        return jax.lax.scan(lambda ts, _: chunk(ts), init(key), None, length=num_chunks)
+
+    def act(ts: PPOState, obs: jax.Array) -> jax.Array:
+        action = mode(nets, ts.actor, nets.inputs(ts.obs_stats, obs))
+        return action if nets.discrete else to_env_action(env, action)
+
+    return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=nets)

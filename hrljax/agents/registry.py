@@ -1,0 +1,26 @@
+"""Which agents exist: algorithm name → (config class, ``make_train``), imported on demand."""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any, Callable
+
+_ALGOS: dict[str, tuple[str, str]] = {
+    # name: (module, config class); each module defines make_train(config, env) -> Trainer.
+    "ddpg": ("hrljax.agents.ddpg", "DDPGConfig"),
+    "td3": ("hrljax.agents.td3", "TD3Config"),
+}
+
+
+def algorithms() -> list[str]:
+    """Sorted algorithm names."""
+    return sorted(_ALGOS)
+
+
+def agent(name: str) -> tuple[type, Callable[[Any, Any], Any]]:
+    """``(config_class, make_train)`` of algorithm ``name``; ValueError lists the valid ones."""
+    if name not in _ALGOS:
+        raise ValueError(f"unknown algo {name!r}; expected one of: {', '.join(algorithms())}")
+    module, config = _ALGOS[name]
+    mod = importlib.import_module(module)
+    return getattr(mod, config), mod.make_train

@@ -1,0 +1,109 @@
+"""Full-state checkpoints with orbax (no pickle anywhere).
+
+A checkpoint is the whole training-state pytree of a run — parameters, target parameters,
+optimiser states, replay buffer, normaliser, RNG keys, environment state, counters — saved as
+orbax ``StandardSave`` (tensorstore arrays plus JSON metadata) under ``<run>/checkpoints/<step>``.
+Restoring needs an abstract target (the same pytree structure, e.g. from ``trainer.init``),
+so every leaf comes back with its dtype and shape and no Python object is ever unpickled.
+
+Reading falls back: if the newest checkpoint is unreadable (a crash mid-write, a corrupted
+file), the previous one is tried and a message names both; if none can be read,
+:class:`NoReadableCheckpoint` is raised rather than starting fresh silently.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import sys
+from typing import Any
+
+import jax
+import orbax.checkpoint as ocp
+
+
+class NoReadableCheckpoint(RuntimeError):
+    """No checkpoint under a run directory could be restored."""
+
+
+class Checkpointer:
+    """Saves and restores one run's state pytree by chunk index.
+
+    Args:
+      directory: the run's checkpoint folder (created).
+      max_to_keep: newest checkpoints kept on disk (older ones are deleted).
+    """
+
+    def __init__(self, directory: str | pathlib.Path, max_to_keep: int = 3):
+        self.directory = pathlib.Path(directory).resolve()
+        options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True,
+                                               enable_async_checkpointing=False)
+        self._manager = ocp.CheckpointManager(self.directory, options=options)
+
+    def steps(self) -> list[int]:
+        """Saved checkpoint indices, oldest first."""
+        return sorted(self._manager.all_steps())
+
+    def save(self, step: int, state: Any) -> None:
+        """Writes ``state`` as checkpoint ``step`` (synchronously: on return it is on disk)."""
+        paths, arrays = _flatten(state)
+        self._manager.save(step, force=True, args=ocp.args.Composite(
+            arrays=ocp.args.StandardSave(arrays), paths=ocp.args.JsonSave(paths)))
+        self._manager.wait_until_finished()
+
+    def restore(self, like: Any, log=None) -> tuple[int, Any]:
+        """Restores the newest readable checkpoint into the structure of ``like``.
+
+        Args:
+          like: a pytree with the run's structure, shapes and dtypes (e.g. ``trainer.init(key)``).
+          log: where fallback messages go (default stderr).
+
+        Returns:
+          ``(step, state)``.
+
+        Raises:
+          NoReadableCheckpoint: none exists, or none could be read (each failure is named).
+        """
+        log = log or (lambda msg: print(msg, file=sys.stderr))
+        paths, arrays = _flatten(like)
+        abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, arrays)
+        failures = []
+        for step in reversed(self.steps()):
+            try:
+                saved = self._manager.restore(step, args=ocp.args.Composite(
+                    arrays=ocp.args.StandardRestore(abstract), paths=ocp.args.JsonRestore()))
+                if saved["paths"] != paths:
+                    missing = sorted(set(paths) - set(saved["paths"]))[:3]
+                    raise ValueError(f"state structure differs from the run's (e.g. {missing})")
+                state = _unflatten(like, saved["arrays"])
+            except Exception as err:  # noqa: BLE001 - any unreadable checkpoint falls back
+                failures.append(f"{self.directory / str(step)} ({type(err).__name__}: {err})")
+                continue
+            if failures:
+                log(f"checkpoint {failures[0]} is unreadable; restored the previous one, "
+                    f"{self.directory / str(step)}")
+            return step, state
+        if not failures:
+            raise NoReadableCheckpoint(f"no checkpoint in {self.directory}")
+        raise NoReadableCheckpoint("no readable checkpoint; tried: " + "; ".join(failures))
+
+    def close(self) -> None:
+        """Releases the manager's resources."""
+        self._manager.close()
+
+
+def _flatten(state: Any) -> tuple[list[str], dict[str, jax.Array]]:
+    """Leaf paths (``jax.tree_util.keystr``) and the non-empty leaves keyed by position.
+
+    orbax cannot store zero-size arrays (``mjx.Data`` has several); they carry no data and are
+    rebuilt from the restore target.
+    """
+    flat, _ = jax.tree_util.tree_flatten_with_path(state)
+    paths = [jax.tree_util.keystr(path) for path, _ in flat]
+    arrays = {f"{i:05d}": leaf for i, (_, leaf) in enumerate(flat) if leaf.size > 0}
+    return paths, arrays
+
+
+def _unflatten(like: Any, arrays: dict[str, jax.Array]) -> Any:
+    """``like`` with its non-empty leaves replaced by the restored ``arrays``."""
+    leaves, treedef = jax.tree.flatten(like)
+    return jax.tree.unflatten(treedef, [arrays.get(f"{i:05d}", leaf) for i, leaf in enumerate(leaves)])

@@ -1,0 +1,70 @@
+"""A run directory's records: the resolved config, ``metrics.jsonl``, TensorBoard events, and a
+console progress bar (steps/s, ETA, last eval return)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import pathlib
+from typing import Any
+
+from tensorboardX import SummaryWriter
+from tqdm import tqdm
+
+
+def _jsonable(value: Any) -> Any:
+    if dataclasses.is_dataclass(value):
+        return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+class RunLogger:
+    """Writes one run's records under ``run_dir``.
+
+    Args:
+      run_dir: the run directory (created).
+      total_steps: env steps of the whole run, for the progress bar.
+      initial_steps: steps already done (when resuming).
+    """
+
+    def __init__(self, run_dir: pathlib.Path, total_steps: int, initial_steps: int = 0,
+                 progress: bool = True):
+        self.run_dir = pathlib.Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self._metrics = open(self.run_dir / "metrics.jsonl", "a")
+        self._tb = SummaryWriter(str(self.run_dir / "tb"))
+        self._bar = tqdm(total=total_steps, initial=initial_steps, unit="step", dynamic_ncols=True,
+                         disable=not progress)
+        self._last_eval = float("nan")
+
+    def write_config(self, **configs: Any) -> None:
+        """Saves the resolved configs as ``config.json``."""
+        (self.run_dir / "config.json").write_text(json.dumps(_jsonable(configs), indent=2) + "\n")
+
+    def log(self, steps: int, scalars: dict[str, float]) -> None:
+        """Appends one ``metrics.jsonl`` row and TensorBoard scalars at x = ``steps``; moves the bar."""
+        row = {"steps": int(steps), **{k: _jsonable(float(v)) for k, v in scalars.items()}}
+        self._metrics.write(json.dumps(row) + "\n")
+        self._metrics.flush()
+        for key, value in scalars.items():
+            if math.isfinite(float(value)):
+                self._tb.add_scalar(key, float(value), int(steps))
+        self._tb.flush()
+        if "eval_return" in scalars and math.isfinite(float(scalars["eval_return"])):
+            self._last_eval = float(scalars["eval_return"])
+        self._bar.set_postfix(steps_per_s=f"{scalars.get('env_steps_per_s', float('nan')):,.0f}",
+                              eval=f"{self._last_eval:.2f}")
+        self._bar.update(int(steps) - self._bar.n)
+
+    def close(self) -> None:
+        """Flushes and closes every record."""
+        self._bar.close()
+        self._tb.close()
+        self._metrics.close()

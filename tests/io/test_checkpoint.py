@@ -1,0 +1,88 @@
+"""Checkpoints: identical state after restore, fallback past a corrupted newest one, no pickle."""
+
+from __future__ import annotations
+
+import functools
+import pathlib
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import hrljax
+from hrljax.agents.td3 import TD3Config, make_train
+from hrljax.io.checkpoint import Checkpointer, NoReadableCheckpoint
+
+CONFIG = TD3Config(num_envs=2, total_steps=400, chunk_steps=100, learning_starts=50, batch_size=8,
+                   buffer_size=256, actor_hidden=(8,), critic_hidden=(8,))
+
+
+@functools.cache
+def _trainer():
+    return make_train(CONFIG, hrljax.make("point_maze"))
+
+
+def _assert_trees_equal(a, b):
+    assert jax.tree.structure(a) == jax.tree.structure(b)
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        assert x.dtype == y.dtype and x.shape == y.shape
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_save_restore_gives_identical_state_and_next_action(tmp_path):
+    trainer = _trainer()
+    chunk = jax.jit(trainer.chunk)
+    state, _ = chunk(trainer.init(jax.random.PRNGKey(0)))
+    ckpt = Checkpointer(tmp_path / "ckpt")
+    ckpt.save(1, state)
+    step, restored = ckpt.restore(trainer.init(jax.random.PRNGKey(9)))
+    assert step == 1
+    _assert_trees_equal(state, restored)
+    obs = state.env_state.obs
+    np.testing.assert_array_equal(np.asarray(trainer.act(state, obs)), np.asarray(trainer.act(restored, obs)))
+    # Continuing from the restored state is bit-for-bit the same run.
+    _assert_trees_equal(chunk(state)[0], chunk(restored)[0])
+
+
+def _corrupt(step_dir: pathlib.Path):
+    files = [p for p in step_dir.rglob("*") if p.is_file()]
+    assert files, f"no files under {step_dir}"
+    for p in files:
+        p.write_bytes(b"\x00garbage")
+
+
+def test_corrupted_newest_falls_back_with_message(tmp_path):
+    trainer = _trainer()
+    s1 = trainer.init(jax.random.PRNGKey(0))
+    s2 = s1.replace(steps=s1.steps + 7)
+    ckpt = Checkpointer(tmp_path / "ckpt")
+    ckpt.save(1, s1)
+    ckpt.save(2, s2)
+    _corrupt(tmp_path / "ckpt" / "2")
+    messages = []
+    step, restored = ckpt.restore(s1, log=messages.append)
+    assert step == 1 and int(restored.steps) == int(s1.steps)
+    assert len(messages) == 1 and "ckpt/2" in messages[0] and "ckpt/1" in messages[0]
+
+
+def test_no_readable_checkpoint_raises(tmp_path):
+    trainer = _trainer()
+    state = trainer.init(jax.random.PRNGKey(0))
+    ckpt = Checkpointer(tmp_path / "ckpt")
+    with pytest.raises(NoReadableCheckpoint, match="no checkpoint in"):
+        ckpt.restore(state)
+    ckpt.save(1, state)
+    _corrupt(tmp_path / "ckpt" / "1")
+    with pytest.raises(NoReadableCheckpoint, match="no readable checkpoint; tried: .*ckpt/1"):
+        ckpt.restore(state)
+
+
+def test_no_pickle_in_checkpoint_files(tmp_path):
+    state = _trainer().init(jax.random.PRNGKey(0))
+    ckpt = Checkpointer(tmp_path / "ckpt")
+    ckpt.save(3, state)
+    for p in (tmp_path / "ckpt").rglob("*"):
+        if p.is_file():
+            head = p.read_bytes()[:2]
+            assert head[:1] != b"\x80", f"{p} looks like a pickle stream"
