@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import importlib
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 _ALGOS: dict[str, tuple[str, str]] = {
     # name: (module, config class); each module defines make_train(config, env) -> Trainer.
