@@ -41,7 +41,7 @@ def test_cli_and_make_build_the_same_config():
 
 
 @pytest.mark.parametrize("argv, pattern", [
-    (["--algo", "sac"], "unknown algo 'sac'; expected one of: ddpg, td3"),
+    (["--algo", "sac"], "unknown algo 'sac'; expected one of: ddpg, dqn, qlearning, td3"),
     (["--algo", "ddpg", "--env", "mountain_car"], "need continuous actions; env 'mountain_car'"),
     (["--algo", "ddpg", "--actor-lr", "-1"], "actor_lr must be > 0, got -1.0"),
     (["--env", "point_mase"], "env='point_mase': expected one of"),

@@ -10,6 +10,8 @@ _ALGOS: dict[str, tuple[str, str]] = {
     # name: (module, config class); each module defines make_train(config, env) -> Trainer.
     "ddpg": ("hrljax.agents.ddpg", "DDPGConfig"),
     "td3": ("hrljax.agents.td3", "TD3Config"),
+    "dqn": ("hrljax.agents.dqn", "DQNConfig"),
+    "qlearning": ("hrljax.agents.qlearning", "QLearningConfig"),
 }
 
 

@@ -125,7 +125,7 @@ def test_constant_reward_gives_q_one():
 
 def test_observation_dependent_reward():
     _, state, _ = _trained("probe_obs_reward")
-    np.testing.assert_allclose(np.asarray(state.q[[0, 2]]), [[-1.0, -1.0], [1.0, 1.0]], atol=1e-3)
+    np.testing.assert_allclose(np.asarray(state.q)[[0, 2]], [[-1.0, -1.0], [1.0, 1.0]], atol=1e-3)
 
 
 def test_two_steps_discounted():

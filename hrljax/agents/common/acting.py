@@ -98,3 +98,20 @@ def evaluate(env: Env, policy: Callable[[Any, jax.Array], jax.Array], params: An
     init = (state, jnp.zeros(num_episodes), jnp.zeros(num_episodes, jnp.int32), jnp.ones(num_episodes))
     (_, ret, length, _), _ = jax.lax.scan(body, init, None, length=stack.episode_length)
     return EvalResult(ret, length)
+
+
+def linear_epsilon(steps: jax.Array, start: float, end: float, duration: float) -> jax.Array:
+    """float32 [] ε after ``steps`` env steps: linear from ``start`` to ``end`` over ``duration``
+    steps, then ``end`` (CleanRL's ``linear_schedule``; ``duration <= 0`` gives ``end`` at once)."""
+    frac = jnp.clip(jnp.asarray(steps, jnp.float32) / max(float(duration), 1e-9), 0.0, 1.0)
+    return jnp.float32(start) + frac * jnp.float32(end - start)
+
+
+def epsilon_greedy(key: jax.Array, q_values: jax.Array, epsilon: jax.Array) -> jax.Array:
+    """int32 [...] actions: per row, uniform with probability ``epsilon``, else ``argmax`` of
+    ``q_values`` float32 [..., num_actions]."""
+    k_coin, k_rand = jax.random.split(key)
+    shape, num_actions = q_values.shape[:-1], q_values.shape[-1]
+    random = jax.random.randint(k_rand, shape, 0, num_actions, jnp.int32)
+    greedy = jnp.argmax(q_values, axis=-1).astype(jnp.int32)
+    return jnp.where(jax.random.uniform(k_coin, shape) < epsilon, random, greedy)

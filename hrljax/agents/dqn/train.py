@@ -10,7 +10,7 @@ The target network follows CleanRL's scheme: every ``target_update_every`` updat
 ``polyak(target, online, tau)``, so ``tau = 1`` is a hard copy every ``target_update_every``
 updates and ``target_update_every = 1`` with a small ``tau`` is a soft (Polyak) update.
 
-:func:`linear_epsilon` and :func:`epsilon_greedy` are also the tabular agent's exploration
+:func:`~hrljax.agents.common.acting.linear_epsilon` and ``epsilon_greedy`` are also the tabular agent's exploration
 (:mod:`hrljax.agents.qlearning`).
 """
 
@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from hrljax.agents.common.acting import EpisodeStats
+from hrljax.agents.common.acting import EpisodeStats, epsilon_greedy, linear_epsilon
 from hrljax.agents.common.replay import ReplayBuffer, replay_add, replay_init, replay_sample, transition
 from hrljax.agents.common.targets import polyak
 from hrljax.agents.common.trainer import Trainer
@@ -123,23 +123,6 @@ class DQNState:
     """int32 [] env steps taken so far (summed over envs)."""
     updates: jax.Array
     """int32 [] gradient updates so far."""
-
-
-def linear_epsilon(steps: jax.Array, start: float, end: float, duration: float) -> jax.Array:
-    """float32 [] ε after ``steps`` env steps: linear from ``start`` to ``end`` over ``duration``
-    steps, then ``end`` (CleanRL's ``linear_schedule``; ``duration <= 0`` gives ``end`` at once)."""
-    frac = jnp.clip(jnp.asarray(steps, jnp.float32) / max(float(duration), 1e-9), 0.0, 1.0)
-    return jnp.float32(start) + frac * jnp.float32(end - start)
-
-
-def epsilon_greedy(key: jax.Array, q_values: jax.Array, epsilon: jax.Array) -> jax.Array:
-    """int32 [...] actions: per row, uniform with probability ``epsilon``, else ``argmax`` of
-    ``q_values`` float32 [..., num_actions]."""
-    k_coin, k_rand = jax.random.split(key)
-    shape, num_actions = q_values.shape[:-1], q_values.shape[-1]
-    random = jax.random.randint(k_rand, shape, 0, num_actions, jnp.int32)
-    greedy = jnp.argmax(q_values, axis=-1).astype(jnp.int32)
-    return jnp.where(jax.random.uniform(k_coin, shape) < epsilon, random, greedy)
 
 
 def make_train(config: DQNConfig, env: Env) -> Trainer:

@@ -25,10 +25,9 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from hrljax.agents.common.acting import EpisodeStats
+from hrljax.agents.common.acting import EpisodeStats, epsilon_greedy, linear_epsilon
 from hrljax.agents.common.replay import transition
 from hrljax.agents.common.trainer import Trainer
-from hrljax.agents.dqn.train import epsilon_greedy, linear_epsilon
 from hrljax.envs.base import Env
 from hrljax.envs.wrappers import wrap
 
