@@ -18,6 +18,7 @@ import pytest
 
 import hrljax
 from hrljax.agents.ddpg import DDPGConfig, make_train
+from hrljax.agents.registry import algorithms
 from hrljax.agents.td3 import TD3Config
 from hrljax.io.checkpoint import Checkpointer
 from hrljax.train import RunConfig, main, parse, train
@@ -41,7 +42,7 @@ def test_cli_and_make_build_the_same_config():
 
 
 @pytest.mark.parametrize("argv, pattern", [
-    (["--algo", "sac"], "unknown algo 'sac'; expected one of: ddpg, dqn, qlearning, td3"),
+    (["--algo", "sac"], "unknown algo 'sac'; expected one of: " + ", ".join(algorithms())),
     (["--algo", "ddpg", "--env", "mountain_car"], "need continuous actions; env 'mountain_car'"),
     (["--algo", "ddpg", "--actor-lr", "-1"], "actor_lr must be > 0, got -1.0"),
     (["--env", "point_mase"], "env='point_mase': expected one of"),

@@ -10,6 +10,7 @@ _ALGOS: dict[str, tuple[str, str]] = {
     # name: (module, config class); each module defines make_train(config, env) -> Trainer.
     "ddpg": ("hrljax.agents.ddpg", "DDPGConfig"),
     "td3": ("hrljax.agents.td3", "TD3Config"),
+    "ppo": ("hrljax.agents.ppo", "PPOConfig"),
     "dqn": ("hrljax.agents.dqn", "DQNConfig"),
     "qlearning": ("hrljax.agents.qlearning", "QLearningConfig"),
 }
