@@ -37,9 +37,19 @@ ENTRIES = {
     "ddpg": ("mountain_car_continuous", 90.0, 300_000,
              dict(num_envs=4, chunk_steps=10_000, learning_starts=10_000, noise="ou", exploration_noise=0.5,
                   batch_size=256)),
-    "ppo": ("mountain_car_continuous", 90.0, 2_000_000, dict()),
-    "dqn": ("mountain_car", -110.0, 300_000, dict()),
-    "qlearning": ("mountain_car", -110.0, 20_000_000, dict()),
+    # CleanRL PPO defaults (16 envs x 128 steps), 64 envs for more exploration; no tuning beyond that.
+    "ppo": ("mountain_car_continuous", 90.0, 1_000_000,
+            dict(num_envs=64, num_steps=32, chunk_steps=65_536, num_minibatches=8)),
+    # SB3 zoo DQN MountainCar-v0: lr 4e-3, batch 128, buffer 10k, γ 0.98, train_freq 16 with 8
+    # gradient steps (here 16 envs and 8 updates per vectorised step), target every 600 env steps
+    # (≈ 300 updates), ε → 0.07 over 20 %, [256, 256].
+    "dqn": ("mountain_car", -110.0, 300_000,
+            dict(num_envs=16, chunk_steps=8_000, learning_starts=1_000, lr=4e-3, batch_size=128,
+                 buffer_size=10_000, gamma=0.98, updates_per_step=8, target_update_every=300,
+                 exploration_fraction=0.2, epsilon_end=0.07, hidden=(256, 256))),
+    # Seed 003: 12 x 12 buckets; α 0.1, γ 0.99; 16 envs.
+    "qlearning": ("mountain_car", -110.0, 20_000_000,
+                  dict(num_envs=16, chunk_steps=500_000, exploration_fraction=0.5)),
 }
 
 
