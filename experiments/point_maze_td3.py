@@ -33,7 +33,7 @@ def run(seeds: int, config: TD3Config, window: int = 100, max_chunks: int | None
     state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(0), seeds))
     returns = [[] for _ in range(seeds)]  # per-seed episode returns, in chunk order (chunk means)
     curve, solved_at, durations = [], None, []
-    for i in range(min(trainer.num_chunks, max_chunks or trainer.num_chunks)):
+    for _ in range(min(trainer.num_chunks, max_chunks or trainer.num_chunks)):
         tc = time.perf_counter()
         state, m = chunk(state)
         jax.block_until_ready(state)
