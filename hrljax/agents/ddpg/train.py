@@ -20,6 +20,7 @@ import optax
 from flax import struct
 
 from hrljax.agents.common.acting import EpisodeStats, to_env_action
+from hrljax.agents.common.checks import check_chunk_multiple, check_fields
 from hrljax.agents.common.noise import OUState, gaussian_noise, ou_init, ou_reset, ou_step
 from hrljax.agents.common.replay import ReplayBuffer, replay_add, replay_init, replay_sample, transition
 from hrljax.agents.common.targets import polyak
@@ -74,21 +75,15 @@ class DDPGConfig:
     """Clip of the target smoothing noise."""
 
     def __post_init__(self):
-        positive = ["num_envs", "total_steps", "chunk_steps", "batch_size", "buffer_size", "actor_lr",
-                    "critic_lr", "updates_per_step", "policy_delay"]
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ["gamma", "tau"]:
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
-        for name in ["learning_starts", "exploration_noise", "target_noise", "target_noise_clip"]:
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
-        if self.noise not in ("gaussian", "ou"):
-            raise ValueError(f"noise must be 'gaussian' or 'ou', got {self.noise!r}")
-        if self.chunk_steps % self.num_envs:
-            raise ValueError(f"chunk_steps ({self.chunk_steps}) must be a multiple of num_envs ({self.num_envs})")
+        check_fields(
+            self,
+            positive=["num_envs", "total_steps", "chunk_steps", "batch_size", "buffer_size", "actor_lr",
+                      "critic_lr", "updates_per_step", "policy_delay"],
+            unit=["gamma", "tau"],
+            nonnegative=["learning_starts", "exploration_noise", "target_noise", "target_noise_clip"],
+            choices={"noise": ("gaussian", "ou")},
+        )
+        check_chunk_multiple(self)
 
 
 @struct.dataclass

@@ -25,6 +25,7 @@ import optax
 from flax import struct
 
 from hrljax.agents.common.acting import EpisodeStats, epsilon_greedy, linear_epsilon
+from hrljax.agents.common.checks import check_chunk_multiple, check_fields
 from hrljax.agents.common.replay import ReplayBuffer, replay_add, replay_init, replay_sample, transition
 from hrljax.agents.common.targets import polyak
 from hrljax.agents.common.trainer import Trainer
@@ -79,24 +80,19 @@ class DQNConfig:
     net values it. False gives CleanRL's ``max_a Q_target(s', a)``."""
 
     def __post_init__(self):
-        positive = ["num_envs", "total_steps", "chunk_steps", "batch_size", "buffer_size", "lr",
-                    "updates_per_step", "target_update_every"]
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ["gamma", "epsilon_start", "epsilon_end", "exploration_fraction"]:
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
+        check_fields(
+            self,
+            positive=["num_envs", "total_steps", "chunk_steps", "batch_size", "buffer_size", "lr",
+                      "updates_per_step", "target_update_every"],
+            unit=["gamma", "epsilon_start", "epsilon_end", "exploration_fraction"],
+            nonnegative=["learning_starts"],
+            choices={"loss": ("mse", "huber")},
+        )
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"tau must be in (0, 1], got {self.tau!r}")
-        if self.learning_starts < 0:
-            raise ValueError(f"learning_starts must be >= 0, got {self.learning_starts!r}")
         if any(int(w) < 1 for w in self.hidden):
             raise ValueError(f"hidden widths must be >= 1, got {self.hidden!r}")
-        if self.loss not in ("mse", "huber"):
-            raise ValueError(f"loss must be 'mse' or 'huber', got {self.loss!r}")
-        if self.chunk_steps % self.num_envs:
-            raise ValueError(f"chunk_steps ({self.chunk_steps}) must be a multiple of num_envs ({self.num_envs})")
+        check_chunk_multiple(self)
         if self.buffer_size < self.num_envs:
             raise ValueError(f"buffer_size ({self.buffer_size}) must be >= num_envs ({self.num_envs})")
 

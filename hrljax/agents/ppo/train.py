@@ -28,6 +28,7 @@ import optax
 from flax import struct
 
 from hrljax.agents.common.acting import EpisodeStats, to_env_action
+from hrljax.agents.common.checks import check_fields
 from hrljax.agents.common.gae import gae
 from hrljax.agents.common.normalise import RunningStats, stats_init, stats_update
 from hrljax.agents.common.replay import transition
@@ -89,17 +90,13 @@ class PPOConfig:
     """Normalise observations with running statistics (CleanRL's ``NormalizeObservation``)."""
 
     def __post_init__(self):
-        positive = ["num_envs", "num_steps", "total_steps", "chunk_steps", "lr", "adam_eps",
-                    "update_epochs", "num_minibatches", "clip_eps", "max_grad_norm"]
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ["gamma", "gae_lambda"]:
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
-        for name in ["vf_coef", "ent_coef"]:
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        check_fields(
+            self,
+            positive=["num_envs", "num_steps", "total_steps", "chunk_steps", "lr", "adam_eps",
+                      "update_epochs", "num_minibatches", "clip_eps", "max_grad_norm"],
+            unit=["gamma", "gae_lambda"],
+            nonnegative=["vf_coef", "ent_coef"],
+        )
         for name in ["actor_hidden", "critic_hidden"]:
             widths = getattr(self, name)
             if not widths or any(int(w) < 1 for w in widths):

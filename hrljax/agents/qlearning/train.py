@@ -26,6 +26,7 @@ import numpy as np
 from flax import struct
 
 from hrljax.agents.common.acting import EpisodeStats, epsilon_greedy, linear_epsilon
+from hrljax.agents.common.checks import check_chunk_multiple, check_fields
 from hrljax.agents.common.replay import transition
 from hrljax.agents.common.trainer import Trainer
 from hrljax.envs.base import Env
@@ -64,20 +65,14 @@ class QLearningConfig:
     """Initial value of every table entry (0 is optimistic for MountainCar's −1 rewards)."""
 
     def __post_init__(self):
-        for name in ["num_envs", "total_steps", "chunk_steps"]:
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        check_fields(self, positive=["num_envs", "total_steps", "chunk_steps"],
+                     unit=["gamma", "epsilon_start", "epsilon_end", "exploration_fraction"],
+                     choices={"bucket_rule": ("uniform", "round")})
         if len(self.buckets) == 0 or any(int(n) < 1 for n in self.buckets):
             raise ValueError(f"buckets must be a non-empty tuple of ints >= 1, got {self.buckets!r}")
-        if self.bucket_rule not in ("uniform", "round"):
-            raise ValueError(f"bucket_rule must be 'uniform' or 'round', got {self.bucket_rule!r}")
         if not 0.0 < self.alpha <= 1.0:
             raise ValueError(f"alpha must be in (0, 1], got {self.alpha!r}")
-        for name in ["gamma", "epsilon_start", "epsilon_end", "exploration_fraction"]:
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
-        if self.chunk_steps % self.num_envs:
-            raise ValueError(f"chunk_steps ({self.chunk_steps}) must be a multiple of num_envs ({self.num_envs})")
+        check_chunk_multiple(self)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
