@@ -12,11 +12,16 @@ every ``eval_every`` chunks and checkpoints every ``checkpoint_every`` chunks (a
 chunk, saves a checkpoint and exits 0; ``--resume RUN_DIR`` (or ``latest``) continues a run from
 its newest readable checkpoint and fails (exit 1) if none can be read.
 
-Multi-device and multi-host: with several local devices (on CPU:
-``XLA_FLAGS=--xla_force_host_platform_device_count=<cores>``) the seeds axis is sharded over
-them. For several hosts, call ``jax.distributed.initialize(coordinator, num_processes, process_id)``
-before anything else touches JAX, then run the same command on every host; each host then sees
-its own devices as local and ``jax.devices()`` lists all of them.
+Multi-device and multi-host: with several devices (on CPU:
+``XLA_FLAGS=--xla_force_host_platform_device_count=<cores>``) every agent's env batch is sharded
+over them along the batch axis (:class:`hrljax.envs.wrappers.VmapWrapper`; ``num_envs`` must be
+a multiple of the device count, else a warning says the batch stays whole) and XLA partitions
+the rest (GSPMD). Measured on 2 cores (``benchmarks/compile.json``): PPO gains from 2 host
+devices, the off-policy agents lose (their small update steps are replicated), so keep those on
+one device. For several hosts, call
+``jax.distributed.initialize(coordinator_address, num_processes, process_id)`` before anything
+else touches JAX and run the same command on every host: ``jax.devices()`` then lists every
+host's devices and the env batch is split over all of them.
 
 Exit codes: 0 done (or stopped by SIGTERM after saving), 1 a resume found no readable
 checkpoint, 2 a bad value (the message names the field, the value and what was expected).
@@ -112,6 +117,15 @@ def _run_dir(run: RunConfig) -> pathlib.Path:
     return pathlib.Path(run.resume)
 
 
+def _stable_jit(fn, state):
+    """``jax.jit(fn)`` for ``fn(state) -> (state, metrics)``; with several devices its output
+    state keeps the input's shardings, so the second chunk does not compile again for the
+    shardings GSPMD picked in the first."""
+    if len(jax.devices()) == 1:
+        return jax.jit(fn)
+    return jax.jit(fn, out_shardings=(jax.tree.map(lambda x: x.sharding, state), None))
+
+
 class _Stop:
     """Set by SIGTERM; the loop saves and exits after the chunk in flight."""
 
@@ -130,7 +144,6 @@ def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
     trainer = make_train(agent_config, env)
     keys = jax.random.split(jax.random.PRNGKey(run.seed), run.num_seeds)
     init = jax.jit(jax.vmap(trainer.init))
-    chunk = jax.jit(jax.vmap(trainer.chunk))
 
     def policy(state, obs):
         return trainer.act(state, obs)
@@ -140,6 +153,7 @@ def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
     run_dir = _run_dir(run)
     ckpt = Checkpointer(run_dir / "checkpoints", run.max_checkpoints)
     state = init(keys)
+    chunk = _stable_jit(jax.vmap(trainer.chunk), state)
     start = 0
     if run.resume is not None:
         start, state = ckpt.restore(state, log=log)

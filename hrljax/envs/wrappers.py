@@ -6,10 +6,12 @@ wrapper is itself an :class:`~hrljax.envs.base.Env` and forwards the declared sp
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from hrljax.envs.base import Bounds, Env, State
 
@@ -136,31 +138,66 @@ class AutoReset(Wrapper):
         return stepped.replace(data=data, obs=obs, info=info)
 
 
+def env_mesh() -> jax.sharding.Mesh:
+    """A 1-D mesh, axis ``"envs"``, over every device JAX sees (all hosts' after
+    ``jax.distributed.initialize``; on CPU as many as ``--xla_force_host_platform_device_count``)."""
+    return jax.sharding.Mesh(np.array(jax.devices()), ("envs",))
+
+
+def shard_batch(tree: Any, batch_size: int) -> Any:
+    """``tree`` with every leaf whose leading axis is ``batch_size`` constrained to be split
+    over :func:`env_mesh` along that axis; a no-op on one device or when the devices do not
+    divide ``batch_size``. Under ``jit`` XLA then partitions the env computation (GSPMD)."""
+    mesh = env_mesh()
+    n = mesh.devices.size
+    if n == 1 or batch_size % n:
+        return tree
+    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("envs"))
+
+    def constrain(x):
+        if jnp.ndim(x) >= 1 and x.shape[0] == batch_size:
+            return jax.lax.with_sharding_constraint(x, sharding)
+        return x
+
+    return jax.tree.map(constrain, tree)
+
+
 class VmapWrapper(Wrapper):
-    """Runs ``batch_size`` envs side by side with ``jax.vmap``.
+    """Runs ``batch_size`` envs side by side with ``jax.vmap``, the batch sharded over devices.
 
     ``reset(key, params)`` takes one key (split into ``batch_size``) or a batch of keys
     ``[batch_size, 2]``-shaped; ``params`` are shared (unbatched) unless ``batched_params`` is
     set, in which case every leaf has a leading ``[batch_size]`` axis. ``step`` takes
-    ``action`` float32 [batch_size, action_size].
+    ``action`` float32 [batch_size, action_size]. With several devices whose number divides
+    ``batch_size`` (and ``shard`` on), the state is split over them along the batch axis
+    (:func:`shard_batch`), so every agent's env batch runs on all local devices; with a batch
+    the devices do not divide, a warning says so once and the batch is not split.
     """
 
-    def __init__(self, env: Env, batch_size: int, batched_params: bool = False):
+    def __init__(self, env: Env, batch_size: int, batched_params: bool = False, shard: bool = True):
         super().__init__(env)
         if int(batch_size) < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size!r}")
         self.batch_size = int(batch_size)
         self.batched_params = batched_params
+        self.shard = shard
+        devices = len(jax.devices())
+        if shard and devices > 1 and self.batch_size % devices:
+            warnings.warn(f"VmapWrapper: batch_size={self.batch_size} is not a multiple of the {devices} "
+                          "devices, so the env batch is not sharded", stacklevel=2)
+
+    def _shard(self, state: State) -> State:
+        return shard_batch(state, self.batch_size) if self.shard else state
 
     def reset(self, key: jax.Array, params: Any = None) -> State:
         typed = jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key)
         single = key.ndim == (0 if typed else 1)
         keys = jax.random.split(key, self.batch_size) if single else key
         params = self.env.default_params() if params is None else params
-        return jax.vmap(self.env.reset, in_axes=(0, 0 if self.batched_params else None))(keys, params)
+        return self._shard(jax.vmap(self.env.reset, in_axes=(0, 0 if self.batched_params else None))(keys, params))
 
     def step(self, state: State, action: jax.Array) -> State:
-        return jax.vmap(self.env.step)(state, action)
+        return self._shard(jax.vmap(self.env.step)(self._shard(state), action))
 
 
 def wrap(env: Env, episode_length: int | None = None, auto_reset: bool = True,

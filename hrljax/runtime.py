@@ -1,0 +1,53 @@
+"""Process-wide XLA settings, applied when ``hrljax`` is imported (before JAX starts its backend).
+
+One setting, measured on 2 CPU cores with the pinned stack (``experiments/compile_times.py``,
+``benchmarks/compile.json``): XLA's ``while-loop-invariant-code-motion`` pass is disabled. An MJX
+env step closes over ~200 model and data arrays; that pass hoists work on them out of every
+enclosing loop, which multiplies the loop-carried tuple (64 → 341 elements in PPO's update loop)
+and the quadratic ``WhileLoopSimplifier`` that follows then dominated compilation: PPO on
+PointMaze (256 envs × 32 steps, 4 epochs) compiled in ~300 s, and TD3 in ~30 s. Without the pass
+they compile in ~12 s and ~10 s, and run as fast or faster (the hoisted values were cheap to
+recompute but costly to carry).
+
+The flag is appended to ``XLA_FLAGS`` (merged with any ``--xla_disable_hlo_passes`` already
+there). Set ``HRLJAX_XLA_DEFAULTS=0`` to leave ``XLA_FLAGS`` untouched. Importing ``hrljax``
+after JAX has already started its backend cannot change the flags; :func:`configure` then warns.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import warnings
+
+DISABLED_PASSES = ("while-loop-invariant-code-motion",)
+"""XLA HLO passes turned off (see the module docstring for why)."""
+
+
+def merged_flags(flags: str, disabled: tuple[str, ...] = DISABLED_PASSES) -> str:
+    """``flags`` (an ``XLA_FLAGS`` string) with ``disabled`` added to ``--xla_disable_hlo_passes``."""
+    match = re.search(r"--xla_disable_hlo_passes=(\S*)", flags)
+    present = [p for p in match.group(1).split(",") if p] if match else []
+    wanted = present + [p for p in disabled if p not in present]
+    option = "--xla_disable_hlo_passes=" + ",".join(wanted)
+    if match:
+        return flags[:match.start()] + option + flags[match.end():]
+    return f"{flags} {option}".strip()
+
+
+def configure() -> None:
+    """Applies the settings of this module to ``os.environ["XLA_FLAGS"]`` (idempotent)."""
+    if os.environ.get("HRLJAX_XLA_DEFAULTS", "1") == "0":
+        return
+    flags = os.environ.get("XLA_FLAGS", "")
+    new = merged_flags(flags)
+    if new == flags:
+        return
+    from jax._src import xla_bridge  # private, but the only way to know whether flags still apply
+
+    if xla_bridge.backends_are_initialized():
+        warnings.warn("hrljax was imported after JAX started its backend, so XLA_FLAGS cannot take "
+                      f"--xla_disable_hlo_passes={','.join(DISABLED_PASSES)}; MJX programs will compile "
+                      "several times slower. Import hrljax first.", stacklevel=3)
+        return
+    os.environ["XLA_FLAGS"] = new
