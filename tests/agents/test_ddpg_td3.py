@@ -30,7 +30,7 @@ def _trained(algo: str, probe: str, seed: int = 0):
 
 def _q(trainer, state, obs, action):
     """Critic 0's value at normalised ``action``."""
-    return trainer.networks.critic.apply(state.critic, jnp.asarray(obs), jnp.asarray(action))[0]
+    return trainer.networks.critic.apply(state.learner.critic, jnp.asarray(obs), jnp.asarray(action))[0]
 
 
 @pytest.mark.parametrize("algo", sorted(CONFIGS))
@@ -68,7 +68,7 @@ def test_same_seed_same_parameters_other_seed_different():
     env = hrljax.make("probe_constant")
     trainer = make_train(CONFIGS["td3"], env)
     train = jax.jit(trainer.train)
-    a, b, c = (train(jax.random.PRNGKey(s))[0].actor for s in (0, 0, 1))
+    a, b, c = (train(jax.random.PRNGKey(s))[0].learner.actor for s in (0, 0, 1))
     for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     assert any(not np.array_equal(np.asarray(x), np.asarray(z)) for x, z in zip(jax.tree.leaves(a), jax.tree.leaves(c)))
@@ -80,7 +80,7 @@ def test_seeds_vmap_like_separate_runs():
     keys = jax.random.split(jax.random.PRNGKey(5), 2)
     both, _ = jax.jit(jax.vmap(trainer.train))(keys)
     one, _ = jax.jit(trainer.train)(keys[1])
-    for x, y in zip(jax.tree.leaves(both.critic), jax.tree.leaves(one.critic)):
+    for x, y in zip(jax.tree.leaves(both.learner.critic), jax.tree.leaves(one.learner.critic)):
         # Batched matmuls round differently; 3,000 Adam steps amplify that to ~3e-4. A seed mix-up
         # would differ by the weights' own scale (~0.1).
         np.testing.assert_allclose(np.asarray(x[1]), np.asarray(y), rtol=1e-2, atol=2e-3)

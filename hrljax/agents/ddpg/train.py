@@ -16,17 +16,14 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
-import optax
 from flax import struct
 
 from hrljax.agents.common.acting import EpisodeStats, to_env_action
 from hrljax.agents.common.checks import check_chunk_multiple, check_fields
 from hrljax.agents.common.noise import OUState, gaussian_noise, ou_init, ou_reset, ou_step
 from hrljax.agents.common.replay import ReplayBuffer, replay_add, replay_init, replay_sample, transition
-from hrljax.agents.common.targets import polyak
 from hrljax.agents.common.trainer import Trainer
-from hrljax.agents.ddpg import losses
-from hrljax.agents.ddpg.networks import init_params, make_networks
+from hrljax.agents.ddpg.learner import LearnerState, make_learner
 from hrljax.envs.base import Env
 from hrljax.envs.wrappers import wrap
 
@@ -90,18 +87,8 @@ class DDPGConfig:
 class OffPolicyState:
     """Everything a DDPG/TD3 run holds; checkpointing this pytree resumes the run exactly."""
 
-    actor: Any
-    """Actor parameters."""
-    critic: Any
-    """Critic parameters (leading critic axis inside the twin module)."""
-    actor_target: Any
-    """Target actor parameters."""
-    critic_target: Any
-    """Target critic parameters."""
-    actor_opt: Any
-    """Adam state of the actor."""
-    critic_opt: Any
-    """Adam state of the critic."""
+    learner: LearnerState
+    """Actor, critic, their targets and optimiser states (:mod:`hrljax.agents.ddpg.learner`)."""
     buffer: ReplayBuffer
     """On-device replay buffer."""
     env_state: Any
@@ -114,8 +101,11 @@ class OffPolicyState:
     """The run's PRNG key (split every step; never reused)."""
     steps: jax.Array
     """int32 [] env steps taken so far (summed over envs)."""
-    updates: jax.Array
-    """int32 [] critic updates so far."""
+
+    @property
+    def updates(self) -> jax.Array:
+        """int32 [] critic updates so far."""
+        return self.learner.updates
 
 
 def make_train(config: DDPGConfig, env: Env) -> Trainer:
@@ -124,26 +114,22 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
         raise ValueError(f"DDPG/TD3 need continuous actions; env {env.name!r} has discrete actions")
     stack = wrap(env, batch_size=config.num_envs)
     obs_dim, act_dim = env.observation_size, env.action_size
-    nets = make_networks(act_dim, config.actor_hidden, config.critic_hidden, config.twin_critics)
-    actor_tx, critic_tx = optax.adam(config.actor_lr), optax.adam(config.critic_lr)
+    learner = make_learner(config, obs_dim, act_dim)
 
     def init(key: jax.Array) -> OffPolicyState:
         k_net, k_env, key = jax.random.split(key, 3)
-        actor, critic = init_params(nets, k_net, obs_dim, act_dim)
         env_state = stack.reset(k_env)
         one = jax.tree.map(lambda x: x[0], transition(env_state, jnp.zeros((config.num_envs, act_dim)), env_state))
         return OffPolicyState(
-            actor=actor, critic=critic, actor_target=actor, critic_target=critic,
-            actor_opt=actor_tx.init(actor), critic_opt=critic_tx.init(critic),
-            buffer=replay_init(one, config.buffer_size), env_state=env_state,
+            learner=learner.init(k_net), buffer=replay_init(one, config.buffer_size), env_state=env_state,
             noise=ou_init((config.num_envs, act_dim)), episodes=EpisodeStats.create(config.num_envs),
-            key=key, steps=jnp.zeros((), jnp.int32), updates=jnp.zeros((), jnp.int32),
+            key=key, steps=jnp.zeros((), jnp.int32),
         )
 
     def explore(ts: OffPolicyState, key: jax.Array):
         """Normalised exploratory actions [num_envs, act_dim] and the new OU state."""
         k_rand, k_noise = jax.random.split(key)
-        greedy = nets.actor.apply(ts.actor, ts.env_state.obs)
+        greedy = learner.act(ts.learner, ts.env_state.obs)
         if config.noise == "ou":
             noise_state, noise = ou_step(ts.noise, k_noise, sigma=config.exploration_noise)
         else:
@@ -154,27 +140,10 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
         return action, noise_state
 
     def update(ts: OffPolicyState, key: jax.Array):
-        """One critic update, and an actor + target update every ``policy_delay`` critic updates."""
+        """One learner update (critic; actor and targets every ``policy_delay``) on a replay batch."""
         k_batch, k_target = jax.random.split(key)
-        batch = replay_sample(ts.buffer, k_batch, config.batch_size)
-        (c_loss, q), grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
-            ts.critic, ts.actor_target, ts.critic_target, batch, k_target, nets, config.gamma,
-            config.target_noise, config.target_noise_clip)
-        c_updates, critic_opt = critic_tx.update(grads, ts.critic_opt, ts.critic)
-        critic = optax.apply_updates(ts.critic, c_updates)
-        ts = ts.replace(critic=critic, critic_opt=critic_opt, updates=ts.updates + 1)
-
-        def actor_step(ts):
-            a_loss, a_grads = jax.value_and_grad(losses.actor_loss)(ts.actor, ts.critic, batch, nets)
-            a_updates, actor_opt = actor_tx.update(a_grads, ts.actor_opt, ts.actor)
-            actor = optax.apply_updates(ts.actor, a_updates)
-            return ts.replace(actor=actor, actor_opt=actor_opt,
-                              actor_target=polyak(ts.actor_target, actor, config.tau),
-                              critic_target=polyak(ts.critic_target, ts.critic, config.tau)), a_loss
-
-        ts, a_loss = jax.lax.cond(ts.updates % config.policy_delay == 0, actor_step,
-                                  lambda ts: (ts, jnp.float32(jnp.nan)), ts)
-        return ts, {"critic_loss": c_loss, "actor_loss": a_loss, "q": q}
+        ls, logs = learner.update(ts.learner, replay_sample(ts.buffer, k_batch, config.batch_size), k_target)
+        return ts.replace(learner=ls), logs
 
     def env_step(ts: OffPolicyState, _):
         key, k_act, k_update = jax.random.split(ts.key, 3)
@@ -208,6 +177,6 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
         return ts, metrics
 
     def act(ts: OffPolicyState, obs: jax.Array) -> jax.Array:
-        return to_env_action(env, nets.actor.apply(ts.actor, obs))
+        return to_env_action(env, learner.act(ts.learner, obs))
 
-    return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=nets)
+    return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=learner.networks)
