@@ -148,7 +148,12 @@ def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
     def policy(state, obs):
         return trainer.act(state, obs)
 
-    evaluate_all = jax.jit(jax.vmap(lambda s, k: evaluate(env, policy, s, k, run.eval_episodes).returns.mean()))
+    def eval_returns(state, key):
+        if trainer.evaluate is not None:
+            return trainer.evaluate(state, key, run.eval_episodes).mean()
+        return evaluate(env, policy, state, key, run.eval_episodes).returns.mean()
+
+    evaluate_all = jax.jit(jax.vmap(eval_returns))
 
     run_dir = _run_dir(run)
     ckpt = Checkpointer(run_dir / "checkpoints", run.max_checkpoints)

@@ -13,6 +13,12 @@ _ALGOS: dict[str, tuple[str, str]] = {
     "ppo": ("hrljax.agents.ppo", "PPOConfig"),
     "dqn": ("hrljax.agents.dqn", "DQNConfig"),
     "qlearning": ("hrljax.agents.qlearning", "QLearningConfig"),
+    "hiro": ("hrljax.agents.hrl", "HIROConfig"),
+    "hiro_dqn": ("hrljax.agents.hrl", "HIRODQNConfig"),
+    "hiro_frozen": ("hrljax.agents.hrl", "HIROFrozenConfig"),
+    "hiro_random": ("hrljax.agents.hrl", "HIRORandomConfig"),
+    "hiro_pheromone": ("hrljax.agents.hrl", "HIROPheromoneConfig"),
+    "hiro_blend": ("hrljax.agents.hrl", "HIROBlendConfig"),
 }
 
 

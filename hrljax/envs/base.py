@@ -85,6 +85,34 @@ class Bounds:
         return jnp.all((x >= self.low - atol) & (x <= self.high + atol), axis=-1)
 
 
+@dataclasses.dataclass(frozen=True)
+class Hierarchy:
+    """What each level of a hierarchy sees of an env, declared by the env (``Env.hierarchy``).
+
+    A goal-setting manager emits relative goals ``g`` over ``goal_dims`` of the observation
+    (the worker aims for ``obs[goal_dims] + g``), each inside ``goal_bounds``.
+    """
+
+    goal_dims: tuple[int, ...]
+    """Observation indices the goals live on (e.g. ``(0, 1)``: x, y of a Point env)."""
+    goal_bounds: Bounds
+    """Range of a goal per goal dimension [observation units]."""
+    manager_obs: tuple[int, ...] | None = None
+    """Observation indices the manager sees (None: all)."""
+    worker_obs: tuple[int, ...] | None = None
+    """Observation indices the worker sees, before the goal is appended (None: all)."""
+
+    def __post_init__(self):
+        if len(self.goal_dims) != self.goal_bounds.size:
+            raise ValueError(f"Hierarchy: {len(self.goal_dims)} goal_dims but goal_bounds of size "
+                             f"{self.goal_bounds.size}")
+
+    @property
+    def goal_size(self) -> int:
+        """Number of goal dimensions."""
+        return len(self.goal_dims)
+
+
 class Env(abc.ABC):
     """Abstract environment: constants on the object, everything that changes in :class:`State`."""
 
@@ -132,6 +160,11 @@ class Env(abc.ABC):
     @abc.abstractmethod
     def step(self, state: State, action: jax.Array) -> State:
         """Advances one control step; ``action`` float32 [action_size] (or int32 [] if discrete)."""
+
+    @property
+    def hierarchy(self) -> Hierarchy | None:
+        """The levels' views and goal space for hierarchical agents (None: not declared)."""
+        return None
 
     @property
     def unwrapped(self) -> Env:

@@ -52,6 +52,11 @@ class Wrapper(Env):
         return self.env.default_params()
 
     @property
+    def hierarchy(self):
+        """Forwarded."""
+        return self.env.hierarchy
+
+    @property
     def unwrapped(self) -> Env:
         """The innermost env."""
         return self.env.unwrapped

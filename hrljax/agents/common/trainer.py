@@ -31,3 +31,7 @@ class Trainer(NamedTuple):
     """Chunks in the full run (``ceil(total_steps / chunk_steps)``)."""
     networks: Any = None
     """The agent's flax modules, for inspection and tests."""
+    evaluate: Callable[[Any, jax.Array, int], jax.Array] | None = None
+    """``evaluate(state, key, num_episodes) -> returns float32 [num_episodes]`` for agents whose
+    policy is not a function of the observation alone (hierarchies); None: evaluate ``act``
+    with :func:`hrljax.agents.common.acting.evaluate`."""

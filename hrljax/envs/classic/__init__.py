@@ -1,9 +1,11 @@
 """Pure-JAX classic environments: MountainCar (SPEC §7) and the RL debugging probes.
 
 Registers ``mountain_car``, ``mountain_car_continuous``, ``probe_constant``,
-``probe_obs_reward``, ``probe_two_step`` and ``probe_action_reward`` (all ``mjx=False``).
+``probe_obs_reward``, ``probe_two_step``, ``probe_action_reward`` and the hierarchy probe
+``probe_goal`` (all ``mjx=False``).
 """
 
+from hrljax.envs.classic.goal_probe import GoalProbe, GoalProbeConfig, GoalProbeParams
 from hrljax.envs.classic.mountain_car import (
     CONTINUOUS_CONFIG,
     MountainCarConfig,
@@ -30,9 +32,11 @@ register("mountain_car", MountainCarEnv, MountainCarConfig(), mjx=False)
 register("mountain_car_continuous", MountainCarContinuousEnv, CONTINUOUS_CONFIG, mjx=False)
 for _name, _cls in PROBES.items():
     register(_name, _cls, ProbeConfig(), mjx=False)
+register("probe_goal", GoalProbe, GoalProbeConfig(), mjx=False)
 
 __all__ = [
-    "CONTINUOUS_CONFIG", "PROBES", "ActionRewardProbe", "ConstantProbe", "MountainCarConfig",
+    "CONTINUOUS_CONFIG", "PROBES", "ActionRewardProbe", "ConstantProbe", "GoalProbe", "GoalProbeConfig",
+    "GoalProbeParams", "MountainCarConfig",
     "MountainCarContinuousEnv", "MountainCarData", "MountainCarEnv", "MountainCarParams",
     "ObsRewardProbe", "ProbeConfig", "ProbeData", "ProbeEnv", "ProbeParams", "TwoStepProbe",
     "discrete_index",

@@ -32,6 +32,10 @@ class Layout:
     """Lower bounds of the observation's ``(x − x0, y − y0)`` [m] (SPEC §1; attacks scale by them)."""
     obs_xy_high: tuple[float, float]
     """Upper bounds of the observation's ``(x − x0, y − y0)`` [m]."""
+    goal_max: tuple[float, float] = (2.5, 2.5)
+    """HIRO goal half-range ``max`` [m]: goal = tanh(·)·max + offset (SPEC §2, dissertation)."""
+    goal_offset: tuple[float, float] = (1.0, 1.0)
+    """HIRO goal centre ``offset`` [m] (SPEC §2)."""
     block_axes: str = ""
     """Which slide axes the movable block has: ``"xy"`` (PointPush), ``"y"`` (PointFall), ``""``."""
     chasm: tuple[int, int] | None = None
@@ -85,6 +89,8 @@ POINT_MAZE = Layout(
     start=(1.5, 1.5, 0.0),
     obs_xy_low=(-1.5, -1.5),
     obs_xy_high=(3.5, 3.5),
+    goal_max=(2.5, 2.5),
+    goal_offset=(1.0, 1.0),
 )
 """U-shaped corridor: right, up, left (SPEC §1)."""
 
@@ -94,6 +100,8 @@ POINT_PUSH = Layout(
     start=(2.5, 1.5, math.pi / 2),
     obs_xy_low=(-2.5, -1.5),
     obs_xy_high=(2.5, 3.5),
+    goal_max=(2.5, 2.5),
+    goal_offset=(0.0, 1.0),
     block_axes="xy",
 )
 """The block sits right below the goal and must be pushed sideways first (SPEC §1)."""
@@ -104,6 +112,8 @@ POINT_FALL = Layout(
     start=(1.5, 1.5, math.pi / 2),
     obs_xy_low=(-1.5, -1.5),
     obs_xy_high=(2.5, 4.5),
+    goal_max=(2.0, 3.0),
+    goal_offset=(0.5, 1.5),
     block_axes="y",
     chasm=(2, 3),
 )

@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 from flax import struct
 
-from hrljax.envs.base import Bounds, State
+from hrljax.envs.base import Bounds, Hierarchy, State
 from hrljax.envs.mjx_env import MjxEnv
 from hrljax.envs.point.layouts import Layout
 
@@ -127,6 +127,15 @@ class PointEnv(MjxEnv):
     def action_bounds(self) -> Bounds:
         """``(a₀, a₁) ∈ [−1, 1]²``: step length as a fraction of 1/s, turn as a fraction of π/4."""
         return Bounds(low=[-1.0, -1.0], high=[1.0, 1.0])
+
+    @property
+    def hierarchy(self) -> Hierarchy:
+        """HIRO's view (SPEC §2): goals on (x − x0, y − y0) within ``offset ± max`` of the layout;
+        both levels see the whole observation."""
+        lay = self.layout
+        low = [o - m for o, m in zip(lay.goal_offset, lay.goal_max)]
+        high = [o + m for o, m in zip(lay.goal_offset, lay.goal_max)]
+        return Hierarchy(goal_dims=(0, 1), goal_bounds=Bounds(low=low, high=high))
 
     @property
     def episode_length(self) -> int:

@@ -1,0 +1,536 @@
+"""HIRO (Nachum et al. 2018) and the dissertation's manager variants, trained end to end under ``jit``.
+
+A goal-setting hierarchy on :mod:`hrljax.agents.hrl.rollout`: a TD3 worker follows relative
+goals on the env's declared goal dimensions (``Env.hierarchy``), rewarded
+``−‖s + g − s'‖`` (:mod:`.goals`), and one of these managers sets a goal every ``c`` steps:
+
+==================  ======================================================================
+``manager``         what sets the goals (SPEC §2, §3)
+==================  ======================================================================
+``"td3"``           HIRO's TD3 manager on the env reward, with off-policy goal relabelling
+``"dqn"``           a double DQN over the 11 × 11 vertices of a grid on the goal space
+``"random"``        uniform goals in the goal space (deterministic, nothing learned)
+``"pheromone"``     the weighted successor states of the 5 best episodes (:mod:`.pheromone`)
+``"blend"``         pheromone mixed with uniform goals, the uniform share decaying 1 → 0
+==================  ======================================================================
+
+``freeze_worker_at`` (``hiro_frozen``) stops the worker's updates for good once its
+100-episode average env return exceeds the threshold; ``worker_pretrain_steps`` keeps the
+manager frozen while the worker learns first. Both replay buffers live on the device; the
+whole state (both levels, buffers, env, keys) is one pytree, checkpointed as a unit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import struct
+
+from hrljax.agents.common.acting import EpisodeStats, epsilon_greedy, linear_epsilon, to_env_action
+from hrljax.agents.common.checks import check_fields
+from hrljax.agents.common.noise import gaussian_noise
+from hrljax.agents.common.replay import ReplayBuffer, Transition, replay_add, replay_init, replay_sample
+from hrljax.agents.common.targets import polyak
+from hrljax.agents.common.trainer import Trainer
+from hrljax.agents.ddpg.learner import LearnerState, make_learner
+from hrljax.agents.dqn import losses as dqn_losses
+from hrljax.agents.dqn.networks import init_params as dqn_init_params
+from hrljax.agents.dqn.networks import make_networks as dqn_networks
+from hrljax.agents.hrl.goals import from_goal, goal_transition, intrinsic_reward, relabel, to_goal
+from hrljax.agents.hrl.protocol import Manager, Segment, WorkerView, no_learning
+from hrljax.agents.hrl.rollout import HierarchyState, Worker, WorkerStep, make_evaluate, make_segment
+from hrljax.envs.base import Env, Hierarchy
+from hrljax.envs.wrappers import wrap
+
+MANAGERS = ("td3", "dqn", "random", "pheromone", "blend")
+"""Valid values of ``HIROConfig.manager``."""
+
+
+@dataclasses.dataclass(frozen=True)
+class HIROConfig:
+    """HIRO hyperparameters. Defaults: the dissertation's Point settings (seed 001, SPEC §2:
+    2×128 hidden, Adam 1e-4, batch 64, buffers 100k, γ 0.99, τ 0.005, target noise 0.2 clipped
+    0.5, policy delay 2, c = 10, raw manager reward) where it gives them; HIRO's original code
+    for the rest (twin critics, Gaussian exploration σ 0.1 for Point, 10 relabelling candidates).
+    Both levels use the same learner settings."""
+
+    manager: str = "td3"
+    """Who sets goals: one of ``MANAGERS`` (module docstring)."""
+    num_envs: int = 16
+    """Environments stepped in parallel."""
+    total_steps: int = 1_000_000
+    """Env steps to train for, summed over the parallel envs."""
+    chunk_steps: int = 8_000
+    """Env steps per compiled chunk; a multiple of ``num_envs * segment_steps``."""
+    segment_steps: int = 10
+    """c: env steps per manager decision (HIRO and the dissertation: 10)."""
+    learning_starts: int = 10_000
+    """Env steps of uniform random worker actions and goals before either level updates (the
+    dissertation warms up for 100–200 episodes; 10k steps is 20 PointMaze episodes)."""
+    worker_pretrain_steps: int = 0
+    """Env steps, after ``learning_starts``, in which only the worker learns (manager frozen)."""
+    freeze_worker_at: float | None = None
+    """Freeze the worker once its 100-episode average env return exceeds this (SPEC §3: 70)."""
+    manager_reward_scale: float = 1.0
+    """Factor on the summed env reward of a segment (the dissertation: 1; HIRO's code: 0.1)."""
+    correction: bool = True
+    """HIRO's off-policy correction of sampled manager goals (TD3 manager only)."""
+    correction_samples: int = 8
+    """Gaussian candidates besides the stored goal and the achieved delta (SPEC §2: 8)."""
+    batch_size: int = 64
+    """Transitions per gradient update, both levels."""
+    buffer_size: int = 100_000
+    """Replay capacity of each level [transitions]."""
+    gamma: float = 0.99
+    """Discount of both levels."""
+    tau: float = 0.005
+    """Polyak rate of the target networks."""
+    actor_lr: float = 1e-4
+    """Adam learning rate of the actors."""
+    critic_lr: float = 1e-4
+    """Adam learning rate of the critics."""
+    actor_hidden: tuple[int, ...] = (128, 128)
+    """Actor hidden widths."""
+    critic_hidden: tuple[int, ...] = (128, 128)
+    """Critic hidden widths."""
+    twin_critics: bool = True
+    """TD3's clipped double Q (both levels)."""
+    policy_delay: int = 2
+    """Critic updates per actor update."""
+    target_noise: float = 0.2
+    """TD3 target smoothing noise std."""
+    target_noise_clip: float = 0.5
+    """Clip of the target smoothing noise."""
+    exploration_noise: float = 0.1
+    """Gaussian exploration std in normalised units, worker actions and TD3 goals."""
+    updates_per_step: int = 1
+    """Worker updates per vectorised env step (the manager updates once per segment)."""
+    dqn_grid: int = 11
+    """DQN manager: goal vertices per goal dimension (SPEC §3: 11 × 11 = 121)."""
+    dqn_epsilon_steps: int = 100_000
+    """DQN manager: env steps over which ε decays 1 → 0.05."""
+    dqn_target_every: int = 100
+    """DQN manager: updates between hard target copies."""
+    pheromone_top_k: int = 5
+    """Pheromone manager: best episodes kept (SPEC §3: 5)."""
+    blend_decay_steps: int = 200_000
+    """Blend manager: env steps over which the uniform share ε decays 1 → 0."""
+
+    def __post_init__(self):
+        check_fields(
+            self,
+            positive=["num_envs", "total_steps", "chunk_steps", "segment_steps", "batch_size", "buffer_size",
+                      "actor_lr", "critic_lr", "policy_delay", "updates_per_step", "dqn_grid",
+                      "dqn_epsilon_steps", "dqn_target_every", "pheromone_top_k", "blend_decay_steps"],
+            unit=["gamma", "tau"],
+            nonnegative=["learning_starts", "worker_pretrain_steps", "exploration_noise", "target_noise",
+                         "target_noise_clip", "correction_samples"],
+            choices={"manager": MANAGERS},
+        )
+        per_chunk = self.num_envs * self.segment_steps
+        if self.chunk_steps % per_chunk:
+            raise ValueError(f"chunk_steps ({self.chunk_steps}) must be a multiple of num_envs * segment_steps "
+                             f"({per_chunk})")
+        if self.dqn_grid < 2:
+            raise ValueError(f"dqn_grid={self.dqn_grid!r}: expected an integer >= 2")
+
+
+@dataclasses.dataclass(frozen=True)
+class HIRODQNConfig(HIROConfig):
+    """``hiro_dqn``: the DQN manager over 121 grid-vertex goals (seed 001 §3.6)."""
+
+    manager: str = "dqn"
+    """Who sets goals (see :class:`HIROConfig`)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class HIROFrozenConfig(HIROConfig):
+    """``hiro_frozen``: HIRO whose worker freezes at a 100-episode average above 70 (SPEC §3)."""
+
+    freeze_worker_at: float | None = 70.0
+    """Freeze the worker once its 100-episode average env return exceeds this."""
+
+
+@dataclasses.dataclass(frozen=True)
+class HIRORandomConfig(HIROConfig):
+    """``hiro_random``: a uniform random goal every c steps (SPEC §3)."""
+
+    manager: str = "random"
+    """Who sets goals (see :class:`HIROConfig`)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class HIROPheromoneConfig(HIROConfig):
+    """``hiro_pheromone``: the pheromone manager (SPEC §3)."""
+
+    manager: str = "pheromone"
+    """Who sets goals (see :class:`HIROConfig`)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class HIROBlendConfig(HIROConfig):
+    """``hiro_blend``: pheromone blended with uniform goals, ε decaying (seed 001 eq. 5.1)."""
+
+    manager: str = "blend"
+    """Who sets goals (see :class:`HIROConfig`)."""
+
+
+# -- views -----------------------------------------------------------------------------------------
+
+
+def _view(obs: jax.Array, index: tuple[int, ...] | None) -> jax.Array:
+    return obs if index is None else obs[..., np.asarray(index)]
+
+
+def _uniform_goal(key: jax.Array, batch: int, hier: Hierarchy) -> jax.Array:
+    b = hier.goal_bounds
+    return jax.random.uniform(key, (batch, hier.goal_size), minval=b.low, maxval=b.high)
+
+
+# -- the worker ------------------------------------------------------------------------------------
+
+
+@struct.dataclass
+class HIROWorkerState:
+    """The worker level: its TD3 learner, replay, and the frozen-worker bookkeeping."""
+
+    learner: LearnerState
+    """Actor–critic of the worker (input: worker view of the obs ⊕ goal)."""
+    buffer: ReplayBuffer
+    """Worker transitions with intrinsic rewards."""
+    episode_return: jax.Array
+    """float32 [num_envs] — env return of the episode in progress."""
+    recent: jax.Array
+    """float32 [100] — env returns of the last 100 finished episodes (a ring)."""
+    recent_count: jax.Array
+    """int32 [] — finished episodes written into ``recent`` so far."""
+    frozen: jax.Array
+    """float32 [] — 1 once the worker is frozen (it then never updates again)."""
+
+
+def make_hiro_worker(config: HIROConfig, env: Env, hier: Hierarchy) -> Worker:
+    """HIRO's goal-following TD3 worker."""
+    obs_dim = _view(jnp.zeros(env.observation_size), hier.worker_obs).shape[-1]
+    act_dim = env.action_size
+    learner = make_learner(config, obs_dim + hier.goal_size, act_dim)
+    dims = hier.goal_dims
+    B = config.num_envs
+
+    def inputs(obs, goal):
+        return jnp.concatenate([_view(obs, hier.worker_obs), goal], axis=-1)
+
+    def init(key):
+        one = Transition(obs=jnp.zeros(obs_dim + hier.goal_size), action=jnp.zeros(act_dim), reward=jnp.zeros(()),
+                         terminal=jnp.zeros(()), next_obs=jnp.zeros(obs_dim + hier.goal_size))
+        return HIROWorkerState(learner=learner.init(key), buffer=replay_init(one, config.buffer_size),
+                               episode_return=jnp.zeros(B), recent=jnp.zeros(100),
+                               recent_count=jnp.zeros((), jnp.int32), frozen=jnp.zeros(()))
+
+    def act(ws, obs, goal):
+        return learner.act(ws.learner, inputs(obs, goal))
+
+    def explore(ws, obs, goal, key, steps):
+        k_rand, k_noise = jax.random.split(key)
+        greedy = act(ws, obs, goal)
+        noisy = jnp.clip(greedy + gaussian_noise(k_noise, greedy.shape, config.exploration_noise), -1.0, 1.0)
+        uniform = jax.random.uniform(k_rand, greedy.shape, minval=-1.0, maxval=1.0)
+        return jnp.where(steps < config.learning_starts, uniform, noisy)
+
+    def track(ws, step: WorkerStep):
+        """The 100-episode ring of env returns and the freeze decision."""
+        ret = ws.episode_return + step.reward
+        ended = step.done > 0
+        slot = (ws.recent_count + jnp.cumsum(ended) - 1) % 100
+        recent = ws.recent.at[jnp.where(ended, slot, 100)].set(ret, mode="drop")
+        count = ws.recent_count + jnp.sum(ended).astype(jnp.int32)
+        frozen = ws.frozen
+        if config.freeze_worker_at is not None:
+            full = count >= 100
+            frozen = jnp.maximum(frozen, (full & (jnp.mean(recent) > config.freeze_worker_at)).astype(jnp.float32))
+        return ws.replace(episode_return=jnp.where(ended, 0.0, ret), recent=recent, recent_count=count,
+                          frozen=frozen)
+
+    def learn(ws, step: WorkerStep, key, steps):
+        tr = Transition(obs=inputs(step.obs, step.goal), action=step.action,
+                        reward=intrinsic_reward(step.obs, step.goal, step.next_obs, dims),
+                        terminal=step.terminal, next_obs=inputs(step.next_obs, step.next_goal))
+        ws = track(ws.replace(buffer=replay_add(ws.buffer, tr)), step)
+
+        def update(ws, k):
+            k_batch, k_target = jax.random.split(k)
+            ls, logs = learner.update(ws.learner, replay_sample(ws.buffer, k_batch, config.batch_size), k_target)
+            return ws.replace(learner=ls), logs
+
+        def updates(ws):
+            ws, logs = jax.lax.scan(update, ws, jax.random.split(key, config.updates_per_step))
+            return ws, jax.tree.map(jnp.nanmean, logs)
+
+        nan = jnp.float32(jnp.nan)
+        skip = {"critic_loss": nan, "actor_loss": nan, "q": nan}
+        ws, logs = jax.lax.cond((steps >= config.learning_starts) & (ws.frozen == 0), updates,
+                                lambda ws: (ws, skip), ws)
+        return ws, {f"worker_{k}": v for k, v in logs.items()} | {
+            "worker_intrinsic_reward": jnp.mean(tr.reward), "worker_frozen": ws.frozen}
+
+    return Worker(init=init, explore=explore, act=act, learn=learn,
+                  next_goal=lambda obs, goal, next_obs: goal_transition(obs, goal, next_obs, dims),
+                  env_action=lambda a: to_env_action(env, a))
+
+
+# -- managers --------------------------------------------------------------------------------------
+
+
+@struct.dataclass
+class ManagerStep:
+    """One stored manager transition with what off-policy correction needs."""
+
+    obs: jax.Array
+    """float32 [obs_dim] — manager view at the decision."""
+    action: jax.Array
+    """float32 [goal_size] normalised goal in [−1, 1], or int32 [] goal index (DQN)."""
+    reward: jax.Array
+    """float32 [] — scaled env reward of the segment."""
+    terminal: jax.Array
+    """float32 [] — true termination inside the segment."""
+    next_obs: jax.Array
+    """float32 [obs_dim] — manager view at the segment's end."""
+    worker_obs: jax.Array
+    """float32 [c, env obs_dim] — full observations of the segment's steps."""
+    worker_action: jax.Array
+    """float32 [c, act_dim] — the worker's normalised actions."""
+    mask: jax.Array
+    """float32 [c] — steps belonging to the segment."""
+    start: jax.Array
+    """float32 [env obs_dim] — full observation at the decision (for the achieved delta)."""
+    end: jax.Array
+    """float32 [env obs_dim] — full observation at the segment's end."""
+
+
+@struct.dataclass
+class TD3ManagerState:
+    """HIRO's manager level."""
+
+    learner: LearnerState
+    """Actor–critic over (manager obs → normalised goal)."""
+    buffer: ReplayBuffer
+    """Manager transitions (:class:`ManagerStep`)."""
+
+
+def _manager_step(seg: Segment, action: jax.Array, hier: Hierarchy, scale: float) -> ManagerStep:
+    return ManagerStep(obs=_view(seg.obs, hier.manager_obs), action=action, reward=scale * seg.reward,
+                       terminal=seg.terminal, next_obs=_view(seg.next_obs, hier.manager_obs),
+                       worker_obs=seg.worker_obs, worker_action=seg.worker_action, mask=seg.mask,
+                       start=seg.obs, end=seg.next_obs)
+
+
+def _one(tree):
+    return jax.tree.map(lambda x: x[0], tree)
+
+
+def make_td3_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
+    """HIRO's TD3 manager with off-policy correction (SPEC §2)."""
+    obs_dim = _view(jnp.zeros(env.observation_size), hier.manager_obs).shape[-1]
+    learner = make_learner(config, obs_dim, hier.goal_size)
+    bounds = hier.goal_bounds
+    starts = config.learning_starts + config.worker_pretrain_steps
+    c = config.segment_steps
+
+    def init(key):
+        zero_seg = Segment(obs=jnp.zeros((1, env.observation_size)), goal=jnp.zeros((1, hier.goal_size)),
+                           reward=jnp.zeros(1), next_obs=jnp.zeros((1, env.observation_size)),
+                           terminal=jnp.zeros(1), done=jnp.zeros(1),
+                           worker_obs=jnp.zeros((1, c, env.observation_size)),
+                           worker_action=jnp.zeros((1, c, env.action_size)), mask=jnp.zeros((1, c)),
+                           episode_return=jnp.zeros(1))
+        one = _one(_manager_step(zero_seg, jnp.zeros((1, hier.goal_size)), hier, 1.0))
+        return TD3ManagerState(learner=learner.init(key), buffer=replay_init(one, config.buffer_size))
+
+    def act(ms, obs, key):
+        return to_goal(learner.act(ms.learner, _view(obs, hier.manager_obs)), bounds)
+
+    def propose(ms, obs, key, steps):
+        k_rand, k_noise = jax.random.split(key)
+        greedy = learner.act(ms.learner, _view(obs, hier.manager_obs))
+        noisy = jnp.clip(greedy + gaussian_noise(k_noise, greedy.shape, config.exploration_noise), -1.0, 1.0)
+        goal = to_goal(noisy, bounds)
+        return jnp.where(steps < starts, _uniform_goal(k_rand, obs.shape[0], hier), goal)
+
+    def learn(ms, seg: Segment, worker: WorkerView, key, steps):
+        ms = ms.replace(buffer=replay_add(ms.buffer, _manager_step(seg, from_goal(seg.goal, bounds), hier,
+                                                                    config.manager_reward_scale)))
+
+        def update(ms):
+            k_batch, k_fix, k_target = jax.random.split(key, 3)
+            b = replay_sample(ms.buffer, k_batch, config.batch_size)
+            action = b.action
+            if config.correction:
+                goal = relabel(to_goal(b.action, bounds), b.worker_obs, b.worker_action, b.mask, b.end,
+                               worker.act, bounds, hier.goal_dims, k_fix, config.correction_samples)
+                action = from_goal(goal, bounds)
+            batch = Transition(obs=b.obs, action=action, reward=b.reward, terminal=b.terminal, next_obs=b.next_obs)
+            ls, logs = learner.update(ms.learner, batch, k_target)
+            logs["relabelled"] = jnp.mean(jnp.any(jnp.abs(action - b.action) > 1e-6, axis=-1))
+            return ms.replace(learner=ls), logs
+
+        nan = jnp.float32(jnp.nan)
+        skip = {"critic_loss": nan, "actor_loss": nan, "q": nan, "relabelled": nan}
+        ms, logs = jax.lax.cond(steps >= starts, update, lambda ms: (ms, skip), ms)
+        return ms, {f"manager_{k}": v for k, v in logs.items()}
+
+    return Manager(init=init, propose=propose, act=act, learn=learn)
+
+
+def grid_goals(hier: Hierarchy, per_dim: int) -> np.ndarray:
+    """float32 [per_dim ** goal_size, goal_size]: the vertices of a regular grid over the goal
+    space (SPEC §3: 11 per dimension on a 2-D goal space gives the DQN manager's 121 goals)."""
+    b = hier.goal_bounds
+    axes = [np.linspace(lo, hi, per_dim, dtype=np.float32) for lo, hi in zip(b.low, b.high)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, hier.goal_size)
+
+
+@struct.dataclass
+class DQNManagerState:
+    """The DQN manager: Q-network over the grid goals, its target, optimiser and replay."""
+
+    params: Any
+    """Online Q-network parameters."""
+    target_params: Any
+    """Target Q-network parameters."""
+    opt_state: Any
+    """Adam state."""
+    buffer: ReplayBuffer
+    """Manager transitions with int32 goal indices."""
+    updates: jax.Array
+    """int32 [] updates so far."""
+
+
+def make_dqn_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
+    """The dissertation's DQN manager: double DQN over the grid-vertex goals (SPEC §3)."""
+    goals = jnp.asarray(grid_goals(hier, config.dqn_grid))
+    obs_dim = _view(jnp.zeros(env.observation_size), hier.manager_obs).shape[-1]
+    nets = dqn_networks(goals.shape[0], tuple(config.critic_hidden))
+    tx = optax.adam(config.critic_lr)
+    starts = config.learning_starts + config.worker_pretrain_steps
+    c = config.segment_steps
+
+    def nearest(goal):
+        return jnp.argmin(jnp.sum((goal[:, None, :] - goals[None]) ** 2, axis=-1), axis=-1).astype(jnp.int32)
+
+    def init(key):
+        params = dqn_init_params(nets, key, obs_dim)
+        zero_seg = Segment(obs=jnp.zeros((1, env.observation_size)), goal=jnp.zeros((1, hier.goal_size)),
+                           reward=jnp.zeros(1), next_obs=jnp.zeros((1, env.observation_size)),
+                           terminal=jnp.zeros(1), done=jnp.zeros(1),
+                           worker_obs=jnp.zeros((1, c, env.observation_size)),
+                           worker_action=jnp.zeros((1, c, env.action_size)), mask=jnp.zeros((1, c)),
+                           episode_return=jnp.zeros(1))
+        one = _one(_manager_step(zero_seg, jnp.zeros((1,), jnp.int32), hier, 1.0))
+        return DQNManagerState(params=params, target_params=params, opt_state=tx.init(params),
+                               buffer=replay_init(one, config.buffer_size), updates=jnp.zeros((), jnp.int32))
+
+    def act(ms, obs, key):
+        q = nets.q.apply(ms.params, _view(obs, hier.manager_obs))
+        return goals[jnp.argmax(q, axis=-1)]
+
+    def propose(ms, obs, key, steps):
+        eps = linear_epsilon(steps, 1.0, 0.05, config.dqn_epsilon_steps)
+        eps = jnp.where(steps < starts, 1.0, eps)
+        index = epsilon_greedy(key, nets.q.apply(ms.params, _view(obs, hier.manager_obs)), eps)
+        return goals[index]
+
+    def learn(ms, seg: Segment, worker: WorkerView, key, steps):
+        ms = ms.replace(buffer=replay_add(ms.buffer, _manager_step(seg, nearest(seg.goal), hier,
+                                                                    config.manager_reward_scale)))
+
+        def update(ms):
+            b = replay_sample(ms.buffer, key, config.batch_size)
+            batch = Transition(obs=b.obs, action=b.action, reward=b.reward, terminal=b.terminal, next_obs=b.next_obs)
+            (loss, q), grads = jax.value_and_grad(dqn_losses.q_loss, has_aux=True)(
+                ms.params, ms.target_params, batch, nets, config.gamma, "mse", True)
+            upd, opt_state = tx.update(grads, ms.opt_state, ms.params)
+            params = optax.apply_updates(ms.params, upd)
+            count = ms.updates + 1
+            target = jax.lax.cond(count % config.dqn_target_every == 0, lambda: polyak(ms.target_params, params, 1.0),
+                                  lambda: ms.target_params)
+            return ms.replace(params=params, target_params=target, opt_state=opt_state, updates=count), \
+                {"loss": loss, "q": q}
+
+        nan = jnp.float32(jnp.nan)
+        ms, logs = jax.lax.cond(steps >= starts, update, lambda ms: (ms, {"loss": nan, "q": nan}), ms)
+        return ms, {f"manager_{k}": v for k, v in logs.items()}
+
+    return Manager(init=init, propose=propose, act=act, learn=learn)
+
+
+def make_random_manager(hier: Hierarchy) -> Manager:
+    """A uniform goal in the goal space at every decision (SPEC §3), in training and evaluation."""
+
+    def goal(ms, obs, key, steps=None):
+        return _uniform_goal(key, obs.shape[0], hier)
+
+    return Manager(init=lambda key: jnp.zeros(()), propose=goal, act=goal, learn=no_learning, learns=False)
+
+
+def make_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
+    """The manager ``config.manager`` names."""
+    if config.manager == "td3":
+        return make_td3_manager(config, env, hier)
+    if config.manager == "dqn":
+        return make_dqn_manager(config, env, hier)
+    if config.manager == "random":
+        return make_random_manager(hier)
+    from hrljax.agents.hrl.pheromone import make_pheromone_manager
+
+    return make_pheromone_manager(hier, config.num_envs, config.segment_steps, env.episode_length,
+                                  config.pheromone_top_k,
+                                  config.blend_decay_steps if config.manager == "blend" else None)
+
+
+# -- the run ---------------------------------------------------------------------------------------
+
+
+def make_train(config: HIROConfig, env: Env) -> Trainer:
+    """Builds the hierarchical run of ``config`` on the bare ``env`` (which must declare
+    ``hierarchy``; continuous actions)."""
+    if env.discrete_actions:
+        raise ValueError(f"HIRO's TD3 worker needs continuous actions; env {env.name!r} has discrete actions")
+    hier = env.hierarchy
+    if hier is None:
+        raise ValueError(f"env {env.name!r} declares no hierarchy (Env.hierarchy); HIRO needs its goal space")
+    stack = wrap(env, batch_size=config.num_envs)
+    worker = make_hiro_worker(config, env, hier)
+    manager = make_manager(config, env, hier)
+    c = config.segment_steps
+    segment = make_segment(manager, worker, stack, c)
+    evaluate = make_evaluate(manager, worker, env, c)
+    num_chunks = -(-config.total_steps // config.chunk_steps)
+
+    def init(key):
+        k_m, k_w, k_env, key = jax.random.split(key, 4)
+        env_state = stack.reset(k_env)
+        return HierarchyState(manager=manager.init(k_m), worker=worker.init(k_w), env_state=env_state,
+                              goal=jnp.zeros((config.num_envs, hier.goal_size)),
+                              episodes=EpisodeStats.create(config.num_envs), key=key,
+                              steps=jnp.zeros((), jnp.int32))
+
+    def chunk(hs):
+        hs = hs.replace(episodes=hs.episodes.reset_totals())
+        hs, (logs, _) = jax.lax.scan(lambda hs, _: segment(hs), hs, None,
+                                     length=config.chunk_steps // (config.num_envs * c))
+        metrics = {k: jnp.nanmean(v) for k, v in logs.items()}
+        metrics.update(hs.episodes.summary(), steps=hs.steps)
+        return hs, metrics
+
+    def train(key):
+        return jax.lax.scan(lambda hs, _: chunk(hs), init(key), None, length=num_chunks)
+
+    def act(hs, obs):
+        raise NotImplementedError("a hierarchy acts with internal goals; use Trainer.evaluate")
+
+    return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks,
+                   networks=None, evaluate=evaluate)

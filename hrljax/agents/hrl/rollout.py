@@ -1,0 +1,190 @@
+"""The hierarchical rollout: any :class:`~hrljax.agents.hrl.protocol.Manager` over any :class:`Worker`.
+
+One segment is one manager decision per env followed by ``c`` worker steps (the inner
+``lax.scan``); a chunk is a ``lax.scan`` over segments. Within a segment:
+
+1. the manager proposes a goal (or a worker index) for every env;
+2. each step the worker acts on ``(obs, goal)``, the batched env steps, the worker learns from
+   the step (:class:`WorkerStep`), and the goal moves on by the worker's ``next_goal`` (HIRO's
+   ``h``; the identity for selectors);
+3. an env whose episode ends resets (auto-reset) and the manager is asked again for the new
+   episode's goal at once; the rest of that segment belongs to no manager transition;
+4. after ``c`` steps the manager learns from the :class:`Segment`.
+
+The same functions drive evaluation (:func:`make_evaluate`: no learning, greedy choices), so a
+trained hierarchy is tested exactly as it acted.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from hrljax.agents.common.acting import EpisodeStats
+from hrljax.agents.common.replay import transition
+from hrljax.agents.hrl.protocol import Manager, Segment, WorkerView
+from hrljax.envs.base import Env
+from hrljax.envs.wrappers import TimeLimit, VmapWrapper
+
+
+@struct.dataclass
+class WorkerStep:
+    """One worker step of B envs, leaves [B, ...] (what a worker learns from)."""
+
+    obs: jax.Array
+    """float32 [B, obs_dim] — observation before the step."""
+    goal: jax.Array
+    """float32 [B, goal_size] — the goal (or worker index) the step was taken for."""
+    action: jax.Array
+    """float32 [B, act_dim] — normalised action in [−1, 1]."""
+    reward: jax.Array
+    """float32 [B] — env reward."""
+    next_obs: jax.Array
+    """float32 [B, obs_dim] — true next observation (the final one when the episode ended)."""
+    next_goal: jax.Array
+    """float32 [B, goal_size] — the goal carried on to ``next_obs`` (``Worker.next_goal``)."""
+    terminal: jax.Array
+    """float32 [B] — 1 on true termination (not truncation)."""
+    done: jax.Array
+    """float32 [B] — 1 where the episode ended for any reason."""
+
+
+class Worker(NamedTuple):
+    """The acting level as pure functions over its state pytree."""
+
+    init: Callable[[jax.Array], Any]
+    """``init(key) -> worker state``."""
+    explore: Callable[[Any, jax.Array, jax.Array, jax.Array, jax.Array], jax.Array]
+    """``explore(wstate, obs [B, obs_dim], goal [B, g], key, steps) -> action [B, act_dim]`` in [−1, 1]."""
+    act: Callable[[Any, jax.Array, jax.Array], jax.Array]
+    """``act(wstate, obs [..., obs_dim], goal [..., g]) -> action [..., act_dim]``, deterministic."""
+    learn: Callable[[Any, WorkerStep, jax.Array, jax.Array], tuple[Any, dict]]
+    """``learn(wstate, step, key, steps) -> (wstate, logs)`` after every env step."""
+    next_goal: Callable[[jax.Array, jax.Array, jax.Array], jax.Array]
+    """``next_goal(obs, goal, next_obs) -> goal`` [B, g]: HIRO's ``h``, or the identity."""
+    env_action: Callable[[jax.Array], jax.Array]
+    """Normalised action [B, act_dim] → the env's action [B, env act_dim]."""
+
+
+@struct.dataclass
+class HierarchyState:
+    """Everything a hierarchical run holds; checkpointing it resumes every level exactly."""
+
+    manager: Any
+    """Manager state (parameters, buffers, memory)."""
+    worker: Any
+    """Worker state."""
+    env_state: Any
+    """Batched env State [num_envs]."""
+    goal: jax.Array
+    """float32 [num_envs, goal_size] — the goal each env's worker follows now."""
+    episodes: EpisodeStats
+    """Running episode statistics (env reward) for logging."""
+    key: jax.Array
+    """The run's PRNG key (split at every use)."""
+    steps: jax.Array
+    """int32 [] env steps taken so far (summed over envs)."""
+
+
+def _where_rows(mask: jax.Array, new: jax.Array, old: jax.Array) -> jax.Array:
+    return jnp.where(jnp.reshape(mask > 0, mask.shape + (1,) * (new.ndim - mask.ndim)), new, old)
+
+
+def make_segment(manager: Manager, worker: Worker, stack: Env, c: int, learn: bool = True):
+    """``segment(hs) -> (hs, logs)``: one manager decision and ``c`` worker steps (module doc).
+
+    ``stack`` is the batched, auto-resetting env (:func:`hrljax.envs.wrappers.wrap`). With
+    ``learn=False`` nothing learns and both levels act greedily (evaluation).
+    """
+
+    def segment(hs: HierarchyState):
+        key, k_goal, k_learn, k_inner = jax.random.split(hs.key, 4)
+        obs0 = hs.env_state.obs
+        goal0 = (manager.propose(hs.manager, obs0, k_goal, hs.steps) if learn
+                 else manager.act(hs.manager, obs0, k_goal))
+        B = obs0.shape[0]
+        zeros = jnp.zeros(B)
+
+        def inner(carry, k):
+            hs, goal, alive, reward, next_obs, terminal, done, ep_ret = carry
+            k_act, k_wlearn, k_new = jax.random.split(k, 3)
+            obs = hs.env_state.obs
+            action = (worker.explore(hs.worker, obs, goal, k_act, hs.steps) if learn
+                      else worker.act(hs.worker, obs, goal))
+            nxt = stack.step(hs.env_state, worker.env_action(action))
+            tr = transition(hs.env_state, action, nxt)
+            next_goal = worker.next_goal(obs, goal, tr.next_obs)
+            steps = hs.steps + B
+            wstate, wlogs = hs.worker, {}
+            if learn:
+                wstate, wlogs = worker.learn(hs.worker, WorkerStep(
+                    obs=obs, goal=goal, action=action, reward=tr.reward, next_obs=tr.next_obs,
+                    next_goal=next_goal, terminal=tr.terminal, done=nxt.done), k_wlearn, steps)
+            ended = alive * nxt.done
+            ep_ret_now = hs.episodes.ret + tr.reward
+            record = (obs, action, alive)
+            carry = (
+                hs.replace(worker=wstate, env_state=nxt, steps=steps,
+                           episodes=hs.episodes.update(nxt.reward, nxt.done)),
+                next_goal,
+                alive * (1.0 - nxt.done),
+                reward + alive * tr.reward,
+                _where_rows(ended, tr.next_obs, next_obs),
+                jnp.where(ended > 0, tr.terminal, terminal),
+                jnp.maximum(done, ended),
+                jnp.where(ended > 0, ep_ret_now, ep_ret),
+            )
+            # A new episode gets its own goal at once (no transition for the rest of this segment).
+            hs2 = carry[0]
+            fresh = (manager.propose(hs2.manager, nxt.obs, k_new, steps) if learn
+                     else manager.act(hs2.manager, nxt.obs, k_new))
+            carry = (hs2, _where_rows(nxt.done, fresh, next_goal), *carry[2:])
+            return carry, (record, wlogs)
+
+        init = (hs.replace(goal=goal0), goal0, jnp.ones(B), zeros, obs0, zeros, zeros, hs.episodes.ret)
+        (hs, goal, alive, reward, next_obs, terminal, done, ep_ret), ((w_obs, w_act, mask), wlogs) = \
+            jax.lax.scan(inner, init, jax.random.split(k_inner, c))
+        next_obs = _where_rows(alive, hs.env_state.obs, next_obs)
+        seg = Segment(obs=obs0, goal=goal0, reward=reward, next_obs=next_obs, terminal=terminal, done=done,
+                      worker_obs=jnp.swapaxes(w_obs, 0, 1), worker_action=jnp.swapaxes(w_act, 0, 1),
+                      mask=jnp.swapaxes(mask, 0, 1), episode_return=jnp.where(done > 0, ep_ret, hs.episodes.ret))
+        mstate, mlogs = hs.manager, {}
+        if learn:
+            view = WorkerView(act=lambda o, g, w=hs.worker: worker.act(w, o, g))
+            mstate, mlogs = manager.learn(hs.manager, seg, view, k_learn, hs.steps)
+        logs = {**{k: jnp.nanmean(v) for k, v in wlogs.items()}, **mlogs}
+        return hs.replace(manager=mstate, goal=goal, key=key), (logs, seg)
+
+    return segment
+
+
+def make_evaluate(manager: Manager, worker: Worker, env: Env, c: int):
+    """``evaluate(hs, key, num_episodes) -> returns float32 [num_episodes]``: greedy episodes of
+    the hierarchy in ``hs`` on fresh copies of the bare ``env`` (time limit, no auto-reset; an
+    episode's return counts its steps until it first ends). Deterministic for a given key."""
+
+    def evaluate(hs: HierarchyState, key: jax.Array, num_episodes: int) -> jax.Array:
+        stack = VmapWrapper(TimeLimit(env), num_episodes)
+        k_reset, k_run = jax.random.split(key)
+        env_state = stack.reset(k_reset)
+        run = hs.replace(env_state=env_state, episodes=EpisodeStats.create(num_episodes), key=k_run,
+                         goal=jnp.zeros((num_episodes,) + hs.goal.shape[1:], hs.goal.dtype))
+        segment = make_segment(manager, worker, stack, c, learn=False)
+        segments = -(-env.episode_length // c)
+
+        def body(carry, _):
+            run, ret, alive = carry
+            run, (_, seg) = segment(run)
+            ret = ret + alive * seg.reward
+            alive = alive * (1.0 - seg.done)
+            return (run, ret, alive), None
+
+        (_, ret, _), _ = jax.lax.scan(body, (run, jnp.zeros(num_episodes), jnp.ones(num_episodes)), None,
+                                      length=segments)
+        return ret
+
+    return evaluate

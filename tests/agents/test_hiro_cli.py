@@ -1,0 +1,55 @@
+"""Hierarchies through the same CLI, run directory and checkpoints as the flat agents."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import numpy as np
+import pytest
+
+import hrljax
+from hrljax.agents.registry import agent
+from hrljax.io.checkpoint import Checkpointer
+from hrljax.train import parse, train
+
+TINY = ["--num-envs", "4", "--segment-steps", "5", "--total-steps", "800", "--chunk-steps", "400",
+        "--learning-starts", "200", "--batch-size", "16", "--buffer-size", "512", "--actor-hidden", "8",
+        "--critic-hidden", "8", "--eval-every", "1", "--eval-episodes", "2", "--checkpoint-every", "1",
+        "--no-progress"]
+
+
+@pytest.mark.parametrize("algo", ["hiro", "hiro_dqn", "hiro_frozen", "hiro_random", "hiro_pheromone", "hiro_blend"])
+def test_every_hierarchy_trains_through_the_cli(algo, tmp_path):
+    run_dir = train(*parse(["--env", "probe_goal", "--algo", algo, *TINY, "--runs-dir", str(tmp_path)]))
+    assert run_dir.parent == tmp_path / "probe_goal" / algo
+    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    assert [r["steps"] for r in rows] == [400, 800]
+    assert np.isfinite(rows[-1]["eval_return"]) and np.isfinite(rows[-1]["episode_return"])
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["agent"]["manager"] == agent(algo)[0]().manager
+
+
+def test_hierarchy_checkpoint_holds_every_level_and_resumes_exactly(tmp_path):
+    args = ["--env", "probe_goal", "--algo", "hiro", *TINY]
+    straight = train(*parse([*args, "--runs-dir", str(tmp_path / "a")]))
+    half = [a if a != "800" else "400" for a in args]
+    first = train(*parse([*half, "--runs-dir", str(tmp_path / "b")]))
+    # continue the 400-step run to 800 steps from its checkpoint
+    resumed = train(*parse([*args, "--runs-dir", str(tmp_path / "b"), "--resume", str(first)]))
+    assert resumed == first
+    run_cfg, agent_cfg = parse(args)
+    like = jax.vmap(agent(run_cfg.algo)[1](agent_cfg, hrljax.make("probe_goal")).init)(
+        jax.random.split(jax.random.PRNGKey(0), 1))
+    states = []
+    for d in (straight, resumed):
+        ckpt = Checkpointer(d / "checkpoints")
+        step, state = ckpt.restore(like)
+        ckpt.close()
+        assert step == 2
+        states.append(state)
+    a, b = states
+    # every level is in the checkpoint: manager and worker learners and both replay buffers
+    assert int(a.manager.buffer.size[0]) > 0 and int(a.worker.buffer.size[0]) > 0
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
