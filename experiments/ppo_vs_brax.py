@@ -4,7 +4,10 @@
 
 Both use 256 envs, 32-step rollouts, 8 minibatches, 4 epochs, (64, 64) MLPs as each
 library builds them, lr 3e-4, γ 0.99, λ 0.95, clip 0.2, observation normalisation. Brax trains
-the hrljax env through :class:`hrljax.envs.brax_adapter.BraxAdapter` with its own wrappers.
+the hrljax env through :class:`hrljax.envs.brax_adapter.BraxAdapter` with its own wrappers. Ours
+also takes Brax's defaults of no value clipping and no gradient clipping (CleanRL's clips, our
+defaults, keep PPO from solving PointMaze; see ``PPOConfig.max_grad_norm``). Run it with a fresh
+``HRLJAX_CACHE_DIR`` so both compile cold.
 Reported: wall-clock (compile included) and env steps/s of each overall and in steady state
 (ours: median chunk after the first; Brax: its ``training/sps`` past the first epochs), the ratios,
 and the deterministic policy's mean return over 100 evaluation episodes (the same evaluator
@@ -37,7 +40,8 @@ NUM_ENVS, UNROLL, MINIBATCHES, EPOCHS = 256, 32, 8, 4
 def ours(env, steps: int, seed: int):
     """Host loop over compiled chunks; returns (wall, steady steps/s, steps, eval return)."""
     config = PPOConfig(num_envs=NUM_ENVS, num_steps=UNROLL, total_steps=steps, chunk_steps=NUM_ENVS * UNROLL * 10,
-                       num_minibatches=MINIBATCHES, update_epochs=EPOCHS, lr=3e-4, anneal_lr=False)
+                       num_minibatches=MINIBATCHES, update_epochs=EPOCHS, lr=3e-4, anneal_lr=False,
+                       clip_value=False, max_grad_norm=None)  # as Brax's PPO: no value clip, no grad clip
     trainer = make_train(config, env)
     chunk = jax.jit(trainer.chunk)
     t0 = time.perf_counter()

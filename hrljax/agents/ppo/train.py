@@ -71,15 +71,19 @@ class PPOConfig:
     clip_eps: float = 0.2
     """Surrogate clip ε (also the value clip when ``clip_value``)."""
     clip_value: bool = True
-    """Clip the value update around the collection-time value (CleanRL ``clip_vloss``)."""
+    """Clip the value update around the collection-time value (CleanRL ``clip_vloss``; Brax does
+    not). Slows value learning on large sparse rewards (see ``max_grad_norm``)."""
     normalise_advantage: bool = True
     """Standardise advantages within each minibatch (CleanRL ``norm_adv``)."""
     vf_coef: float = 0.5
     """Value-loss coefficient."""
     ent_coef: float = 0.0
     """Entropy-bonus coefficient (0 for continuous control; CleanRL's discrete ``ppo.py`` uses 0.01)."""
-    max_grad_norm: float = 0.5
-    """Global gradient-norm clip, over actor and critic together."""
+    max_grad_norm: float | None = 0.5
+    """Global gradient-norm clip over actor and critic together (None: no clip, as Brax's PPO).
+    Measured on PointMaze (``benchmarks/ppo_vs_brax.json``): with +100 goal rewards the value
+    gradient dominates the joint norm, so a 0.5 clip all but stops the actor; either no clip or
+    ``clip_value=False`` lets PPO solve it."""
     actor_hidden: tuple[int, ...] = (64, 64)
     """Actor hidden widths (tanh)."""
     critic_hidden: tuple[int, ...] = (64, 64)
@@ -93,10 +97,12 @@ class PPOConfig:
         check_fields(
             self,
             positive=["num_envs", "num_steps", "total_steps", "chunk_steps", "lr", "adam_eps",
-                      "update_epochs", "num_minibatches", "clip_eps", "max_grad_norm"],
+                      "update_epochs", "num_minibatches", "clip_eps"],
             unit=["gamma", "gae_lambda"],
             nonnegative=["vf_coef", "ent_coef"],
         )
+        if self.max_grad_norm is not None and not self.max_grad_norm > 0:
+            raise ValueError(f"max_grad_norm must be > 0 or None, got {self.max_grad_norm!r}")
         for name in ["actor_hidden", "critic_hidden"]:
             widths = getattr(self, name)
             if not widths or any(int(w) < 1 for w in widths):
@@ -189,7 +195,8 @@ def make_train(config: PPOConfig, env: Env) -> Trainer:
         done_iterations = count // updates_per_iteration
         return config.lr * (1.0 - done_iterations / num_iterations)
 
-    tx = optax.chain(optax.clip_by_global_norm(config.max_grad_norm),
+    clip = optax.clip_by_global_norm(config.max_grad_norm) if config.max_grad_norm is not None else optax.identity()
+    tx = optax.chain(clip,
                      optax.adam(learning_rate if config.anneal_lr else config.lr, eps=config.adam_eps))
 
     def observe(stats: RunningStats, obs: jax.Array) -> RunningStats:

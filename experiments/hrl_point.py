@@ -1,0 +1,133 @@
+"""HIRO, its manager variants and TD3 on the Point envs, 5 vmapped seeds per run →
+``benchmarks/hrl_point.json`` and ``benchmarks/plots/hrl_point_curves.png``.
+
+``python -m experiments.hrl_point --algos hiro hiro_random --envs point_maze [--seeds 5]
+[--total-steps 1000000] [--plot-only]``
+
+Each (algo, env) is one program: ``vmap`` over the seeds of the registered algorithm's default
+config (the dissertation's Point settings, SPEC §2; TD3 uses those of
+``experiments/point_maze_td3.py``) with ``total_steps`` per seed. After every chunk the
+100-episode average return of every seed is updated — each chunk's mean return stands for its
+finished episodes, as in ``point_maze_td3.py`` — and a run stops early once every seed's
+average is ≥ 90 (SPEC §1's "solved"). Rows are merged into the JSON by (algo, env), so runs can
+be made one at a time; the PNG (one panel per env, one line per algo, mean ± std over seeds, as
+seed 001's Figure 4.1) is redrawn from all rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import time
+
+import jax
+import numpy as np
+
+import hrljax
+from hrljax.agents.registry import agent
+from hrljax.agents.td3 import TD3Config
+from hrljax.io.cache import enable_compilation_cache
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+OUT = ROOT / "benchmarks" / "hrl_point.json"
+PLOT = ROOT / "benchmarks" / "plots" / "hrl_point_curves.png"
+SOLVED = 90.0
+
+
+def config_for(algo: str, total_steps: int):
+    """The run's config: the algorithm's defaults, or the dissertation TD3 settings for ``td3``."""
+    if algo == "td3":
+        return TD3Config(num_envs=16, total_steps=total_steps, chunk_steps=8_000, learning_starts=10_000,
+                         batch_size=64, buffer_size=100_000, actor_lr=3e-4, critic_lr=1e-3,
+                         actor_hidden=(128, 128), critic_hidden=(128, 128), exploration_noise=0.2,
+                         updates_per_step=4)
+    config_cls, _ = agent(algo)
+    return config_cls(total_steps=total_steps)
+
+
+def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 100) -> dict:
+    """Trains ``seeds`` seeds of ``algo`` on ``env_name`` in one vmapped program."""
+    env = hrljax.make(env_name)
+    config = config_for(algo, total_steps)
+    trainer = agent(algo)[1](config, env)
+    chunk = jax.jit(jax.vmap(trainer.chunk))
+    t0 = time.perf_counter()
+    state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(0), seeds))
+    returns = [[] for _ in range(seeds)]
+    curve, solved_at = [], None
+    for i in range(trainer.num_chunks):
+        state, m = chunk(state)
+        jax.block_until_ready(state)
+        ended, ret = np.asarray(m["episodes"]), np.asarray(m["episode_return"])
+        for s in range(seeds):
+            if ended[s] > 0 and np.isfinite(ret[s]):
+                returns[s].extend([float(ret[s])] * int(ended[s]))
+        avg = [float(np.mean(r[-window:])) if r else float("nan") for r in returns]
+        steps = int(np.asarray(m["steps"])[0])
+        wall = time.perf_counter() - t0
+        curve.append({"steps": steps, "wall_s": wall, "avg100": avg})
+        print(f"{algo} {env_name} chunk {i + 1}/{trainer.num_chunks} steps {steps:,} {wall:6.0f} s  "
+              f"avg100 {' '.join(f'{a:6.1f}' for a in avg)}", flush=True)
+        if all(np.isfinite(avg)) and min(avg) >= SOLVED:
+            solved_at = {"steps": steps, "wall_s": wall}
+            break
+    final = curve[-1]["avg100"]
+    return {"algo": algo, "env": env_name, "seeds": seeds, "total_steps": total_steps, "solved_at": solved_at,
+            "seeds_solved": int(sum(a >= SOLVED for a in final if np.isfinite(a))), "final_avg100": final,
+            "wall_s": time.perf_counter() - t0, "curve": curve}
+
+
+def plot(rows: list[dict], path: pathlib.Path) -> None:
+    """One panel per env, one line per algo: mean ± std over seeds of the 100-episode average."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    envs = sorted({r["env"] for r in rows})
+    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.8), squeeze=False)
+    for ax, env in zip(axes[0], envs):
+        for r in sorted((r for r in rows if r["env"] == env), key=lambda r: r["algo"]):
+            steps = np.array([p["steps"] for p in r["curve"]])
+            avg = np.array([p["avg100"] for p in r["curve"]], dtype=float)
+            mean, std = np.nanmean(avg, axis=1), np.nanstd(avg, axis=1)
+            ax.plot(steps, mean, label=f"{r['algo']} ({r['seeds_solved']}/{r['seeds']} solved)")
+            ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
+        ax.axhline(SOLVED, color="grey", lw=0.8, ls="--")
+        ax.set(title=env, xlabel="env steps per seed", ylabel="100-episode average return")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--algos", nargs="+", default=["hiro"])
+    p.add_argument("--envs", nargs="+", default=["point_maze"])
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--total-steps", type=int, default=1_000_000)
+    p.add_argument("--out", default=str(OUT))
+    p.add_argument("--plot", default=str(PLOT))
+    p.add_argument("--plot-only", action="store_true", help="redraw the PNG from the JSON")
+    args = p.parse_args(argv)
+    out = pathlib.Path(args.out)
+    rows = json.loads(out.read_text())["runs"] if out.exists() else []
+    if not args.plot_only:
+        enable_compilation_cache()
+        for env in args.envs:
+            for algo in args.algos:
+                row = run(algo, env, args.seeds, args.total_steps)
+                rows = [r for r in rows if (r["algo"], r["env"]) != (algo, env)] + [row]
+                out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")
+                print(f"{algo} on {env}: {row['seeds_solved']}/{row['seeds']} seeds solved, "
+                      f"final avg100 {np.round(row['final_avg100'], 1).tolist()}, {row['wall_s']:.0f} s")
+    plot(rows, pathlib.Path(args.plot))
+    print(f"wrote {out} and {args.plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
