@@ -27,6 +27,7 @@ from hrljax.envs.base import Bounds, Hierarchy
 from hrljax.envs.wrappers import wrap
 
 SMALL = dict(num_envs=8, segment_steps=5, chunk_steps=4_000, learning_starts=2_000, batch_size=64,
+             updates_per_step=1, manager_updates=1,
              buffer_size=20_000, actor_hidden=(32, 32), critic_hidden=(32, 32), actor_lr=1e-3, critic_lr=1e-3)
 
 

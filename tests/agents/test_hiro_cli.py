@@ -30,6 +30,15 @@ def test_every_hierarchy_trains_through_the_cli(algo, tmp_path):
     assert config["agent"]["manager"] == agent(algo)[0]().manager
 
 
+def test_make_train_point_push_hiro_runs(tmp_path):
+    # `make train ENV=point_push ALGO=hiro`, on a tiny budget: the MJX env through the same path.
+    run_dir = train(*parse(["--env", "point_push", "--algo", "hiro", *TINY, "--runs-dir", str(tmp_path)]))
+    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    assert [r["steps"] for r in rows] == [400, 800]
+    assert np.isfinite(rows[-1]["eval_return"]) and np.isfinite(rows[-1]["worker_critic_loss"])
+    assert list((run_dir / "tb").glob("events.out.tfevents.*"))
+
+
 def test_hierarchy_checkpoint_holds_every_level_and_resumes_exactly(tmp_path):
     args = ["--env", "probe_goal", "--algo", "hiro", *TINY]
     straight = train(*parse([*args, "--runs-dir", str(tmp_path / "a")]))
