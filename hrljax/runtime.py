@@ -5,8 +5,8 @@ One setting, measured on 2 CPU cores with the pinned stack (``experiments/compil
 env step closes over ~200 model and data arrays; that pass hoists work on them out of every
 enclosing loop, which multiplies the loop-carried tuple (64 → 341 elements in PPO's update loop)
 and the quadratic ``WhileLoopSimplifier`` that follows then dominated compilation: PPO on
-PointMaze (256 envs × 32 steps, 4 epochs) compiled in ~300 s, and TD3 in ~30 s. Without the pass
-they compile in ~12 s and ~10 s, and run as fast or faster (the hoisted values were cheap to
+PointMaze (256 envs × 32 steps, 4 epochs) compiled in 144 s, and TD3 in 24 s. Without the pass
+they compile in 12 s and 10 s, and run as fast (the hoisted values were cheap to
 recompute but costly to carry).
 
 The flag is appended to ``XLA_FLAGS`` (merged with any ``--xla_disable_hlo_passes`` already
