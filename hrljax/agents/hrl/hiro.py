@@ -31,7 +31,7 @@ import numpy as np
 import optax
 from flax import struct
 
-from hrljax.agents.common.acting import EpisodeStats, epsilon_greedy, linear_epsilon, to_env_action
+from hrljax.agents.common.acting import epsilon_greedy, linear_epsilon, to_env_action
 from hrljax.agents.common.checks import check_fields
 from hrljax.agents.common.noise import gaussian_noise
 from hrljax.agents.common.replay import ReplayBuffer, Transition, replay_add, replay_init, replay_sample
@@ -43,9 +43,8 @@ from hrljax.agents.dqn.networks import init_params as dqn_init_params
 from hrljax.agents.dqn.networks import make_networks as dqn_networks
 from hrljax.agents.hrl.goals import from_goal, goal_transition, intrinsic_reward, relabel, to_goal
 from hrljax.agents.hrl.protocol import Manager, Segment, WorkerView, no_learning
-from hrljax.agents.hrl.rollout import HierarchyState, Worker, WorkerStep, make_evaluate, make_segment
+from hrljax.agents.hrl.rollout import Worker, WorkerStep, make_trainer
 from hrljax.envs.base import Env, Hierarchy
-from hrljax.envs.wrappers import wrap
 
 MANAGERS = ("td3", "dqn", "random", "pheromone", "blend")
 """Valid values of ``HIROConfig.manager``."""
@@ -506,35 +505,7 @@ def make_train(config: HIROConfig, env: Env) -> Trainer:
     hier = env.hierarchy
     if hier is None:
         raise ValueError(f"env {env.name!r} declares no hierarchy (Env.hierarchy); HIRO needs its goal space")
-    stack = wrap(env, batch_size=config.num_envs)
     worker = make_hiro_worker(config, env, hier)
     manager = make_manager(config, env, hier)
-    c = config.segment_steps
-    segment = make_segment(manager, worker, stack, c)
-    evaluate = make_evaluate(manager, worker, env, c)
-    num_chunks = -(-config.total_steps // config.chunk_steps)
-
-    def init(key):
-        k_m, k_w, k_env, key = jax.random.split(key, 4)
-        env_state = stack.reset(k_env)
-        return HierarchyState(manager=manager.init(k_m), worker=worker.init(k_w), env_state=env_state,
-                              goal=jnp.zeros((config.num_envs, hier.goal_size)),
-                              episodes=EpisodeStats.create(config.num_envs), key=key,
-                              steps=jnp.zeros((), jnp.int32))
-
-    def chunk(hs):
-        hs = hs.replace(episodes=hs.episodes.reset_totals())
-        hs, (logs, _) = jax.lax.scan(lambda hs, _: segment(hs), hs, None,
-                                     length=config.chunk_steps // (config.num_envs * c))
-        metrics = {k: jnp.nanmean(v) for k, v in logs.items()}
-        metrics.update(hs.episodes.summary(), steps=hs.steps)
-        return hs, metrics
-
-    def train(key):
-        return jax.lax.scan(lambda hs, _: chunk(hs), init(key), None, length=num_chunks)
-
-    def act(hs, obs):
-        raise NotImplementedError("a hierarchy acts with internal goals; use Trainer.evaluate")
-
-    return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks,
-                   networks=None, evaluate=evaluate)
+    return make_trainer(manager, worker, env, config.num_envs, config.segment_steps, hier.goal_size,
+                        config.chunk_steps, config.total_steps)

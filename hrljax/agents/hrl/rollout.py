@@ -26,9 +26,10 @@ from flax import struct
 
 from hrljax.agents.common.acting import EpisodeStats
 from hrljax.agents.common.replay import transition
+from hrljax.agents.common.trainer import Trainer
 from hrljax.agents.hrl.protocol import Manager, Segment, WorkerView
 from hrljax.envs.base import Env
-from hrljax.envs.wrappers import TimeLimit, VmapWrapper
+from hrljax.envs.wrappers import TimeLimit, VmapWrapper, wrap
 
 
 @struct.dataclass
@@ -160,6 +161,48 @@ def make_segment(manager: Manager, worker: Worker, stack: Env, c: int, learn: bo
         return hs.replace(manager=mstate, goal=goal, key=key), (logs, seg)
 
     return segment
+
+
+def make_trainer(manager: Manager, worker: Worker, env: Env, num_envs: int, c: int, goal_size: int,
+                 chunk_steps: int, total_steps: int, act: Callable | None = None,
+                 segment_metrics: Callable[[Segment], dict] | None = None) -> Trainer:
+    """The :class:`~hrljax.agents.common.trainer.Trainer` of any hierarchy on the bare ``env``.
+
+    ``init`` builds a :class:`HierarchyState` (goals start at 0), ``chunk`` is a ``lax.scan`` of
+    ``chunk_steps / (num_envs · c)`` segments returning float32 [] metrics (the levels' logs
+    averaged over the chunk, NaN-skipping; ``episode_return``, ``episode_length``, ``episodes``,
+    ``steps``; plus ``segment_metrics(segments [S, B])`` if given), ``evaluate`` is
+    :func:`make_evaluate`. ``act(hs, obs)`` defaults to raising: a hierarchy's action depends on
+    its current goal, so evaluate through ``Trainer.evaluate``.
+    """
+    stack = wrap(env, batch_size=num_envs)
+    segment = make_segment(manager, worker, stack, c)
+    num_chunks = -(-total_steps // chunk_steps)
+
+    def init(key: jax.Array) -> HierarchyState:
+        k_manager, k_worker, k_env, key = jax.random.split(key, 4)
+        return HierarchyState(manager=manager.init(k_manager), worker=worker.init(k_worker),
+                              env_state=stack.reset(k_env), goal=jnp.zeros((num_envs, goal_size), jnp.float32),
+                              episodes=EpisodeStats.create(num_envs), key=key, steps=jnp.zeros((), jnp.int32))
+
+    def chunk(hs: HierarchyState):
+        hs = hs.replace(episodes=hs.episodes.reset_totals())
+        hs, (logs, segs) = jax.lax.scan(lambda hs, _: segment(hs), hs, None, length=chunk_steps // (num_envs * c))
+        metrics = {k: jnp.nanmean(v).astype(jnp.float32) for k, v in logs.items()}
+        if segment_metrics is not None:
+            metrics.update(segment_metrics(segs))
+        metrics.update({k: jnp.asarray(v, jnp.float32) for k, v in hs.episodes.summary().items()})
+        metrics["steps"] = hs.steps.astype(jnp.float32)
+        return hs, metrics
+
+    def train(key: jax.Array):
+        return jax.lax.scan(lambda hs, _: chunk(hs), init(key), None, length=num_chunks)
+
+    def no_act(hs, obs):
+        raise NotImplementedError("a hierarchy acts with internal goals; use Trainer.evaluate")
+
+    return Trainer(init=init, chunk=chunk, train=train, act=act or no_act, num_chunks=num_chunks,
+                   evaluate=make_evaluate(manager, worker, env, c))
 
 
 def make_evaluate(manager: Manager, worker: Worker, env: Env, c: int):

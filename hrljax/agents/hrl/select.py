@@ -48,18 +48,17 @@ import numpy as np
 import optax
 from flax import struct
 
-from hrljax.agents.common.acting import EpisodeStats, to_env_action
+from hrljax.agents.common.acting import to_env_action
 from hrljax.agents.common.checks import check_fields
 from hrljax.agents.common.gae import gae
 from hrljax.agents.common.replay import ReplayBuffer, Transition, replay_add, replay_init, replay_sample
 from hrljax.agents.common.trainer import Trainer
 from hrljax.agents.ddpg.learner import LearnerState, make_learner
 from hrljax.agents.hrl.protocol import Manager, Segment, WorkerView, no_learning, selected, selection
-from hrljax.agents.hrl.rollout import HierarchyState, Worker, WorkerStep, make_evaluate, make_segment
+from hrljax.agents.hrl.rollout import HierarchyState, Worker, WorkerStep, make_trainer
 from hrljax.agents.ppo.losses import Batch, ppo_loss
 from hrljax.agents.ppo.networks import CategoricalActor, Networks, ValueCritic, log_prob_entropy
 from hrljax.envs.base import Env
-from hrljax.envs.wrappers import wrap
 
 # ----------------------------------------------------------------------------------------------
 # Frozen workers and the ensemble that executes the selected one
@@ -628,8 +627,7 @@ def make_select(config: SelectConfig, env: Env, workers: Sequence[FrozenWorker],
     averaged over the chunk (NaN-skipping) and ``selected_<name>``, the fraction of the chunk's
     decisions that picked each worker. ``act(hs, obs)`` is the greedy env action when
     ``segment_steps == 1`` (a decision every step; stochastic managers get a fixed key) and
-    raises NotImplementedError otherwise (use ``evaluate``). ``evaluate`` is also the
-    ``Trainer.evaluate`` field where the Trainer has one.
+    raises NotImplementedError otherwise (use ``evaluate``, also ``Trainer.evaluate``).
     """
     workers = _check_workers(workers, env.observation_size, env.action_size)
     worker = ensemble_worker(workers, env)
@@ -638,30 +636,10 @@ def make_select(config: SelectConfig, env: Env, workers: Sequence[FrozenWorker],
         manager = (make_ddpg_selector(config, env.observation_size, workers) if config.manager == "ddpg"
                    else make_ppo_selector(config, env.observation_size, len(workers)))
     c = config.segment_steps
-    stack = wrap(env, batch_size=config.num_envs)
-    segment = make_segment(manager, worker, stack, c)
-    segments_per_chunk = config.chunk_steps // config.steps_per_segment
-    num_chunks = -(-config.total_steps // config.chunk_steps)
 
-    def init(key: jax.Array) -> HierarchyState:
-        k_manager, k_worker, k_env, key = jax.random.split(key, 4)
-        return HierarchyState(manager=manager.init(k_manager), worker=worker.init(k_worker),
-                              env_state=stack.reset(k_env), goal=jnp.zeros((config.num_envs, 1), jnp.float32),
-                              episodes=EpisodeStats.create(config.num_envs), key=key,
-                              steps=jnp.zeros((), jnp.int32))
-
-    def chunk(hs: HierarchyState):
-        hs = hs.replace(episodes=hs.episodes.reset_totals())
-        hs, (logs, segs) = jax.lax.scan(lambda hs, _: segment(hs), hs, None, length=segments_per_chunk)
-        metrics = {k: jnp.nanmean(v).astype(jnp.float32) for k, v in logs.items()}
+    def shares(segs: Segment) -> dict:
         share = jnp.mean(jax.nn.one_hot(selected(segs.goal), len(workers)), axis=(0, 1))
-        metrics.update({f"selected_{w.name}": share[k] for k, w in enumerate(workers)})
-        metrics.update({k: jnp.asarray(v, jnp.float32) for k, v in hs.episodes.summary().items()})
-        metrics["steps"] = hs.steps.astype(jnp.float32)
-        return hs, metrics
-
-    def train(key: jax.Array):
-        return jax.lax.scan(lambda hs, _: chunk(hs), init(key), None, length=num_chunks)
+        return {f"selected_{w.name}": share[k] for k, w in enumerate(workers)}
 
     def act(hs: HierarchyState, obs: jax.Array) -> jax.Array:
         if c != 1:
@@ -671,10 +649,9 @@ def make_select(config: SelectConfig, env: Env, workers: Sequence[FrozenWorker],
         goal = manager.act(hs.manager, obs, jax.random.PRNGKey(0))
         return worker.env_action(worker.act(hs.worker, obs, goal))
 
-    evaluate = make_evaluate(manager, worker, env, c)
-    # Attached to the Trainer as well where its NamedTuple has the (newer) ``evaluate`` field.
-    extra = {"evaluate": evaluate} if "evaluate" in Trainer._fields else {}
-    trainer = Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, **extra)
+    trainer = make_trainer(manager, worker, env, config.num_envs, c, 1, config.chunk_steps, config.total_steps,
+                           act=act, segment_metrics=shares)
+    evaluate = trainer.evaluate
     return SelectRun(trainer=trainer, evaluate=evaluate)
 
 
