@@ -2,21 +2,28 @@
 ``benchmarks/hrl_point.json`` and ``benchmarks/plots/hrl_point_curves.png``.
 
 ``python -m experiments.hrl_point --algos hiro hiro_random --envs point_maze [--seeds 5]
-[--total-steps 1000000] [--plot-only]``
+[--total-steps 1000000] [--set critic_lr=1e-3 ...] [--runs-dir runs] [--plot-only]``
 
 Each (algo, env) is one program: ``vmap`` over the seeds of the registered algorithm's default
 config (the dissertation's Point settings, SPEC §2; TD3 uses those of
 ``experiments/point_maze_td3.py``) with ``total_steps`` per seed. After every chunk the
 100-episode average return of every seed is updated — each chunk's mean return stands for its
 finished episodes, as in ``point_maze_td3.py`` — and a run stops early once every seed's
-average is ≥ 90 (SPEC §1's "solved"). Rows are merged into the JSON by (algo, env), so runs can
-be made one at a time; the PNG (one panel per env, one line per algo, mean ± std over seeds, as
-seed 001's Figure 4.1) is redrawn from all rows.
+average is ≥ 90 (SPEC §1's "solved"). Rows are merged into the JSON by (label, env), the label
+being the algo unless ``--label`` names a variant, so runs can be made one at a time; the PNG
+(one panel per env, one line per label, mean ± std over seeds, as seed 001's Figure 4.1) is
+redrawn from all rows.
+
+The trained seeds are kept as a run directory, ``<runs-dir>/<env>/<algo>/<time>-hrl_point/``
+(``config.json`` and a checkpoint of the final state, the layout of ``make train``), so
+``make sweep`` (:mod:`hrljax.eval.sweep`) finds them as five instances.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import datetime
 import json
 import pathlib
 import time
@@ -28,6 +35,9 @@ import hrljax
 from hrljax.agents.registry import agent
 from hrljax.agents.td3 import TD3Config
 from hrljax.io.cache import enable_compilation_cache
+from hrljax.io.checkpoint import Checkpointer
+from hrljax.io.logging import write_config
+from hrljax.train import RunConfig
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "hrl_point.json"
@@ -35,21 +45,52 @@ PLOT = ROOT / "benchmarks" / "plots" / "hrl_point_curves.png"
 SOLVED = 90.0
 
 
-def config_for(algo: str, total_steps: int):
-    """The run's config: the algorithm's defaults, or the dissertation TD3 settings for ``td3``."""
+def config_for(algo: str, total_steps: int, overrides: dict | None = None):
+    """The run's config: the algorithm's defaults, or the dissertation TD3 settings for ``td3``,
+    with ``overrides`` (field → value) on top."""
     if algo == "td3":
-        return TD3Config(num_envs=16, total_steps=total_steps, chunk_steps=8_000, learning_starts=10_000,
-                         batch_size=64, buffer_size=100_000, actor_lr=3e-4, critic_lr=1e-3,
-                         actor_hidden=(128, 128), critic_hidden=(128, 128), exploration_noise=0.2,
-                         updates_per_step=4)
-    config_cls, _ = agent(algo)
-    return config_cls(total_steps=total_steps)
+        config = TD3Config(num_envs=16, total_steps=total_steps, chunk_steps=8_000, learning_starts=10_000,
+                           batch_size=64, buffer_size=100_000, actor_lr=3e-4, critic_lr=1e-3,
+                           actor_hidden=(128, 128), critic_hidden=(128, 128), exploration_noise=0.2,
+                           updates_per_step=4)
+    else:
+        config = agent(algo)[0](total_steps=total_steps)
+    return dataclasses.replace(config, **(overrides or {}))
 
 
-def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 100) -> dict:
-    """Trains ``seeds`` seeds of ``algo`` on ``env_name`` in one vmapped program."""
+def parse_overrides(items: list[str], algo: str) -> dict:
+    """``["critic_lr=1e-3", …]`` → typed field values of ``algo``'s config (ValueError names a bad one)."""
+    fields = {f.name: f for f in dataclasses.fields(agent(algo)[0])}
+    out = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or name not in fields:
+            raise ValueError(f"--set {item!r}: expected field=value with a field of {algo}'s config")
+        default = fields[name].default
+        out[name] = json.loads(text) if not isinstance(default, str) else text
+        if isinstance(default, tuple):
+            out[name] = tuple(out[name])
+    return out
+
+
+def save_run(runs_dir: pathlib.Path, algo: str, env_name: str, seeds: int, config, state, num_chunks: int) -> pathlib.Path:
+    """The trained seeds as a ``make train``-style run directory (config + final checkpoint)."""
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    run_dir = runs_dir / env_name / algo / f"{stamp}-hrl_point"
+    write_config(run_dir, run=RunConfig(env=env_name, algo=algo, num_seeds=seeds, runs_dir=str(runs_dir)),
+                 agent=config)
+    ckpt = Checkpointer(run_dir / "checkpoints", max_to_keep=1)
+    ckpt.save(num_chunks, state)
+    ckpt.close()
+    return run_dir
+
+
+def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 100, overrides: dict | None = None,
+        runs_dir: pathlib.Path | None = None) -> dict:
+    """Trains ``seeds`` seeds of ``algo`` on ``env_name`` in one vmapped program (saved under
+    ``runs_dir`` when given)."""
     env = hrljax.make(env_name)
-    config = config_for(algo, total_steps)
+    config = config_for(algo, total_steps, overrides)
     trainer = agent(algo)[1](config, env)
     chunk = jax.jit(jax.vmap(trainer.chunk))
     t0 = time.perf_counter()
@@ -73,9 +114,13 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
             solved_at = {"steps": steps, "wall_s": wall}
             break
     final = curve[-1]["avg100"]
+    wall = time.perf_counter() - t0
+    saved = None if runs_dir is None else str(save_run(runs_dir, algo, env_name, seeds, config, state, i + 1))
     return {"algo": algo, "env": env_name, "seeds": seeds, "total_steps": total_steps, "solved_at": solved_at,
+            "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in (overrides or {}).items()},
+            "run_dir": saved,
             "seeds_solved": int(sum(a >= SOLVED for a in final if np.isfinite(a))), "final_avg100": final,
-            "wall_s": time.perf_counter() - t0, "curve": curve}
+            "wall_s": wall, "curve": curve}
 
 
 def plot(rows: list[dict], path: pathlib.Path) -> None:
@@ -88,11 +133,11 @@ def plot(rows: list[dict], path: pathlib.Path) -> None:
     envs = sorted({r["env"] for r in rows})
     fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.8), squeeze=False)
     for ax, env in zip(axes[0], envs):
-        for r in sorted((r for r in rows if r["env"] == env), key=lambda r: r["algo"]):
+        for r in sorted((r for r in rows if r["env"] == env), key=lambda r: r.get("label", r["algo"])):
             steps = np.array([p["steps"] for p in r["curve"]])
             avg = np.array([p["avg100"] for p in r["curve"]], dtype=float)
             mean, std = np.nanmean(avg, axis=1), np.nanstd(avg, axis=1)
-            ax.plot(steps, mean, label=f"{r['algo']} ({r['seeds_solved']}/{r['seeds']} solved)")
+            ax.plot(steps, mean, label=f"{r.get('label', r['algo'])} ({r['seeds_solved']}/{r['seeds']} solved)")
             ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
         ax.axhline(SOLVED, color="grey", lw=0.8, ls="--")
         ax.set(title=env, xlabel="env steps per seed", ylabel="100-episode average return")
@@ -109,6 +154,10 @@ def main(argv=None) -> int:
     p.add_argument("--envs", nargs="+", default=["point_maze"])
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--total-steps", type=int, default=1_000_000)
+    p.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                   help="config overrides for every algo (JSON values), e.g. critic_lr=1e-3")
+    p.add_argument("--label", default=None, help="row name (default: the algo); rows merge by (label, env)")
+    p.add_argument("--runs-dir", default=str(ROOT / "runs"), help="where the trained seeds are saved")
     p.add_argument("--out", default=str(OUT))
     p.add_argument("--plot", default=str(PLOT))
     p.add_argument("--plot-only", action="store_true", help="redraw the PNG from the JSON")
@@ -119,8 +168,10 @@ def main(argv=None) -> int:
         enable_compilation_cache()
         for env in args.envs:
             for algo in args.algos:
-                row = run(algo, env, args.seeds, args.total_steps)
-                rows = [r for r in rows if (r["algo"], r["env"]) != (algo, env)] + [row]
+                row = run(algo, env, args.seeds, args.total_steps, overrides=parse_overrides(args.set, algo),
+                          runs_dir=pathlib.Path(args.runs_dir))
+                row["label"] = args.label or algo
+                rows = [r for r in rows if (r.get("label", r["algo"]), r["env"]) != (row["label"], env)] + [row]
                 out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")
                 print(f"{algo} on {env}: {row['seeds_solved']}/{row['seeds']} seeds solved, "
                       f"final avg100 {np.round(row['final_avg100'], 1).tolist()}, {row['wall_s']:.0f} s")

@@ -150,7 +150,7 @@ def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
 
     def eval_returns(state, key):
         if trainer.evaluate is not None:
-            return trainer.evaluate(state, key, run.eval_episodes).mean()
+            return trainer.evaluate(state, key, run.eval_episodes).returns.mean()
         return evaluate(env, policy, state, key, run.eval_episodes).returns.mean()
 
     evaluate_all = jax.jit(jax.vmap(eval_returns))

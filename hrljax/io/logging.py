@@ -25,6 +25,15 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def write_config(run_dir: pathlib.Path, **configs: Any) -> pathlib.Path:
+    """Saves the resolved configs (dataclasses, dicts, scalars) as ``<run_dir>/config.json``,
+    the file :func:`hrljax.eval.runs.load_run` rebuilds a run from; returns its path."""
+    path = pathlib.Path(run_dir) / "config.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_jsonable(configs), indent=2) + "\n")
+    return path
+
+
 class RunLogger:
     """Writes one run's records under ``run_dir``.
 
@@ -45,8 +54,8 @@ class RunLogger:
         self._last_eval = float("nan")
 
     def write_config(self, **configs: Any) -> None:
-        """Saves the resolved configs as ``config.json``."""
-        (self.run_dir / "config.json").write_text(json.dumps(_jsonable(configs), indent=2) + "\n")
+        """Saves the resolved configs as ``config.json`` (:func:`write_config`)."""
+        write_config(self.run_dir, **configs)
 
     def log(self, steps: int, scalars: dict[str, float]) -> None:
         """Appends one ``metrics.jsonl`` row and TensorBoard scalars at x = ``steps``; moves the bar."""

@@ -209,7 +209,7 @@ def trained():
     for manager in ("td3", "random"):
         trainer = make_train(HIROConfig(manager=manager, total_steps=80_000, **SMALL), env)
         hs, _ = jax.jit(trainer.train)(jax.random.PRNGKey(0))
-        out[manager] = float(jnp.mean(jax.jit(trainer.evaluate, static_argnums=2)(hs, jax.random.PRNGKey(7), 64)))
+        out[manager] = float(jnp.mean(jax.jit(trainer.evaluate, static_argnums=2)(hs, jax.random.PRNGKey(7), 64).returns))
     return out
 
 

@@ -263,13 +263,13 @@ def _trained(which: str):
 def _random_return() -> float:
     run = make_select(DDPG, SignProbe(), WORKERS, manager=random_selector(2))
     hs = run.trainer.init(jax.random.PRNGKey(1))
-    return float(jnp.mean(jax.jit(run.evaluate, static_argnums=2)(hs, jax.random.PRNGKey(2), 256)))
+    return float(jnp.mean(jax.jit(run.evaluate, static_argnums=2)(hs, jax.random.PRNGKey(2), 256).returns))
 
 
 @pytest.mark.parametrize("which", ["ddpg", "ppo"])
 def test_selector_learns_to_pick_the_matching_worker(which):
     run, hs, metrics = _trained(which)
-    returns = np.asarray(jax.jit(run.evaluate, static_argnums=2)(hs, jax.random.PRNGKey(3), 64))
+    returns = np.asarray(jax.jit(run.evaluate, static_argnums=2)(hs, jax.random.PRNGKey(3), 64).returns)
     random = _random_return()
     assert abs(random - LENGTH / 2) < 0.3, f"a random selector should earn ≈ {LENGTH / 2}, got {random}"
     assert returns.mean() >= LENGTH - 0.25, f"{which}: greedy return {returns.mean()} vs optimum {LENGTH}"
@@ -299,10 +299,10 @@ def test_rule_manager_gives_the_hand_expected_return():
         np.testing.assert_array_equal(np.asarray(metrics["episode_return"]), expected)
         np.testing.assert_array_equal(np.asarray(metrics["episodes"]), 32 / LENGTH)
         evaluate = make_select(config, SignProbe(), WORKERS, manager=manager).evaluate
-        returns = evaluate(hs, jax.random.PRNGKey(1), 8)
+        returns = evaluate(hs, jax.random.PRNGKey(1), 8).returns
         np.testing.assert_array_equal(np.asarray(returns), expected)
         if "evaluate" in type(trainer)._fields:  # the Trainer carries it too where it has the field
-            np.testing.assert_array_equal(np.asarray(trainer.evaluate(hs, jax.random.PRNGKey(1), 8)), expected)
+            np.testing.assert_array_equal(np.asarray(trainer.evaluate(hs, jax.random.PRNGKey(1), 8).returns), expected)
 
 
 def test_config_checks_name_the_field():

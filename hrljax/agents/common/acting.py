@@ -69,35 +69,55 @@ class EpisodeStats:
 
 
 class EvalResult(NamedTuple):
-    """Outcome of :func:`evaluate`, one entry per episode."""
+    """Outcome of an evaluation (:func:`evaluate`, a hierarchy's ``Trainer.evaluate``), one entry
+    per episode."""
 
     returns: jax.Array
     """float32 [num_episodes] undiscounted return of each episode."""
     lengths: jax.Array
     """int32 [num_episodes] steps until the episode ended (or the limit)."""
+    success: jax.Array
+    """float32 [num_episodes] 1 where the task ended the episode (termination, not the time
+    limit): reaching the goal on the Point envs and MountainCar."""
+
+
+Observe = Callable[[Any, jax.Array, jax.Array], jax.Array]
+"""``observe(params, obs [B, obs_dim], key) -> obs' [B, obs_dim]``: what a policy sees instead of
+the true observation (an attack, :mod:`hrljax.attacks`)."""
 
 
 def evaluate(env: Env, policy: Callable[[Any, jax.Array], jax.Array], params: Any, key: jax.Array,
-             num_episodes: int, env_params: Any = None) -> EvalResult:
+             num_episodes: int, env_params: Any = None, observe: Observe | None = None) -> EvalResult:
     """Runs ``num_episodes`` episodes in parallel with a deterministic ``policy(params, obs)``.
 
     ``env`` is the bare env; each episode runs to its first ``done`` or the env's time limit,
-    without auto-reset. Deterministic for a given ``key`` (it only draws the starts).
+    without auto-reset, and the loop stops once every episode has ended. ``env_params`` (the
+    env's :meth:`~hrljax.envs.base.Env.default_params` when None) are shared by all episodes and
+    may be traced, so sweeping them does not recompile. ``observe`` corrupts the observation the
+    policy sees at step t with the key ``fold_in(fold_in(key, 1), t)``. Deterministic for a
+    given ``key``.
     """
     stack = VmapWrapper(TimeLimit(env), num_episodes)
     state = stack.reset(key, env_params)
+    k_observe = jax.random.fold_in(key, 1)
 
-    def body(carry, _):
-        state, ret, length, alive = carry
-        state = stack.step(state, policy(params, state.obs))
+    def body(carry):
+        state, ret, length, success, alive, t = carry
+        obs = state.obs if observe is None else observe(params, state.obs, jax.random.fold_in(k_observe, t))
+        state = stack.step(state, policy(params, obs))
         ret = ret + alive * state.reward
         length = length + alive.astype(jnp.int32)
+        success = jnp.maximum(success, alive * state.done * (1.0 - state.info["truncation"]))
         alive = alive * (1.0 - state.done)
-        return (state, ret, length, alive), None
+        return state, ret, length, success, alive, t + 1
 
-    init = (state, jnp.zeros(num_episodes), jnp.zeros(num_episodes, jnp.int32), jnp.ones(num_episodes))
-    (_, ret, length, _), _ = jax.lax.scan(body, init, None, length=stack.episode_length)
-    return EvalResult(ret, length)
+    def cond(carry):
+        return (carry[-1] < stack.episode_length) & jnp.any(carry[-2] > 0)
+
+    z = jnp.zeros(num_episodes)
+    init = (state, z, jnp.zeros(num_episodes, jnp.int32), z, jnp.ones(num_episodes), jnp.zeros((), jnp.int32))
+    _, ret, length, success, _, _ = jax.lax.while_loop(cond, body, init)
+    return EvalResult(ret, length, success)
 
 
 def linear_epsilon(steps: jax.Array, start: float, end: float, duration: float) -> jax.Array:

@@ -31,7 +31,16 @@ class Trainer(NamedTuple):
     """Chunks in the full run (``ceil(total_steps / chunk_steps)``)."""
     networks: Any = None
     """The agent's flax modules, for inspection and tests."""
-    evaluate: Callable[[Any, jax.Array, int], jax.Array] | None = None
-    """``evaluate(state, key, num_episodes) -> returns float32 [num_episodes]`` for agents whose
-    policy is not a function of the observation alone (hierarchies); None: evaluate ``act``
-    with :func:`hrljax.agents.common.acting.evaluate`."""
+    evaluate: Callable[..., Any] | None = None
+    """``evaluate(state, key, num_episodes, env_params=None, observe=…) ->``
+    :class:`~hrljax.agents.common.acting.EvalResult` for agents whose policy is not a function
+    of the observation alone (hierarchies, :func:`hrljax.agents.hrl.rollout.make_evaluate`);
+    None: evaluate ``act`` with :func:`hrljax.agents.common.acting.evaluate`."""
+    output: Callable[[Any, jax.Array], jax.Array] | None = None
+    """``output(state, obs [..., obs_dim]) -> [..., k]``: the differentiable output behind ``act``
+    that a gradient attack (:func:`hrljax.attacks.fgsm`) pushes — the actor's normalised action
+    (DDPG, TD3), the policy's mean or logits (PPO), the Q-values (DQN); None where there is none
+    (tabular Q-learning; hierarchies expose theirs per level in ``levels``)."""
+    levels: Any = None
+    """A hierarchy's :class:`~hrljax.agents.hrl.rollout.Levels` (its manager and worker
+    functions); None for flat agents."""

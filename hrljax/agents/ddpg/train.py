@@ -179,4 +179,5 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
     def act(ts: OffPolicyState, obs: jax.Array) -> jax.Array:
         return to_env_action(env, learner.act(ts.learner, obs))
 
-    return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=learner.networks)
+    return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=learner.networks,
+                   output=lambda ts, obs: learner.act(ts.learner, obs))

@@ -193,4 +193,5 @@ def make_train(config: DQNConfig, env: Env) -> Trainer:
         """Greedy action indices int32 [...] for ``obs`` float32 [..., obs_dim]."""
         return jnp.argmax(nets.q.apply(ts.params, obs), axis=-1).astype(jnp.int32)
 
-    return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=nets)
+    return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=nets,
+                   output=lambda ts, obs: nets.q.apply(ts.params, obs))

@@ -53,10 +53,10 @@ MANAGERS = ("td3", "dqn", "random", "pheromone", "blend")
 @dataclasses.dataclass(frozen=True)
 class HIROConfig:
     """HIRO hyperparameters. Defaults: the dissertation's Point settings (seed 001, SPEC §2:
-    2×128 hidden, Adam 1e-4, batch 64, buffers 100k, γ 0.99, τ 0.005, target noise 0.2 clipped
-    0.5, policy delay 2, c = 10, raw manager reward) where it gives them; HIRO's original code
-    for the rest (twin critics, Gaussian exploration σ 0.1 for Point, 10 relabelling candidates).
-    Both levels use the same learner settings."""
+    2×128 hidden, actor Adam 1e-4, batch 64, buffers 100k, γ 0.99, τ 0.005, target noise 0.2
+    clipped 0.5, policy delay 2, c = 10, raw manager reward) where it gives them; HIRO's original
+    code for the rest (critic Adam 1e-3, twin critics, Gaussian exploration σ 0.1 for Point, 10
+    relabelling candidates). Both levels use the same learner settings."""
 
     manager: str = "td3"
     """Who sets goals: one of ``MANAGERS`` (module docstring)."""
@@ -91,8 +91,10 @@ class HIROConfig:
     """Polyak rate of the target networks."""
     actor_lr: float = 1e-4
     """Adam learning rate of the actors."""
-    critic_lr: float = 1e-4
-    """Adam learning rate of the critics."""
+    critic_lr: float = 1e-3
+    """Adam learning rate of the critics (HIRO's code: 1e-3; the dissertation: 1e-4). Measured on
+    PointMaze, 5 seeds (``benchmarks/hrl_point.json``): with 1e-3 all five pass 90 at 248k steps;
+    with 1e-4 one of five by 600k."""
     actor_hidden: tuple[int, ...] = (128, 128)
     """Actor hidden widths."""
     critic_hidden: tuple[int, ...] = (128, 128)
@@ -390,7 +392,8 @@ def make_td3_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
                                 lambda ms: (ms, skip), ms)
         return ms, {f"manager_{k}": v for k, v in logs.items()}
 
-    return Manager(init=init, propose=propose, act=act, learn=learn)
+    return Manager(init=init, propose=propose, act=act, learn=learn,
+                   output=lambda ms, obs: learner.act(ms.learner, _view(obs, hier.manager_obs)))
 
 
 def grid_goals(hier: Hierarchy, per_dim: int) -> np.ndarray:
@@ -467,7 +470,8 @@ def make_dqn_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
                                 lambda ms: (ms, {"loss": nan, "q": nan}), ms)
         return ms, {f"manager_{k}": v for k, v in logs.items()}
 
-    return Manager(init=init, propose=propose, act=act, learn=learn)
+    return Manager(init=init, propose=propose, act=act, learn=learn,
+                   output=lambda ms, obs: nets.q.apply(ms.params, _view(obs, hier.manager_obs)))
 
 
 def make_random_manager(hier: Hierarchy) -> Manager:

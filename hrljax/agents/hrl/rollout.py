@@ -12,7 +12,9 @@ One segment is one manager decision per env followed by ``c`` worker steps (the 
 4. after ``c`` steps the manager learns from the :class:`Segment`.
 
 The same functions drive evaluation (:func:`make_evaluate`: no learning, greedy choices), so a
-trained hierarchy is tested exactly as it acted.
+trained hierarchy is tested exactly as it acted. An :data:`Observe` hook decides what each level
+sees (the attacks of :mod:`hrljax.attacks` corrupt the two views together or apart); learning
+and the goal transition ``h`` always use the true observations.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from hrljax.agents.common.acting import EpisodeStats
+from hrljax.agents.common.acting import EpisodeStats, EvalResult
 from hrljax.agents.common.replay import transition
 from hrljax.agents.common.trainer import Trainer
 from hrljax.agents.hrl.protocol import Manager, Segment, WorkerView
@@ -52,6 +54,18 @@ class WorkerStep:
     """float32 [B] — 1 on true termination (not truncation)."""
     done: jax.Array
     """float32 [B] — 1 where the episode ended for any reason."""
+
+
+class Levels(NamedTuple):
+    """A hierarchy's two levels as :class:`~hrljax.agents.common.trainer.Trainer` carries them
+    (``Trainer.levels``), for evaluations that change what each level sees."""
+
+    manager: Manager
+    """The manager's functions (``manager.output`` for gradient attacks)."""
+    worker: "Worker"
+    """The worker's functions (``worker.act`` is differentiable in the observation)."""
+    segment_steps: int
+    """c: env steps per manager decision."""
 
 
 class Worker(NamedTuple):
@@ -91,22 +105,37 @@ class HierarchyState:
     """int32 [] env steps taken so far (summed over envs)."""
 
 
+Observe = Callable[["HierarchyState", jax.Array, jax.Array], tuple[jax.Array, jax.Array]]
+"""``observe(hs, obs [B, obs_dim], goal [B, goal_size]) -> (manager_view, worker_view)``, both
+[B, obs_dim]: what the manager and the worker see at the current step (``hs.steps`` is the same
+for the manager's decision and the worker's first step, so a hook that draws its noise from
+``hs.steps`` gives both the same draw). ``goal`` is the goal the worker holds at that moment."""
+
+
+def see_true(hs: HierarchyState, obs: jax.Array, goal: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """The default :data:`Observe`: both levels see the true observation."""
+    return obs, obs
+
+
 def _where_rows(mask: jax.Array, new: jax.Array, old: jax.Array) -> jax.Array:
     return jnp.where(jnp.reshape(mask > 0, mask.shape + (1,) * (new.ndim - mask.ndim)), new, old)
 
 
-def make_segment(manager: Manager, worker: Worker, stack: Env, c: int, learn: bool = True):
+def make_segment(manager: Manager, worker: Worker, stack: Env, c: int, learn: bool = True,
+                 observe: Observe = see_true):
     """``segment(hs) -> (hs, logs)``: one manager decision and ``c`` worker steps (module doc).
 
-    ``stack`` is the batched, auto-resetting env (:func:`hrljax.envs.wrappers.wrap`). With
-    ``learn=False`` nothing learns and both levels act greedily (evaluation).
+    ``stack`` is the batched env (:func:`hrljax.envs.wrappers.wrap`; auto-resetting in training).
+    With ``learn=False`` nothing learns and both levels act greedily (evaluation); ``observe``
+    gives each level's view of the observation (:data:`Observe`).
     """
 
     def segment(hs: HierarchyState):
         key, k_goal, k_learn, k_inner = jax.random.split(hs.key, 4)
         obs0 = hs.env_state.obs
-        goal0 = (manager.propose(hs.manager, obs0, k_goal, hs.steps) if learn
-                 else manager.act(hs.manager, obs0, k_goal))
+        seen0 = observe(hs, obs0, hs.goal)[0]
+        goal0 = (manager.propose(hs.manager, seen0, k_goal, hs.steps) if learn
+                 else manager.act(hs.manager, seen0, k_goal))
         B = obs0.shape[0]
         zeros = jnp.zeros(B)
 
@@ -114,8 +143,9 @@ def make_segment(manager: Manager, worker: Worker, stack: Env, c: int, learn: bo
             hs, goal, alive, reward, next_obs, terminal, done, ep_ret = carry
             k_act, k_wlearn, k_new = jax.random.split(k, 3)
             obs = hs.env_state.obs
-            action = (worker.explore(hs.worker, obs, goal, k_act, hs.steps) if learn
-                      else worker.act(hs.worker, obs, goal))
+            seen = observe(hs, obs, goal)[1]
+            action = (worker.explore(hs.worker, seen, goal, k_act, hs.steps) if learn
+                      else worker.act(hs.worker, seen, goal))
             nxt = stack.step(hs.env_state, worker.env_action(action))
             tr = transition(hs.env_state, action, nxt)
             next_goal = worker.next_goal(obs, goal, tr.next_obs)
@@ -141,8 +171,9 @@ def make_segment(manager: Manager, worker: Worker, stack: Env, c: int, learn: bo
             )
             # A new episode gets its own goal at once (no transition for the rest of this segment).
             hs2 = carry[0]
-            fresh = (manager.propose(hs2.manager, nxt.obs, k_new, steps) if learn
-                     else manager.act(hs2.manager, nxt.obs, k_new))
+            seen_new = observe(hs2, nxt.obs, next_goal)[0]
+            fresh = (manager.propose(hs2.manager, seen_new, k_new, steps) if learn
+                     else manager.act(hs2.manager, seen_new, k_new))
             carry = (hs2, _where_rows(nxt.done, fresh, next_goal), *carry[2:])
             return carry, (record, wlogs)
 
@@ -202,32 +233,42 @@ def make_trainer(manager: Manager, worker: Worker, env: Env, num_envs: int, c: i
         raise NotImplementedError("a hierarchy acts with internal goals; use Trainer.evaluate")
 
     return Trainer(init=init, chunk=chunk, train=train, act=act or no_act, num_chunks=num_chunks,
-                   evaluate=make_evaluate(manager, worker, env, c))
+                   evaluate=make_evaluate(manager, worker, env, c), levels=Levels(manager, worker, c))
 
 
 def make_evaluate(manager: Manager, worker: Worker, env: Env, c: int):
-    """``evaluate(hs, key, num_episodes) -> returns float32 [num_episodes]``: greedy episodes of
-    the hierarchy in ``hs`` on fresh copies of the bare ``env`` (time limit, no auto-reset; an
-    episode's return counts its steps until it first ends). Deterministic for a given key."""
+    """``evaluate(hs, key, num_episodes, env_params=None, observe=see_true) -> EvalResult``:
+    greedy episodes of the hierarchy in ``hs`` on fresh copies of the bare ``env`` (time limit,
+    no auto-reset; an episode counts its steps until it first ends; the loop stops once all have
+    ended). ``env_params`` (shared, may be traced: sweeping them does not recompile) default to
+    the env's; ``observe`` (:data:`Observe`) corrupts what the levels see. Deterministic for a
+    given key."""
 
-    def evaluate(hs: HierarchyState, key: jax.Array, num_episodes: int) -> jax.Array:
+    def evaluate(hs: HierarchyState, key: jax.Array, num_episodes: int, env_params: Any = None,
+                 observe: Observe = see_true) -> EvalResult:
         stack = VmapWrapper(TimeLimit(env), num_episodes)
         k_reset, k_run = jax.random.split(key)
-        env_state = stack.reset(k_reset)
+        env_state = stack.reset(k_reset, env_params)
         run = hs.replace(env_state=env_state, episodes=EpisodeStats.create(num_episodes), key=k_run,
                          goal=jnp.zeros((num_episodes,) + hs.goal.shape[1:], hs.goal.dtype))
-        segment = make_segment(manager, worker, stack, c, learn=False)
+        segment = make_segment(manager, worker, stack, c, learn=False, observe=observe)
         segments = -(-env.episode_length // c)
 
-        def body(carry, _):
-            run, ret, alive = carry
+        def body(carry):
+            run, ret, length, success, alive, i = carry
             run, (_, seg) = segment(run)
             ret = ret + alive * seg.reward
+            length = length + (alive * jnp.sum(seg.mask, axis=-1)).astype(jnp.int32)
+            success = jnp.maximum(success, alive * seg.terminal)
             alive = alive * (1.0 - seg.done)
-            return (run, ret, alive), None
+            return run, ret, length, success, alive, i + 1
 
-        (_, ret, _), _ = jax.lax.scan(body, (run, jnp.zeros(num_episodes), jnp.ones(num_episodes)), None,
-                                      length=segments)
-        return ret
+        def cond(carry):
+            return (carry[-1] < segments) & jnp.any(carry[-2] > 0)
+
+        z = jnp.zeros(num_episodes)
+        init = (run, z, jnp.zeros(num_episodes, jnp.int32), z, jnp.ones(num_episodes), jnp.zeros((), jnp.int32))
+        _, ret, length, success, _, _ = jax.lax.while_loop(cond, body, init)
+        return EvalResult(ret, length, success)
 
     return evaluate

@@ -398,7 +398,8 @@ def make_ddpg_selector(config: SelectConfig, obs_dim: int, workers: Sequence[Fro
                                 lambda ms: (ms, {"critic_loss": nan, "actor_loss": nan, "q": nan}), ms)
         return ms, {f"manager_{k}": v for k, v in logs.items()}
 
-    return Manager(init=init, propose=propose, act=act, learn=learn, learns=True)
+    return Manager(init=init, propose=propose, act=act, learn=learn, learns=True,
+                   output=lambda ms, obs: learner.act(ms.learner, obs))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -559,7 +560,8 @@ def make_ppo_selector(config: SelectConfig, obs_dim: int, num_workers: int) -> M
         ms, logs = jax.lax.cond(r.count >= n, update, skip, ms.replace(rollout=r), key)
         return ms, {f"manager_{k}": v for k, v in logs.items()}
 
-    return Manager(init=init, propose=propose, act=act, learn=learn, learns=True)
+    return Manager(init=init, propose=propose, act=act, learn=learn, learns=True,
+                   output=lambda ms, obs: nets.actor.apply(ms.actor, obs))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -609,9 +611,9 @@ class SelectRun(NamedTuple):
 
     trainer: Trainer
     """The run: ``init``, ``chunk``, ``train``, ``act``, ``num_chunks``."""
-    evaluate: Callable[[HierarchyState, jax.Array, int], jax.Array]
-    """``evaluate(hs, key, num_episodes) -> returns float32 [num_episodes]``: greedy episodes
-    (:func:`~hrljax.agents.hrl.rollout.make_evaluate`)."""
+    evaluate: Callable[..., Any]
+    """``evaluate(hs, key, num_episodes, env_params=None, observe=…) -> EvalResult``: greedy
+    episodes (:func:`~hrljax.agents.hrl.rollout.make_evaluate`)."""
 
 
 def make_select(config: SelectConfig, env: Env, workers: Sequence[FrozenWorker],

@@ -273,4 +273,10 @@ def make_train(config: PPOConfig, env: Env) -> Trainer:
         action = mode(nets, ts.actor, nets.inputs(ts.obs_stats, obs))
         return action if nets.discrete else to_env_action(env, action)
 
-    return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=nets)
+    def output(ts: PPOState, obs: jax.Array) -> jax.Array:
+        """The policy's logits [..., num_actions] (discrete) or unclipped mean [..., act_dim]."""
+        out = nets.actor.apply(ts.actor, nets.inputs(ts.obs_stats, obs))
+        return out if nets.discrete else out[0]
+
+    return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=nets,
+                   output=output)

@@ -13,6 +13,9 @@ the answers below are for scale 1.
   episode. V(0) = γ, V(1) = 1.
 - ``probe_action_reward``: obs [0]; one step; discrete: reward +1 for action 1, −1 for action 0;
   continuous: reward = clip(a, −1, 1), so Q(a) = a. Right answer: action 1 / a → +1.
+- ``probe_obs_action``: obs ~ U(−1, 1) at reset; one step; reward = obs · a (a signed as above).
+  Right answer: a = sign(obs), worth E|obs| = 0.5. The only probe whose best action depends on
+  the observation, so an observation attack (:mod:`hrljax.attacks`) can hurt it.
 
 Episodes end by themselves (``done = 1``, termination); ``episode_length`` is only a safety
 limit for the time-limit wrapper. Stepping a finished episode without a reset repeats its last
@@ -72,7 +75,7 @@ class ProbeEnv(Env):
 
     deterministic: bool = True
     """True when the reset key changes nothing: every episode starts from the same observation
-    (only ``probe_obs_reward`` draws its observation from the key)."""
+    (only ``probe_obs_reward`` and ``probe_obs_action`` draw theirs from the key)."""
 
     def __init__(self, config: ProbeConfig = ProbeConfig()):
         self.config = config
@@ -173,10 +176,24 @@ class ActionRewardProbe(ProbeEnv):
         return state.obs, self._signed_action(action), 1.0
 
 
+class ObsActionProbe(ProbeEnv):
+    """``probe_obs_action``: obs ~ U(−1, 1), one step, reward = obs · a (signed action). Right
+    answer: a = sign(obs); the optimal mean return is E|obs| = 0.5."""
+
+    deterministic = False
+
+    def _first_obs(self, key):
+        return jax.random.uniform(key, (1,), jnp.float32, minval=-1.0, maxval=1.0)
+
+    def _transition(self, state, action):
+        return state.obs, state.obs[0] * self._signed_action(action), 1.0
+
+
 PROBES: dict[str, type[ProbeEnv]] = {
     "probe_constant": ConstantProbe,
     "probe_obs_reward": ObsRewardProbe,
     "probe_two_step": TwoStepProbe,
     "probe_action_reward": ActionRewardProbe,
+    "probe_obs_action": ObsActionProbe,
 }
 """Registry name -> probe class."""

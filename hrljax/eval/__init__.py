@@ -1,0 +1,2 @@
+"""Evaluating trained agents: loading runs (:mod:`.runs`), compiled safety / security /
+generalisation sweeps (:mod:`.sweep`) and their figures (:mod:`.plots`)."""

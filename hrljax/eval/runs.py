@@ -1,0 +1,117 @@
+"""Trained runs on disk: finding them and rebuilding their trainer and final state.
+
+A run directory (``make train``, or ``experiments/hrl_point.py``) is
+``<runs_dir>/<env>/<algo>/<name>/`` with ``config.json`` (``{"run": RunConfig, "agent": the
+agent's config}``) and ``checkpoints/<chunk>/`` (the whole vmapped training state, orbax). A run
+trained with ``--num-seeds N`` holds N instances; :func:`load_run` returns them stacked on a
+leading axis, as they were trained.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+import typing
+from typing import Any, NamedTuple
+
+import jax
+
+import hrljax
+from hrljax.agents.common.replay import ReplayBuffer
+from hrljax.agents.common.trainer import Trainer
+from hrljax.agents.registry import agent
+from hrljax.envs.base import Env
+from hrljax.io.checkpoint import Checkpointer
+
+
+class LoadedRun(NamedTuple):
+    """A trained run, ready to evaluate."""
+
+    run_dir: pathlib.Path
+    """Where it was read from."""
+    env_name: str
+    """Registered env name."""
+    algo: str
+    """Registered algorithm name."""
+    config: Any
+    """The agent config it was trained with."""
+    env: Env
+    """The bare env (``hrljax.make(env_name)``)."""
+    trainer: Trainer
+    """``make_train(config, env)``."""
+    state: Any
+    """The final training state with a leading [num_seeds] axis (one instance per seed)."""
+    step: int
+    """The checkpoint's chunk index."""
+
+    @property
+    def instances(self) -> int:
+        """Trained instances (seeds) in ``state``."""
+        return int(jax.tree.leaves(self.state)[0].shape[0])
+
+
+def find_runs(runs_dir: str | pathlib.Path, env_name: str, algos: typing.Sequence[str] | None = None) -> list[pathlib.Path]:
+    """Run directories with a checkpoint under ``<runs_dir>/<env_name>/*/``, newest per algo only
+    (sorted by algo); ``algos`` restricts them (ValueError names one that has none)."""
+    base = pathlib.Path(runs_dir) / env_name
+    found: dict[str, pathlib.Path] = {}
+    for cfg in sorted(base.glob("*/*/config.json")):
+        run_dir = cfg.parent
+        if any((run_dir / "checkpoints").glob("[0-9]*")):
+            found[run_dir.parent.name] = run_dir  # sorted: the newest name wins
+    if algos is not None:
+        missing = [a for a in algos if a not in found]
+        if missing:
+            raise ValueError(f"no trained run of {', '.join(missing)} for env {env_name!r} under {base}")
+        found = {a: found[a] for a in algos}
+    return [found[a] for a in sorted(found)]
+
+
+def _typed(cls: type, values: dict) -> Any:
+    """``cls(**values)`` with JSON lists turned back into the tuples the fields declare."""
+    hints = typing.get_type_hints(cls)
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        if f.name in values:
+            v = values[f.name]
+            if isinstance(v, list) and "tuple" in str(hints.get(f.name, "")):
+                v = tuple(v)
+            kwargs[f.name] = v
+    return cls(**kwargs)
+
+
+def load_run(run_dir: str | pathlib.Path) -> LoadedRun:
+    """Rebuilds the run in ``run_dir`` from its ``config.json`` and newest readable checkpoint."""
+    run_dir = pathlib.Path(run_dir)
+    path = run_dir / "config.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: not a run directory (no config.json)")
+    saved = json.loads(path.read_text())
+    run, agent_values = saved["run"], saved["agent"]
+    config_cls, make_train = agent(run["algo"])
+    config = _typed(config_cls, agent_values)
+    env = hrljax.make(run["env"])
+    trainer = make_train(config, env)
+    keys = jax.random.split(jax.random.PRNGKey(run.get("seed", 0)), run.get("num_seeds", 1))
+    like = jax.jit(jax.vmap(trainer.init))(keys)
+    ckpt = Checkpointer(run_dir / "checkpoints")
+    try:
+        step, state = ckpt.restore(like)
+    finally:
+        ckpt.close()
+    return LoadedRun(run_dir, run["env"], run["algo"], config, env, trainer, state, step)
+
+
+def without_buffers(state: Any, batch_dims: int = 0) -> Any:
+    """``state`` with every replay buffer cut to its first slot: evaluation never reads them,
+    and carrying 100k-transition buffers through a vmapped evaluation costs memory for nothing.
+    ``batch_dims`` leading axes (e.g. 1 for a [num_seeds] stack) come before the capacity axis."""
+    index = (slice(None),) * batch_dims + (slice(0, 1),)
+
+    def cut(node):
+        if isinstance(node, ReplayBuffer):
+            return node.replace(data=jax.tree.map(lambda x: x[index], node.data))
+        return node
+
+    return jax.tree.map(cut, state, is_leaf=lambda n: isinstance(n, ReplayBuffer))
