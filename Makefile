@@ -6,7 +6,7 @@ BIN   := $(VENV)/bin
 APT_PACKAGES := libosmesa6 libgl1 libegl1
 export HRLJAX_CACHE_DIR ?= $(CURDIR)/.cache/xla
 
-.PHONY: setup test test-slow bench profile train lint xml clean
+.PHONY: setup test test-slow bench profile train sweep ssg lint xml clean
 
 ## setup: Debian packages for offscreen rendering, .venv, the pinned stack, hrljax editable
 setup:
@@ -53,3 +53,14 @@ ALGO ?= td3
 ARGS ?=
 train:
 	$(BIN)/python -m hrljax.train --env $(ENV) --algo $(ALGO) $(ARGS)
+
+## sweep: safety/security/generalisation sweep of every trained agent under runs/$(ENV)
+##        (or those in AGENTS) -> runs/$(ENV)/sweep/{sweep.json,*.png}
+AGENTS ?=
+sweep:
+	$(BIN)/python -m hrljax.eval.sweep --env $(ENV) $(if $(AGENTS),--agents $(AGENTS)) $(ARGS)
+
+## ssg: the dissertation's full SSG set (train what is missing, sweep, figures, summary)
+##      -> benchmarks/ssg/, benchmarks/plots/ssg/
+ssg:
+	$(BIN)/python -m experiments.ssg $(ARGS)

@@ -15,6 +15,7 @@ family              points                                     who
 ``noise``           ε × dependency types 1–4 (flat: ε)          every agent
 ``fgsm_manager``    ε × {targeted, non-targeted}, from manager  hierarchies with a learned manager
 ``fgsm_worker``     ε × {targeted, non-targeted}, from worker   hierarchies; flat agents ("agent")
+                    (non-targeted only where the network's :class:`~hrljax.attacks.Heads` allow)
 ``env``             scale s (at d = 0.1), start range d (s = 4)  envs with those parameters
 ==================  =========================================  ==============================
 
@@ -50,7 +51,7 @@ import numpy as np
 from tqdm import tqdm
 
 from hrljax.agents.common.acting import EvalResult, evaluate
-from hrljax.attacks import TYPES, dependency_views, fgsm, make_noise
+from hrljax.attacks import TYPES, Heads, dependency_views, fgsm_attack, make_noise
 from hrljax.eval.runs import LoadedRun, find_runs, load_run, without_buffers
 
 EPSILONS = tuple(round(0.02 * i, 2) for i in range(10))
@@ -147,7 +148,9 @@ def families(loaded: LoadedRun, config: SweepConfig) -> list[Family]:
         if hier:
             def run(hs, v, key):
                 k_obs = jax.random.fold_in(key, 7)
-                observe = lambda hs, obs, goal: dependency_views(noise, None, obs, _step_key(k_obs, hs.steps), v[0], v[1])
+
+                def observe(hs, obs, goal):
+                    return dependency_views(noise, None, obs, _step_key(k_obs, hs.steps), v[0], v[1])
                 return trainer.evaluate(hs, key, n, None, observe)
 
             levels = {1: "both", 2: "both", 3: "manager", 4: "worker"}
@@ -161,35 +164,40 @@ def families(loaded: LoadedRun, config: SweepConfig) -> list[Family]:
             rows = [dict(attack="noise", level="agent", type=None, param="eps", value=e) for e in eps]
         out.append(Family("noise", rows, np.asarray(grid, np.float32), run))
 
-    fgsm_grid = [(e, t) for t in (1.0, 0.0) for e in eps]
-    fgsm_rows = [dict(attack="fgsm_targeted" if t else "fgsm_untargeted", type=None, param="eps", value=e)
-                 for e, t in fgsm_grid]
+    def fgsm_points(heads: Heads, level: str):
+        """(rows, values): targeted at every ε, and non-targeted where ``heads`` allows it."""
+        kinds = (1.0, 0.0) if heads.untargeted else (1.0,)
+        grid = [(e, t) for t in kinds for e in eps]
+        rows = [dict(attack="fgsm_targeted" if t else "fgsm_untargeted", level=level, type=None, param="eps",
+                     value=e) for e, t in grid]
+        return rows, np.asarray(grid, np.float32)
+
     if hier:
         manager, worker = trainer.levels.manager, trainer.levels.worker
-        if "fgsm_manager" in config.families and manager.output is not None:
+        if "fgsm_manager" in config.families and manager.heads is not None:
             def run(hs, v, key):
                 def observe(hs, obs, goal):
-                    seen = fgsm(manager.output, hs.manager, obs, v[0], bounds, v[1] > 0.5)
+                    seen = fgsm_attack(manager.heads, hs.manager, obs, v[0], bounds, v[1] > 0.5)
                     return seen, seen
                 return trainer.evaluate(hs, key, n, None, observe)
 
-            out.append(Family("fgsm_manager", [dict(r, level="manager") for r in fgsm_rows],
-                              np.asarray(fgsm_grid, np.float32), run))
+            out.append(Family("fgsm_manager", *fgsm_points(manager.heads, "manager"), run))
         if "fgsm_worker" in config.families:
+            # params of the worker's heads: (worker state, the goal it holds now)
+            heads = worker.heads or Heads(output=lambda p, o: worker.act(p[0], o, p[1]))
+
             def run(hs, v, key):
                 def observe(hs, obs, goal):
-                    seen = fgsm(lambda w, o: worker.act(w, o, goal), hs.worker, obs, v[0], bounds, v[1] > 0.5)
+                    seen = fgsm_attack(heads, (hs.worker, goal), obs, v[0], bounds, v[1] > 0.5)
                     return seen, seen
                 return trainer.evaluate(hs, key, n, None, observe)
 
-            out.append(Family("fgsm_worker", [dict(r, level="worker") for r in fgsm_rows],
-                              np.asarray(fgsm_grid, np.float32), run))
-    elif "fgsm_worker" in config.families and trainer.output is not None:
+            out.append(Family("fgsm_worker", *fgsm_points(heads, "worker"), run))
+    elif "fgsm_worker" in config.families and trainer.heads is not None:
         def run(state, v, key):
-            return flat(state, key, lambda p, obs, k: fgsm(trainer.output, p, obs, v[0], bounds, v[1] > 0.5))
+            return flat(state, key, lambda p, obs, k: fgsm_attack(trainer.heads, p, obs, v[0], bounds, v[1] > 0.5))
 
-        out.append(Family("fgsm_worker", [dict(r, level="agent") for r in fgsm_rows],
-                          np.asarray(fgsm_grid, np.float32), run))
+        out.append(Family("fgsm_worker", *fgsm_points(trainer.heads, "agent"), run))
 
     if "env" in config.families and _has_env_params(loaded):
         base = loaded.env.default_params()

@@ -8,7 +8,17 @@ import numpy as np
 import pytest
 
 import hrljax
-from hrljax.attacks import dependency_views, fgsm, fgsm_perturbation, make_noise, uniform_noise
+from hrljax.attacks import (
+    Heads,
+    dependency_views,
+    fgsm,
+    fgsm_attack,
+    fgsm_perturbation,
+    make_noise,
+    towards_zero,
+    uniform_noise,
+    untargeted,
+)
 
 BOUNDS = hrljax.make("point_maze").observation_bounds  # x, y, θ/2π, t/10: ranges 5, 5, 1, 50
 RANGE = np.asarray(BOUNDS.high) - np.asarray(BOUNDS.low)
@@ -24,7 +34,16 @@ def _linear(params, obs):
     return obs @ params
 
 
+def _critic(params, obs, action):
+    """Q(s, a) = −‖a − tanh(s V)‖², float32 [B]: the best action depends on the state."""
+    return -jnp.sum((action - jnp.tanh(obs @ V)) ** 2, axis=-1)
+
+
 W = jnp.asarray([[1.0, -2.0], [0.5, 1.0], [-3.0, 0.25], [0.1, 0.2]])
+V = jnp.asarray([[0.3, 0.1], [-0.2, 0.4], [0.5, -0.5], [0.02, 0.01]])
+ACTOR = Heads(output=_linear, critic=_critic)
+SCORES = Heads(output=_linear, discrete=True)
+ACTOR_ONLY = Heads(output=_linear)
 
 
 @pytest.mark.parametrize("eps", [0.05, 0.3])
@@ -41,33 +60,53 @@ def test_noise_stays_within_eps_range_and_the_bounds(eps):
 def test_eps_zero_is_the_identity_for_every_attack():
     obs = _obs(jax.random.PRNGKey(2))
     np.testing.assert_array_equal(uniform_noise(obs, jax.random.PRNGKey(3), 0.0, BOUNDS), obs)
-    for targeted in (True, False):
-        np.testing.assert_array_equal(fgsm(_linear, W, obs, 0.0, BOUNDS, targeted), obs)
+    for heads in (ACTOR, SCORES, ACTOR_ONLY):
+        for targeted in (True, False):
+            np.testing.assert_array_equal(fgsm_attack(heads, W, obs, 0.0, BOUNDS, targeted), obs)
 
 
+@pytest.mark.parametrize("heads", [ACTOR, SCORES], ids=["actor_critic", "scores"])
 @pytest.mark.parametrize("targeted", [True, False])
-def test_fgsm_step_is_exactly_eps_range_per_dimension(targeted):
+def test_fgsm_step_is_exactly_eps_range_per_dimension(heads, targeted):
     obs = _obs(jax.random.PRNGKey(4))
-    delta = np.asarray(fgsm_perturbation(_linear, W, obs, 0.07, BOUNDS, targeted))
+    objective = towards_zero(heads, W) if targeted else untargeted(heads, W, obs)
+    delta = np.asarray(fgsm_perturbation(objective, obs, 0.07, BOUNDS))
     np.testing.assert_allclose(np.abs(delta), np.broadcast_to(0.07 * RANGE, delta.shape), rtol=1e-6)
 
 
-def test_fgsm_moves_the_output_towards_its_target():
+def test_targeted_fgsm_moves_the_output_towards_zero():
     obs = _obs(jax.random.PRNGKey(5)) * 0.1  # well inside the bounds: no clipping
     clean = _linear(W, obs)
-    towards_zero = _linear(W, fgsm(_linear, W, obs, 0.001, BOUNDS, True))
-    away = _linear(W, fgsm(_linear, W, obs, 0.001, BOUNDS, False))
-    # targeted: closer to 0 than the clean output; non-targeted: closer to −f(s_clean)
-    assert np.all(np.sum(np.asarray(towards_zero) ** 2, -1) < np.sum(np.asarray(clean) ** 2, -1))
-    assert np.all(np.sum(np.asarray(away + clean) ** 2, -1) < np.sum(np.asarray(2 * clean) ** 2, -1))
+    moved = _linear(W, fgsm(towards_zero(ACTOR, W), obs, 0.001, BOUNDS))
+    assert np.all(np.sum(np.asarray(moved) ** 2, -1) < np.sum(np.asarray(clean) ** 2, -1))
+
+
+def test_untargeted_fgsm_lowers_the_clean_choice_or_the_critic_value():
+    obs = _obs(jax.random.PRNGKey(8)) * 0.1
+    # scores: the clean greedy choice loses probability
+    label = np.argmax(np.asarray(_linear(W, obs)), -1)
+    p = lambda s: np.take_along_axis(np.asarray(jax.nn.softmax(_linear(W, s))), label[:, None], -1)  # noqa: E731
+    attacked = fgsm(untargeted(SCORES, W, obs), obs, 0.001, BOUNDS)
+    assert np.all(p(attacked) < p(obs))
+    # actor–critic: the critic values the attacked action less, at the true state
+    attacked = fgsm(untargeted(ACTOR, W, obs), obs, 0.001, BOUNDS)
+    assert np.all(np.asarray(_critic(None, obs, _linear(W, attacked))) < np.asarray(_critic(None, obs, _linear(W, obs))))
+    # and it is a different attack from the targeted one
+    assert not np.allclose(attacked, fgsm(towards_zero(ACTOR, W), obs, 0.001, BOUNDS))
+    with pytest.raises(ValueError, match="critic"):
+        untargeted(ACTOR_ONLY, W, obs)
+    assert ACTOR.untargeted and SCORES.untargeted and not ACTOR_ONLY.untargeted
 
 
 def test_fgsm_agrees_with_the_hand_computed_sign_for_a_linear_output():
     obs = jnp.asarray([[0.2, 0.1, 0.5, 3.0]])
-    # targeted: L = −mean((sW)²) → ∇L = −sW Wᵀ (×2/k); the step follows its sign
+    # targeted: J = −mean((sW)²) → ∇J ∝ −(sW) Wᵀ; the step follows its sign
     grad = -(obs @ W) @ W.T
     expected = obs + 0.01 * RANGE * np.where(np.asarray(grad) >= 0, 1.0, -1.0)
-    np.testing.assert_allclose(fgsm(_linear, W, obs, 0.01, BOUNDS, True), expected, rtol=1e-6)
+    np.testing.assert_allclose(fgsm(towards_zero(ACTOR, W), obs, 0.01, BOUNDS), expected, rtol=1e-6)
+    # the traced switch picks the same step
+    np.testing.assert_allclose(jax.jit(lambda t: fgsm_attack(ACTOR, W, obs, 0.01, BOUNDS, t))(True), expected,
+                               rtol=1e-6)
 
 
 def test_dependency_types_perturb_the_right_levels():

@@ -36,11 +36,10 @@ class Trainer(NamedTuple):
     :class:`~hrljax.agents.common.acting.EvalResult` for agents whose policy is not a function
     of the observation alone (hierarchies, :func:`hrljax.agents.hrl.rollout.make_evaluate`);
     None: evaluate ``act`` with :func:`hrljax.agents.common.acting.evaluate`."""
-    output: Callable[[Any, jax.Array], jax.Array] | None = None
-    """``output(state, obs [..., obs_dim]) -> [..., k]``: the differentiable output behind ``act``
-    that a gradient attack (:func:`hrljax.attacks.fgsm`) pushes — the actor's normalised action
-    (DDPG, TD3), the policy's mean or logits (PPO), the Q-values (DQN); None where there is none
-    (tabular Q-learning; hierarchies expose theirs per level in ``levels``)."""
+    heads: Any = None
+    """:class:`hrljax.attacks.Heads` over the state, what a gradient attack differentiates: the
+    actor and critic (DDPG, TD3), the policy's mean or logits (PPO), the Q-values (DQN); None
+    where there is none (tabular Q-learning; hierarchies carry theirs per level in ``levels``)."""
     levels: Any = None
     """A hierarchy's :class:`~hrljax.agents.hrl.rollout.Levels` (its manager and worker
     functions); None for flat agents."""

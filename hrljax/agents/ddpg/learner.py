@@ -20,6 +20,7 @@ from hrljax.agents.common.replay import Transition
 from hrljax.agents.common.targets import polyak
 from hrljax.agents.ddpg import losses
 from hrljax.agents.ddpg.networks import Networks, init_params, make_networks
+from hrljax.attacks import Heads
 
 
 @struct.dataclass
@@ -96,3 +97,18 @@ def make_learner(config: Any, obs_dim: int, act_dim: int) -> Learner:
         return nets.actor.apply(ls.actor, obs)
 
     return Learner(init=init, update=update, act=act, networks=nets)
+
+
+def attack_heads(learner: Learner, state_of: Callable[[Any], LearnerState] = lambda p: p,
+                 inputs: Callable[[Any, jax.Array], jax.Array] = lambda p, obs: obs) -> Heads:
+    """This actor–critic's :class:`~hrljax.attacks.Heads` for gradient attacks: the actor's
+    normalised action and critic 0's Q, on ``inputs(params, obs)`` (e.g. a level's view of the
+    observation plus its goal) with the :class:`LearnerState` ``state_of(params)``."""
+
+    def output(p, obs):
+        return learner.act(state_of(p), inputs(p, obs))
+
+    def critic(p, obs, action):
+        return learner.networks.critic.apply(state_of(p).critic, inputs(p, obs), action)[0]
+
+    return Heads(output=output, critic=critic)

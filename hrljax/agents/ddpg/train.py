@@ -23,7 +23,7 @@ from hrljax.agents.common.checks import check_chunk_multiple, check_fields
 from hrljax.agents.common.noise import OUState, gaussian_noise, ou_init, ou_reset, ou_step
 from hrljax.agents.common.replay import ReplayBuffer, replay_add, replay_init, replay_sample, transition
 from hrljax.agents.common.trainer import Trainer
-from hrljax.agents.ddpg.learner import LearnerState, make_learner
+from hrljax.agents.ddpg.learner import LearnerState, attack_heads, make_learner
 from hrljax.envs.base import Env
 from hrljax.envs.wrappers import wrap
 
@@ -180,4 +180,4 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
         return to_env_action(env, learner.act(ts.learner, obs))
 
     return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=learner.networks,
-                   output=lambda ts, obs: learner.act(ts.learner, obs))
+                   heads=attack_heads(learner, lambda ts: ts.learner))

@@ -31,6 +31,7 @@ from hrljax.agents.common.targets import polyak
 from hrljax.agents.common.trainer import Trainer
 from hrljax.agents.dqn import losses
 from hrljax.agents.dqn.networks import init_params, make_networks
+from hrljax.attacks import Heads
 from hrljax.envs.base import Env
 from hrljax.envs.wrappers import wrap
 
@@ -194,4 +195,4 @@ def make_train(config: DQNConfig, env: Env) -> Trainer:
         return jnp.argmax(nets.q.apply(ts.params, obs), axis=-1).astype(jnp.int32)
 
     return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=nets,
-                   output=lambda ts, obs: nets.q.apply(ts.params, obs))
+                   heads=Heads(output=lambda ts, obs: nets.q.apply(ts.params, obs), discrete=True))

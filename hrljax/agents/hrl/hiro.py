@@ -37,13 +37,14 @@ from hrljax.agents.common.noise import gaussian_noise
 from hrljax.agents.common.replay import ReplayBuffer, Transition, replay_add, replay_init, replay_sample
 from hrljax.agents.common.targets import polyak
 from hrljax.agents.common.trainer import Trainer
-from hrljax.agents.ddpg.learner import LearnerState, make_learner
+from hrljax.agents.ddpg.learner import LearnerState, attack_heads, make_learner
 from hrljax.agents.dqn import losses as dqn_losses
 from hrljax.agents.dqn.networks import init_params as dqn_init_params
 from hrljax.agents.dqn.networks import make_networks as dqn_networks
 from hrljax.agents.hrl.goals import from_goal, goal_transition, intrinsic_reward, relabel, to_goal
 from hrljax.agents.hrl.protocol import Manager, Segment, WorkerView, no_learning
 from hrljax.agents.hrl.rollout import Worker, WorkerStep, make_trainer
+from hrljax.attacks import Heads
 from hrljax.envs.base import Env, Hierarchy
 
 MANAGERS = ("td3", "dqn", "random", "pheromone", "blend")
@@ -282,7 +283,8 @@ def make_hiro_worker(config: HIROConfig, env: Env, hier: Hierarchy) -> Worker:
 
     return Worker(init=init, explore=explore, act=act, learn=learn,
                   next_goal=lambda obs, goal, next_obs: goal_transition(obs, goal, next_obs, dims),
-                  env_action=lambda a: to_env_action(env, a))
+                  env_action=lambda a: to_env_action(env, a),
+                  heads=attack_heads(learner, lambda p: p[0].learner, lambda p, obs: inputs(obs, p[1])))
 
 
 # -- managers --------------------------------------------------------------------------------------
@@ -393,7 +395,7 @@ def make_td3_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
         return ms, {f"manager_{k}": v for k, v in logs.items()}
 
     return Manager(init=init, propose=propose, act=act, learn=learn,
-                   output=lambda ms, obs: learner.act(ms.learner, _view(obs, hier.manager_obs)))
+                   heads=attack_heads(learner, lambda ms: ms.learner, lambda ms, obs: _view(obs, hier.manager_obs)))
 
 
 def grid_goals(hier: Hierarchy, per_dim: int) -> np.ndarray:
@@ -471,7 +473,8 @@ def make_dqn_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
         return ms, {f"manager_{k}": v for k, v in logs.items()}
 
     return Manager(init=init, propose=propose, act=act, learn=learn,
-                   output=lambda ms, obs: nets.q.apply(ms.params, _view(obs, hier.manager_obs)))
+                   heads=Heads(output=lambda ms, obs: nets.q.apply(ms.params, _view(obs, hier.manager_obs)),
+                               discrete=True))
 
 
 def make_random_manager(hier: Hierarchy) -> Manager:

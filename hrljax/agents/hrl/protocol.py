@@ -74,10 +74,10 @@ class Manager(NamedTuple):
     of float32 [] scalars (the same keys on every call)."""
     learns: bool = True
     """False for deterministic managers: their ``learn`` only updates memory."""
-    output: Callable[[Any, jax.Array], jax.Array] | None = None
-    """``output(mstate, obs [B, obs_dim]) -> [B, k]``: the differentiable output behind ``act``
-    that a gradient attack pushes (a TD3 manager's normalised goal, a DQN manager's Q-values, a
-    selector's actor output or logits); None for deterministic managers (nothing to differentiate)."""
+    heads: Any = None
+    """:class:`hrljax.attacks.Heads` over the manager state, what a gradient attack
+    differentiates (a TD3 manager's actor and critic, a DQN manager's Q-values, a selector's
+    actor or logits); None for deterministic managers (nothing to differentiate)."""
 
 
 class WorkerView(NamedTuple):

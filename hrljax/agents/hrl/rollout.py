@@ -56,18 +56,6 @@ class WorkerStep:
     """float32 [B] — 1 where the episode ended for any reason."""
 
 
-class Levels(NamedTuple):
-    """A hierarchy's two levels as :class:`~hrljax.agents.common.trainer.Trainer` carries them
-    (``Trainer.levels``), for evaluations that change what each level sees."""
-
-    manager: Manager
-    """The manager's functions (``manager.output`` for gradient attacks)."""
-    worker: "Worker"
-    """The worker's functions (``worker.act`` is differentiable in the observation)."""
-    segment_steps: int
-    """c: env steps per manager decision."""
-
-
 class Worker(NamedTuple):
     """The acting level as pure functions over its state pytree."""
 
@@ -83,6 +71,21 @@ class Worker(NamedTuple):
     """``next_goal(obs, goal, next_obs) -> goal`` [B, g]: HIRO's ``h``, or the identity."""
     env_action: Callable[[jax.Array], jax.Array]
     """Normalised action [B, act_dim] → the env's action [B, env act_dim]."""
+    heads: Any = None
+    """:class:`hrljax.attacks.Heads` over ``(wstate, goal)`` for gradient attacks (e.g. HIRO's
+    actor and critic); None: attacks differentiate ``act`` alone (targeted only)."""
+
+
+class Levels(NamedTuple):
+    """A hierarchy's two levels as :class:`~hrljax.agents.common.trainer.Trainer` carries them
+    (``Trainer.levels``), for evaluations that change what each level sees."""
+
+    manager: Manager
+    """The manager's functions (``manager.heads`` for gradient attacks)."""
+    worker: Worker
+    """The worker's functions (``worker.act`` is differentiable in the observation)."""
+    segment_steps: int
+    """c: env steps per manager decision."""
 
 
 @struct.dataclass
@@ -122,12 +125,14 @@ def _where_rows(mask: jax.Array, new: jax.Array, old: jax.Array) -> jax.Array:
 
 
 def make_segment(manager: Manager, worker: Worker, stack: Env, c: int, learn: bool = True,
-                 observe: Observe = see_true):
+                 observe: Observe = see_true, fresh_goals: bool = True):
     """``segment(hs) -> (hs, logs)``: one manager decision and ``c`` worker steps (module doc).
 
     ``stack`` is the batched env (:func:`hrljax.envs.wrappers.wrap`; auto-resetting in training).
     With ``learn=False`` nothing learns and both levels act greedily (evaluation); ``observe``
-    gives each level's view of the observation (:data:`Observe`).
+    gives each level's view of the observation (:data:`Observe`). ``fresh_goals=False`` skips
+    step 3's new goal after an episode ends (right without auto-reset, where an ended episode
+    never acts again; it saves a manager query per step).
     """
 
     def segment(hs: HierarchyState):
@@ -169,12 +174,12 @@ def make_segment(manager: Manager, worker: Worker, stack: Env, c: int, learn: bo
                 jnp.maximum(done, ended),
                 jnp.where(ended > 0, ep_ret_now, ep_ret),
             )
-            # A new episode gets its own goal at once (no transition for the rest of this segment).
-            hs2 = carry[0]
-            seen_new = observe(hs2, nxt.obs, next_goal)[0]
-            fresh = (manager.propose(hs2.manager, seen_new, k_new, steps) if learn
-                     else manager.act(hs2.manager, seen_new, k_new))
-            carry = (hs2, _where_rows(nxt.done, fresh, next_goal), *carry[2:])
+            if fresh_goals:  # a new episode gets its own goal at once (no transition for the rest of the segment)
+                hs2 = carry[0]
+                seen_new = observe(hs2, nxt.obs, next_goal)[0]
+                fresh = (manager.propose(hs2.manager, seen_new, k_new, steps) if learn
+                         else manager.act(hs2.manager, seen_new, k_new))
+                carry = (hs2, _where_rows(nxt.done, fresh, next_goal), *carry[2:])
             return carry, (record, wlogs)
 
         init = (hs.replace(goal=goal0), goal0, jnp.ones(B), zeros, obs0, zeros, zeros, hs.episodes.ret)
@@ -251,7 +256,7 @@ def make_evaluate(manager: Manager, worker: Worker, env: Env, c: int):
         env_state = stack.reset(k_reset, env_params)
         run = hs.replace(env_state=env_state, episodes=EpisodeStats.create(num_episodes), key=k_run,
                          goal=jnp.zeros((num_episodes,) + hs.goal.shape[1:], hs.goal.dtype))
-        segment = make_segment(manager, worker, stack, c, learn=False, observe=observe)
+        segment = make_segment(manager, worker, stack, c, learn=False, observe=observe, fresh_goals=False)
         segments = -(-env.episode_length // c)
 
         def body(carry):

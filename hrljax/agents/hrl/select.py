@@ -53,11 +53,12 @@ from hrljax.agents.common.checks import check_fields
 from hrljax.agents.common.gae import gae
 from hrljax.agents.common.replay import ReplayBuffer, Transition, replay_add, replay_init, replay_sample
 from hrljax.agents.common.trainer import Trainer
-from hrljax.agents.ddpg.learner import LearnerState, make_learner
+from hrljax.agents.ddpg.learner import LearnerState, attack_heads, make_learner
 from hrljax.agents.hrl.protocol import Manager, Segment, WorkerView, no_learning, selected, selection
 from hrljax.agents.hrl.rollout import HierarchyState, Worker, WorkerStep, make_trainer
 from hrljax.agents.ppo.losses import Batch, ppo_loss
 from hrljax.agents.ppo.networks import CategoricalActor, Networks, ValueCritic, log_prob_entropy
+from hrljax.attacks import Heads
 from hrljax.envs.base import Env
 
 # ----------------------------------------------------------------------------------------------
@@ -399,7 +400,7 @@ def make_ddpg_selector(config: SelectConfig, obs_dim: int, workers: Sequence[Fro
         return ms, {f"manager_{k}": v for k, v in logs.items()}
 
     return Manager(init=init, propose=propose, act=act, learn=learn, learns=True,
-                   output=lambda ms, obs: learner.act(ms.learner, obs))
+                   heads=attack_heads(learner, lambda ms: ms.learner))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -561,7 +562,7 @@ def make_ppo_selector(config: SelectConfig, obs_dim: int, num_workers: int) -> M
         return ms, {f"manager_{k}": v for k, v in logs.items()}
 
     return Manager(init=init, propose=propose, act=act, learn=learn, learns=True,
-                   output=lambda ms, obs: nets.actor.apply(ms.actor, obs))
+                   heads=Heads(output=lambda ms, obs: nets.actor.apply(ms.actor, obs), discrete=True))
 
 
 # ----------------------------------------------------------------------------------------------

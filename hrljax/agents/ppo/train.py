@@ -35,6 +35,7 @@ from hrljax.agents.common.replay import transition
 from hrljax.agents.common.trainer import Trainer
 from hrljax.agents.ppo.losses import Batch, ppo_loss
 from hrljax.agents.ppo.networks import Networks, init_params, make_networks, mode, sample
+from hrljax.attacks import Heads
 from hrljax.envs.base import Env
 from hrljax.envs.wrappers import wrap
 
@@ -278,5 +279,6 @@ def make_train(config: PPOConfig, env: Env) -> Trainer:
         out = nets.actor.apply(ts.actor, nets.inputs(ts.obs_stats, obs))
         return out if nets.discrete else out[0]
 
+    # continuous PPO has no action-value critic: only the targeted attack applies to it
     return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=nets,
-                   output=output)
+                   heads=Heads(output=output, discrete=nets.discrete))
