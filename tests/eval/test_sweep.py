@@ -8,13 +8,16 @@ import json
 import pathlib
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import hrljax
-from hrljax.agents.common.acting import evaluate
+from hrljax.agents.common.acting import EpisodeStats, evaluate
+from hrljax.agents.hrl.protocol import Manager, no_learning
+from hrljax.agents.hrl.rollout import HierarchyState, Worker, make_segment
 from hrljax.agents.registry import agent
-from hrljax.envs.wrappers import Wrapper
+from hrljax.envs.wrappers import TimeLimit, VmapWrapper, Wrapper
 from hrljax.eval import sweep as sw
 from hrljax.eval.runs import LoadedRun, find_runs, load_run, without_buffers
 from hrljax.train import parse, train
@@ -178,3 +181,26 @@ def test_make_sweep_cli_reads_runs_and_writes_rows_and_figures(tmp_path, capsys)
     assert "no trained run of hiro" in capsys.readouterr().err
     with pytest.raises(ValueError, match="families"):
         sw.SweepConfig(families=("bogus",))
+
+
+def test_observe_hook_feeds_each_level_its_own_view():
+    """Through make_evaluate's hook, the manager decides on the first view and the worker acts
+    on the second (the plumbing dependency types 3 and 4 rely on)."""
+    env = hrljax.make("probe_goal")
+    manager = Manager(init=lambda k: (), propose=None, act=lambda ms, obs, key: obs[:, :2], learn=no_learning)
+    worker = Worker(init=lambda k: (), explore=None, act=lambda ws, obs, goal: jnp.tanh(obs[:, 2:] + goal),
+                    learn=None, next_goal=lambda obs, goal, nxt: goal, env_action=lambda a: a)
+    stack = VmapWrapper(TimeLimit(env), 3)
+    hs = HierarchyState(manager=(), worker=(), env_state=stack.reset(jax.random.PRNGKey(0)),
+                        goal=jnp.zeros((3, 2)), episodes=EpisodeStats.create(3), key=jax.random.PRNGKey(1),
+                        steps=jnp.zeros((), jnp.int32))
+
+    def observe(hs, obs, goal):
+        return obs + 10.0, obs - 10.0   # the manager's view, the worker's view
+
+    segment = make_segment(manager, worker, stack, 4, learn=False, observe=observe, fresh_goals=False)
+    _, (_, seg) = jax.jit(segment)(hs)
+    true_first = np.asarray(seg.worker_obs[:, 0])
+    np.testing.assert_allclose(seg.goal, true_first[:, :2] + 10.0, rtol=1e-6)
+    expected = np.tanh(np.asarray(seg.worker_obs[:, :, 2:]) - 10.0 + np.asarray(seg.goal)[:, None])
+    np.testing.assert_allclose(seg.worker_action, expected, rtol=1e-5, atol=1e-6)
