@@ -11,8 +11,9 @@ config (the dissertation's Point settings, SPEC §2; TD3 uses those of
 finished episodes, as in ``point_maze_td3.py`` — and a run stops early once every seed's
 average is ≥ 90 (SPEC §1's "solved"). Rows are merged into the JSON by (label, env), the label
 being the algo unless ``--label`` names a variant, so runs can be made one at a time; the PNG
-(one panel per env, one line per label, mean ± std over seeds, as seed 001's Figure 4.1) is
-redrawn from all rows.
+(one panel per env, one line per algo at its current defaults, mean ± std over seeds, as seed
+001's Figure 4.1) is redrawn from all rows, and the labelled variants go to
+``hrl_point_curves_variants.png``.
 
 The trained seeds are kept as a run directory, ``<runs-dir>/<env>/<algo>/<time>-hrl_point/``
 (``config.json`` and a checkpoint of the final state, the layout of ``make train``), so
@@ -175,8 +176,12 @@ def main(argv=None) -> int:
                 out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")
                 print(f"{algo} on {env}: {row['seeds_solved']}/{row['seeds']} seeds solved, "
                       f"final avg100 {np.round(row['final_avg100'], 1).tolist()}, {row['wall_s']:.0f} s")
-    plot(rows, pathlib.Path(args.plot))
-    print(f"wrote {out} and {args.plot}")
+    main_rows = [r for r in rows if r.get("label", r["algo"]) == r["algo"]]
+    plot(main_rows, pathlib.Path(args.plot))
+    variants = pathlib.Path(args.plot).with_name(pathlib.Path(args.plot).stem + "_variants.png")
+    if len(main_rows) < len(rows):
+        plot([r for r in rows if r not in main_rows], variants)
+    print(f"wrote {out}, {args.plot} (current defaults) and {variants} (labelled variants)")
     return 0
 
 
