@@ -51,3 +51,31 @@ def configure() -> None:
                       "several times slower. Import hrljax first.", stacklevel=3)
         return
     os.environ["XLA_FLAGS"] = new
+
+
+def use_host_devices(count: int | None = None) -> int:
+    """Asks XLA for ``count`` CPU devices (default: one per core) so that data-parallel work — an
+    evaluation sweep's episodes, PPO's env batch — is split over the cores
+    (:class:`hrljax.envs.wrappers.VmapWrapper` shards over every device). It must run before JAX
+    starts its backend; an ``XLA_FLAGS`` that already sets the count is left alone. Returns the
+    count asked for (or already set); warns and returns the current device count if too late.
+
+    Measured (``benchmarks/ssg/``): the full SSG grid of one HIRO agent on PointMaze takes 260 s
+    cold with 2 host devices on 2 cores, against 1-device figures in ``grid_time_1device.json``.
+    Off-policy training is slower this way (``benchmarks/compile.json``: TD3 0.67×); keep it on one.
+    """
+    flags = os.environ.get("XLA_FLAGS", "")
+    match = re.search(r"--xla_force_host_platform_device_count=(\d+)", flags)
+    if match:
+        return int(match.group(1))
+    count = int(count or os.cpu_count() or 1)
+    from jax._src import xla_bridge
+
+    if xla_bridge.backends_are_initialized():
+        import jax
+
+        warnings.warn(f"use_host_devices({count}) came after JAX started its backend; it keeps "
+                      f"{len(jax.devices())} device(s)", stacklevel=2)
+        return len(jax.devices())
+    os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
+    return count

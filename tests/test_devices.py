@@ -35,6 +35,23 @@ def test_opt_out_leaves_flags_alone():
     assert out.strip() == "--foo"
 
 
+def test_use_host_devices_gives_one_device_per_requested_core():
+    code = textwrap.dedent("""
+        import warnings, hrljax, jax
+        from hrljax.runtime import use_host_devices
+        assert use_host_devices(2) == 2
+        print(len(jax.devices()))
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            import os; os.environ["XLA_FLAGS"] = os.environ["XLA_FLAGS"].replace(" --xla_force_host_platform_device_count=2", "")
+            assert use_host_devices(3) == 2   # too late: the backend runs with 2
+        print(any("after JAX started" in str(w.message) for w in caught))
+    """)
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["2", "True"]
+
+
 def test_merged_flags_keeps_existing_disabled_passes():
     assert merged_flags("") == f"--xla_disable_hlo_passes={DISABLED_PASSES[0]}"
     merged = merged_flags("--a=1 --xla_disable_hlo_passes=x,y --b")

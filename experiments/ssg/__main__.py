@@ -26,6 +26,7 @@ from hrljax.eval import sweep as sw
 from hrljax.eval.plots import plot_sweep
 from hrljax.eval.runs import find_runs, load_run
 from hrljax.io.cache import enable_compilation_cache
+from hrljax.runtime import use_host_devices
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 OUT = ROOT / "benchmarks" / "ssg"
@@ -111,7 +112,10 @@ def main(argv=None) -> int:
     p.add_argument("--summary-only", action="store_true", help="redo figures and summary from the saved rows")
     p.add_argument("--out-dir", default=str(OUT))
     p.add_argument("--plots-dir", default=str(PLOTS))
+    p.add_argument("--devices", type=int, default=None, help="XLA host devices for the sweeps (default: one per core)")
     args = p.parse_args(argv)
+    if not args.summary_only:
+        use_host_devices(args.devices)
     enable_compilation_cache()
     out_dir, plots_dir = pathlib.Path(args.out_dir), pathlib.Path(args.plots_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -1,6 +1,8 @@
 """Wall-clock of the full SSG grid for one trained agent on one env → ``benchmarks/ssg/grid_time.json``.
 
-``python -m experiments.ssg.grid_time --env point_maze --agent hiro [--block N]``
+``python -m experiments.ssg.grid_time --env point_maze --agent hiro [--block N] [--devices N]``
+(default: one XLA host device per core, as ``make sweep``; ``--devices 1`` for one device →
+``grid_time_1device.json``).
 
 The grid (issue 5): 10 noise ε × 4 dependency types, FGSM targeted and non-targeted from the
 manager and from the worker at 10 ε, 7 scales, 9 start ranges; 5 instances, 100 episodes per
@@ -23,6 +25,7 @@ import numpy as np
 from hrljax.eval import sweep as sw
 from hrljax.eval.runs import find_runs, load_run, without_buffers
 from hrljax.io.cache import enable_compilation_cache
+from hrljax.runtime import use_host_devices
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 OUT = ROOT / "benchmarks" / "ssg" / "grid_time.json"
@@ -36,7 +39,9 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--block", type=int, default=None)
     p.add_argument("--out", default=str(OUT))
+    p.add_argument("--devices", type=int, default=None, help="XLA host devices (default: one per core)")
     args = p.parse_args(argv)
+    use_host_devices(args.devices)
     cache = enable_compilation_cache()
     t_all = time.perf_counter()
     [run_dir] = find_runs(args.runs_dir, args.env, [args.agent])
@@ -59,7 +64,8 @@ def main(argv=None) -> int:
                          "mean_length": float(res.lengths.mean())})
         print(f"{family.name:13s} {len(family.rows):3d} points  cold {cold:6.1f} s  warm {warm:6.1f} s", flush=True)
     total_cold = t_load + sum(f["cold_s"] for f in families)
-    out = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "jax": jax.__version__},
+    out = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "jax": jax.__version__,
+                       "devices": len(jax.devices())},
            "env": args.env, "agent": args.agent, "run_dir": str(run_dir), "instances": loaded.instances,
            "episodes_per_point": args.episodes, "block": args.block, "cache": str(cache),
            "load_s": t_load, "families": families,

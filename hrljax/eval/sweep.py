@@ -2,7 +2,9 @@
 
 ``python -m hrljax.eval.sweep --env point_push [--agents td3 hiro] [--episodes 100]`` (``make
 sweep ENV=point_push AGENTS="td3 hiro"``) evaluates the newest trained run of every agent found
-under ``runs/<env>/`` (:mod:`hrljax.eval.runs`) and writes tidy JSON rows and PNG figures.
+under ``runs/<env>/`` (:mod:`hrljax.eval.runs`) and writes tidy JSON rows and PNG figures. It
+asks XLA for one CPU device per core (:func:`hrljax.runtime.use_host_devices`), so each point's
+episodes are split over the cores.
 
 A sweep is a few **families**, each one compiled program ``jit(vmap_instances(vmap_points(
 evaluate)))`` over a grid of points × trained instances × episodes; a point's values (ε and the
@@ -53,6 +55,7 @@ from tqdm import tqdm
 from hrljax.agents.common.acting import EvalResult, evaluate
 from hrljax.attacks import TYPES, Heads, dependency_views, fgsm_attack, make_noise
 from hrljax.eval.runs import LoadedRun, find_runs, load_run, without_buffers
+from hrljax.runtime import use_host_devices
 
 EPSILONS = tuple(round(0.02 * i, 2) for i in range(10))
 """Default budgets ε: 0 … 0.18 in steps of 0.02 (fractions of each dimension's range; the
@@ -277,7 +280,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--block", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="JSON path (default <runs-dir>/<env>/sweep/sweep.json)")
+    p.add_argument("--devices", type=int, default=None,
+                   help="XLA host devices to split episodes over (default: one per core; 0: leave JAX as it is)")
     args = p.parse_args(argv)
+    if args.devices != 0:
+        use_host_devices(args.devices)
     from hrljax.eval.plots import plot_sweep
     from hrljax.io.cache import enable_compilation_cache
 

@@ -165,7 +165,7 @@ def test_make_sweep_cli_reads_runs_and_writes_rows_and_figures(tmp_path, capsys)
 
     out = tmp_path / "sweep" / "rows.json"
     code = sw.main(["--env", "probe_obs_action", "--runs-dir", str(tmp_path), "--episodes", "4",
-                    "--out", str(out)])
+                    "--out", str(out), "--devices", "0"])
     assert code == 0
     saved = json.loads(out.read_text())
     rows = saved["rows"]
@@ -177,7 +177,7 @@ def test_make_sweep_cli_reads_runs_and_writes_rows_and_figures(tmp_path, capsys)
     for name in ("noise.png", "fgsm_untargeted.png", "fgsm_targeted.png"):
         assert (out.parent / name).stat().st_size > 0
 
-    assert sw.main(["--env", "probe_obs_action", "--runs-dir", str(tmp_path), "--agents", "hiro"]) == 2
+    assert sw.main(["--env", "probe_obs_action", "--runs-dir", str(tmp_path), "--agents", "hiro", "--devices", "0"]) == 2
     assert "no trained run of hiro" in capsys.readouterr().err
     with pytest.raises(ValueError, match="families"):
         sw.SweepConfig(families=("bogus",))
