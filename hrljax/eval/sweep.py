@@ -26,8 +26,9 @@ see (the views are one array); random noise goes to the views by the dependency 
 (:func:`hrljax.attacks.dependency_views`). Noise at step t is drawn from ``fold_in(key,
 t)``-derived keys, so the manager's decision and the worker's step at the same t see the same
 draw, every point uses the same episode starts (common random numbers), and a sweep is
-deterministic for a given seed. At ε = 0 every attack is the identity, so that point equals a
-clean evaluation exactly.
+deterministic for a given seed (and ``block``: programs of other shapes may round differently).
+At ε = 0 every attack is the identity, so that point is the clean evaluation (the same episodes;
+returns equal to float32 rounding).
 
 Rows (one per agent × instance × point): ``env, agent, instance, attack (noise,
 fgsm_targeted, fgsm_untargeted, scale, start_range), level (agent, both, manager, worker),
