@@ -6,7 +6,7 @@ BIN   := $(VENV)/bin
 APT_PACKAGES := libosmesa6 libgl1 libegl1
 export HRLJAX_CACHE_DIR ?= $(CURDIR)/.cache/xla
 
-.PHONY: setup test test-slow bench profile train sweep ssg lint xml clean
+.PHONY: setup test test-slow bench profile train video sweep ssg lint xml clean
 
 ## setup: Debian packages for offscreen rendering, .venv, the pinned stack, hrljax editable
 setup:
@@ -37,9 +37,10 @@ bench:
 profile:
 	$(BIN)/python -m experiments.profile_envs $(PROFILE_ARGS)
 
-## xml: regenerate the generated MJCF files (envs_xml/point)
+## xml: regenerate the generated MJCF files (envs_xml/point, envs_xml/orchard)
 xml:
 	$(BIN)/python -m hrljax.envs.point.build_xml
+	$(BIN)/python -m hrljax.envs.orchard.build_xml
 
 lint:
 	$(BIN)/ruff check hrljax tests experiments
@@ -48,11 +49,23 @@ clean:
 	rm -rf .cache .pytest_cache
 
 ## train: python -m hrljax.train --env $(ENV) --algo $(ALGO) $(ARGS)
+##        ENV=orchard with no ALGO runs seed 000's whole pipeline (hrljax.pipelines.orchard):
+##        four workers, HDDPG, HPPO, DDPG, PPO, evaluation -> benchmarks/orchard.{json,md}, a video
 ENV  ?= point_maze
-ALGO ?= td3
+ALGO ?=
 ARGS ?=
 train:
-	$(BIN)/python -m hrljax.train --env $(ENV) --algo $(ALGO) $(ARGS)
+ifeq ($(ENV)$(ALGO),orchard)
+	$(BIN)/python -m hrljax.pipelines.orchard $(ARGS)
+else
+	$(BIN)/python -m hrljax.train --env $(ENV) --algo $(or $(ALGO),td3) $(ARGS)
+endif
+
+## video: render a trained run's episode: make video RUN=runs/orchard/hddpg/<name> [ARGS="--out x.gif"]
+RUN ?=
+video:
+	@test -n "$(RUN)" || { echo "make video needs RUN=<run directory> (runs/<env>/<algo>/<name>)"; exit 2; }
+	$(BIN)/python -m hrljax.video --run $(RUN) $(ARGS)
 
 ## sweep: safety/security/generalisation sweep of every trained agent under runs/$(ENV)
 ##        (or those in AGENTS) -> runs/$(ENV)/sweep/{sweep.json,*.png}

@@ -65,7 +65,7 @@ def main(argv=None) -> int:
     devices = jax.local_devices()
     mesh = Mesh(np.array(devices), ("batch",))
     shard = NamedSharding(mesh, PartitionSpec("batch"))
-    names = args.envs or hrljax.registered(mjx_only=True)
+    names = args.envs or hrljax.registered(mjx_only=True, bench_only=True)
 
     def mjx_program(env, batch):
         stack = wrap(env, batch_size=batch)
@@ -113,6 +113,11 @@ def main(argv=None) -> int:
     def bench_c(env, ctrl_per_env_step):
         m = env.mj_model
         d = mujoco.MjData(m)
+        # start from the env's own reset (its layout: obstacles, mocap bodies), not the XML defaults
+        first = jax.jit(env.reset)(jax.random.PRNGKey(0)).data
+        d.qpos[:], d.qvel[:] = np.asarray(first.qpos), np.asarray(first.qvel)
+        if m.nmocap:
+            d.mocap_pos[:], d.mocap_quat[:] = np.asarray(first.mocap_pos), np.asarray(first.mocap_quat)
         spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         state0 = np.zeros(mujoco.mj_stateSize(m, spec))
         mujoco.mj_getState(m, d, state0, spec)
@@ -162,6 +167,9 @@ def main(argv=None) -> int:
 
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    if args.envs and out.exists():  # a partial bench keeps the other envs' rows (each row is self-contained)
+        for name, row in json.loads(out.read_text()).get("envs", {}).items():
+            results["envs"].setdefault(name, row)
     out.write_text(json.dumps(results, indent=2) + "\n")
     head = f"{'env':<14}{'C 1thr':>11}{'C 2thr':>11}" + "".join(f"{'B=' + str(b):>11}" for b in args.batches)
     print(f"\nenv steps/s ({len(devices)} XLA host devices; compile s in brackets)\n" + head

@@ -76,7 +76,7 @@ def main(argv=None) -> int:
         return chunk
 
     results = {"batch": B, "devices": len(jax.local_devices()), "envs": {}}
-    for name in args.envs or hrljax.registered(mjx_only=True):
+    for name in args.envs or hrljax.registered(mjx_only=True, bench_only=True):
         env = hrljax.make(name)
         stack = wrap(env, batch_size=B)
         low, high = env.action_bounds.low, env.action_bounds.high

@@ -36,7 +36,12 @@ def merged_flags(flags: str, disabled: tuple[str, ...] = DISABLED_PASSES) -> str
 
 
 def configure() -> None:
-    """Applies the settings of this module to ``os.environ["XLA_FLAGS"]`` (idempotent)."""
+    """Applies the settings of this module to ``os.environ["XLA_FLAGS"]`` (idempotent), and picks
+    MuJoCo's offscreen GL backend: ``MUJOCO_GL=osmesa`` (and ``PYOPENGL_PLATFORM``) unless set or a
+    display exists — MuJoCo reads it once, when it is first imported (:mod:`hrljax.video`)."""
+    if not os.environ.get("DISPLAY"):
+        os.environ.setdefault("MUJOCO_GL", "osmesa")
+        os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
     if os.environ.get("HRLJAX_XLA_DEFAULTS", "1") == "0":
         return
     flags = os.environ.get("XLA_FLAGS", "")

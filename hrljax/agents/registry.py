@@ -13,6 +13,8 @@ _ALGOS: dict[str, tuple[str, str]] = {
     "ppo": ("hrljax.agents.ppo", "PPOConfig"),
     "dqn": ("hrljax.agents.dqn", "DQNConfig"),
     "qlearning": ("hrljax.agents.qlearning", "QLearningConfig"),
+    "hddpg": ("hrljax.agents.hrl.pretrained", "HDDPGConfig"),
+    "hppo": ("hrljax.agents.hrl.pretrained", "HPPOConfig"),
     "hiro": ("hrljax.agents.hrl", "HIROConfig"),
     "hiro_dqn": ("hrljax.agents.hrl", "HIRODQNConfig"),
     "hiro_frozen": ("hrljax.agents.hrl", "HIROFrozenConfig"),

@@ -113,6 +113,23 @@ class Hierarchy:
         return len(self.goal_dims)
 
 
+@dataclasses.dataclass(frozen=True)
+class WorkerSpec:
+    """A pre-trained worker a selecting manager (HDDPG, HPPO) can choose, declared by the env
+    (``Env.workers``): which env it is trained on and which part of this env it sees and drives."""
+
+    name: str
+    """Label (``selected_<name>`` in logs)."""
+    env: str
+    """Registered name of the env the worker is trained on (``make train ENV=<env>``)."""
+    obs_index: tuple[int, ...]
+    """Indices of this env's observation that form the worker env's observation, in order."""
+    action_index: tuple[int, ...]
+    """Indices of this env's action vector that the worker env's action drives, in order."""
+    algo: str = "ddpg"
+    """Algorithm the worker is trained with."""
+
+
 class Env(abc.ABC):
     """Abstract environment: constants on the object, everything that changes in :class:`State`."""
 
@@ -164,6 +181,11 @@ class Env(abc.ABC):
     @property
     def hierarchy(self) -> Hierarchy | None:
         """The levels' views and goal space for hierarchical agents (None: not declared)."""
+        return None
+
+    @property
+    def workers(self) -> tuple[WorkerSpec, ...] | None:
+        """The pre-trained workers a selecting manager chooses among (None: not declared)."""
         return None
 
     @property

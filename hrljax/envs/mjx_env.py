@@ -37,6 +37,9 @@ class MjxEnv(Env):
       n_frames: physics substeps per control step (≥ 1).
     """
 
+    unroll_substeps: bool = True
+    """Unroll the ``n_frames`` substeps in :meth:`physics_step` (faster steps, longer compiles)."""
+
     def __init__(self, xml_path: str | pathlib.Path, n_frames: int):
         if int(n_frames) < 1:
             raise ValueError(f"n_frames must be a positive integer, got {n_frames!r}")
@@ -67,8 +70,10 @@ class MjxEnv(Env):
         def substep(d: mjx.Data, _):
             return mjx.step(self.mjx_model, d), None
 
-        # Unrolled: XLA then fuses across substeps (+23 % env steps/s on PointMaze, 2 CPU cores).
-        data, _ = jax.lax.scan(substep, data, None, length=self.n_frames, unroll=self.n_frames)
+        # Unrolled: XLA then fuses across substeps (+23 % env steps/s on PointMaze, 2 CPU cores);
+        # a large model may turn it off (``unroll_substeps``) to compile in a fraction of the time.
+        unroll = self.n_frames if self.unroll_substeps else 1
+        data, _ = jax.lax.scan(substep, data, None, length=self.n_frames, unroll=unroll)
         return data
 
     def reset(self, key: jax.Array, params: Any = None) -> State:

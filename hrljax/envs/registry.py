@@ -24,23 +24,27 @@ class Entry:
     """The default config (a frozen dataclass instance); overrides replace its fields."""
     mjx: bool
     """Whether the env's physics is MJX (``make bench`` measures those against the C library)."""
+    bench: bool = True
+    """Whether ``make bench`` measures it by default (False for variants that share another
+    entry's model and physics, e.g. the orchard's worker envs)."""
 
 
 _REGISTRY: dict[str, Entry] = {}
 
 
-def register(name: str, factory: Callable[[Any], Env], config: Any, mjx: bool) -> None:
+def register(name: str, factory: Callable[[Any], Env], config: Any, mjx: bool, bench: bool = True) -> None:
     """Adds an env under ``name``; re-registering a name is an error."""
     if name in _REGISTRY:
         raise ValueError(f"env {name!r} is already registered")
     if not dataclasses.is_dataclass(config):
         raise TypeError(f"config for {name!r} must be a dataclass instance, got {type(config).__name__}")
-    _REGISTRY[name] = Entry(factory=factory, config=config, mjx=mjx)
+    _REGISTRY[name] = Entry(factory=factory, config=config, mjx=mjx, bench=bench)
 
 
-def registered(mjx_only: bool = False) -> list[str]:
-    """Sorted names of every registered env (only MJX ones with ``mjx_only``)."""
-    return sorted(n for n, e in _REGISTRY.items() if e.mjx or not mjx_only)
+def registered(mjx_only: bool = False, bench_only: bool = False) -> list[str]:
+    """Sorted names of every registered env (only MJX ones with ``mjx_only``; only those
+    ``make bench`` measures by default with ``bench_only``)."""
+    return sorted(n for n, e in _REGISTRY.items() if (e.mjx or not mjx_only) and (e.bench or not bench_only))
 
 
 def _check_type(env: str, field: dataclasses.Field, value: Any, hints: dict[str, Any]) -> Any:

@@ -1,0 +1,76 @@
+"""HDDPG and HPPO as registered algorithms: a selecting manager over the env's pre-trained workers.
+
+``make train ENV=orchard ALGO=hddpg`` (or ``hppo``) needs the env to declare its workers
+(:attr:`hrljax.envs.base.Env.workers`, e.g. the orchard's W1–W4) and each worker to have been
+trained already (``make train ENV=orchard_arm_reach ALGO=ddpg`` …). :func:`make_train` loads the
+newest run of each worker under ``workers_dir`` (its first seed), wraps its greedy policy as a
+:class:`~hrljax.agents.hrl.select.FrozenWorker` and builds :func:`~hrljax.agents.hrl.select.make_select`.
+The pipeline :mod:`hrljax.pipelines.orchard` does both steps in order.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+
+from hrljax.agents.common.trainer import Trainer
+from hrljax.agents.hrl.select import FrozenWorker, SelectConfig, make_select
+from hrljax.envs.base import Env
+
+
+@dataclasses.dataclass(frozen=True)
+class HDDPGConfig(SelectConfig):
+    """HDDPG (seed 000): a DDPG manager whose output range picks one of the env's pre-trained
+    workers. Fields as :class:`~hrljax.agents.hrl.select.SelectConfig`, plus ``workers_dir``."""
+
+    manager: str = "ddpg"
+    """``"ddpg"`` (see :class:`SelectConfig`)."""
+    workers_dir: str = "runs"
+    """Root of run directories holding the trained workers (``<workers_dir>/<worker env>/<algo>/*``)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class HPPOConfig(HDDPGConfig):
+    """HPPO (seed 000): a PPO manager with a categorical over the env's pre-trained workers."""
+
+    manager: str = "ppo"
+    """``"ppo"`` (see :class:`SelectConfig`)."""
+
+
+def load_workers(env: Env, workers_dir: str) -> tuple[FrozenWorker, ...]:
+    """The env's declared workers as frozen greedy policies, from their newest trained runs.
+
+    Raises:
+      ValueError: the env declares no workers, or a worker has no trained run (the message
+        names the worker env and the command that trains it).
+    """
+    from hrljax.eval.runs import find_runs, load_run, without_buffers
+
+    specs = env.unwrapped.workers
+    if not specs:
+        raise ValueError(f"env {env.name!r} declares no pre-trained workers (Env.workers); HDDPG/HPPO need them")
+    workers = []
+    for spec in specs:
+        try:
+            run_dir = find_runs(workers_dir, spec.env, [spec.algo])[0]
+        except ValueError as err:
+            raise ValueError(f"worker {spec.name!r} of {env.name!r}: {err}; train it first with "
+                             f"`make train ENV={spec.env} ALGO={spec.algo}`") from None
+        loaded = load_run(run_dir)
+        worker_env = loaded.env
+        if worker_env.observation_size != len(spec.obs_index) or worker_env.action_size != len(spec.action_index):
+            raise ValueError(f"worker {spec.name!r}: {spec.env} has observation/action sizes "
+                             f"{worker_env.observation_size}/{worker_env.action_size}, but {env.name!r} maps "
+                             f"{len(spec.obs_index)}/{len(spec.action_index)} dims to it")
+        params = jax.tree.map(lambda x: x[0], without_buffers(loaded.state, batch_dims=1))
+        act = loaded.trainer.act
+        workers.append(FrozenWorker(spec.name, lambda obs, act=act, params=params: act(params, obs),
+                                    tuple(spec.obs_index), tuple(spec.action_index)))
+    return tuple(workers)
+
+
+def make_train(config: HDDPGConfig, env: Env) -> Trainer:
+    """The selector run over ``env``'s pre-trained workers (see the module docstring)."""
+    run = make_select(config, env, load_workers(env, config.workers_dir))
+    return run.trainer

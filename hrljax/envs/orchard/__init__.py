@@ -1,0 +1,22 @@
+"""The orchard of seed 000: ``orchard`` and the four workers' training envs ``orchard_<task>``."""
+
+from hrljax.envs.orchard.orchard import (
+    ARM_ACTIONS,
+    BASE_ACTIONS,
+    OBS_BLOCKS,
+    TASK_ACTIONS,
+    TASKS,
+    OrchardConfig,
+    OrchardEnv,
+    OrchardParams,
+)
+from hrljax.envs.registry import register
+
+_LENGTHS = {"orchard": 600, "arm_reach": 100, "arm_avoid": 100, "base_reach": 200, "base_avoid": 200}
+for _task in TASKS:
+    register("orchard" if _task == "orchard" else f"orchard_{_task}",
+             lambda config, _task=_task: OrchardEnv(_task, config),
+             OrchardConfig(episode_length=_LENGTHS[_task]), mjx=True, bench=_task == "orchard")
+
+__all__ = ["ARM_ACTIONS", "BASE_ACTIONS", "OBS_BLOCKS", "TASK_ACTIONS", "TASKS", "OrchardConfig", "OrchardEnv",
+           "OrchardParams"]

@@ -1,0 +1,288 @@
+"""``make train ENV=orchard``: seed 000's whole pipeline, from nothing to a comparison table.
+
+Stages, each an ordinary training run (:func:`hrljax.train.train`: progress bar, TensorBoard,
+``metrics.jsonl``, checkpoints) under ``<runs_dir>/<env>/<algo>/``:
+
+1. the four workers W1–W4, DDPG each on its own env (``orchard_arm_reach``, ``orchard_arm_avoid``,
+   ``orchard_base_reach``, ``orchard_base_avoid``), one seed each — they are frozen parts;
+2. HDDPG and HPPO: a DDPG / PPO manager choosing among the frozen workers every step on the full
+   task (:mod:`hrljax.agents.hrl.pretrained`), ``seeds`` seeds in one vmapped program;
+3. the flat baselines: DDPG and PPO on the full task with its combined reward, ``seeds`` seeds;
+4. evaluation of the four and of a uniform random policy: ``eval_episodes`` greedy episodes per
+   seed; the metrics of :mod:`hrljax.envs.orchard.orchard` summed per episode, then mean ± std
+   over seeds, written to ``<out>/orchard.json`` and ``orchard.md``, and a video of one HDDPG
+   episode (``<out>/plots/orchard_hddpg.gif``, or a clear message when no GL is available).
+
+Nothing is lost on a crash: a stage whose run finished is skipped, one that stopped part-way is
+resumed from its newest checkpoint (``--fresh`` retrains everything). The default budget is sized
+to finish on 2 CPU cores in about 30 minutes (``benchmarks/orchard.json`` records the time).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import pathlib
+import sys
+import time
+
+import jax
+import numpy as np
+import tyro
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+@dataclasses.dataclass(frozen=True)
+class PipelineConfig:
+    """Budgets and places of the orchard pipeline."""
+
+    runs_dir: str = "runs"
+    """Root of the run directories (workers, managers, baselines)."""
+    out: str = str(ROOT / "benchmarks")
+    """Where ``orchard.json``, ``orchard.md`` and the video go."""
+    seeds: int = 5
+    """Seeds of each manager and baseline (one vmapped program each)."""
+    worker_steps: int = 60_000
+    """Env steps per worker run."""
+    manager_steps: int = 60_000
+    """Env steps per seed of HDDPG and HPPO."""
+    flat_steps: int = 120_000
+    """Env steps per seed of the flat DDPG and PPO (twice the managers': they learn all 8 dims)."""
+    eval_episodes: int = 20
+    """Greedy evaluation episodes per seed."""
+    episode_length: int = 600
+    """Time limit of the full task [steps] (the env's default)."""
+    video: bool = True
+    """Render one HDDPG episode."""
+    fresh: bool = False
+    """Retrain every stage even when a finished run exists."""
+    progress: bool = True
+    """Progress bars."""
+
+    def __post_init__(self):
+        for name in ("seeds", "worker_steps", "manager_steps", "flat_steps", "eval_episodes", "episode_length"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name}={getattr(self, name)!r}: expected an integer >= 1")
+
+
+def _off_policy(steps: int, chunk: int, starts: int, **over):
+    """The DDPG settings every orchard stage shares: 16 envs, 4 updates per vectorised step,
+    128×128 networks (measured: W1 touches its apple in ~26 steps after 40k env steps)."""
+    return dict(num_envs=16, total_steps=steps, chunk_steps=chunk, learning_starts=starts, batch_size=128,
+                actor_hidden=(128, 128), critic_hidden=(128, 128), buffer_size=200_000, **over)
+
+
+def stages(cfg: PipelineConfig) -> list[tuple[str, str, int, object]]:
+    """``(env, algo, num_seeds, agent config)`` of every training stage, in order."""
+    from hrljax.agents.ddpg import DDPGConfig
+    from hrljax.agents.hrl.pretrained import HDDPGConfig, HPPOConfig
+    from hrljax.agents.ppo import PPOConfig
+    from hrljax.envs.orchard.orchard import OrchardEnv
+
+    def chunk_of(steps, per):
+        return max(per, min(4_000, steps) // per * per)
+
+    out = []
+    w = cfg.worker_steps
+    for spec in OrchardEnv("orchard").workers:
+        out.append((spec.env, "ddpg", 1, DDPGConfig(**_off_policy(w, chunk_of(w, 16), min(4_000, w // 4),
+                                                                  updates_per_step=4))))
+    m = cfg.manager_steps
+    select = dict(num_envs=16, total_steps=m, chunk_steps=chunk_of(m, 16), workers_dir=cfg.runs_dir)
+    out.append(("orchard", "hddpg", cfg.seeds, HDDPGConfig(
+        **select, learning_starts=min(4_000, m // 4), batch_size=128, actor_hidden=(128, 128),
+        critic_hidden=(128, 128), buffer_size=200_000, updates_per_segment=4)))
+    out.append(("orchard", "hppo", cfg.seeds, HPPOConfig(**select, num_segments=64, num_minibatches=4)))
+    f = cfg.flat_steps
+    out.append(("orchard", "ddpg", cfg.seeds, DDPGConfig(**_off_policy(f, chunk_of(f, 16), min(4_000, f // 4),
+                                                                         updates_per_step=4))))
+    ppo_chunk = 16 * 128
+    out.append(("orchard", "ppo", cfg.seeds, PPOConfig(num_envs=16, num_steps=128, total_steps=max(f, ppo_chunk),
+                                                       chunk_steps=ppo_chunk, num_minibatches=8)))
+    return out
+
+
+def _finished(run_dir: pathlib.Path, num_chunks: int) -> bool:
+    from hrljax.io.checkpoint import Checkpointer
+
+    ckpt = Checkpointer(run_dir / "checkpoints")
+    try:
+        return bool(ckpt.steps()) and max(ckpt.steps()) >= num_chunks
+    finally:
+        ckpt.close()
+
+
+def run_stage(cfg: PipelineConfig, env: str, algo: str, seeds: int, agent_config, log=print) -> pathlib.Path:
+    """Trains one stage, or resumes / skips it (module docstring); returns its run directory."""
+    from hrljax.agents.registry import agent
+    from hrljax.train import RunConfig, train
+
+    base = pathlib.Path(cfg.runs_dir) / env / algo
+    runs = sorted(p for p in base.glob("*") if (p / "checkpoints").is_dir() and any((p / "checkpoints").glob("[0-9]*")))
+    resume = None
+    if runs and not cfg.fresh:
+        saved = json.loads((runs[-1] / "config.json").read_text())
+        num_chunks = math.ceil(saved["agent"]["total_steps"] / saved["agent"]["chunk_steps"])
+        same = saved["agent"]["total_steps"] == agent_config.total_steps and saved["run"]["num_seeds"] == seeds
+        if same and _finished(runs[-1], num_chunks):
+            log(f"[orchard] {env}/{algo}: finished run {runs[-1]} (skipping)")
+            return runs[-1]
+        if same:
+            resume = str(runs[-1])
+            log(f"[orchard] {env}/{algo}: resuming {resume}")
+    agent(algo)  # fails early, naming the algo, if unknown
+    log(f"[orchard] {env}/{algo}: training {seeds} seed(s), {agent_config.total_steps:,} steps each")
+    run = RunConfig(env=env, algo=algo, num_seeds=seeds, runs_dir=cfg.runs_dir, resume=resume,
+                    eval_every=0, progress=cfg.progress)
+    return train(run, agent_config, log=log)
+
+
+def evaluate_run(run_dir: pathlib.Path, episodes: int, key: jax.Array) -> dict:
+    """Per-seed means of the episode metrics of a trained run (greedy policy)."""
+    from hrljax.eval.episodes import episode_metrics
+    from hrljax.eval.runs import load_run, without_buffers
+
+    loaded = load_run(run_dir)
+    state = without_buffers(loaded.state, batch_dims=1)
+
+    def per_seed(params, k):
+        return episode_metrics(loaded.env, lambda obs, _: loaded.trainer.act(params, obs), k, episodes)
+
+    keys = jax.random.split(key, loaded.instances)
+    out, wall = _timed(jax.jit(jax.vmap(per_seed)), state, keys)
+    return _summarise(out, wall / (loaded.instances * episodes))
+
+
+def _timed(fn, *args):
+    """``(host result, seconds)`` of ``fn(*args)``, compiled first so the time is execution only."""
+    compiled = fn.lower(*args).compile()
+    t0 = time.perf_counter()
+    out = jax.tree.map(np.asarray, jax.block_until_ready(compiled(*args)))
+    return out, time.perf_counter() - t0
+
+
+def evaluate_random(env_name: str, seeds: int, episodes: int, key: jax.Array) -> dict:
+    """The same metrics for a uniform random policy (``seeds`` groups of ``episodes``)."""
+    import hrljax
+    from hrljax.eval.episodes import episode_metrics
+
+    env = hrljax.make(env_name)
+    low, high = env.action_bounds.low, env.action_bounds.high
+
+    def policy(obs, k):
+        return jax.random.uniform(k, (env.action_size,), minval=low, maxval=high)
+
+    run = jax.jit(jax.vmap(lambda k: episode_metrics(env, policy, k, episodes)))
+    out, wall = _timed(run, jax.random.split(key, seeds))
+    return _summarise(out, wall / (seeds * episodes))
+
+
+def _summarise(out: dict, wall_per_episode: float) -> dict:
+    """Metrics [seeds, episodes] → per-seed means, then mean and std over seeds."""
+    per_seed = {
+        "return": out["return"].mean(1),
+        "apples": out["picked"].mean(1),
+        "collisions": out["collision"].mean(1),
+        "base_travel_m": out["base_travel"].mean(1),
+        "arm_path_m": out["arm_path"].mean(1),
+        "steps": out["length"].mean(1),
+        # NaN for a seed that picked nothing: its time per apple is undefined, not huge
+        "steps_per_apple": np.where(out["picked"].sum(1) > 0,
+                                    out["length"].sum(1) / np.maximum(out["picked"].sum(1), 1.0), np.nan),
+    }
+    rows = {k: {"mean": float(np.nanmean(v)) if np.isfinite(v).any() else math.nan,
+                "std": float(np.nanstd(v)) if np.isfinite(v).any() else math.nan,
+                "per_seed": [float(x) for x in v]} for k, v in per_seed.items()}
+    rows["wall_s_per_episode"] = {"mean": wall_per_episode, "std": 0.0, "per_seed": []}
+    return rows
+
+
+COLUMNS = ("return", "apples", "collisions", "base_travel_m", "arm_path_m", "steps_per_apple", "wall_s_per_episode")
+
+
+def markdown(results: dict, meta: dict) -> str:
+    """The comparison table."""
+    lines = ["# Orchard harvesting: HDDPG, HPPO, DDPG, PPO and a random policy", "",
+             f"{meta['seeds']} seeds × {meta['eval_episodes']} greedy episodes of up to {meta['episode_length']} "
+             f"steps; mean ± std over seeds. Pipeline wall-clock {meta['wall_s']:.0f} s on {meta['cpus']} CPU cores.",
+             "", "| agent | " + " | ".join(COLUMNS) + " |", "|---|" + "---|" * len(COLUMNS)]
+    for name, row in results.items():
+        cells = ["–" if not math.isfinite(row[c]["mean"]) else
+                 f"{row[c]['mean']:.3f}" if c == "wall_s_per_episode" else f"{row[c]['mean']:.2f} ± {row[c]['std']:.2f}"
+                 for c in COLUMNS]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    claims = meta.get("claims", [])
+    if claims:
+        lines += ["", "## Seed 000's claim: HDDPG best in reward gain, travel distance and execution time", "",
+                  "| measure | best | HDDPG | holds |", "|---|---|---|---|"]
+        lines += [f"| {c['measure']} | {c['best']} ({c['best_value']:.2f}) | {c['hddpg']:.2f} | "
+                  f"{'yes' if c['holds'] else 'no'} |" for c in claims]
+    return "\n".join(lines) + "\n"
+
+
+def check_claims(results: dict) -> list[dict]:
+    """Seed 000: HDDPG beats HPPO, PPO and DDPG in reward gain (return, higher), travel distance
+    (base travel, lower) and execution time (steps per apple, lower)."""
+    learned = {k: v for k, v in results.items() if k != "random"}
+    out = []
+    for measure, column, better in (("reward gain", "return", max), ("travel distance", "base_travel_m", min),
+                                    ("execution time", "steps_per_apple", min)):
+        finite = {k: v for k, v in learned.items() if math.isfinite(v[column]["mean"])}
+        if "hddpg" not in finite:
+            out.append({"measure": measure, "column": column, "best": "–", "best_value": math.nan,
+                        "hddpg": math.nan, "holds": False})
+            continue
+        best = better(finite, key=lambda k: finite[k][column]["mean"])
+        out.append({"measure": measure, "column": column, "best": best, "best_value": learned[best][column]["mean"],
+                    "hddpg": learned["hddpg"][column]["mean"], "holds": best == "hddpg"})
+    return out
+
+
+def main(argv=None) -> int:
+    import os
+
+    from hrljax.io.cache import enable_compilation_cache
+
+    cfg = tyro.cli(PipelineConfig, args=argv, description=__doc__.splitlines()[0])
+    enable_compilation_cache()
+    t0 = time.perf_counter()
+    log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
+    dirs = {}
+    for env, algo, seeds, agent_config in stages(cfg):
+        dirs[(env, algo)] = run_stage(cfg, env, algo, seeds, agent_config, log=log)
+    train_s = time.perf_counter() - t0
+    key = jax.random.PRNGKey(12345)
+    results = {}
+    for algo in ("hddpg", "hppo", "ddpg", "ppo"):
+        log(f"[orchard] evaluating {algo}")
+        results[algo] = evaluate_run(dirs[("orchard", algo)], cfg.eval_episodes, key)
+    results["random"] = evaluate_random("orchard", cfg.seeds, cfg.eval_episodes, key)
+    out = pathlib.Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    video = None
+    if cfg.video:
+        from hrljax.eval.runs import load_run
+        from hrljax.video import NoGL, policy_of, record_episode, render
+
+        loaded = load_run(dirs[("orchard", "hddpg")])
+        episode = record_episode(loaded.env, policy_of(loaded), key)
+        try:
+            video = str(render(loaded.env, episode, out / "plots" / "orchard_hddpg.gif", camera="overview"))
+            log(f"[orchard] video: {video}")
+        except NoGL as err:
+            log(f"[orchard] no video: {err}")
+    meta = {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": cfg.episode_length,
+            "train_s": train_s, "wall_s": time.perf_counter() - t0, "cpus": os.cpu_count(),
+            "config": dataclasses.asdict(cfg), "runs": {f"{e}/{a}": str(d) for (e, a), d in dirs.items()},
+            "video": video}
+    meta["claims"] = check_claims(results)
+    (out / "orchard.json").write_text(json.dumps({"meta": meta, "results": results}, indent=1) + "\n")
+    (out / "orchard.md").write_text(markdown(results, meta))
+    print(markdown(results, meta))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,126 @@
+"""``make video ENV=orchard RUN=<run dir>``: render a trained policy's episode to MP4 or GIF.
+
+The episode runs under ``jit`` (MJX) and records ``qpos`` and the mocap poses per step; the
+frames are then drawn on the host by MuJoCo's offscreen renderer from the same MJCF model. On a
+CPU machine the renderer needs OSMesa (Debian ``libosmesa6``, installed by ``make setup``) and
+``MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa`` set before MuJoCo is imported (importing hrljax
+sets both when no display is set, :func:`hrljax.runtime.configure`). Without a working GL context :func:`render` raises :class:`NoGL`, whose message says what
+to install or set, instead of a bare OpenGL traceback.
+
+MP4 needs ``imageio-ffmpeg`` (a dependency); any other suffix is written by imageio/pillow
+(``.gif``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import sys
+from collections.abc import Callable
+
+import jax
+import numpy as np
+
+
+class NoGL(RuntimeError):
+    """Offscreen rendering is not available on this machine (the message says why)."""
+
+
+def _renderer(mj_model, height: int, width: int):
+    import mujoco
+
+    try:
+        return mujoco.Renderer(mj_model, height, width)
+    except Exception as err:  # noqa: BLE001  (GL failures come as many exception types)
+        raise NoGL(
+            f"MuJoCo offscreen rendering failed with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}: {err}. "
+            "On a CPU machine install OSMesa (`make setup` installs Debian libosmesa6) and set "
+            "MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa before Python starts; with a GPU try MUJOCO_GL=egl."
+        ) from err
+
+
+def record_episode(env, policy: Callable, key: jax.Array) -> dict:
+    """One episode of ``policy(obs, key) -> action`` on the bare MJX ``env``; host arrays
+    ``qpos`` [T, nq], ``mocap_pos`` [T, nmocap, 3], ``mocap_quat`` [T, nmocap, 4] (T = its length)
+    and its ``metrics`` sums (see :func:`hrljax.eval.episodes.episode_metrics`)."""
+    from hrljax.eval.episodes import episode_metrics
+
+    def record(state):
+        return {"qpos": state.data.qpos, "mocap_pos": state.data.mocap_pos, "mocap_quat": state.data.mocap_quat}
+
+    out = jax.jit(lambda k: episode_metrics(env, policy, k, 1, record=record))(key)
+    out = jax.tree.map(lambda x: np.asarray(x[0]), out)
+    T = int(out["length"])
+    trace = {k: v[:T] for k, v in out.pop("trace").items()}
+    return {**trace, "metrics": {k: float(v) for k, v in out.items()}}
+
+
+def render(env, episode: dict, path: str | pathlib.Path, camera: str | int = -1, fps: int | None = None,
+           height: int = 240, width: int = 320, max_frames: int | None = None) -> pathlib.Path:
+    """Writes the recorded ``episode`` (its first ``max_frames`` steps if given) to ``path``
+    (``.mp4`` or ``.gif``) at ``fps`` (default: real time, 1/dt); returns the path."""
+    import imageio.v2 as imageio
+    import mujoco
+
+    m = env.mj_model
+    renderer = _renderer(m, height, width)
+    data = mujoco.MjData(m)
+    frames = []
+    steps = list(zip(episode["qpos"], episode["mocap_pos"], episode["mocap_quat"]))[:max_frames]
+    if not steps:
+        raise ValueError("render: the episode has no steps to draw")
+    for qpos, mpos, mquat in steps:
+        data.qpos[:], data.mocap_pos[:], data.mocap_quat[:] = qpos, mpos, mquat
+        mujoco.mj_forward(m, data)
+        renderer.update_scene(data, camera=camera)
+        frames.append(renderer.render().copy())
+    renderer.close()
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fps = fps or max(1, round(1.0 / env.dt))
+    if path.suffix == ".mp4":
+        imageio.mimwrite(path, frames, fps=fps, macro_block_size=8)
+    else:
+        imageio.mimwrite(path, frames, duration=1000.0 / fps, loop=0)
+    return path
+
+
+def policy_of(loaded) -> Callable:
+    """The greedy ``policy(obs, key)`` of a loaded run's first seed (:func:`hrljax.eval.runs.load_run`)."""
+    from hrljax.eval.runs import without_buffers
+
+    params = jax.tree.map(lambda x: x[0], without_buffers(loaded.state, batch_dims=1))
+    return lambda obs, key: loaded.trainer.act(params, obs)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--run", required=True, help="a run directory (runs/<env>/<algo>/<name>)")
+    p.add_argument("--out", default=None, help="output file (default: <run>/video.mp4)")
+    p.add_argument("--camera", default="overview", help="camera name in the MJCF, or -1 for the free camera")
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    from hrljax.eval.runs import load_run
+
+    try:
+        loaded = load_run(args.run)
+    except (FileNotFoundError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if not hasattr(loaded.env, "mj_model"):
+        print(f"error: env {loaded.env_name!r} is not an MJCF env; nothing to render", file=sys.stderr)
+        return 2
+    episode = record_episode(loaded.env, policy_of(loaded), jax.random.PRNGKey(args.seed))
+    camera = int(args.camera) if args.camera.lstrip("-").isdigit() else args.camera
+    try:
+        out = render(loaded.env, episode, args.out or pathlib.Path(args.run) / "video.mp4", camera=camera)
+    except NoGL as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 3
+    print(f"wrote {out} ({len(episode['qpos'])} frames; {episode['metrics']})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,166 @@
+"""The orchard (seed 000): geometry of the skin, observation blocks, rewards, contacts, humans."""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import hrljax
+from hrljax.envs.orchard import OBS_BLOCKS, TASK_ACTIONS
+from hrljax.envs.orchard import build_xml as X
+from hrljax.envs.orchard import geometry as G
+from hrljax.envs.orchard.orchard import PICK_DISTANCE
+
+
+@functools.cache
+def _env(name):
+    env = hrljax.make(name)
+    return env, jax.jit(env.reset), jax.jit(env.step)
+
+
+def test_committed_xml_matches_the_generator():
+    assert X.XML_PATH.read_text() == X.build(), "envs_xml/orchard/orchard.xml is stale: run `make xml`"
+
+
+def test_segment_distances_against_hand_computed_cases():
+    a, b = jnp.array([0.0, 0.0, 0.0]), jnp.array([1.0, 0.0, 0.0])
+    # a vertical segment above the middle of a → b, 0.5 m up: closest points (0.5, 0, 0) and (0.5, 0, 0.5)
+    np.testing.assert_allclose(G.segment_segment_distance(a, b, jnp.array([0.5, 0.0, 0.5]), jnp.array([0.5, 0.0, 2.0])),
+                               0.5, atol=1e-6)
+    # skew: a → b along x, the other along y at z = 0.3 passing over x = 2 (beyond b): distance to b's end
+    np.testing.assert_allclose(
+        G.segment_segment_distance(a, b, jnp.array([2.0, -1.0, 0.3]), jnp.array([2.0, 1.0, 0.3])),
+        np.hypot(1.0, 0.3), atol=1e-6)
+    # crossing segments touch
+    np.testing.assert_allclose(G.segment_segment_distance(a, b, jnp.array([0.3, -1.0, 0.0]), jnp.array([0.3, 1.0, 0.0])),
+                               0.0, atol=1e-6)
+    # a box of half sizes (0.5, 0.2, 0.1) yawed by 90°: its x extent is 0.2; a segment at x = 1 → distance 0.8
+    half = jnp.array([0.5, 0.2, 0.1])
+    d = G.segment_box_distance(jnp.array([1.0, -3.0, 0.0]), jnp.array([1.0, 3.0, 0.0]), jnp.zeros(3), jnp.pi / 2, half)
+    np.testing.assert_allclose(d, 0.8, atol=1e-6)
+    # a point inside the box: negative distance to the nearest face
+    np.testing.assert_allclose(G.point_box_distance(jnp.array([0.0, 0.0, 0.05]), jnp.zeros(3), 0.0, half), -0.05,
+                               atol=1e-7)
+
+
+@pytest.mark.parametrize("name,obs,act", [("orchard", 49, 8), ("orchard_arm_reach", 17, 6),
+                                          ("orchard_arm_avoid", 22, 6), ("orchard_base_reach", 6, 2),
+                                          ("orchard_base_avoid", 4, 2)])
+def test_observation_and_action_sizes_match_the_documented_blocks(name, obs, act):
+    env = hrljax.make(name)
+    task = name.removeprefix("orchard_") if name != "orchard" else "orchard"
+    assert env.observation_size == obs and env.action_size == act == len(TASK_ACTIONS[task])
+    if task != "orchard":
+        a, b = OBS_BLOCKS[task]
+        assert b - a == obs
+
+
+def _with_info(state, **info):
+    return state.replace(info={**state.info, **info})
+
+
+def test_touching_the_apple_gives_plus_one_and_picks_it():
+    env, reset, step = _env("orchard")
+    state = reset(jax.random.PRNGKey(0))
+    ee = np.asarray(state.data.site_xpos[env._ee])
+    apples = np.asarray(state.info["apples"]).copy()
+    apples[0] = ee[:2]  # under the end-effector: centre distance = its height above the apple
+    ee_height = ee[2] - X.APPLE_RADIUS
+    assert ee_height > PICK_DISTANCE, "the home pose must not already touch the ground"
+    # lower the apple "into reach" by moving the end-effector: drive j2 down until it picks
+    # the platform is already beside the apple (no arrival bonus in this test)
+    state = _with_info(state, apples=jnp.asarray(apples), d_ee=jnp.float32(ee_height), arrived=jnp.float32(1.0))
+    picked = None
+    for t in range(40):
+        state = step(state, jnp.zeros(8).at[1].set(1.0).at[2].set(-0.3))
+        if float(state.metrics["picked"]):
+            picked = t
+            break
+    assert picked is not None, "the end-effector never touched the apple"
+    assert float(state.info["picked"][0]) == 1.0 and int(state.info["target"]) == 1
+    assert float(state.metrics["apples"]) == 1.0
+    # +1 for the pick; the other terms are small here (progress of one step, no contact)
+    assert 0.5 < float(state.reward) < 1.5
+    assert float(state.data.mocap_pos[env._m_apple[0], 2]) < 0  # the picked apple left the scene
+    assert float(state.data.mocap_pos[env._m_apple[1], 2]) > 0
+
+
+def test_arm_reach_touch_rewards_and_ends_the_episode():
+    env, reset, step = _env("orchard_arm_reach")
+    state = reset(jax.random.PRNGKey(1))
+    ee = np.asarray(state.data.site_xpos[env._ee])
+    apples = np.asarray(state.info["apples"]).copy()
+    apples[0] = ee[:2]
+    state = _with_info(state, apples=jnp.asarray(apples))
+    # an apple at the end-effector's footprint; a home pose above it: put the apple's centre at the ee
+    state = step(state, jnp.zeros(6))
+    d = float(jnp.linalg.norm(state.data.site_xpos[env._ee] - jnp.array([*apples[0], X.APPLE_RADIUS])))
+    touched = d <= PICK_DISTANCE
+    np.testing.assert_allclose(float(state.reward), -d / 1.2 + touched, rtol=1e-5, atol=1e-5)
+    assert float(state.done) == float(touched)
+
+
+def test_touching_a_trunk_costs_one_and_counts_a_collision_once():
+    env, reset, step = _env("orchard")
+    state = reset(jax.random.PRNGKey(2))
+    elbow = np.asarray(state.data.xpos[env._links[2]])  # joint 3's origin, 0.47 m up: inside a trunk's height
+    trees = np.asarray(state.info["trees"]).copy()
+    trees[0] = elbow[:2]
+    state = _with_info(state, trees=jnp.asarray(trees))
+    first = step(state, jnp.zeros(8))
+    assert float(first.metrics["touching"]) == 1.0 and float(first.metrics["collision"]) == 1.0
+    assert float(first.reward) < -0.5  # −1 for touching, small other terms
+    second = step(first, jnp.zeros(8))
+    assert float(second.metrics["touching"]) == 1.0 and float(second.metrics["collision"]) == 0.0
+    # the arm-avoid worker's reward: Σ link distances − 1
+    env_a, reset_a, step_a = _env("orchard_arm_avoid")
+    sa = reset_a(jax.random.PRNGKey(2))
+    sa = _with_info(sa, trees=sa.info["trees"].at[0].set(jnp.asarray(elbow[:2])))
+    sa = step_a(sa, jnp.zeros(6))
+    links = np.asarray(sa.obs[:6])
+    assert float(sa.obs[6]) == 1.0 and links.min() == 0.0
+    np.testing.assert_allclose(float(sa.reward), links.sum() - 1.0, rtol=1e-5)
+
+
+def test_humans_walk_between_steps_and_differ_across_reset_keys():
+    env, reset, step = _env("orchard")
+    a, b = reset(jax.random.PRNGKey(3)), reset(jax.random.PRNGKey(4))
+    assert not np.allclose(np.asarray(a.info["human_x"]), np.asarray(b.info["human_x"]))
+    assert not np.allclose(np.asarray(a.info["trees"]), np.asarray(b.info["trees"]))
+    s1 = step(a, jnp.zeros(8))
+    moved = np.abs(np.asarray(s1.info["human_x"]) - np.asarray(a.info["human_x"]))
+    speed = np.asarray(a.info["human_speed"])
+    np.testing.assert_allclose(moved, speed * env.dt, rtol=1e-4)
+    assert np.all(moved > 0)
+    np.testing.assert_allclose(np.asarray(s1.data.mocap_pos[env._m_human, 0]), np.asarray(s1.info["human_x"]))
+
+
+def test_the_platform_cannot_drive_through_a_trunk():
+    env, reset, step = _env("orchard")
+    state = reset(jax.random.PRNGKey(5))
+    far = np.full((X.N_HUMANS,), -50.0)
+    trees = np.asarray(state.info["trees"]).copy()
+    trees[0] = [1.5, 0.0]
+    base_y = float(state.data.qpos[env._q_base[1]])
+    trees[0, 1] = base_y
+    yaw = float(state.data.qpos[env._q_base[2]])
+    # the humans step aside (far off the lane)
+    state = _with_info(state, trees=jnp.asarray(trees), human_y=jnp.asarray(far), human_speed=jnp.zeros(X.N_HUMANS))
+    state = state.replace(data=state.data.replace(qpos=state.data.qpos.at[env._q_base[2]].set(0.0)))
+    assert abs(yaw) <= 0.2
+    xs, gaps, touching = [], [], []
+    for _ in range(40):  # 4 m of full-speed driving towards a trunk 1.5 m ahead
+        state = step(state, jnp.zeros(8).at[6].set(1.0))
+        xy = np.asarray(state.data.qpos[env._q_base[:2]])
+        xs.append(float(xy[0]))
+        gaps.append(float(np.linalg.norm(xy - trees[0])))
+        touching.append(float(state.metrics["touching"]))
+    gap = X.BASE_RADIUS + X.TRUNK_RADIUS
+    assert min(gaps) > gap - 0.03, f"the platform entered the trunk: axes {min(gaps):.3f} m apart"
+    assert max(xs) > 1.5 - gap - 0.05, "the platform stopped short of the trunk"
+    assert max(xs) < 1.5, "the platform got past the trunk"
+    assert touching[-1] == 1.0

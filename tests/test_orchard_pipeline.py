@@ -1,0 +1,83 @@
+"""The orchard pipeline's pieces (fast) and a tiny-budget run of the whole of it (slow)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import hrljax
+from hrljax.agents.hrl.pretrained import load_workers
+from hrljax.envs.orchard import OBS_BLOCKS, TASK_ACTIONS
+from hrljax.eval.episodes import episode_metrics
+from hrljax.pipelines import orchard as pipeline
+
+
+def test_the_orchard_declares_its_four_workers_over_the_documented_blocks():
+    workers = hrljax.make("orchard").workers
+    assert [w.name for w in workers] == ["arm_reach", "arm_avoid", "base_reach", "base_avoid"]
+    for w in workers:
+        assert w.obs_index == tuple(range(*OBS_BLOCKS[w.name])) and w.action_index == TASK_ACTIONS[w.name]
+        worker_env = hrljax.make(w.env)
+        assert (worker_env.observation_size, worker_env.action_size) == (len(w.obs_index), len(w.action_index))
+    assert hrljax.make("orchard_arm_reach").workers is None
+
+
+def test_hddpg_without_trained_workers_says_which_and_how(tmp_path):
+    with pytest.raises(ValueError, match=r"arm_reach.*make train ENV=orchard_arm_reach ALGO=ddpg"):
+        load_workers(hrljax.make("orchard"), str(tmp_path))
+    with pytest.raises(ValueError, match="point_maze.*declares no pre-trained workers"):
+        load_workers(hrljax.make("point_maze"), str(tmp_path))
+
+
+def test_episode_metrics_equal_a_step_by_step_python_loop():
+    env = hrljax.make("probe_obs_action")
+    policy = lambda obs, key: jnp.sign(obs) * jax.random.uniform(key, obs.shape)  # noqa: E731
+    out = jax.jit(lambda k: episode_metrics(env, policy, k, 4))(jax.random.PRNGKey(0))
+    step = jax.jit(env.step)
+    for i, k in enumerate(jax.random.split(jax.random.PRNGKey(0), 4)):
+        k_reset, k_act = jax.random.split(k)
+        state, ret, length = env.reset(k_reset), 0.0, 0
+        for t in range(env.episode_length):
+            state = step(state, policy(state.obs, jax.random.fold_in(k_act, t)))
+            ret, length = ret + float(state.reward), length + 1
+            if float(state.done):
+                break
+        np.testing.assert_allclose(float(out["return"][i]), ret, rtol=1e-5)
+        assert int(out["length"][i]) == length
+
+
+def test_claims_and_table_handle_agents_that_picked_nothing():
+    row = lambda ret, travel, spa: {  # noqa: E731
+        "return": {"mean": ret, "std": 0.0}, "base_travel_m": {"mean": travel, "std": 0.0},
+        "steps_per_apple": {"mean": spa, "std": 0.0},
+        **{c: {"mean": 0.0, "std": 0.0} for c in ("apples", "collisions", "arm_path_m", "wall_s_per_episode")}}
+    results = {"hddpg": row(5.0, 3.0, 100.0), "hppo": row(1.0, 2.0, math.nan), "ddpg": row(2.0, 9.0, 150.0),
+               "ppo": row(0.0, 4.0, math.nan), "random": row(-9.0, 1.0, math.nan)}
+    claims = {c["measure"]: c for c in pipeline.check_claims(results)}
+    assert claims["reward gain"]["holds"] and claims["execution time"]["holds"]
+    assert not claims["travel distance"]["holds"] and claims["travel distance"]["best"] == "hppo"  # random excluded
+    md = pipeline.markdown(results, {"seeds": 1, "eval_episodes": 1, "episode_length": 5, "wall_s": 1.0, "cpus": 2,
+                                     "claims": list(claims.values())})
+    assert "| hppo |" in md and "–" in md
+
+
+@pytest.mark.slow
+def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
+    """Cold on 2 cores this compiles 13 programs (~8 min), hence slow."""
+    code = pipeline.main(["--runs-dir", str(tmp_path / "runs"), "--out", str(tmp_path / "out"), "--seeds", "2",
+                          "--worker-steps", "512", "--manager-steps", "512", "--flat-steps", "2048",
+                          "--eval-episodes", "1", "--no-progress"])
+    assert code == 0
+    saved = json.loads((tmp_path / "out" / "orchard.json").read_text())
+    assert set(saved["results"]) == {"hddpg", "hppo", "ddpg", "ppo", "random"}
+    assert len(saved["results"]["hddpg"]["return"]["per_seed"]) == 2
+    assert (tmp_path / "out" / "orchard.md").read_text().startswith("# Orchard harvesting")
+    # a second call skips every finished stage
+    assert pipeline.main(["--runs-dir", str(tmp_path / "runs"), "--out", str(tmp_path / "out2"), "--seeds", "2",
+                          "--worker-steps", "512", "--manager-steps", "512", "--flat-steps", "2048",
+                          "--eval-episodes", "1", "--no-progress", "--no-video"]) == 0
