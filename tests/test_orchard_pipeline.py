@@ -81,3 +81,18 @@ def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
     assert pipeline.main(["--runs-dir", str(tmp_path / "runs"), "--out", str(tmp_path / "out2"), "--seeds", "2",
                           "--worker-steps", "512", "--manager-steps", "512", "--flat-steps", "2048",
                           "--eval-episodes", "1", "--no-progress", "--no-video"]) == 0
+
+
+def test_video_renders_a_recorded_episode_to_gif(tmp_path):
+    import imageio.v2 as imageio
+
+    from hrljax.video import record_episode, render
+
+    env = hrljax.make("point_maze", episode_length=20)
+    episode = record_episode(env, lambda obs, key: jax.random.uniform(key, (2,), minval=-1, maxval=1),
+                             jax.random.PRNGKey(0))
+    assert episode["qpos"].shape == (20, env.mj_model.nq) and episode["metrics"]["length"] == 20
+    path = render(env, episode, tmp_path / "episode.gif", max_frames=4, height=48, width=64)
+    frames = imageio.mimread(path)
+    assert len(frames) == 4 and frames[0].shape[:2] == (48, 64)
+    assert not np.array_equal(frames[0], frames[3])  # the point moved

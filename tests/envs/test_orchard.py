@@ -73,7 +73,7 @@ def test_touching_the_apple_gives_plus_one_and_picks_it():
     assert ee_height > PICK_DISTANCE, "the home pose must not already touch the ground"
     # lower the apple "into reach" by moving the end-effector: drive j2 down until it picks
     # the platform is already beside the apple (no arrival bonus in this test)
-    state = _with_info(state, apples=jnp.asarray(apples), d_ee=jnp.float32(ee_height), arrived=jnp.float32(1.0))
+    state = _with_info(state, apples=jnp.asarray(apples), d_ee=jnp.float32(ee_height), arrival_paid=jnp.float32(1.0))
     picked = None
     for t in range(40):
         state = step(state, jnp.zeros(8).at[1].set(1.0).at[2].set(-0.3))
@@ -102,6 +102,23 @@ def test_arm_reach_touch_rewards_and_ends_the_episode():
     touched = d <= PICK_DISTANCE
     np.testing.assert_allclose(float(state.reward), -d / 1.2 + touched, rtol=1e-5, atol=1e-5)
     assert float(state.done) == float(touched)
+
+
+def test_the_arrival_bonus_is_paid_once_per_apple():
+    env, reset, step = _env("orchard")
+    state = reset(jax.random.PRNGKey(6))
+    base = np.asarray(state.data.qpos[env._q_base[:2]])
+    apples = np.asarray(state.info["apples"]).copy()
+    apples[0] = base + [0.9, 0.0]  # just outside the 0.8 m reach, straight ahead (yaw ≈ 0)
+    state = state.replace(data=state.data.replace(qpos=state.data.qpos.at[env._q_base[2]].set(0.0)))
+    state = _with_info(state, apples=jnp.asarray(apples), arrival_paid=jnp.float32(0.0),
+                       human_y=jnp.full((X.N_HUMANS,), -50.0))
+    paid = []
+    for v in [1.0] * 3 + [-1.0] * 3 + [1.0] * 3:  # in, out, in again
+        before = float(state.info["arrival_paid"])
+        state = step(state, jnp.zeros(8).at[6].set(v))
+        paid.append(float(state.info["arrival_paid"]) - before)
+    assert sum(paid) == 1.0, f"arrival paid {sum(paid)} times"
 
 
 def test_touching_a_trunk_costs_one_and_counts_a_collision_once():

@@ -23,7 +23,7 @@ Choices made for MJX speed on CPU (``../shared/SPEC.md`` §0):
 
 * no gravity: the base is planar, and the arm's joint servos are taken to compensate gravity (as
   on a velocity-controlled industrial arm), which is exactly what zero gravity gives;
-* only the platform collides in MuJoCo: every geom has ``contype = conaffinity = 0`` and the
+* only the platform meets obstacles in MuJoCo: every geom has ``contype = conaffinity = 0`` and the
   :data:`N_TREES` + :data:`N_HUMANS` + :data:`N_CRATES` explicit ``<contact><pair>`` entries put
   the platform's vertical capsule against each obstacle (capsule–capsule and capsule–box), so the
   platform is stopped by trunks, people and crates; links 2–6 also meet the floor

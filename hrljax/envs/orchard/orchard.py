@@ -43,7 +43,8 @@ clipped to the declared bounds):
 * ``base_reach``: ``−d_base + 1`` on arrival within ``base_reach`` (ends the episode);
 * ``base_avoid``: ``d_nearest − 1`` if the platform touches;
 * ``orchard`` (the task reward of the managers and the flat baselines, the seed's "combined
-  reward"): +1 per apple picked, +1 when the platform arrives near the target apple, −1 per step
+  reward"): +1 per apple picked, +1 the first time the platform arrives near each target apple
+  (once per apple: a first pipeline run's flat DDPG learned to drive in and out for it), −1 per step
   in which anything touches, the reach terms as progress ``Φ(s′) − Φ(s)`` with
   ``Φ = −(d_ee + d_base)`` measured to the same apple on both sides, and ``avoid_weight`` ×
   the avoid terms shifted to be ≤ 0 (``mean_links d_link − 1 + d_nearest − 1``). Progress instead
@@ -427,13 +428,13 @@ class OrchardEnv(MjxEnv):
         k_layout, k_arm = jax.random.split(key)
         info, base = self._layout(k_layout, params)
         info.update(t=jnp.zeros((), jnp.int32), target=jnp.zeros((), jnp.int32),
-                    picked=jnp.zeros(X.N_APPLES), touching=jnp.zeros(()), arrived=jnp.zeros(()))
+                    picked=jnp.zeros(X.N_APPLES), touching=jnp.zeros(()), arrival_paid=jnp.zeros(()))
         qpos = jnp.zeros(self.mj_model.nq).at[self._q_base].set(base)
         arm = jnp.asarray(HOME) + jax.random.uniform(k_arm, (6,), minval=-0.1, maxval=0.1)
         qpos = qpos.at[self._q_arm].set(arm)
         data = mjx.kinematics(self.mjx_model, self._mocap(self.make_data(qpos), info))
         s = self._sense(data, info)
-        info["arrived"] = (s["d_goal"] <= self.config.base_reach).astype(jnp.float32)
+        info["arrival_paid"] = (s["d_goal"] <= self.config.base_reach).astype(jnp.float32)
         info["touching"] = jnp.maximum(jnp.max(s["link_touch"]), s["base_touch"])
         info.update(ee=s["ee"], d_ee=s["d_ee"], d_goal=s["d_goal"])
         zero = jnp.zeros(())
@@ -478,7 +479,8 @@ class OrchardEnv(MjxEnv):
             k = info["target"]
             phi_old = -(state.info["d_ee"] / ARM_NORM + state.info["d_goal"] / ORCHARD_NORM)
             phi_new = -(s["d_ee"] / ARM_NORM + s["d_goal"] / ORCHARD_NORM)
-            bonus = touch_goal + arrived * (1.0 - state.info["arrived"])
+            # the arrival bonus is paid once per apple: driving out and back in earns nothing
+            bonus = touch_goal + arrived * (1.0 - state.info["arrival_paid"])
             avoid = jnp.mean(d_links) - 1.0 + d_base - 1.0
             reward = bonus - touching + (phi_new - phi_old) + cfg.avoid_weight * avoid
             info["picked"] = info["picked"].at[k].max(touch_goal)
@@ -487,11 +489,11 @@ class OrchardEnv(MjxEnv):
             metrics["picked"] = touch_goal
             s = self._aim(s, info["target"], info)
             data = self._mocap(data, info)  # a picked apple leaves the scene now
-            arrived = arrived * (1.0 - touch_goal)  # the next apple must be arrived at anew
+            info["arrival_paid"] = jnp.maximum(state.info["arrival_paid"], arrived) * (1.0 - touch_goal)
         if self.task != "orchard" and self.task.endswith("reach"):
             metrics["picked"] = touch_goal if self.task == "arm_reach" else arrived
         metrics["apples"] = state.metrics["apples"] + metrics["picked"]
-        info.update(t=state.info["t"] + 1, touching=touching, arrived=arrived, ee=s["ee"],
+        info.update(t=state.info["t"] + 1, touching=touching, ee=s["ee"],
                     d_ee=s["d_ee"], d_goal=s["d_goal"])
         return state.replace(data=data, obs=self._observe(s, data.qpos), reward=reward, done=done,
                              metrics=metrics, info=info)
