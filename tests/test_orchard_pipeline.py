@@ -96,3 +96,15 @@ def test_video_renders_a_recorded_episode_to_gif(tmp_path):
     frames = imageio.mimread(path)
     assert len(frames) == 4 and frames[0].shape[:2] == (48, 64)
     assert not np.array_equal(frames[0], frames[3])  # the point moved
+
+
+def test_make_train_env_orchard_runs_the_pipeline():
+    import pathlib
+    import subprocess
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    dry = lambda *args: subprocess.run(["make", "-s", "-n", "train", *args], cwd=root, capture_output=True,  # noqa: E731
+                                       text=True, check=True).stdout
+    assert "-m hrljax.pipelines.orchard" in dry("ENV=orchard")
+    assert "-m hrljax.train --env orchard --algo hddpg" in dry("ENV=orchard", "ALGO=hddpg")
+    assert "--algo td3" in dry("ENV=point_maze")

@@ -73,7 +73,7 @@ def test_touching_the_apple_gives_plus_one_and_picks_it():
     assert ee_height > PICK_DISTANCE, "the home pose must not already touch the ground"
     # lower the apple "into reach" by moving the end-effector: drive j2 down until it picks
     # the platform is already beside the apple (no arrival bonus in this test)
-    state = _with_info(state, apples=jnp.asarray(apples), d_ee=jnp.float32(ee_height), arrival_paid=jnp.float32(1.0))
+    state = _with_info(state, apples=jnp.asarray(apples), d_ee=jnp.float32(ee_height), arrived=jnp.float32(1.0))
     picked = None
     for t in range(40):
         state = step(state, jnp.zeros(8).at[1].set(1.0).at[2].set(-0.3))
@@ -111,13 +111,13 @@ def test_the_arrival_bonus_is_paid_once_per_apple():
     apples = np.asarray(state.info["apples"]).copy()
     apples[0] = base + [0.9, 0.0]  # just outside the 0.8 m reach, straight ahead (yaw ≈ 0)
     state = state.replace(data=state.data.replace(qpos=state.data.qpos.at[env._q_base[2]].set(0.0)))
-    state = _with_info(state, apples=jnp.asarray(apples), arrival_paid=jnp.float32(0.0),
+    state = _with_info(state, apples=jnp.asarray(apples), arrived=jnp.float32(0.0),
                        human_y=jnp.full((X.N_HUMANS,), -50.0))
     paid = []
     for v in [1.0] * 3 + [-1.0] * 3 + [1.0] * 3:  # in, out, in again
-        before = float(state.info["arrival_paid"])
+        before = float(state.info["arrived"])
         state = step(state, jnp.zeros(8).at[6].set(v))
-        paid.append(float(state.info["arrival_paid"]) - before)
+        paid.append(float(state.info["arrived"]) - before)
     assert sum(paid) == 1.0, f"arrival paid {sum(paid)} times"
 
 

@@ -428,13 +428,13 @@ class OrchardEnv(MjxEnv):
         k_layout, k_arm = jax.random.split(key)
         info, base = self._layout(k_layout, params)
         info.update(t=jnp.zeros((), jnp.int32), target=jnp.zeros((), jnp.int32),
-                    picked=jnp.zeros(X.N_APPLES), touching=jnp.zeros(()), arrival_paid=jnp.zeros(()))
+                    picked=jnp.zeros(X.N_APPLES), touching=jnp.zeros(()), arrived=jnp.zeros(()))
         qpos = jnp.zeros(self.mj_model.nq).at[self._q_base].set(base)
         arm = jnp.asarray(HOME) + jax.random.uniform(k_arm, (6,), minval=-0.1, maxval=0.1)
         qpos = qpos.at[self._q_arm].set(arm)
         data = mjx.kinematics(self.mjx_model, self._mocap(self.make_data(qpos), info))
         s = self._sense(data, info)
-        info["arrival_paid"] = (s["d_goal"] <= self.config.base_reach).astype(jnp.float32)
+        info["arrived"] = (s["d_goal"] <= self.config.base_reach).astype(jnp.float32)
         info["touching"] = jnp.maximum(jnp.max(s["link_touch"]), s["base_touch"])
         info.update(ee=s["ee"], d_ee=s["d_ee"], d_goal=s["d_goal"])
         zero = jnp.zeros(())
@@ -480,7 +480,8 @@ class OrchardEnv(MjxEnv):
             phi_old = -(state.info["d_ee"] / ARM_NORM + state.info["d_goal"] / ORCHARD_NORM)
             phi_new = -(s["d_ee"] / ARM_NORM + s["d_goal"] / ORCHARD_NORM)
             # the arrival bonus is paid once per apple: driving out and back in earns nothing
-            bonus = touch_goal + arrived * (1.0 - state.info["arrival_paid"])
+            # (info["arrived"]: paid for the current target; reset when it is picked)
+            bonus = touch_goal + arrived * (1.0 - state.info["arrived"])
             avoid = jnp.mean(d_links) - 1.0 + d_base - 1.0
             reward = bonus - touching + (phi_new - phi_old) + cfg.avoid_weight * avoid
             info["picked"] = info["picked"].at[k].max(touch_goal)
@@ -489,7 +490,7 @@ class OrchardEnv(MjxEnv):
             metrics["picked"] = touch_goal
             s = self._aim(s, info["target"], info)
             data = self._mocap(data, info)  # a picked apple leaves the scene now
-            info["arrival_paid"] = jnp.maximum(state.info["arrival_paid"], arrived) * (1.0 - touch_goal)
+            info["arrived"] = jnp.maximum(state.info["arrived"], arrived) * (1.0 - touch_goal)
         if self.task != "orchard" and self.task.endswith("reach"):
             metrics["picked"] = touch_goal if self.task == "arm_reach" else arrived
         metrics["apples"] = state.metrics["apples"] + metrics["picked"]
