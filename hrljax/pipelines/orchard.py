@@ -11,7 +11,8 @@ Stages, each an ordinary training run (:func:`hrljax.train.train`: progress bar,
 4. evaluation of the four and of a uniform random policy: ``eval_episodes`` greedy episodes per
    seed; the metrics of :mod:`hrljax.envs.orchard.orchard` summed per episode, then mean ± std
    over seeds, written to ``<out>/orchard.json`` and ``orchard.md``, and a video of one HDDPG
-   episode (``<out>/plots/orchard_hddpg.gif``, or a clear message when no GL is available).
+   episode (``<out>/plots/orchard_hddpg.mp4``, GIF without imageio-ffmpeg, or a clear message when no GL is available) and
+   the training curves (``<out>/plots/orchard_curves.png``).
 
 Nothing is lost on a crash: a stage whose run finished is skipped, one that stopped part-way is
 resumed from its newest checkpoint (``--fresh`` retrains everything). The default budget is sized
@@ -240,6 +241,32 @@ def check_claims(results: dict) -> list[dict]:
     return out
 
 
+def plot_curves(dirs: dict, path: pathlib.Path) -> pathlib.Path:
+    """Training curves (mean over seeds of the chunk's episode return, from ``metrics.jsonl``):
+    one panel for the workers on their own envs, one for the four agents on the full task."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for (env, algo), run_dir in dirs.items():
+        rows = [json.loads(line) for line in (pathlib.Path(run_dir) / "metrics.jsonl").read_text().splitlines()]
+        rows = [r for r in rows if r.get("episode_return") is not None and math.isfinite(r["episode_return"])]
+        steps, ret = [r["steps"] for r in rows], [r["episode_return"] for r in rows]
+        ax = axes[1] if env == "orchard" else axes[0]
+        ax.plot(steps, ret, label=algo if env == "orchard" else env.removeprefix("orchard_"))
+    axes[0].set(title="workers (DDPG, own env)", xlabel="env steps", ylabel="episode return")
+    axes[1].set(title="full task (orchard)", xlabel="env steps per seed", ylabel="episode return (mean of seeds)")
+    for ax in axes:
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def main(argv=None) -> int:
     import os
 
@@ -261,6 +288,7 @@ def main(argv=None) -> int:
     results["random"] = evaluate_random("orchard", cfg.seeds, cfg.eval_episodes, key)
     out = pathlib.Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
+    curves = str(plot_curves(dirs, out / "plots" / "orchard_curves.png"))
     video = None
     if cfg.video:
         from hrljax.eval.runs import load_run
@@ -269,14 +297,19 @@ def main(argv=None) -> int:
         loaded = load_run(dirs[("orchard", "hddpg")])
         episode = record_episode(loaded.env, policy_of(loaded), key)
         try:
-            video = str(render(loaded.env, episode, out / "plots" / "orchard_hddpg.gif", camera="overview"))
+            try:
+                import imageio_ffmpeg  # noqa: F401  (MP4 when available, else GIF)
+                suffix = ".mp4"
+            except ImportError:
+                suffix = ".gif"
+            video = str(render(loaded.env, episode, out / "plots" / f"orchard_hddpg{suffix}", camera="overview"))
             log(f"[orchard] video: {video}")
         except NoGL as err:
             log(f"[orchard] no video: {err}")
     meta = {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": cfg.episode_length,
             "train_s": train_s, "wall_s": time.perf_counter() - t0, "cpus": os.cpu_count(),
             "config": dataclasses.asdict(cfg), "runs": {f"{e}/{a}": str(d) for (e, a), d in dirs.items()},
-            "video": video}
+            "video": video, "curves": curves}
     meta["claims"] = check_claims(results)
     (out / "orchard.json").write_text(json.dumps({"meta": meta, "results": results}, indent=1) + "\n")
     (out / "orchard.md").write_text(markdown(results, meta))
