@@ -332,9 +332,12 @@ class OrchardEnv(MjxEnv):
             human_y = human_y.at[0].set(side * u(ks[4], (), 0.65, 1.0))
             speed = speed.at[0].set(u(ks[5], (), params.human_speed_min, params.human_speed_max))
             lanes = lanes.at[0].set(jnp.array([-2.0, 2.0]))
-        return dict(trees=trees, crates=crates, crate_yaw=crate_yaw, human_x=human_x, human_y=human_y,
-                    human_speed=speed * jnp.ones(X.N_HUMANS), human_dir=direction, human_lane=lanes,
-                    apples=apples), base
+        layout = dict(trees=trees, crates=crates, crate_yaw=crate_yaw, human_x=human_x, human_y=human_y,
+                      human_speed=speed * jnp.ones(X.N_HUMANS), human_dir=direction, human_lane=lanes,
+                      apples=apples)
+        # strong float32 everywhere: a weakly typed leaf (jnp.full of a Python float) turns strong
+        # after the first auto-reset and would make jit trace the step a second time
+        return {k: jnp.asarray(v).astype(jnp.float32) for k, v in layout.items()}, base.astype(jnp.float32)
 
     def _mocap(self, data, info):
         """``data.mocap_pos`` / ``mocap_quat`` for the obstacles, humans and (unpicked) apples."""
