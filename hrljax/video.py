@@ -88,9 +88,9 @@ def render(env, episode: dict, path: str | pathlib.Path, camera: str | int = -1,
 
 def policy_of(loaded) -> Callable:
     """The greedy ``policy(obs, key)`` of a loaded run's first seed (:func:`hrljax.eval.runs.load_run`)."""
-    from hrljax.eval.runs import without_buffers
+    from hrljax.eval.runs import first_instance
 
-    params = jax.tree.map(lambda x: x[0], without_buffers(loaded.state, batch_dims=1))
+    params = first_instance(loaded)
     return lambda obs, key: loaded.trainer.act(params, obs)
 
 

@@ -115,3 +115,9 @@ def without_buffers(state: Any, batch_dims: int = 0) -> Any:
         return node
 
     return jax.tree.map(cut, state, is_leaf=lambda n: isinstance(n, ReplayBuffer))
+
+
+def first_instance(loaded: LoadedRun) -> Any:
+    """The first seed's state of a loaded run, without replay buffers: what a frozen greedy
+    policy needs (``loaded.trainer.act(first_instance(loaded), obs)``)."""
+    return jax.tree.map(lambda x: x[0], without_buffers(loaded.state, batch_dims=1))

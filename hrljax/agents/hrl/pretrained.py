@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import jax
-
 from hrljax.agents.common.trainer import Trainer
 from hrljax.agents.hrl.select import FrozenWorker, SelectConfig, make_select
 from hrljax.envs.base import Env
@@ -45,7 +43,7 @@ def load_workers(env: Env, workers_dir: str) -> tuple[FrozenWorker, ...]:
       ValueError: the env declares no workers, or a worker has no trained run (the message
         names the worker env and the command that trains it).
     """
-    from hrljax.eval.runs import find_runs, load_run, without_buffers
+    from hrljax.eval.runs import find_runs, first_instance, load_run
 
     specs = env.unwrapped.workers
     if not specs:
@@ -63,7 +61,7 @@ def load_workers(env: Env, workers_dir: str) -> tuple[FrozenWorker, ...]:
             raise ValueError(f"worker {spec.name!r}: {spec.env} has observation/action sizes "
                              f"{worker_env.observation_size}/{worker_env.action_size}, but {env.name!r} maps "
                              f"{len(spec.obs_index)}/{len(spec.action_index)} dims to it")
-        params = jax.tree.map(lambda x: x[0], without_buffers(loaded.state, batch_dims=1))
+        params = first_instance(loaded)
         act = loaded.trainer.act
         workers.append(FrozenWorker(spec.name, lambda obs, act=act, params=params: act(params, obs),
                                     tuple(spec.obs_index), tuple(spec.action_index)))
