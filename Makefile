@@ -37,10 +37,11 @@ bench:
 profile:
 	$(BIN)/python -m experiments.profile_envs $(PROFILE_ARGS)
 
-## xml: regenerate the generated MJCF files (envs_xml/point, envs_xml/orchard)
+## xml: regenerate the generated MJCF files (envs_xml/point, envs_xml/orchard, envs_xml/panda)
 xml:
 	$(BIN)/python -m hrljax.envs.point.build_xml
 	$(BIN)/python -m hrljax.envs.orchard.build_xml
+	$(BIN)/python -m hrljax.envs.panda.build_xml
 
 lint:
 	$(BIN)/ruff check hrljax tests experiments
@@ -51,12 +52,18 @@ clean:
 ## train: python -m hrljax.train --env $(ENV) --algo $(ALGO) $(ARGS)
 ##        ENV=orchard with no ALGO runs seed 000's whole pipeline (hrljax.pipelines.orchard):
 ##        four workers, HDDPG, HPPO, DDPG, PPO, evaluation -> benchmarks/orchard.{json,md}, a video
+##        ENV=panda ALGO=hybrid runs seed 002's study (hrljax.pipelines.panda): monolithic DDPG,
+##        the two sub-controllers, evaluation and sweeps -> benchmarks/panda.{json,md}, figures, a video
 ENV  ?= point_maze
 ALGO ?=
 ARGS ?=
 train:
 ifeq ($(ENV)$(ALGO),orchard)
 	$(BIN)/python -m hrljax.pipelines.orchard $(ARGS)
+else ifeq ($(ENV)/$(ALGO),panda/hybrid)
+	$(BIN)/python -m hrljax.pipelines.panda $(ARGS)
+else ifeq ($(ENV),panda)
+	@echo "ENV=panda needs ALGO=hybrid (the whole study); single runs use panda_reach_avoid, panda_reach or panda_avoid"; exit 2
 else
 	$(BIN)/python -m hrljax.train --env $(ENV) --algo $(or $(ALGO),td3) $(ARGS)
 endif

@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime
+import json
 import math
 import pathlib
 import signal
@@ -46,6 +47,7 @@ import tyro
 import hrljax
 from hrljax.agents.common.acting import evaluate
 from hrljax.agents.registry import agent, algorithms
+from hrljax.envs import make_config
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer, NoReadableCheckpoint
 from hrljax.io.logging import RunLogger
@@ -77,8 +79,16 @@ class RunConfig:
     """Episodes per evaluation (per seed)."""
     progress: bool = True
     """Draw the console progress bar."""
+    env_overrides: tuple[str, ...] = ()
+    """Env config overrides as ``KEY=VALUE`` (``--env-overrides p_o=1 p_s=10``; values are read
+    as JSON numbers/booleans, else as strings), checked like ``hrljax.make``'s keyword arguments."""
+
+    def make_env(self):
+        """The bare env this run trains on: ``hrljax.make(env, **env_overrides)``."""
+        return hrljax.make(self.env, **parse_overrides(self.env_overrides))
 
     def __post_init__(self):
+        object.__setattr__(self, "env_overrides", tuple(self.env_overrides))
         if self.algo not in algorithms():
             raise ValueError(f"algo={self.algo!r}: expected one of {', '.join(algorithms())}")
         if self.env not in hrljax.registered():
@@ -88,6 +98,21 @@ class RunConfig:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected an integer >= 1")
         if self.eval_every < 0:
             raise ValueError(f"eval_every={self.eval_every!r}: expected an integer >= 0")
+        make_config(self.env, **parse_overrides(self.env_overrides))  # names a bad one now
+
+
+def parse_overrides(items) -> dict:
+    """``("p_o=1", "tau_o=0.05")`` → ``{"p_o": 1, "tau_o": 0.05}`` (see ``RunConfig.env_overrides``)."""
+    out = {}
+    for item in items:
+        key, sep, value = str(item).partition("=")
+        if not sep or not key:
+            raise ValueError(f"env override {item!r}: expected KEY=VALUE")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
 
 
 def parse(argv: list[str] | None = None):
@@ -139,7 +164,7 @@ class _Stop:
 def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
     """Runs (or resumes) one training run; returns its directory."""
     enable_compilation_cache()
-    env = hrljax.make(run.env)
+    env = run.make_env()
     _, make_train = agent(run.algo)
     trainer = make_train(agent_config, env)
     keys = jax.random.split(jax.random.PRNGKey(run.seed), run.num_seeds)

@@ -40,16 +40,17 @@ def _renderer(mj_model, height: int, width: int):
         ) from err
 
 
-def record_episode(env, policy: Callable, key: jax.Array) -> dict:
+def record_episode(env, policy: Callable, key: jax.Array, params=None, on_state: bool = False) -> dict:
     """One episode of ``policy(obs, key) -> action`` on the bare MJX ``env``; host arrays
     ``qpos`` [T, nq], ``mocap_pos`` [T, nmocap, 3], ``mocap_quat`` [T, nmocap, 4] (T = its length)
-    and its ``metrics`` sums (see :func:`hrljax.eval.episodes.episode_metrics`)."""
+    and its ``metrics`` sums. ``params`` (the env's sweepable parameters, e.g. a fixed scenario)
+    and ``on_state`` as in :func:`hrljax.eval.episodes.episode_metrics`."""
     from hrljax.eval.episodes import episode_metrics
 
     def record(state):
         return {"qpos": state.data.qpos, "mocap_pos": state.data.mocap_pos, "mocap_quat": state.data.mocap_quat}
 
-    out = jax.jit(lambda k: episode_metrics(env, policy, k, 1, record=record))(key)
+    out = jax.jit(lambda k: episode_metrics(env, policy, k, 1, record=record, params=params, on_state=on_state))(key)
     out = jax.tree.map(lambda x: np.asarray(x[0]), out)
     T = int(out["length"])
     trace = {k: v[:T] for k, v in out.pop("trace").items()}

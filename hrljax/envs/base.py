@@ -189,9 +189,23 @@ class Env(abc.ABC):
         return None
 
     @property
+    def episode_metrics(self) -> tuple[str, ...]:
+        """Keys of ``State.metrics`` that training logs sum per episode (``episode_<key>`` in
+        ``metrics.jsonl`` and TensorBoard; see :class:`~hrljax.agents.common.acting.EpisodeStats`)."""
+        return ()
+
+    @property
     def unwrapped(self) -> Env:
         """The innermost env (wrappers forward to it)."""
         return self
+
+    def carry_over(self, old: State, new: State) -> State:
+        """What an auto-reset keeps of the ending episode's state ``old`` in the fresh one ``new``.
+
+        Default: nothing (``new``). An env whose world goes on between episodes (the Panda's
+        moving obstacle) overrides it; :class:`~hrljax.envs.wrappers.AutoReset` calls it.
+        """
+        return new
 
     def _params(self, params: Any) -> Any:
         """``params`` as arrays, or the defaults when None (shared by every ``reset``)."""

@@ -57,6 +57,11 @@ class Wrapper(Env):
         return self.env.hierarchy
 
     @property
+    def episode_metrics(self) -> tuple[str, ...]:
+        """Forwarded."""
+        return self.env.episode_metrics
+
+    @property
     def unwrapped(self) -> Env:
         """The innermost env."""
         return self.env.unwrapped
@@ -66,6 +71,9 @@ class Wrapper(Env):
 
     def step(self, state: State, action: jax.Array) -> State:
         return self.env.step(state, action)
+
+    def carry_over(self, old: State, new: State) -> State:
+        return self.env.carry_over(old, new)
 
     def __getattr__(self, name: str):
         # Only reached for attributes the wrapper lacks (e.g. ``dt``, ``layout``, ``mj_model``).
@@ -115,8 +123,9 @@ class AutoReset(Wrapper):
     the true final observation of every step in ``info["final_obs"]`` (equal to ``obs`` unless the
     episode just ended), for bootstrapping truncated episodes. ``reward``, ``done``,
     ``metrics`` and ``info["truncation"]`` of the ending step are kept; ``data``, ``obs`` and the
-    remaining ``info`` come from the new episode. The new episode uses the old one's ``params``,
-    so a sweep keeps its setting across resets.
+    remaining ``info`` come from the new episode, after the env's
+    :meth:`~hrljax.envs.base.Env.carry_over` (what of its world goes on, e.g. the Panda's obstacle).
+    The new episode uses the old one's ``params``, so a sweep keeps its setting across resets.
     """
 
     def reset(self, key: jax.Array, params: Any = None) -> State:
@@ -127,7 +136,7 @@ class AutoReset(Wrapper):
     def step(self, state: State, action: jax.Array) -> State:
         rng, reset_key = jax.random.split(state.info["rng"])
         stepped = self.env.step(state, action)
-        fresh = self.env.reset(reset_key, state.params)
+        fresh = self.env.carry_over(stepped, self.env.reset(reset_key, state.params))
         done = stepped.done > 0
 
         def pick(new, old):

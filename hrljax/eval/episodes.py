@@ -17,8 +17,12 @@ from hrljax.envs.base import Env
 
 
 def episode_metrics(env: Env, policy: Callable[[jax.Array, jax.Array], jax.Array], key: jax.Array, n: int,
-                    record: Callable | None = None) -> dict:
+                    record: Callable | None = None, params=None, on_state: bool = False) -> dict:
     """``n`` episodes of ``policy(obs [obs_dim], key) -> action`` on the bare ``env``.
+
+    With ``on_state`` the policy gets the whole :class:`~hrljax.envs.base.State` instead of its
+    ``obs`` (a rule-based controller reading the env's sensed ``info``, e.g. the Panda's hybrid).
+    ``params``: the env's sweepable parameters for every episode (default: its defaults).
 
     Returns a dict of float32 [n]: ``return``, ``length`` [steps] and, for every key of the env's
     ``metrics``, its sum over the episode. With ``record(state) -> pytree`` the dict also holds
@@ -28,11 +32,11 @@ def episode_metrics(env: Env, policy: Callable[[jax.Array, jax.Array], jax.Array
 
     def one(k):
         k_reset, k_act = jax.random.split(k)
-        state = env.reset(k_reset)
+        state = env.reset(k_reset, params)
 
         def body(carry, t):
             state, alive, sums = carry
-            action = policy(state.obs, jax.random.fold_in(k_act, t))
+            action = policy(state if on_state else state.obs, jax.random.fold_in(k_act, t))
             nxt = env.step(state, action)
             step = {"return": nxt.reward, "length": jnp.ones(()), **nxt.metrics}
             sums = {name: sums[name] + alive * v for name, v in step.items()}

@@ -37,7 +37,7 @@ class LoadedRun(NamedTuple):
     config: Any
     """The agent config it was trained with."""
     env: Env
-    """The bare env (``hrljax.make(env_name)``)."""
+    """The bare env (``hrljax.make(env_name, **the run's env_overrides)``)."""
     trainer: Trainer
     """``make_train(config, env)``."""
     state: Any
@@ -91,7 +91,9 @@ def load_run(run_dir: str | pathlib.Path) -> LoadedRun:
     run, agent_values = saved["run"], saved["agent"]
     config_cls, make_train = agent(run["algo"])
     config = _typed(config_cls, agent_values)
-    env = hrljax.make(run["env"])
+    from hrljax.train import parse_overrides
+
+    env = hrljax.make(run["env"], **parse_overrides(run.get("env_overrides", ())))
     trainer = make_train(config, env)
     keys = jax.random.split(jax.random.PRNGKey(run.get("seed", 0)), run.get("num_seeds", 1))
     like = jax.jit(jax.vmap(trainer.init))(keys)

@@ -32,6 +32,8 @@ import jax
 import numpy as np
 import tyro
 
+from hrljax.pipelines import stages as stages_lib
+
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
@@ -105,39 +107,10 @@ def stages(cfg: PipelineConfig) -> list[tuple[str, str, int, object]]:
     return out
 
 
-def _finished(run_dir: pathlib.Path, num_chunks: int) -> bool:
-    from hrljax.io.checkpoint import Checkpointer
-
-    ckpt = Checkpointer(run_dir / "checkpoints")
-    try:
-        return bool(ckpt.steps()) and max(ckpt.steps()) >= num_chunks
-    finally:
-        ckpt.close()
-
-
 def run_stage(cfg: PipelineConfig, env: str, algo: str, seeds: int, agent_config, log=print) -> pathlib.Path:
-    """Trains one stage, or resumes / skips it (module docstring); returns its run directory."""
-    from hrljax.agents.registry import agent
-    from hrljax.train import RunConfig, train
-
-    base = pathlib.Path(cfg.runs_dir) / env / algo
-    runs = sorted(p for p in base.glob("*") if (p / "checkpoints").is_dir() and any((p / "checkpoints").glob("[0-9]*")))
-    resume = None
-    if runs and not cfg.fresh:
-        saved = json.loads((runs[-1] / "config.json").read_text())
-        num_chunks = math.ceil(saved["agent"]["total_steps"] / saved["agent"]["chunk_steps"])
-        same = saved["agent"]["total_steps"] == agent_config.total_steps and saved["run"]["num_seeds"] == seeds
-        if same and _finished(runs[-1], num_chunks):
-            log(f"[orchard] {env}/{algo}: finished run {runs[-1]} (skipping)")
-            return runs[-1]
-        if same:
-            resume = str(runs[-1])
-            log(f"[orchard] {env}/{algo}: resuming {resume}")
-    agent(algo)  # fails early, naming the algo, if unknown
-    log(f"[orchard] {env}/{algo}: training {seeds} seed(s), {agent_config.total_steps:,} steps each")
-    run = RunConfig(env=env, algo=algo, num_seeds=seeds, runs_dir=cfg.runs_dir, resume=resume,
-                    eval_every=0, progress=cfg.progress)
-    return train(run, agent_config, log=log)
+    """Trains one stage, or resumes / skips it (:func:`hrljax.pipelines.stages.run_stage`)."""
+    return stages_lib.run_stage(cfg.runs_dir, env, algo, seeds, agent_config, fresh=cfg.fresh,
+                                progress=cfg.progress, log=log, tag="orchard")
 
 
 def evaluate_run(run_dir: pathlib.Path, episodes: int, key: jax.Array) -> dict:
@@ -152,16 +125,8 @@ def evaluate_run(run_dir: pathlib.Path, episodes: int, key: jax.Array) -> dict:
         return episode_metrics(loaded.env, lambda obs, _: loaded.trainer.act(params, obs), k, episodes)
 
     keys = jax.random.split(key, loaded.instances)
-    out, wall = _timed(jax.jit(jax.vmap(per_seed)), state, keys)
+    out, wall = stages_lib.timed(jax.jit(jax.vmap(per_seed)), state, keys)
     return _summarise(out, wall / (loaded.instances * episodes))
-
-
-def _timed(fn, *args):
-    """``(host result, seconds)`` of ``fn(*args)``, compiled first so the time is execution only."""
-    compiled = fn.lower(*args).compile()
-    t0 = time.perf_counter()
-    out = jax.tree.map(np.asarray, jax.block_until_ready(compiled(*args)))
-    return out, time.perf_counter() - t0
 
 
 def evaluate_random(env_name: str, seeds: int, episodes: int, key: jax.Array) -> dict:
@@ -176,7 +141,7 @@ def evaluate_random(env_name: str, seeds: int, episodes: int, key: jax.Array) ->
         return jax.random.uniform(k, (env.action_size,), minval=low, maxval=high)
 
     run = jax.jit(jax.vmap(lambda k: episode_metrics(env, policy, k, episodes)))
-    out, wall = _timed(run, jax.random.split(key, seeds))
+    out, wall = stages_lib.timed(run, jax.random.split(key, seeds))
     return _summarise(out, wall / (seeds * episodes))
 
 

@@ -1,14 +1,11 @@
-"""Bad input fails loudly and names the thing: env names, overrides, MJCF files, NaN physics."""
+"""Bad input fails loudly and names the thing: env names, overrides, MJCF files. (NaN physics:
+``test_registry_loop.py``, which checks it for every MJX env.)"""
 
 from __future__ import annotations
 
-import jax
-import jax.numpy as jnp
-import numpy as np
 import pytest
 
 import hrljax
-from hrljax.envs import wrap
 from hrljax.envs.loader import MjcfError, load_model
 from hrljax.envs.mjx_env import MjxEnv
 
@@ -84,22 +81,3 @@ def test_mjx_env_with_bad_xml_names_file(tmp_path):
     path.write_text(BROKEN)
     with pytest.raises(MjcfError, match="broken.xml, line 5"):
         Dummy(path, n_frames=1)
-
-
-@pytest.mark.parametrize("name", hrljax.registered(mjx_only=True))
-def test_nan_physics_ends_episode_and_autoreset_restores(make_env, name):
-    env = make_env(name)
-    wrapped = wrap(env)
-    state = jax.jit(wrapped.reset)(jax.random.PRNGKey(0))
-    poisoned = state.replace(data=state.data.replace(qpos=state.data.qpos.at[0].set(jnp.nan)))
-    step = jax.jit(wrapped.step)
-    after = step(poisoned, jnp.zeros(env.action_size))
-    assert float(after.done) == 1.0
-    assert float(after.metrics["nonfinite"]) == 1.0
-    assert float(after.info["truncation"]) == 0.0
-    assert np.isfinite(np.asarray(after.obs)).all()
-    assert np.isfinite(np.asarray(after.info["final_obs"])).all()
-    assert np.isfinite(np.asarray(after.data.qpos)).all() and np.isfinite(np.asarray(after.data.qvel)).all()
-    assert int(after.info["steps"]) == 0
-    again = step(after, jnp.zeros(env.action_size))
-    assert float(again.metrics["nonfinite"]) == 0.0 and float(again.done) == 0.0

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import hrljax
+from hrljax.envs import geometry as G
 from hrljax.envs.orchard import OBS_BLOCKS, TASK_ACTIONS
 from hrljax.envs.orchard import build_xml as X
-from hrljax.envs.orchard import geometry as G
 from hrljax.envs.orchard.orchard import PICK_DISTANCE
 
 

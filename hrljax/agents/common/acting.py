@@ -22,10 +22,13 @@ def to_env_action(env: Env, action: jax.Array) -> jax.Array:
 
 @struct.dataclass
 class EpisodeStats:
-    """Running per-env episode return and length, and totals of the episodes that ended.
+    """Running per-env episode return, length and env-metric sums, and totals of the episodes
+    that ended.
 
     Fields with shape [num_envs] are running; the ``ended_*`` scalars accumulate over finished
-    episodes since the last :meth:`reset_totals` (a logging window).
+    episodes since the last :meth:`reset_totals` (a logging window). The env's per-step
+    ``State.metrics`` named at :meth:`create` are summed per episode too, so training logs show
+    e.g. the Panda's success and collision rates or the orchard's apples per episode.
     """
 
     ret: jax.Array
@@ -38,34 +41,45 @@ class EpisodeStats:
     """float32 [] sum of their returns."""
     ended_length: jax.Array
     """float32 [] sum of their lengths."""
+    running: dict = struct.field(default_factory=dict)
+    """float32 [num_envs] per tracked metric: its sum over the episode in progress."""
+    ended_metrics: dict = struct.field(default_factory=dict)
+    """float32 [] per tracked metric: the sum of its per-episode sums over the window's episodes."""
 
     @classmethod
-    def create(cls, num_envs: int) -> EpisodeStats:
-        """All zeros."""
+    def create(cls, num_envs: int, metrics: tuple[str, ...] = ()) -> EpisodeStats:
+        """All zeros, tracking the env metrics named in ``metrics``."""
         z = jnp.zeros(())
-        return cls(jnp.zeros(num_envs), jnp.zeros(num_envs, jnp.int32), z, z, z)
+        return cls(jnp.zeros(num_envs), jnp.zeros(num_envs, jnp.int32), z, z, z,
+                   running={k: jnp.zeros(num_envs) for k in metrics}, ended_metrics={k: z for k in metrics})
 
-    def update(self, reward: jax.Array, done: jax.Array) -> EpisodeStats:
-        """Adds one step's ``reward`` and ``done`` (float32 [num_envs])."""
+    def update(self, reward: jax.Array, done: jax.Array, metrics: dict | None = None) -> EpisodeStats:
+        """Adds one step's ``reward`` and ``done`` (float32 [num_envs]) and the env's ``metrics``
+        (a dict of float32 [num_envs] holding at least the tracked names)."""
         ret, length = self.ret + reward, self.length + 1
+        running = {k: v + metrics[k] for k, v in self.running.items()} if self.running else {}
         return EpisodeStats(
             ret=jnp.where(done > 0, 0.0, ret),
             length=jnp.where(done > 0, 0, length),
             ended=self.ended + jnp.sum(done),
             ended_return=self.ended_return + jnp.sum(ret * done),
             ended_length=self.ended_length + jnp.sum(length * done),
+            running={k: jnp.where(done > 0, 0.0, v) for k, v in running.items()},
+            ended_metrics={k: self.ended_metrics[k] + jnp.sum(v * done) for k, v in running.items()},
         )
 
     def reset_totals(self) -> EpisodeStats:
         """Clears the window totals, keeping episodes in progress."""
         z = jnp.zeros(())
-        return self.replace(ended=z, ended_return=z, ended_length=z)
+        return self.replace(ended=z, ended_return=z, ended_length=z,
+                            ended_metrics={k: z for k in self.ended_metrics})
 
     def summary(self) -> dict[str, jax.Array]:
-        """Mean return and length of the window's episodes (NaN when none ended)."""
+        """Mean return and length of the window's episodes, and ``episode_<metric>``: the mean
+        per-episode sum of each tracked metric (NaN when none ended)."""
         n = jnp.where(self.ended > 0, self.ended, jnp.nan)
         return {"episode_return": self.ended_return / n, "episode_length": self.ended_length / n,
-                "episodes": self.ended}
+                "episodes": self.ended, **{f"episode_{k}": v / n for k, v in self.ended_metrics.items()}}
 
 
 class EvalResult(NamedTuple):

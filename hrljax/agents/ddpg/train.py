@@ -122,7 +122,7 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
         one = jax.tree.map(lambda x: x[0], transition(env_state, jnp.zeros((config.num_envs, act_dim)), env_state))
         return OffPolicyState(
             learner=learner.init(k_net), buffer=replay_init(one, config.buffer_size), env_state=env_state,
-            noise=ou_init((config.num_envs, act_dim)), episodes=EpisodeStats.create(config.num_envs),
+            noise=ou_init((config.num_envs, act_dim)), episodes=EpisodeStats.create(config.num_envs, env.episode_metrics),
             key=key, steps=jnp.zeros((), jnp.int32),
         )
 
@@ -152,7 +152,7 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
         buffer = replay_add(ts.buffer, transition(ts.env_state, action, next_state))
         ts = ts.replace(key=key, env_state=next_state, buffer=buffer,
                         noise=ou_reset(noise_state, next_state.done),
-                        episodes=ts.episodes.update(next_state.reward, next_state.done),
+                        episodes=ts.episodes.update(next_state.reward, next_state.done, next_state.metrics),
                         steps=ts.steps + config.num_envs)
 
         def learn(ts):

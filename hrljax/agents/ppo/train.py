@@ -210,7 +210,7 @@ def make_train(config: PPOConfig, env: Env) -> Trainer:
         return PPOState(
             actor=actor, critic=critic, opt=tx.init({"actor": actor, "critic": critic}),
             env_state=env_state, obs_stats=observe(stats_init(obs_dim), env_state.obs),
-            episodes=EpisodeStats.create(config.num_envs), key=key,
+            episodes=EpisodeStats.create(config.num_envs, env.episode_metrics), key=key,
             steps=jnp.zeros((), jnp.int32), updates=jnp.zeros((), jnp.int32),
         )
 
@@ -227,7 +227,7 @@ def make_train(config: PPOConfig, env: Env) -> Trainer:
                     reward=tr.reward, done=next_state.done, terminal=tr.terminal,
                     next_value=nets.critic.apply(ts.critic, nets.inputs(stats, tr.next_obs)))
         ts = ts.replace(key=key, env_state=next_state, obs_stats=stats,
-                        episodes=ts.episodes.update(next_state.reward, next_state.done),
+                        episodes=ts.episodes.update(next_state.reward, next_state.done, next_state.metrics),
                         steps=ts.steps + config.num_envs)
         return ts, step
 

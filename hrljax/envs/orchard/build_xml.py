@@ -29,7 +29,7 @@ Choices made for MJX speed on CPU (``../shared/SPEC.md`` §0):
   platform is stopped by trunks, people and crates; links 2–6 also meet the floor
   (capsule–plane), so the arm cannot reach below the ground. The arm's "sensitive skin" is exact geometry
   computed by the env (segment-to-capsule and segment-to-box distances, see
-  :mod:`hrljax.envs.orchard.geometry`): the arm is sensed and penalised when it touches, not
+  :mod:`hrljax.envs.geometry`): the arm is sensed and penalised when it touches, not
   pushed back — 6 links × 10 obstacles as MuJoCo pairs would make each step several times
   slower;
 * frictionless contacts (``condim = 1``), one Newton iteration and two line-search steps,

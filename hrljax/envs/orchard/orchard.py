@@ -77,10 +77,10 @@ import numpy as np
 from flax import struct
 from mujoco import mjx
 
+from hrljax.envs import geometry as G
 from hrljax.envs.base import Bounds, State, WorkerSpec
 from hrljax.envs.mjx_env import MjxEnv
 from hrljax.envs.orchard import build_xml as X
-from hrljax.envs.orchard import geometry as G
 
 TASKS = ("orchard", "arm_reach", "arm_avoid", "base_reach", "base_avoid")
 """The five tasks; the registry name is ``orchard`` or ``orchard_<task>``."""

@@ -1,4 +1,4 @@
-"""Exact distances for the orchard robot's "sensitive skin": link capsules against obstacles.
+"""Exact distances for robot "skins": link capsules against obstacles (the orchard arm, the Panda).
 
 Why our own code: the arm's skin needs, every step, the distance from each of its 6 link
 capsules to each of the 10 obstacles. MuJoCo computes such distances only for contact pairs it

@@ -1,0 +1,83 @@
+"""What every pipeline (``make train ENV=orchard``, ``make train ENV=panda ALGO=hybrid``) shares:
+a training stage that is skipped when finished and resumed when cut short, and timing a
+compiled evaluation."""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+import time
+
+import jax
+import numpy as np
+
+
+def _finished(run_dir: pathlib.Path, num_chunks: int) -> bool:
+    from hrljax.io.checkpoint import Checkpointer
+
+    ckpt = Checkpointer(run_dir / "checkpoints")
+    try:
+        return bool(ckpt.steps()) and max(ckpt.steps()) >= num_chunks
+    finally:
+        ckpt.close()
+
+
+def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fresh: bool = False,
+              progress: bool = True, log=print, tag: str = "pipeline",
+              env_overrides: tuple[str, ...] = ()) -> pathlib.Path:
+    """Trains one stage with :func:`hrljax.train.train` under ``<runs_dir>/<env>/<algo>/``; returns
+    its run directory.
+
+    The newest run there is reused when it has the same budget, seeds and env overrides: skipped
+    if it finished, resumed from its newest checkpoint if it stopped part-way (``fresh``
+    retrains). ``tag`` prefixes the log lines.
+    """
+    from hrljax.agents.registry import agent
+    from hrljax.train import RunConfig, train
+
+    base = pathlib.Path(runs_dir) / env / algo
+    runs = sorted(p for p in base.glob("*") if (p / "checkpoints").is_dir() and any((p / "checkpoints").glob("[0-9]*")))
+    resume = None
+    if runs and not fresh:
+        saved = json.loads((runs[-1] / "config.json").read_text())
+        num_chunks = math.ceil(saved["agent"]["total_steps"] / saved["agent"]["chunk_steps"])
+        same = (saved["agent"]["total_steps"] == agent_config.total_steps and saved["run"]["num_seeds"] == seeds
+                and tuple(saved["run"].get("env_overrides", ())) == tuple(env_overrides))
+        if same and _finished(runs[-1], num_chunks):
+            log(f"[{tag}] {env}/{algo}: finished run {runs[-1]} (skipping)")
+            return runs[-1]
+        if same:
+            resume = str(runs[-1])
+            log(f"[{tag}] {env}/{algo}: resuming {resume}")
+    agent(algo)  # fails early, naming the algo, if unknown
+    extra = f" ({' '.join(env_overrides)})" if env_overrides else ""
+    log(f"[{tag}] {env}/{algo}{extra}: training {seeds} seed(s), {agent_config.total_steps:,} steps each")
+    run = RunConfig(env=env, algo=algo, num_seeds=seeds, runs_dir=runs_dir, resume=resume,
+                    eval_every=0, progress=progress, env_overrides=tuple(env_overrides))
+    return train(run, agent_config, log=log)
+
+
+def timed(fn, *args):
+    """``(host result, seconds)`` of ``fn(*args)``, compiled first so the time is execution only."""
+    compiled = fn.lower(*args).compile()
+    t0 = time.perf_counter()
+    out = jax.tree.map(np.asarray, jax.block_until_ready(compiled(*args)))
+    return out, time.perf_counter() - t0
+
+
+def run_seconds(run_dir, fallback: float = math.nan) -> float:
+    """Training wall-clock [s] of a run, from its ``metrics.jsonl``: the sum over chunks of
+    ``chunk_steps × num_seeds / env_steps_per_s`` (every chunk's time, the first one's compile
+    included; resumed runs add up across sessions). ``fallback`` when nothing was logged."""
+    run_dir = pathlib.Path(run_dir)
+    saved = json.loads((run_dir / "config.json").read_text())
+    per_chunk = saved["agent"]["chunk_steps"] * saved["run"].get("num_seeds", 1)
+    total = 0.0
+    path = run_dir / "metrics.jsonl"
+    rows = [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+    for row in rows:
+        rate = row.get("env_steps_per_s")
+        if rate:
+            total += per_chunk / rate
+    return total if total > 0 else fallback

@@ -1,0 +1,246 @@
+"""The Panda (seed 002): kinematics against the DH table, limits, d_min, the carried-over obstacle,
+the reward terms and success counting, and the hybrid switch.
+
+One jitted single-env ``reset`` / ``step`` pair of ``panda_reach_avoid`` serves every test here
+(scenes are chosen through the sweepable params, which never recompile).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+import hrljax
+from hrljax.agents.hrl.hybrid import hybrid_action, hybrid_policy, switch
+from hrljax.agents.hrl.select import FrozenWorker
+from hrljax.envs import wrap
+from hrljax.envs.panda import PandaConfig, scenario_params
+from hrljax.envs.panda import build_xml as X
+
+FAR = (5.0, 5.0, 5.0)
+
+
+@functools.cache
+def _env():
+    return hrljax.make("panda_reach_avoid")
+
+
+@functools.cache
+def _programs():
+    env = _env()
+    return jax.jit(env.reset), jax.jit(env.step)
+
+
+def _scene(target, obstacle, speed=0.0, end=None):
+    """Fixed-scenario params: target, obstacle start (and end) [m], speed [m/s]."""
+    return scenario_params(0).replace(target=jnp.asarray(target, jnp.float32),
+                                      obstacle_start=jnp.asarray(obstacle, jnp.float32),
+                                      obstacle_end=jnp.asarray(obstacle if end is None else end, jnp.float32),
+                                      obstacle_speed=jnp.float32(speed))
+
+
+def _dh_frames(q):
+    """World transforms [7, 4, 4] of the DH frames 1–7 (Craig's convention, SPEC §6)."""
+    T, out = np.eye(4), []
+    for (a, d, alpha), theta in zip(X.DH, q):
+        ca, sa, ct, st = math.cos(alpha), math.sin(alpha), math.cos(theta), math.sin(theta)
+        T = T @ np.array([[ct, -st, 0, a], [st * ca, ct * ca, -sa, -d * sa], [st * sa, ct * sa, ca, d * ca],
+                          [0, 0, 0, 1]])
+        out.append(T)
+    return np.stack(out)
+
+
+def test_xml_is_generated_from_build_xml():
+    assert X.XML_PATH.read_text() == X.build(), "envs_xml/panda/panda.xml is stale: run `make xml`"
+
+
+def test_forward_kinematics_match_the_dh_table():
+    m = mujoco.MjModel.from_xml_path(str(X.XML_PATH))
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    configs = [np.zeros(7), np.array(X.READY)] + [np.array([rng.uniform(*r) for r in X.JOINT_LIMITS])
+                                                   for _ in range(6)]
+    for q in configs:
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        frames = _dh_frames(q)
+        for i in range(7):
+            b = m.body(f"link{i + 1}").id
+            np.testing.assert_allclose(d.xpos[b], frames[i][:3, 3], atol=1e-6)
+            np.testing.assert_allclose(d.xmat[b].reshape(3, 3), frames[i][:3, :3], atol=1e-6)
+        flange = frames[6] @ np.array([0, 0, X.FLANGE_D, 1.0])
+        tcp = frames[6] @ np.array([0, 0, X.FLANGE_D + X.TCP_OFFSET, 1.0])
+        np.testing.assert_allclose(d.xpos[m.body("hand").id], flange[:3], atol=1e-6)
+        np.testing.assert_allclose(d.site("ee").xpos, tcp[:3], atol=1e-6)
+
+
+def test_model_declares_the_published_limits():
+    m = mujoco.MjModel.from_xml_path(str(X.XML_PATH))
+    np.testing.assert_allclose(m.jnt_range, X.JOINT_LIMITS)
+    np.testing.assert_allclose(m.actuator_ctrlrange[:, 1], X.VELOCITY_LIMITS)
+    assert m.opt.timestep * PandaConfig().n_frames == pytest.approx(0.05)
+
+
+def test_observation_sizes():
+    assert hrljax.make("panda_reach_avoid").observation_size == 20
+    assert hrljax.make("panda_avoid").observation_size == 20
+    assert hrljax.make("panda_reach").observation_size == 17
+    assert _env().action_size == 7
+
+
+def test_velocity_and_joint_limits_are_enforced():
+    env = _env()
+    reset, step = _programs()
+    state = reset(jax.random.PRNGKey(0), _scene((0.5, 0.0, 0.3), FAR))
+    rng = np.random.default_rng(1)
+    vmax = np.array(X.VELOCITY_LIMITS)
+    lo, hi = np.array(X.JOINT_LIMITS).T
+    saw_fast = False
+    for t in range(60):
+        if t % 6 == 0:  # far beyond [-1, 1], held for several steps so that joints run into their ranges
+            action = jnp.asarray(np.sign(rng.normal(size=7)) * 5.0, jnp.float32)
+        state = step(state, action)
+        qvel, qpos = np.asarray(state.data.qvel), np.asarray(state.data.qpos)
+        # the servo tracks its clipped command; the links' coupling adds at most ~0.1 % (measured)
+        assert np.all(np.abs(qvel) <= vmax * 1.005), f"step {t}: |qvel| {np.abs(qvel)} above limits {vmax}"
+        assert np.all(qpos >= lo - 1e-3) and np.all(qpos <= hi + 1e-3), f"step {t}: qpos {qpos} out of range"
+        saw_fast |= bool(np.any(np.abs(qvel) > 0.99 * vmax))
+    assert saw_fast, "no joint ever reached its speed limit: the check above proved nothing"
+    assert env.observation_bounds.contains(state.obs)
+
+
+def test_d_min_against_a_hand_computed_case():
+    """Box straight below the fingertips at the ready pose: the fingers' capsule (axis ending
+    1 cm above the TCP, radius 2 cm) is the nearest part, 0.01 + gap − 0.02 from the box top."""
+    env = _env()
+    reset, _ = _programs()
+    m = mujoco.MjModel.from_xml_path(str(X.XML_PATH))
+    d = mujoco.MjData(m)
+    d.qpos[:] = X.READY
+    mujoco.mj_kinematics(m, d)
+    tcp = d.site("ee").xpos.copy()
+    gap = 0.12
+    box = tcp - np.array([0.0, 0.0, gap + X.OBSTACLE_HALF[2]])
+    state = reset(jax.random.PRNGKey(0), _scene((0.5, 0.0, 0.3), box))
+    assert float(state.info["d_min"]) == pytest.approx(0.01 + gap - 0.02, abs=1e-5)
+    # and against brute force over every capsule (dense points along each axis)
+    a, b = (np.asarray(x) for x in jax.jit(env.capsules)(state.data))
+    t = np.linspace(0, 1, 20001)[:, None, None]
+    pts = a[None] + t * (b - a)[None]
+    q = np.abs(pts - box) - np.array(X.OBSTACLE_HALF)
+    dist = np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(q.max(-1), 0) - np.array([c[3] for c in X.CAPSULES])
+    assert float(state.info["d_min"]) == pytest.approx(dist.min(), abs=1e-4)
+
+
+def test_obstacle_moves_and_carries_over_across_auto_resets():
+    env = hrljax.make("panda_reach_avoid", episode_length=3)
+    wrapped = wrap(env)
+    reset, step = jax.jit(wrapped.reset), jax.jit(wrapped.step)
+    state = reset(jax.random.PRNGKey(4))
+    positions, targets, dones = [np.asarray(state.info["obstacle"])], [np.asarray(state.info["target"])], []
+    speeds = [float(state.info["obstacle_speed"])]
+    for _ in range(7):
+        state = step(state, jnp.zeros(7))
+        positions.append(np.asarray(state.info["obstacle"]))
+        targets.append(np.asarray(state.info["target"]))
+        speeds.append(float(state.info["obstacle_speed"]))
+        dones.append(float(state.done))
+        np.testing.assert_allclose(np.asarray(state.data.mocap_pos[env._m_obstacle]), positions[-1], atol=1e-6)
+    assert dones[2] == 1.0 and dones[5] == 1.0  # two auto-resets happened
+    steps = np.linalg.norm(np.diff(np.stack(positions), axis=0), axis=-1)
+    assert np.all(steps <= 0.04 * env.dt + 1e-6), f"the obstacle jumped: {steps}"
+    assert np.all(steps[np.array(speeds[:-1]) > 1e-3] > 0), "the obstacle did not move"
+    assert not np.allclose(targets[3], targets[2]), "the target should be redrawn at a reset"
+    # a bare reset from scratch would put it elsewhere
+    fresh = jax.jit(env.reset)(jax.random.PRNGKey(5))
+    assert np.linalg.norm(np.asarray(fresh.info["obstacle"]) - positions[3]) > 0.01
+
+
+def test_fixed_scenario_obstacle_shuttles_between_its_ends():
+    reset, step = _programs()
+    start, end = np.array([0.4, -0.2, 0.3]), np.array([0.4, -0.19, 0.3])  # 1 cm apart
+    state = reset(jax.random.PRNGKey(0), _scene((0.5, 0.0, 0.3), start, speed=0.04, end=end))
+    ys = []
+    for _ in range(12):  # 2 mm per step: 5 steps out, 5 back
+        state = step(state, jnp.zeros(7))
+        ys.append(float(state.info["obstacle"][1]))
+    assert max(ys) == pytest.approx(-0.19, abs=1e-6)
+    assert ys[-1] < -0.19 + 1e-6 and ys[-1] < ys[5]
+
+
+def test_success_counting_and_reward_terms_on_scripted_episodes():
+    env = _env()
+    cfg = env.config
+    reset, step = _programs()
+    m = mujoco.MjModel.from_xml_path(str(X.XML_PATH))
+    d = mujoco.MjData(m)
+    d.qpos[:] = X.READY
+    mujoco.mj_kinematics(m, d)
+    tcp = d.site("ee").xpos.copy()
+    # the arm holds still with its TCP 1 cm from the target and the obstacle far away
+    state = reset(jax.random.PRNGKey(0), _scene(tcp + [0.01, 0, 0], FAR))
+    rewards, successes = [], []
+    for _ in range(cfg.success_steps + 5):
+        state = step(state, jnp.zeros(7))
+        rewards.append(float(state.reward))
+        successes.append(float(state.metrics["success"]))
+        assert float(state.metrics["r_o"]) == 0.0
+    np.testing.assert_allclose(rewards, cfg.p_s - 0.01, atol=1e-4)  # R_t + R_s
+    assert successes.index(1.0) == cfg.success_steps - 1 and sum(successes) == 1.0
+    # the same, with the obstacle within tau_o of the arm: R_o instead of R_s, no success
+    box = tcp - np.array([0.0, 0.0, 0.05 + X.OBSTACLE_HALF[2]])  # d_min = 0.04 < tau_o
+    state = reset(jax.random.PRNGKey(0), _scene(tcp + [0.01, 0, 0], box))
+    collisions = []
+    for _ in range(cfg.success_steps + 5):
+        state = step(state, jnp.zeros(7))
+        assert float(state.metrics["r_o"]) == -cfg.p_o and float(state.metrics["r_s"]) == 0.0
+        assert float(state.metrics["success"]) == 0.0
+        collisions.append(float(state.metrics["collision"]))
+    assert collisions[0] == 1.0 and sum(collisions) == 1.0
+    # target out of reach of tau_s: only R_t
+    state = step(reset(jax.random.PRNGKey(0), _scene(tcp + [0.2, 0, 0], FAR)), jnp.zeros(7))
+    assert float(state.reward) == pytest.approx(-0.2, abs=1e-4)
+
+
+def _constant_worker(name, value, obs_index):
+    return FrozenWorker(name, lambda obs: jnp.full(7, value) + 0.0 * jnp.sum(obs), tuple(obs_index), tuple(range(7)))
+
+
+def test_hybrid_switches_exactly_at_tau_hyb():
+    tau_o, tau_s, tau_hyb = 0.1, 0.05, 0.2
+    eps = 1e-6
+    reach, avoid = _constant_worker("reach", 0.5, range(17)), _constant_worker("avoid", -0.5, range(20))
+    obs = jnp.zeros(20)
+    cases = [(tau_hyb - eps, 1.0, 1), (tau_hyb, 1.0, 2), (tau_hyb + eps, 1.0, 2), (tau_o - eps, 1.0, 0),
+             (tau_o, 1.0, 1), (0.5, tau_s - eps, 0), (0.5, tau_s, 2)]
+    for d_min, d_target, mode in cases:
+        assert int(switch(jnp.float32(d_min), jnp.float32(d_target), tau_o, tau_s, tau_hyb)) == mode, (d_min, d_target)
+        action, got = hybrid_action(obs, jnp.float32(d_min), jnp.float32(d_target), reach, avoid, tau_o, tau_s,
+                                    tau_hyb)
+        expected = {0: 0.0, 1: -0.5, 2: 0.5}[mode]
+        np.testing.assert_allclose(np.asarray(action), expected)
+        assert int(got) == mode
+
+
+def test_hybrid_policy_rejects_bad_thresholds_and_workers():
+    env = _env()
+    workers = (_constant_worker("reach", 0.5, range(17)), _constant_worker("avoid", -0.5, range(20)))
+    with pytest.raises(ValueError, match="tau_hyb"):
+        hybrid_policy(env, workers, tau_hyb=0.05)
+    with pytest.raises(ValueError, match="'reach' and 'avoid'"):
+        hybrid_policy(env, workers[:1], tau_hyb=0.2)
+
+
+def test_bad_config_is_rejected_by_name():
+    with pytest.raises(ValueError, match="tau_o"):
+        hrljax.make("panda_reach_avoid", tau_o=0.0)
+    with pytest.raises(ValueError, match="success_steps"):
+        hrljax.make("panda_reach", success_steps=0)
+    with pytest.raises(ValueError, match="scenario 7"):
+        scenario_params(7)
