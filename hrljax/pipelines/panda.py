@@ -54,23 +54,23 @@ class PipelineConfig:
     """Where ``panda.json``, ``panda.md``, the figures and the video go."""
     seeds: int = 5
     """Seeds of every controller (one vmapped program each)."""
-    mono_steps: int = 150_000
+    mono_steps: int = 400_000
     """Env steps per seed of the monolithic controller."""
-    reach_steps: int = 60_000
+    reach_steps: int = 150_000
     """Env steps per seed of the reaching sub-controller."""
-    avoid_steps: int = 150_000
+    avoid_steps: int = 400_000
     """Env steps per seed of the avoiding sub-controller."""
     eval_episodes: int = 100
     """Random evaluation episodes per seed."""
-    tau_hyb: float = 0.2
+    tau_hyb: float = 0.15
     """The hybrid's switching distance τ_hyb [m] for the main comparison."""
-    tau_hyb_sweep: tuple[float, ...] = (0.12, 0.15, 0.2, 0.25, 0.3)
+    tau_hyb_sweep: tuple[float, ...] = (0.07, 0.1, 0.15, 0.2, 0.3)
     """τ_hyb values of the sweep [m] (each must exceed the env's τ_o)."""
     penalties: tuple[str, ...] = ("1,1", "10,10", "1,10", "10,1")
     """``p_o,p_s`` pairs of the penalty sweep (besides the main run's 4,4); empty: no sweep."""
     penalty_seeds: int = 2
     """Seeds per penalty pair."""
-    penalty_steps: int = 150_000
+    penalty_steps: int = 200_000
     """Env steps per seed of each penalty pair."""
     video: bool = True
     """Render both controllers in scenario 0."""
@@ -98,14 +98,16 @@ def _pair(text: str) -> tuple[float, float]:
 
 
 def ddpg_config(steps: int):
-    """The DDPG settings of every Panda controller: 16 envs, 4 updates per vectorised step,
-    128×128 networks, 4k warm-up steps."""
+    """The DDPG settings of every Panda controller: 16 envs, 8 updates per vectorised step,
+    128×128 networks, 4k warm-up steps, γ = 0.95. Measured on ``panda_reach_avoid`` (2 seeds,
+    300k steps): with γ = 0.99 and 4 updates the critic's Q drifted up to +19 while the arm never
+    reached (0 % success at 150k); γ = 0.95 with 8 updates reached 81–87 % greedy success."""
     from hrljax.agents.ddpg import DDPGConfig
 
     chunk = max(16, min(4_000, steps) // 16 * 16)
     return DDPGConfig(num_envs=16, total_steps=steps, chunk_steps=chunk, learning_starts=min(4_000, steps // 4),
                       batch_size=128, actor_hidden=(128, 128), critic_hidden=(128, 128), buffer_size=200_000,
-                      updates_per_step=4)
+                      updates_per_step=8, gamma=0.95)
 
 
 def stages(cfg: PipelineConfig) -> list[dict]:
@@ -300,8 +302,8 @@ def markdown(res: dict) -> str:
     lines += ["", "## Training cost", "", "| controller | env steps per seed | wall-clock [s] | "
               "steps to 50 % training success |", "|---|---|---|---|"]
     for name, row in res["training"].items():
-        lines.append(f"| {name} | {row['steps']:,} | {row['wall_s']:.0f} | "
-                     f"{'never' if not math.isfinite(row['steps_to_50']) else f'{row['steps_to_50']:,.0f}'} |")
+        reached = "never" if not math.isfinite(row["steps_to_50"]) else f"{row['steps_to_50']:,.0f}"
+        lines.append(f"| {name} | {row['steps']:,} | {row['wall_s']:.0f} | {reached} |")
     lines += ["", "## Seed 002's finding", ""]
     for c in res["claims"]:
         lines.append(f"- {c['claim']}: **{'holds' if c['holds'] else 'does not hold'}** ({c['detail']})")
@@ -386,23 +388,29 @@ def main(argv=None) -> int:
         penalties[st["name"].removeprefix("penalty ")] = _summary(_rates(out))
     out_dir = pathlib.Path(cfg.out)
     curves = plot_training(dirs, out_dir / "plots" / "panda_training.png")
-    video = render_both(ctrl, out_dir / "plots", log) if cfg.video else None
     pc = env.unwrapped.config
     res = {"meta": {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": env.episode_length,
                     "tau_o": pc.tau_o, "tau_s": pc.tau_s, "tau_hyb": cfg.tau_hyb, "cpus": os.cpu_count(),
                     "wall_s": time.perf_counter() - t0, "config": dataclasses.asdict(cfg),
-                    "runs": {k: str(v) for k, v in dirs.items()}, "curves": str(curves), "video": video},
+                    "runs": {k: str(v) for k, v in dirs.items()}, "curves": str(curves), "video": None},
            "random": random_rows, "scenarios": scenarios, "tau_hyb_sweep": sweep, "penalties": penalties,
            "training": training}
     res["claims"] = check_claims(res)
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "panda.json").write_text(json.dumps(res, indent=1) + "\n")
-    (out_dir / "panda.md").write_text(markdown(res))
+
+    def write():
+        (out_dir / "panda.json").write_text(json.dumps(res, indent=1) + "\n")
+        (out_dir / "panda.md").write_text(markdown(res))
+
+    write()  # the numbers are safe before the video is rendered
+    if cfg.video:
+        res["meta"]["video"] = render_both(ctrl, out_dir / "plots", cfg.tau_hyb, log)
+        write()
     print(markdown(res))
     return 0
 
 
-def render_both(ctrl: Controllers, out_dir: pathlib.Path, log=print) -> str | None:
+def render_both(ctrl: Controllers, out_dir: pathlib.Path, tau_hyb: float, log=print) -> str | None:
     """One video, both controllers in fixed scenario 0 (seed 0 of each), one after the other."""
     from hrljax.envs.panda import scenario_params
     from hrljax.video import NoGL, record_episode, render
@@ -410,7 +418,7 @@ def render_both(ctrl: Controllers, out_dir: pathlib.Path, log=print) -> str | No
     env = ctrl.env
     first = lambda tree: jax.tree.map(lambda x: x[0], tree)  # noqa: E731
     mono_p = first(ctrl.params["monolithic"])
-    hyb_p = (first(ctrl.params["reach"]), first(ctrl.params["avoid"]), jnp.float32(0.2))
+    hyb_p = (first(ctrl.params["reach"]), first(ctrl.params["avoid"]), jnp.float32(tau_hyb))
     mono, hyb = ctrl.flat("monolithic"), ctrl.hybrid()
     key = jax.random.PRNGKey(0)
     episodes = [record_episode(env, lambda s, k: mono(mono_p, s, k), key, params=scenario_params(0), on_state=True),

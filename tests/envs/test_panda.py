@@ -21,6 +21,7 @@ from hrljax.agents.hrl.hybrid import hybrid_action, hybrid_policy, switch
 from hrljax.agents.hrl.select import FrozenWorker
 from hrljax.envs import wrap
 from hrljax.envs.panda import PandaConfig, scenario_params
+from hrljax.envs.panda.panda import TARGET_CLEARANCE
 from hrljax.envs.panda import build_xml as X
 
 FAR = (5.0, 5.0, 5.0)
@@ -43,6 +44,15 @@ def _scene(target, obstacle, speed=0.0, end=None):
                                       obstacle_start=jnp.asarray(obstacle, jnp.float32),
                                       obstacle_end=jnp.asarray(obstacle if end is None else end, jnp.float32),
                                       obstacle_speed=jnp.float32(speed))
+
+
+def _ready_tcp() -> np.ndarray:
+    """The end-effector's position [m] in the ready pose (MuJoCo C, float64)."""
+    m = mujoco.MjModel.from_xml_path(str(X.XML_PATH))
+    d = mujoco.MjData(m)
+    d.qpos[:] = X.READY
+    mujoco.mj_kinematics(m, d)
+    return d.site("ee").xpos.copy()
 
 
 def _dh_frames(q):
@@ -120,11 +130,7 @@ def test_d_min_against_a_hand_computed_case():
     1 cm above the TCP, radius 2 cm) is the nearest part, 0.01 + gap − 0.02 from the box top."""
     env = _env()
     reset, _ = _programs()
-    m = mujoco.MjModel.from_xml_path(str(X.XML_PATH))
-    d = mujoco.MjData(m)
-    d.qpos[:] = X.READY
-    mujoco.mj_kinematics(m, d)
-    tcp = d.site("ee").xpos.copy()
+    tcp = _ready_tcp()
     gap = 0.12
     box = tcp - np.array([0.0, 0.0, gap + X.OBSTACLE_HALF[2]])
     state = reset(jax.random.PRNGKey(0), _scene((0.5, 0.0, 0.3), box))
@@ -138,24 +144,27 @@ def test_d_min_against_a_hand_computed_case():
     assert float(state.info["d_min"]) == pytest.approx(dist.min(), abs=1e-4)
 
 
-def test_obstacle_moves_and_carries_over_across_auto_resets():
+def test_obstacle_moves_carries_over_across_auto_resets_and_keeps_clear_of_the_target():
     env = hrljax.make("panda_reach_avoid", episode_length=3)
     wrapped = wrap(env)
     reset, step = jax.jit(wrapped.reset), jax.jit(wrapped.step)
     state = reset(jax.random.PRNGKey(4))
     positions, targets, dones = [np.asarray(state.info["obstacle"])], [np.asarray(state.info["target"])], []
     speeds = [float(state.info["obstacle_speed"])]
-    for _ in range(7):
+    for _ in range(30):
         state = step(state, jnp.zeros(7))
         positions.append(np.asarray(state.info["obstacle"]))
         targets.append(np.asarray(state.info["target"]))
         speeds.append(float(state.info["obstacle_speed"]))
         dones.append(float(state.done))
         np.testing.assert_allclose(np.asarray(state.data.mocap_pos[env._m_obstacle]), positions[-1], atol=1e-6)
-    assert dones[2] == 1.0 and dones[5] == 1.0  # two auto-resets happened
+    assert dones[2] == 1.0 and dones[5] == 1.0  # auto-resets happened
+    # every target, the first and each redrawn one, keeps clear of the obstacle, which never closes in
+    gaps = np.linalg.norm(np.stack(positions)[:, :2] - np.stack(targets)[:, :2], axis=-1)
+    assert np.all(gaps >= TARGET_CLEARANCE - 1e-6), gaps
     steps = np.linalg.norm(np.diff(np.stack(positions), axis=0), axis=-1)
     assert np.all(steps <= 0.04 * env.dt + 1e-6), f"the obstacle jumped: {steps}"
-    assert np.all(steps[np.array(speeds[:-1]) > 1e-3] > 0), "the obstacle did not move"
+    assert np.sum(steps > 1e-5) >= 10, f"the obstacle hardly moved: {steps}"
     assert not np.allclose(targets[3], targets[2]), "the target should be redrawn at a reset"
     # a bare reset from scratch would put it elsewhere
     fresh = jax.jit(env.reset)(jax.random.PRNGKey(5))
@@ -178,11 +187,7 @@ def test_success_counting_and_reward_terms_on_scripted_episodes():
     env = _env()
     cfg = env.config
     reset, step = _programs()
-    m = mujoco.MjModel.from_xml_path(str(X.XML_PATH))
-    d = mujoco.MjData(m)
-    d.qpos[:] = X.READY
-    mujoco.mj_kinematics(m, d)
-    tcp = d.site("ee").xpos.copy()
+    tcp = _ready_tcp()
     # the arm holds still with its TCP 1 cm from the target and the obstacle far away
     state = reset(jax.random.PRNGKey(0), _scene(tcp + [0.01, 0, 0], FAR))
     rewards, successes = [], []
@@ -194,7 +199,8 @@ def test_success_counting_and_reward_terms_on_scripted_episodes():
     np.testing.assert_allclose(rewards, cfg.p_s - 0.01, atol=1e-4)  # R_t + R_s
     assert successes.index(1.0) == cfg.success_steps - 1 and sum(successes) == 1.0
     # the same, with the obstacle within tau_o of the arm: R_o instead of R_s, no success
-    box = tcp - np.array([0.0, 0.0, 0.05 + X.OBSTACLE_HALF[2]])  # d_min = 0.04 < tau_o
+    # the fingers' capsule bottoms out 1 cm below the TCP: put the box top 0.8 tau_o under that
+    box = tcp - np.array([0.0, 0.0, 0.01 + 0.8 * cfg.tau_o + X.OBSTACLE_HALF[2]])
     state = reset(jax.random.PRNGKey(0), _scene(tcp + [0.01, 0, 0], box))
     collisions = []
     for _ in range(cfg.success_steps + 5):
@@ -232,7 +238,7 @@ def test_hybrid_policy_rejects_bad_thresholds_and_workers():
     env = _env()
     workers = (_constant_worker("reach", 0.5, range(17)), _constant_worker("avoid", -0.5, range(20)))
     with pytest.raises(ValueError, match="tau_hyb"):
-        hybrid_policy(env, workers, tau_hyb=0.05)
+        hybrid_policy(env, workers, tau_hyb=0.5 * env.config.tau_o)
     with pytest.raises(ValueError, match="'reach' and 'avoid'"):
         hybrid_policy(env, workers[:1], tau_hyb=0.2)
 

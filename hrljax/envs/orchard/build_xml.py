@@ -40,9 +40,9 @@ Choices made for MJX speed on CPU (``../shared/SPEC.md`` §0):
 
 from __future__ import annotations
 
-import argparse
 import pathlib
-import sys
+
+from hrljax.envs.xml_gen import generate
 
 XML_PATH = pathlib.Path(__file__).resolve().parents[3] / "envs_xml" / "orchard" / "orchard.xml"
 """Where the generated file lives."""
@@ -226,19 +226,9 @@ def build() -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description="regenerate envs_xml/orchard/orchard.xml")
-    p.add_argument("--check", action="store_true", help="exit 1 if the committed file is stale")
-    args = p.parse_args(argv)
-    text = build()
-    if args.check:
-        stale = not XML_PATH.exists() or XML_PATH.read_text() != text
-        print(f"{XML_PATH}: {'stale' if stale else 'up to date'}")
-        return int(stale)
-    XML_PATH.parent.mkdir(parents=True, exist_ok=True)
-    XML_PATH.write_text(text)
-    print(f"wrote {XML_PATH}")
-    return 0
+    """Writes (or with ``--check`` compares) the XML file; returns a process exit code."""
+    return generate({XML_PATH: build()}, argv, __doc__.splitlines()[0])
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -37,12 +37,12 @@ moving them recompiles nothing).
 
 from __future__ import annotations
 
-import argparse
 import math
 import pathlib
-import sys
 
 import numpy as np
+
+from hrljax.envs.xml_gen import generate
 
 XML_PATH = pathlib.Path(__file__).resolve().parents[3] / "envs_xml" / "panda" / "panda.xml"
 """Where the generated file lives."""
@@ -183,27 +183,17 @@ def build() -> str:
     ]
     lines.append("  <actuator>")
     for j, vmax in enumerate(VELOCITY_LIMITS):
-        kv = SERVO_GAIN
-        lines.append(f'    <velocity name="joint{j + 1}" joint="joint{j + 1}" kv="{kv:.6g}" ctrlrange="{-vmax} {vmax}"/>')
+        lines.append(f'    <velocity name="joint{j + 1}" joint="joint{j + 1}" kv="{SERVO_GAIN:.6g}" '
+                     f'ctrlrange="{-vmax} {vmax}"/>')
     lines.append("  </actuator>")
     lines.append("</mujoco>")
     return "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description="regenerate envs_xml/panda/panda.xml")
-    p.add_argument("--check", action="store_true", help="exit 1 if the committed file is stale")
-    args = p.parse_args(argv)
-    text = build()
-    if args.check:
-        stale = not XML_PATH.exists() or XML_PATH.read_text() != text
-        print(f"{XML_PATH}: {'stale' if stale else 'up to date'}")
-        return int(stale)
-    XML_PATH.parent.mkdir(parents=True, exist_ok=True)
-    XML_PATH.write_text(text)
-    print(f"wrote {XML_PATH}")
-    return 0
+    """Writes (or with ``--check`` compares) the XML file; returns a process exit code."""
+    return generate({XML_PATH: build()}, argv, __doc__.splitlines()[0])
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

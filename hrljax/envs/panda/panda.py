@@ -43,7 +43,8 @@ the table), so both regions lie on the table, and the obstacle can stand between
 every target, or on it.
 
 **Fixed scenarios** (``params.scenario = 1``): the target is ``params.target`` and the obstacle
-shuttles between ``params.obstacle_start`` and ``params.obstacle_end`` at ``params.obstacle_speed``
+shuttles between ``params.obstacle_start`` and ``params.obstacle_end`` at ``params.obstacle_speed``,
+with no clearance rule (:data:`TARGET_CLEARANCE`: the scenarios are meant to be hard)
 (starting at the start on every reset, also an auto-reset). :data:`SCENARIOS` holds five hard ones: the obstacle
 crosses the straight path from the ready pose's end-effector to the target.
 
@@ -73,9 +74,18 @@ TASKS = ("reach_avoid", "avoid", "reach")
 TARGET_REGION = ((0.35, -0.3, 0.05), (0.65, 0.3, 0.15))
 """Box ``(low, high)`` [m] the target is drawn in: the seed's dark grey area of the table, up to
 15 cm above it."""
-OBSTACLE_REGION = ((0.2, -0.5, X.OBSTACLE_HALF[2]), (0.75, 0.5, X.OBSTACLE_HALF[2]))
+OBSTACLE_REGION = ((0.15, -0.6, X.OBSTACLE_HALF[2]), (0.8, 0.6, X.OBSTACLE_HALF[2]))
 """Box ``(low, high)`` [m] of the obstacle's waypoints: the seed's light grey area of the table,
 which contains the dark grey one; the box stands on the table."""
+TARGET_CLEARANCE = 0.2
+"""Random scenes: the obstacle's centre keeps at least this horizontal distance [m] from the
+target (the two are objects on one table; the box does not push through the target). A fresh
+target is drawn clear of the carried-over obstacle, and the obstacle stops and turns to a new
+waypoint instead of coming closer. Measured before this rule (5 seeds, 200 episodes): in the 23 %
+of episodes whose obstacle came within 10 cm of the target, the trained monolithic controller
+collided 74 % of the time, against 3 % in the others — at the target, a collision was unavoidable."""
+N_TARGET_DRAWS = 32
+"""Candidate targets drawn per reset; the first one clear of the obstacle is used."""
 VECTOR_BOUND = 2.0
 """End-effector-to-object vectors are clipped to ±this [m] per axis."""
 SCENARIOS = (
@@ -98,7 +108,7 @@ class PandaConfig:
     """Time limit [control steps] of 50 ms (7.5 s)."""
     n_frames: int = 2
     """Physics substeps per control step (timestep 0.025 s)."""
-    tau_o: float = 0.1
+    tau_o: float = 0.05
     """τ_o [m]: ``d_min`` below this is a collision (R_o, the success condition, the hybrid's halt);
     the seed trains with 0.05 and 0.1."""
     tau_s: float = 0.05
@@ -253,9 +263,14 @@ class PandaEnv(MjxEnv):
         step = speed * self.dt
         arrived = dist <= step
         pos = jnp.where(arrived, goal, pos + gap / jnp.maximum(dist, 1e-9) * step)
+        fixed = params.scenario > 0.5
+        # random scenes: stop short of the target's clearance and turn to a new waypoint
+        blocked = (~fixed) & (jnp.linalg.norm(pos[:2] - info["target"][:2]) < TARGET_CLEARANCE)
+        blocked &= jnp.linalg.norm(pos[:2] - info["target"][:2]) < jnp.linalg.norm(info["obstacle"][:2] - info["target"][:2])
+        pos = jnp.where(blocked, info["obstacle"], pos)
+        arrived |= blocked
         key, k_leg = jax.random.split(info["obstacle_key"])
         random_goal, random_speed = self._draw_leg(k_leg)
-        fixed = params.scenario > 0.5
         # fixed scenario: shuttle between the two ends at the given speed
         other_end = jnp.where(jnp.allclose(goal, params.obstacle_end), params.obstacle_start, params.obstacle_end)
         new_goal = jnp.where(fixed, other_end, random_goal)
@@ -286,17 +301,26 @@ class PandaEnv(MjxEnv):
 
     # -- dynamics ----------------------------------------------------------------------------
 
+    @staticmethod
+    def _pick_target(draws: jax.Array, obstacle: jax.Array, params: PandaParams) -> jax.Array:
+        """The first of the candidate targets ``draws`` [N, 3] clear of the ``obstacle`` [3]
+        (:data:`TARGET_CLEARANCE`; the farthest if none is), or the fixed scenario's target."""
+        gap = jnp.linalg.norm(draws[:, :2] - obstacle[:2], axis=-1)
+        clear = gap >= TARGET_CLEARANCE
+        pick = jnp.where(jnp.any(clear), jnp.argmax(clear), jnp.argmax(gap))
+        return jnp.where(params.scenario > 0.5, params.target, draws[pick]).astype(jnp.float32)
+
     def _reset(self, key: jax.Array, params: PandaParams) -> State:
         k_target, k_obstacle, k_leg, k_run = jax.random.split(key, 4)
         fixed = params.scenario > 0.5
         lo, hi = (jnp.asarray(x, jnp.float32) for x in TARGET_REGION)
-        target = jnp.where(fixed, params.target, jax.random.uniform(k_target, (3,), minval=lo, maxval=hi))
+        draws = jax.random.uniform(k_target, (N_TARGET_DRAWS, 3), minval=lo, maxval=hi)
         olo, ohi = (jnp.asarray(x, jnp.float32) for x in OBSTACLE_REGION)
+        obstacle = jnp.where(fixed, params.obstacle_start, jax.random.uniform(k_obstacle, (3,), minval=olo, maxval=ohi))
         waypoint, speed = self._draw_leg(k_leg)
         info = dict(
-            t=jnp.zeros((), jnp.int32), target=target.astype(jnp.float32),
-            obstacle=jnp.where(fixed, params.obstacle_start,
-                               jax.random.uniform(k_obstacle, (3,), minval=olo, maxval=ohi)).astype(jnp.float32),
+            t=jnp.zeros((), jnp.int32), target=self._pick_target(draws, obstacle, params), target_draws=draws,
+            obstacle=obstacle.astype(jnp.float32),
             waypoint=jnp.where(fixed, params.obstacle_end, waypoint).astype(jnp.float32),
             obstacle_speed=jnp.where(fixed, params.obstacle_speed, speed).astype(jnp.float32),
             obstacle_key=k_run, streak=jnp.zeros(()), succeeded=jnp.zeros(()), collided=jnp.zeros(()),
@@ -320,6 +344,7 @@ class PandaEnv(MjxEnv):
         fixed = new.params.scenario > 0.5  # a fixed scenario restarts its obstacle path instead
         keep = ("obstacle", "waypoint", "obstacle_speed", "obstacle_key")
         info = dict(new.info, **{k: jnp.where(fixed, new.info[k], old.info[k]) for k in keep})
+        info["target"] = self._pick_target(info["target_draws"], info["obstacle"], new.params)
         data = self._mocap(new.data, info)
         state = self._finish_reset(data, info, new.params)
         return state.replace(metrics=new.metrics)

@@ -26,11 +26,10 @@ Choices made for MJX speed on CPU (``../shared/SPEC.md`` §0):
 
 from __future__ import annotations
 
-import argparse
 import pathlib
-import sys
 
 from hrljax.envs.point.layouts import LAYOUTS, Layout
+from hrljax.envs.xml_gen import generate
 
 XML_DIR = pathlib.Path(__file__).resolve().parents[3] / "envs_xml" / "point"
 """Where the generated files live."""
@@ -223,24 +222,8 @@ def build(layout: Layout) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Writes (or with ``--check`` compares) every layout's XML; returns a process exit code."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true", help="fail if a committed file differs")
-    args = parser.parse_args(argv)
-    stale = []
-    for layout in LAYOUTS.values():
-        path = XML_DIR / f"{layout.name}.xml"
-        text = build(layout)
-        if args.check:
-            if not path.exists() or path.read_text() != text:
-                stale.append(str(path))
-        else:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(text)
-            print(f"wrote {path}")
-    if stale:
-        print("stale (run python -m hrljax.envs.point.build_xml):", *stale, file=sys.stderr)
-        return 1
-    return 0
+    files = {XML_DIR / f"{layout.name}.xml": build(layout) for layout in LAYOUTS.values()}
+    return generate(files, argv, __doc__.splitlines()[0])
 
 
 if __name__ == "__main__":

@@ -1,0 +1,76 @@
+"""The Panda pipeline's pieces (fast) and a tiny-budget run of the whole of it (slow)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import hrljax
+from hrljax.pipelines import panda as pipeline
+from hrljax.pipelines.stages import run_seconds
+from hrljax.train import RunConfig, parse_overrides
+
+
+def test_panda_reach_avoid_declares_the_two_sub_controllers():
+    workers = hrljax.make("panda_reach_avoid").workers
+    assert [(w.name, w.env) for w in workers] == [("reach", "panda_reach"), ("avoid", "panda_avoid")]
+    assert workers[0].obs_index == tuple(range(17)) and workers[1].obs_index == tuple(range(20))
+    assert hrljax.make("panda_avoid").config.p_o == 10.0 and hrljax.make("panda_reach").config.p_s == 4.0
+
+
+def test_env_overrides_are_parsed_checked_and_named():
+    assert parse_overrides(("p_o=1", "tau_o=0.05")) == {"p_o": 1, "tau_o": 0.05}
+    run = RunConfig(env="panda_reach_avoid", algo="ddpg", env_overrides=("p_o=1", "p_s=10"))
+    env = run.make_env()
+    assert (env.config.p_o, env.config.p_s) == (1.0, 10.0)
+    with pytest.raises(ValueError, match="p_x"):
+        RunConfig(env="panda_reach_avoid", algo="ddpg", env_overrides=("p_x=1",))
+    with pytest.raises(ValueError, match="KEY=VALUE"):
+        parse_overrides(("p_o",))
+
+
+def test_penalty_stages_go_to_their_own_runs_dirs():
+    cfg = pipeline.PipelineConfig(runs_dir="R", penalties=("1,10",), seeds=2, penalty_seeds=1)
+    stages = pipeline.stages(cfg)
+    assert [s["name"] for s in stages] == ["monolithic", "reach", "avoid", "penalty 1,10"]
+    assert stages[3]["env_overrides"] == ("p_o=1", "p_s=10") and stages[3]["runs_dir"].endswith("po1_ps10")
+    with pytest.raises(ValueError, match="penalties entry '1;10'"):
+        pipeline.PipelineConfig(penalties=("1;10",))
+
+
+def test_claims_compare_hybrid_with_monolithic():
+    def rates(success, collision):
+        return {"success": {"mean": success}, "collision": {"mean": collision}}
+
+    res = {"random": {"monolithic": rates(0.9, 0.05), "hybrid": rates(0.95, 0.02)},
+           "scenarios": {"all": {"monolithic": rates(0.6, 0.2), "hybrid": rates(0.4, 0.2)}},
+           "training": {"monolithic": {"wall_s": 100.0}, "reach": {"wall_s": 30.0}, "avoid": {"wall_s": 80.0}}}
+    holds = [c["holds"] for c in pipeline.check_claims(res)]
+    assert holds == [True, True, False, False, False]
+
+
+def test_steps_to_and_run_seconds(tmp_path):
+    rows = [{"steps": 4000, "episode_success": 0.1, "env_steps_per_s": 2000.0},
+            {"steps": 8000, "episode_success": float("nan"), "env_steps_per_s": 1000.0},
+            {"steps": 12000, "episode_success": 0.6, "env_steps_per_s": 4000.0}]
+    assert pipeline.steps_to(rows, "episode_success", 0.5) == 12000
+    assert pipeline.steps_to(rows, "episode_success", 0.9) != pipeline.steps_to(rows, "episode_success", 0.9)
+    (tmp_path / "config.json").write_text(json.dumps({"agent": {"chunk_steps": 4000}, "run": {"num_seeds": 2}}))
+    (tmp_path / "metrics.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    assert run_seconds(tmp_path) == pytest.approx(8000 / 2000 + 8000 / 1000 + 8000 / 4000)
+
+
+@pytest.mark.slow
+def test_tiny_pipeline_writes_its_tables(tmp_path):
+    out = tmp_path / "out"
+    rc = pipeline.main(["--runs-dir", str(tmp_path / "runs"), "--out", str(out), "--seeds", "2",
+                        "--mono-steps", "2000", "--reach-steps", "2000", "--avoid-steps", "2000",
+                        "--eval-episodes", "2", "--penalties", "1,10", "--penalty-seeds", "1",
+                        "--penalty-steps", "2000", "--no-video", "--no-progress"])
+    assert rc == 0
+    res = json.loads((out / "panda.json").read_text())
+    assert set(res["random"]) == {"monolithic", "hybrid", "reach alone", "avoid alone"}
+    assert len(res["scenarios"]["per_scenario"]) == 5 and set(res["penalties"]) == {"4,4", "1,10"}
+    assert "Seed 002's finding" in (out / "panda.md").read_text()
+    assert (out / "plots" / "panda_training.png").exists()
