@@ -161,6 +161,11 @@ class _Stop:
         cls.requested = True
 
 
+def stop_requested() -> bool:
+    """Whether a SIGTERM arrived during :func:`train` in this process (a pipeline then stops too)."""
+    return _Stop.requested
+
+
 def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
     """Runs (or resumes) one training run; returns its directory."""
     enable_compilation_cache()

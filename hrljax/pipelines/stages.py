@@ -31,10 +31,11 @@ def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fres
 
     The newest run there is reused when it has the same budget, seeds and env overrides: skipped
     if it finished, resumed from its newest checkpoint if it stopped part-way (``fresh``
-    retrains). ``tag`` prefixes the log lines.
+    retrains). A SIGTERM during the stage saves it and exits the process with status 0 (later
+    stages would otherwise each run one chunk and stop). ``tag`` prefixes the log lines.
     """
     from hrljax.agents.registry import agent
-    from hrljax.train import RunConfig, train
+    from hrljax.train import RunConfig, stop_requested, train
 
     base = pathlib.Path(runs_dir) / env / algo
     runs = sorted(p for p in base.glob("*") if (p / "checkpoints").is_dir() and any((p / "checkpoints").glob("[0-9]*")))
@@ -55,7 +56,11 @@ def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fres
     log(f"[{tag}] {env}/{algo}{extra}: training {seeds} seed(s), {agent_config.total_steps:,} steps each")
     run = RunConfig(env=env, algo=algo, num_seeds=seeds, runs_dir=runs_dir, resume=resume,
                     eval_every=0, progress=progress, env_overrides=tuple(env_overrides))
-    return train(run, agent_config, log=log)
+    run_dir = train(run, agent_config, log=log)
+    if stop_requested():  # SIGTERM: the stage saved its checkpoint; the pipeline stops here too
+        log(f"[{tag}] stopped by SIGTERM after saving {run_dir}; run the same command again to resume")
+        raise SystemExit(0)
+    return run_dir
 
 
 def timed(fn, *args):

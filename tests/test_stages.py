@@ -1,0 +1,29 @@
+"""Pipeline stages (hrljax.pipelines.stages): skip a finished stage, and stop the whole pipeline
+on SIGTERM instead of running every later stage for one chunk."""
+
+from __future__ import annotations
+
+import pytest
+
+import hrljax.train
+from hrljax.agents.ddpg import DDPGConfig
+from hrljax.pipelines.stages import run_stage
+
+TINY = DDPGConfig(num_envs=2, total_steps=64, chunk_steps=32, learning_starts=16, batch_size=8,
+                  actor_hidden=(8,), critic_hidden=(8,), buffer_size=128)
+
+
+def test_a_finished_stage_is_skipped(tmp_path):
+    first = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lambda m: None)
+    lines = []
+    again = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append)
+    assert again == first and "skipping" in lines[0]
+
+
+def test_sigterm_during_a_stage_stops_the_pipeline(tmp_path, monkeypatch):
+    monkeypatch.setattr(hrljax.train._Stop, "requested", True)  # as if SIGTERM arrived mid-stage
+    lines = []
+    with pytest.raises(SystemExit) as stop:
+        run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append)
+    assert stop.value.code == 0 and "run the same command again to resume" in lines[-1]
+    assert list((tmp_path / "probe_obs_action" / "ddpg").glob("*/checkpoints/1"))
