@@ -87,6 +87,15 @@ def render(env, episode: dict, path: str | pathlib.Path, camera: str | int = -1,
     return path
 
 
+def default_suffix() -> str:
+    """``".mp4"`` when imageio-ffmpeg is installed (``make setup`` installs it), else ``".gif"``."""
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        return ".gif"
+    return ".mp4"
+
+
 def policy_of(loaded) -> Callable:
     """The greedy ``policy(obs, key)`` of a loaded run's first seed (:func:`hrljax.eval.runs.load_run`)."""
     from hrljax.eval.runs import first_instance

@@ -257,16 +257,12 @@ def main(argv=None) -> int:
     video = None
     if cfg.video:
         from hrljax.eval.runs import load_run
-        from hrljax.video import NoGL, policy_of, record_episode, render
+        from hrljax.video import NoGL, default_suffix, policy_of, record_episode, render
 
         loaded = load_run(dirs[("orchard", "hddpg")])
         episode = record_episode(loaded.env, policy_of(loaded), key)
         try:
-            try:
-                import imageio_ffmpeg  # noqa: F401  (MP4 when available, else GIF)
-                suffix = ".mp4"
-            except ImportError:
-                suffix = ".gif"
+            suffix = default_suffix()
             video = str(render(loaded.env, episode, out / "plots" / f"orchard_hddpg{suffix}", camera="overview"))
             log(f"[orchard] video: {video}")
         except NoGL as err:

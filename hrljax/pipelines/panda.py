@@ -413,7 +413,7 @@ def main(argv=None) -> int:
 def render_both(ctrl: Controllers, out_dir: pathlib.Path, tau_hyb: float, log=print) -> str | None:
     """One video, both controllers in fixed scenario 0 (seed 0 of each), one after the other."""
     from hrljax.envs.panda import scenario_params
-    from hrljax.video import NoGL, record_episode, render
+    from hrljax.video import NoGL, default_suffix, record_episode, render
 
     env = ctrl.env
     first = lambda tree: jax.tree.map(lambda x: x[0], tree)  # noqa: E731
@@ -425,11 +425,7 @@ def render_both(ctrl: Controllers, out_dir: pathlib.Path, tau_hyb: float, log=pr
                 record_episode(env, lambda s, k: hyb(hyb_p, s, k), key, params=scenario_params(0), on_state=True)]
     joined = {k: np.concatenate([e[k] for e in episodes]) for k in ("qpos", "mocap_pos", "mocap_quat")}
     try:
-        try:
-            import imageio_ffmpeg  # noqa: F401
-            suffix = ".mp4"
-        except ImportError:
-            suffix = ".gif"
+        suffix = default_suffix()
         path = str(render(env, joined, out_dir / f"panda_mono_then_hybrid{suffix}", camera="side"))
         log(f"[panda] video (monolithic, then hybrid, scenario 0): {path}")
         return path

@@ -21,8 +21,8 @@ from hrljax.agents.hrl.hybrid import hybrid_action, hybrid_policy, switch
 from hrljax.agents.hrl.select import FrozenWorker
 from hrljax.envs import wrap
 from hrljax.envs.panda import PandaConfig, scenario_params
-from hrljax.envs.panda.panda import TARGET_CLEARANCE
 from hrljax.envs.panda import build_xml as X
+from hrljax.envs.panda.panda import TARGET_CLEARANCE
 
 FAR = (5.0, 5.0, 5.0)
 

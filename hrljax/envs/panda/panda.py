@@ -238,10 +238,11 @@ class PandaEnv(MjxEnv):
         b = pos + jnp.einsum("nij,nj->ni", mat, self._cap_b)
         return a, b
 
-    def d_min(self, data: mjx.Data, obstacle: jax.Array) -> jax.Array:
+    def d_min(self, data: mjx.Data, obstacle: jax.Array, capsules=None) -> jax.Array:
         """Exact minimum distance [m] from any robot capsule to the obstacle box centred at
-        ``obstacle`` [3] (negative: penetration depth)."""
-        a, b = self.capsules(data)
+        ``obstacle`` [3] (negative: penetration depth); ``capsules``: :meth:`capsules` if already
+        computed."""
+        a, b = self.capsules(data) if capsules is None else capsules
         d = G.segment_box_distance(a, b, obstacle, jnp.zeros(()), jnp.asarray(X.OBSTACLE_HALF)) - self._cap_r
         return jnp.min(d)
 
@@ -289,7 +290,7 @@ class PandaEnv(MjxEnv):
         a, b = self.capsules(data)
         lowest = jnp.minimum(a[:, 2], b[:, 2]) - self._cap_r
         table = jnp.any((lowest < 0.0) & self._moving).astype(jnp.float32)
-        return dict(ee=ee, d_target=jnp.linalg.norm(info["target"] - ee), d_min=self.d_min(data, info["obstacle"]),
+        return dict(ee=ee, d_target=jnp.linalg.norm(info["target"] - ee), d_min=self.d_min(data, info["obstacle"], (a, b)),
                     table=table)
 
     def _observe(self, data: mjx.Data, info: dict, s: dict) -> jax.Array:
