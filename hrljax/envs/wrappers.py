@@ -116,6 +116,11 @@ class TimeLimit(Wrapper):
         return state.replace(done=done, info={**state.info, "steps": steps, "truncation": truncation})
 
 
+BATCH_AXIS = "envs"
+"""The ``vmap`` axis name :class:`VmapWrapper` gives its batch, so the wrappers inside it can
+reduce over the batch (:class:`AutoReset` asks whether any env ended)."""
+
+
 class AutoReset(Wrapper):
     """Starts a new episode, drawn from a fresh key, on the step after which ``done`` is 1.
 
@@ -126,7 +131,22 @@ class AutoReset(Wrapper):
     remaining ``info`` come from the new episode, after the env's
     :meth:`~hrljax.envs.base.Env.carry_over` (what of its world goes on, e.g. the Panda's obstacle).
     The new episode uses the old one's ``params``, so a sweep keeps its setting across resets.
+
+    **The reset runs only on steps where some env ended.** With ``batch_axis`` set (``wrap``
+    does, inside :class:`VmapWrapper`), "some" means any env of the batch: ``lax.pmax`` over
+    the named ``vmap`` axis gives an unbatched predicate, so ``lax.cond`` skips the reset and
+    carry-over for the whole batch on the other steps (a reset costs as much as a step for the
+    Panda: kinematics and the capsule distances, twice). Batches whose episodes end together
+    (fixed-length episodes, started together) then reset once per episode instead of every
+    step. Under a further, unnamed ``vmap`` (seeds), or with ``batch_axis=None``, the predicate
+    is batched: the reset then runs every step (a ``lax.cond`` would lower to a select of both
+    branches; without ``batch_axis`` there is none). The result is the same either way: envs
+    that did not end keep their stepped state.
     """
+
+    def __init__(self, env: Env, batch_axis: str | None = None):
+        super().__init__(env)
+        self.batch_axis = batch_axis
 
     def reset(self, key: jax.Array, params: Any = None) -> State:
         key, rng = jax.random.split(key)
@@ -136,19 +156,26 @@ class AutoReset(Wrapper):
     def step(self, state: State, action: jax.Array) -> State:
         rng, reset_key = jax.random.split(state.info["rng"])
         stepped = self.env.step(state, action)
-        fresh = self.env.carry_over(stepped, self.env.reset(reset_key, state.params))
         done = stepped.done > 0
+        kept = [k for k in stepped.info if k != "truncation"]  # what a new episode replaces
 
-        def pick(new, old):
-            return jnp.where(jnp.reshape(done, done.shape + (1,) * (new.ndim - done.ndim)), new, old)
+        def parts(s: State) -> tuple:
+            return s.data, s.obs, {k: s.info.get(k, stepped.info[k]) for k in kept}
 
-        data = jax.tree.map(pick, fresh.data, stepped.data)
-        obs = pick(fresh.obs, stepped.obs)
-        info = {
-            k: v if k == "truncation" or k not in fresh.info else jax.tree.map(pick, fresh.info[k], v)
-            for k, v in stepped.info.items()
-        }
-        info.update(rng=rng, final_obs=stepped.obs)
+        def restart() -> tuple:
+            fresh = parts(self.env.carry_over(stepped, self.env.reset(reset_key, state.params)))
+
+            def pick(new, old):
+                return jnp.where(jnp.reshape(done, done.shape + (1,) * (new.ndim - done.ndim)), new, old)
+
+            return jax.tree.map(pick, fresh, parts(stepped))
+
+        if self.batch_axis is None:
+            data, obs, info = restart()
+        else:  # skip the reset when no env of the batch ended (an unbatched predicate: a real branch)
+            any_done = jax.lax.pmax(done.astype(jnp.int32), self.batch_axis) > 0
+            data, obs, info = jax.lax.cond(any_done, restart, lambda: parts(stepped))
+        info = {**stepped.info, **info, "rng": rng, "final_obs": stepped.obs}
         return stepped.replace(data=data, obs=obs, info=info)
 
 
@@ -208,10 +235,11 @@ class VmapWrapper(Wrapper):
         single = key.ndim == (0 if typed else 1)
         keys = jax.random.split(key, self.batch_size) if single else key
         params = self.env.default_params() if params is None else params
-        return self._shard(jax.vmap(self.env.reset, in_axes=(0, 0 if self.batched_params else None))(keys, params))
+        reset = jax.vmap(self.env.reset, in_axes=(0, 0 if self.batched_params else None), axis_name=BATCH_AXIS)
+        return self._shard(reset(keys, params))
 
     def step(self, state: State, action: jax.Array) -> State:
-        return self._shard(jax.vmap(self.env.step)(self._shard(state), action))
+        return self._shard(jax.vmap(self.env.step, axis_name=BATCH_AXIS)(self._shard(state), action))
 
 
 def wrap(env: Env, episode_length: int | None = None, auto_reset: bool = True,
@@ -226,7 +254,7 @@ def wrap(env: Env, episode_length: int | None = None, auto_reset: bool = True,
     """
     env = TimeLimit(env, episode_length)
     if auto_reset:
-        env = AutoReset(env)
+        env = AutoReset(env, batch_axis=None if batch_size is None else BATCH_AXIS)
     if batch_size is not None:
         env = VmapWrapper(env, batch_size)
     return env

@@ -101,8 +101,11 @@ OBSTACLE_HALF = (0.05, 0.05, 0.1)
 TARGET_RADIUS = 0.02
 """Radius of the target marker [m] (visual only)."""
 
-SOLVER = 'solver="Newton" iterations="1" ls_iterations="2"'
-"""Constraint solver settings (SPEC §0: low iterations keep MJX fast)."""
+SOLVER = 'solver="CG" iterations="1" ls_iterations="2"'
+"""Constraint solver settings (SPEC §0: low iterations keep MJX fast). The only constraints are
+the 7 joint limits; CG needs no Hessian factorisation and made ``n_frames`` MJX physics steps 9 %
+faster than Newton at 1024 envs on 2 CPU cores (8.60 → 7.80 ms), with the limits still held
+(``tests/envs/test_panda.py``)."""
 
 
 def _f(x) -> str:
