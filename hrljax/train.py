@@ -47,7 +47,7 @@ import tyro
 import hrljax
 from hrljax.agents.common.acting import evaluate
 from hrljax.agents.registry import agent, algorithms
-from hrljax.envs import make_config
+from hrljax.envs import make_config, train_defaults
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer, NoReadableCheckpoint
 from hrljax.io.logging import RunLogger
@@ -120,12 +120,15 @@ def parse(argv: list[str] | None = None):
     argv = list(sys.argv[1:] if argv is None else argv)
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--algo", default=RunConfig.algo)
+    pre.add_argument("--env", default=RunConfig.env)
     known, _ = pre.parse_known_args(argv)
     config_cls, _ = agent(known.algo)
+    # the env's registered settings for this algorithm, if any, replace the generic defaults
+    defaults = train_defaults(known.env, known.algo) if known.env in hrljax.registered() else {}
 
     Args = dataclasses.make_dataclass("Args", [("run", RunConfig), ("agent", config_cls)], frozen=True)
     args = tyro.cli(tyro.conf.OmitArgPrefixes[Args], args=argv,
-                    default=Args(run=RunConfig(algo=known.algo), agent=config_cls()),
+                    default=Args(run=RunConfig(env=known.env, algo=known.algo), agent=config_cls(**defaults)),
                     description=__doc__.splitlines()[0])
     return args.run, args.agent
 

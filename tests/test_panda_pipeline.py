@@ -74,3 +74,17 @@ def test_tiny_pipeline_writes_its_tables(tmp_path):
     assert len(res["scenarios"]["per_scenario"]) == 5 and set(res["penalties"]) == {"4,4", "1,10"}
     assert "Seed 002's finding" in (out / "panda.md").read_text()
     assert (out / "plots" / "panda_training.png").exists()
+
+
+def test_make_train_uses_the_registered_panda_ddpg_settings_and_flags_still_win():
+    from hrljax.agents.ddpg import DDPGConfig
+    from hrljax.train import parse
+
+    _, cfg = parse(["--env", "panda_reach_avoid", "--algo", "ddpg"])
+    assert cfg == pipeline.ddpg_config(400_000)  # the short command trains what the study trains
+    assert (cfg.num_envs, cfg.updates_per_step, cfg.gamma) == (16, 8, 0.95)
+    _, cfg = parse(["--env", "panda_reach_avoid", "--algo", "ddpg", "--gamma", "0.9"])
+    assert cfg.gamma == 0.9 and cfg.num_envs == 16
+    _, cfg = parse(["--env", "point_maze", "--algo", "ddpg"])  # no registered settings: the generic ones
+    assert cfg == DDPGConfig()
+    assert hrljax.envs.train_defaults("panda_reach", "td3") == {}

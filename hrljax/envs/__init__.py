@@ -8,10 +8,10 @@ from hrljax.envs import orchard as _orchard  # noqa: F401  (registers orchard, o
 from hrljax.envs import panda as _panda  # noqa: F401  (registers panda_reach_avoid, panda_avoid, panda_reach)
 from hrljax.envs import point as _point  # noqa: F401  (registers point_maze, point_push, point_fall)
 from hrljax.envs.base import Bounds, Env, State
-from hrljax.envs.registry import make, make_config, register, registered
+from hrljax.envs.registry import make, make_config, register, registered, train_defaults
 from hrljax.envs.wrappers import AutoReset, TimeLimit, VmapWrapper, wrap
 
 __all__ = [
     "AutoReset", "Bounds", "Env", "State", "TimeLimit", "VmapWrapper",
-    "make", "make_config", "register", "registered", "wrap",
+    "make", "make_config", "register", "registered", "train_defaults", "wrap",
 ]

@@ -27,18 +27,30 @@ class Entry:
     bench: bool = True
     """Whether ``make bench`` measures it by default (False for variants that share another
     entry's model and physics, e.g. the orchard's worker envs)."""
+    train_defaults: Any = dataclasses.field(default_factory=dict)
+    """``{algo: {agent config field: value}}``: what ``make train ENV=<name> ALGO=<algo>`` uses
+    instead of the agent config's generic defaults (flags given on the command line still win)."""
 
 
 _REGISTRY: dict[str, Entry] = {}
 
 
-def register(name: str, factory: Callable[[Any], Env], config: Any, mjx: bool, bench: bool = True) -> None:
-    """Adds an env under ``name``; re-registering a name is an error."""
+def register(name: str, factory: Callable[[Any], Env], config: Any, mjx: bool, bench: bool = True,
+             train_defaults: dict[str, dict[str, Any]] | None = None) -> None:
+    """Adds an env under ``name`` (fields: :class:`Entry`); re-registering a name is an error."""
     if name in _REGISTRY:
         raise ValueError(f"env {name!r} is already registered")
     if not dataclasses.is_dataclass(config):
         raise TypeError(f"config for {name!r} must be a dataclass instance, got {type(config).__name__}")
-    _REGISTRY[name] = Entry(factory=factory, config=config, mjx=mjx, bench=bench)
+    _REGISTRY[name] = Entry(factory=factory, config=config, mjx=mjx, bench=bench,
+                            train_defaults={k: dict(v) for k, v in (train_defaults or {}).items()})
+
+
+def train_defaults(name: str, algo: str) -> dict[str, Any]:
+    """The agent config fields registered for training ``algo`` on env ``name`` (``{}``: none)."""
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown env {name!r}; registered envs: {', '.join(registered())}")
+    return dict(_REGISTRY[name].train_defaults.get(algo, {}))
 
 
 def registered(mjx_only: bool = False, bench_only: bool = False) -> list[str]:

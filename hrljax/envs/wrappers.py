@@ -135,8 +135,8 @@ class AutoReset(Wrapper):
     **The reset runs only on steps where some env ended.** With ``batch_axis`` set (``wrap``
     does, inside :class:`VmapWrapper`), "some" means any env of the batch: ``lax.pmax`` over
     the named ``vmap`` axis gives an unbatched predicate, so ``lax.cond`` skips the reset and
-    carry-over for the whole batch on the other steps (a reset costs as much as a step for the
-    Panda: kinematics and the capsule distances, twice). Batches whose episodes end together
+    carry-over for the whole batch on the other steps (the Panda's compute its kinematics and
+    capsule distances again, once each). Batches whose episodes end together
     (fixed-length episodes, started together) then reset once per episode instead of every
     step. Under a further, unnamed ``vmap`` (seeds), or with ``batch_axis=None``, the predicate
     is batched: the reset then runs every step (a ``lax.cond`` would lower to a select of both
@@ -145,6 +145,8 @@ class AutoReset(Wrapper):
     """
 
     def __init__(self, env: Env, batch_axis: str | None = None):
+        """``batch_axis``: the name of the ``vmap`` axis this wrapper runs under (``wrap`` passes
+        :data:`BATCH_AXIS` when it batches), or ``None`` to decide per env."""
         super().__init__(env)
         self.batch_axis = batch_axis
 
@@ -157,18 +159,22 @@ class AutoReset(Wrapper):
         rng, reset_key = jax.random.split(state.info["rng"])
         stepped = self.env.step(state, action)
         done = stepped.done > 0
-        kept = [k for k in stepped.info if k != "truncation"]  # what a new episode replaces
+        # what a new episode replaces (``truncation`` is the ending step's; ``rng`` and
+        # ``final_obs`` are this wrapper's own, set below)
+        kept = [k for k in stepped.info if k not in ("truncation", "rng", "final_obs")]
 
         def parts(s: State) -> tuple:
-            return s.data, s.obs, {k: s.info.get(k, stepped.info[k]) for k in kept}
+            return s.data, s.obs, {k: s.info[k] for k in kept}
 
         def restart() -> tuple:
-            fresh = parts(self.env.carry_over(stepped, self.env.reset(reset_key, state.params)))
+            fresh = self.env.carry_over(stepped, self.env.reset(reset_key, state.params))
 
             def pick(new, old):
                 return jnp.where(jnp.reshape(done, done.shape + (1,) * (new.ndim - done.ndim)), new, old)
 
-            return jax.tree.map(pick, fresh, parts(stepped))
+            info = {k: jax.tree.map(pick, fresh.info[k], stepped.info[k]) if k in fresh.info else stepped.info[k]
+                    for k in kept}
+            return jax.tree.map(pick, fresh.data, stepped.data), pick(fresh.obs, stepped.obs), info
 
         if self.batch_axis is None:
             data, obs, info = restart()

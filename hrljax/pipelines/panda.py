@@ -98,16 +98,14 @@ def _pair(text: str) -> tuple[float, float]:
 
 
 def ddpg_config(steps: int):
-    """The DDPG settings of every Panda controller: 16 envs, 8 updates per vectorised step,
-    128×128 networks, 4k warm-up steps, γ = 0.95. Measured on ``panda_reach_avoid`` (2 seeds,
-    300k steps): with γ = 0.99 and 4 updates the critic's Q drifted up to +19 while the arm never
-    reached (0 % success at 150k); γ = 0.95 with 8 updates reached 81–87 % greedy success."""
+    """The DDPG settings of every Panda controller (:data:`hrljax.envs.panda.DDPG_DEFAULTS`, the
+    registry's training defaults for the Panda envs) for a budget of ``steps`` env steps."""
     from hrljax.agents.ddpg import DDPGConfig
+    from hrljax.envs.panda import DDPG_DEFAULTS
 
-    chunk = max(16, min(4_000, steps) // 16 * 16)
-    return DDPGConfig(num_envs=16, total_steps=steps, chunk_steps=chunk, learning_starts=min(4_000, steps // 4),
-                      batch_size=128, actor_hidden=(128, 128), critic_hidden=(128, 128), buffer_size=200_000,
-                      updates_per_step=8, gamma=0.95)
+    chunk = max(16, min(DDPG_DEFAULTS["chunk_steps"], steps) // 16 * 16)
+    return DDPGConfig(**dict(DDPG_DEFAULTS, total_steps=steps, chunk_steps=chunk,
+                             learning_starts=min(DDPG_DEFAULTS["learning_starts"], steps // 4)))
 
 
 def stages(cfg: PipelineConfig) -> list[dict]:
@@ -272,8 +270,10 @@ def markdown(res: dict) -> str:
     lines = ["# Panda reach with a moving obstacle: monolithic DDPG against the hybrid controller", "",
              f"{meta['seeds']} seeds; τ_o = {meta['tau_o'] * 1000:.0f} mm, τ_s = {meta['tau_s'] * 1000:.0f} mm, "
              f"τ_hyb = {meta['tau_hyb'] * 1000:.0f} mm; {meta['eval_episodes']} random episodes of "
-             f"{meta['episode_length']} steps per seed; mean ± std over seeds. Pipeline wall-clock "
-             f"{meta['wall_s']:.0f} s on {meta['cpus']} CPU cores.", "",
+             f"{meta['episode_length']} steps per seed; mean ± std over seeds. This invocation of the "
+             f"pipeline took {meta['wall_s']:.0f} s on {meta['cpus']} CPU cores, "
+             f"{meta.get('train_wall_s', meta['wall_s']):.0f} s of it in training stages (finished stages are "
+             "reused, so a rerun only evaluates; each controller's own training time is in the training table).", "",
              "## Random episodes", "", "| controller | success | collision | return | avg d_min [m] |",
              "|---|---|---|---|---|"]
     for name, row in res["random"].items():
@@ -348,6 +348,7 @@ def main(argv=None) -> int:
                                 "steps_to_50": steps_to(rows, "episode_success", 0.5),
                                 "final_success": rows[-1].get("episode_success"),
                                 "final_collision": rows[-1].get("episode_collision")}
+    train_wall = time.perf_counter() - t0
     key = jax.random.PRNGKey(2021)
     ctrl = Controllers({k: dirs[k] for k in ("monolithic", "reach", "avoid")})
     env = ctrl.env
@@ -391,7 +392,7 @@ def main(argv=None) -> int:
     pc = env.unwrapped.config
     res = {"meta": {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": env.episode_length,
                     "tau_o": pc.tau_o, "tau_s": pc.tau_s, "tau_hyb": cfg.tau_hyb, "cpus": os.cpu_count(),
-                    "wall_s": time.perf_counter() - t0, "config": dataclasses.asdict(cfg),
+                    "wall_s": time.perf_counter() - t0, "train_wall_s": train_wall, "config": dataclasses.asdict(cfg),
                     "runs": {k: str(v) for k, v in dirs.items()}, "curves": str(curves), "video": None},
            "random": random_rows, "scenarios": scenarios, "tau_hyb_sweep": sweep, "penalties": penalties,
            "training": training}

@@ -5,9 +5,19 @@ from hrljax.envs.panda.panda import SCENARIOS, TASKS, PandaConfig, PandaEnv, Pan
 from hrljax.envs.registry import register
 
 _PENALTIES = {"reach_avoid": (4.0, 4.0), "avoid": (10.0, 10.0), "reach": (0.0, 4.0)}
+DDPG_DEFAULTS = dict(num_envs=16, total_steps=400_000, chunk_steps=4_000, learning_starts=4_000, batch_size=128,
+                     actor_hidden=(128, 128), critic_hidden=(128, 128), buffer_size=200_000, updates_per_step=8,
+                     gamma=0.95)
+"""DDPG settings of every Panda controller (``make train ENV=panda_reach_avoid ALGO=ddpg`` and
+the study's pipeline, :func:`hrljax.pipelines.panda.ddpg_config`): 16 envs, 8 updates per
+vectorised step, 128×128 networks, 4k warm-up steps, γ = 0.95, 400k steps. Measured on
+``panda_reach_avoid`` (2 seeds, 300k steps): with γ = 0.99 and 4 updates the critic's Q drifted
+up to +19 while the arm never reached (0 % success at 150k); γ = 0.95 with 8 updates reached
+81–87 % greedy success."""
+
 for _task in TASKS:
     _p_o, _p_s = _PENALTIES[_task]
     register(f"panda_{_task}", lambda config, _task=_task: PandaEnv(_task, config),
-             PandaConfig(p_o=_p_o, p_s=_p_s), mjx=True)
+             PandaConfig(p_o=_p_o, p_s=_p_s), mjx=True, train_defaults={"ddpg": DDPG_DEFAULTS})
 
-__all__ = ["SCENARIOS", "TASKS", "PandaConfig", "PandaEnv", "PandaParams", "scenario_params"]
+__all__ = ["DDPG_DEFAULTS", "SCENARIOS", "TASKS", "PandaConfig", "PandaEnv", "PandaParams", "scenario_params"]
