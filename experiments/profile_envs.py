@@ -102,6 +102,10 @@ def main(argv=None) -> int:
         results["envs"][name] = row
         print(f"{name}: " + ", ".join(f"{k} {v['ms_per_batch_step']:.2f} ms" for k, v in row.items()))
     out = pathlib.Path(args.out)
+    if args.envs and out.exists():  # a partial profile keeps the other envs' rows (same batch only)
+        old = json.loads(out.read_text())
+        if old.get("batch") == B:
+            results["envs"] = {**old.get("envs", {}), **results["envs"]}
     out.write_text(json.dumps(results, indent=2) + "\n")
     print(f"wrote {out}")
     return 0
