@@ -135,8 +135,8 @@ class AutoReset(Wrapper):
     **The reset runs only on steps where some env ended.** With ``batch_axis`` set (``wrap``
     does, inside :class:`VmapWrapper`), "some" means any env of the batch: ``lax.pmax`` over
     the named ``vmap`` axis gives an unbatched predicate, so ``lax.cond`` skips the reset and
-    carry-over for the whole batch on the other steps (the Panda's compute its kinematics and
-    capsule distances again, once each). Batches whose episodes end together
+    carry-over for the whole batch on the other steps (for the Panda, these compute the
+    kinematics and capsule distances again). Batches whose episodes end together
     (fixed-length episodes, started together) then reset once per episode instead of every
     step. Under a further, unnamed ``vmap`` (seeds), or with ``batch_axis=None``, the predicate
     is batched: the reset then runs every step (a ``lax.cond`` would lower to a select of both
