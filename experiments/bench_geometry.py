@@ -29,9 +29,9 @@ def main(argv=None) -> int:
     p.add_argument("--devices", type=int, default=os.cpu_count() or 1)
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "geometry.json"))
     args = p.parse_args(argv)
-    if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
-                                   + f" --xla_force_host_platform_device_count={args.devices}").strip()
+    from hrljax.runtime import use_host_devices
+
+    use_host_devices(args.devices)  # before JAX starts its backend
 
     import jax
     import jax.numpy as jnp
