@@ -35,6 +35,7 @@ import numpy as np
 import hrljax
 from hrljax.agents.registry import agent
 from hrljax.agents.td3 import TD3Config
+from hrljax.batching import SEED_AXIS
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer
 from hrljax.io.logging import write_config
@@ -93,7 +94,7 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
     env = hrljax.make(env_name)
     config = config_for(algo, total_steps, overrides)
     trainer = agent(algo)[1](config, env)
-    chunk = jax.jit(jax.vmap(trainer.chunk))
+    chunk = jax.jit(jax.vmap(trainer.chunk, axis_name=SEED_AXIS))  # hrljax.batching
     t0 = time.perf_counter()
     state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(0), seeds))
     returns = [[] for _ in range(seeds)]

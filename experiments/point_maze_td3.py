@@ -20,6 +20,7 @@ import numpy as np
 
 import hrljax
 from hrljax.agents.td3 import TD3Config, make_train
+from hrljax.batching import SEED_AXIS
 from hrljax.io.cache import enable_compilation_cache
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -28,7 +29,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 def run(seeds: int, config: TD3Config, window: int = 100, max_chunks: int | None = None) -> dict:
     env = hrljax.make("point_maze")
     trainer = make_train(config, env)
-    chunk = jax.jit(jax.vmap(trainer.chunk))
+    chunk = jax.jit(jax.vmap(trainer.chunk, axis_name=SEED_AXIS))  # hrljax.batching
     t0 = time.perf_counter()
     state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(0), seeds))
     returns = [[] for _ in range(seeds)]  # per-seed episode returns, in chunk order (chunk means)

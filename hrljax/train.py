@@ -47,6 +47,7 @@ import tyro
 import hrljax
 from hrljax.agents.common.acting import evaluate
 from hrljax.agents.registry import agent, algorithms
+from hrljax.batching import SEED_AXIS
 from hrljax.envs import make_config, train_defaults
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer, NoReadableCheckpoint
@@ -191,7 +192,8 @@ def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
     run_dir = _run_dir(run)
     ckpt = Checkpointer(run_dir / "checkpoints", run.max_checkpoints)
     state = init(keys)
-    chunk = _stable_jit(jax.vmap(trainer.chunk), state)
+    # the named seed axis lets rare branches (resets, PPO updates) stay branches: hrljax.batching
+    chunk = _stable_jit(jax.vmap(trainer.chunk, axis_name=SEED_AXIS), state)
     start = 0
     if run.resume is not None:
         start, state = ckpt.restore(state, log=log)

@@ -57,13 +57,38 @@ def test_claims_and_table_handle_agents_that_picked_nothing():
         "steps_per_apple": {"mean": spa, "std": 0.0},
         **{c: {"mean": 0.0, "std": 0.0} for c in ("apples", "collisions", "arm_path_m", "wall_s_per_episode")}}
     results = {"hddpg": row(5.0, 3.0, 100.0), "hppo": row(1.0, 2.0, math.nan), "ddpg": row(2.0, 9.0, 150.0),
-               "ppo": row(0.0, 4.0, math.nan), "random": row(-9.0, 1.0, math.nan)}
+               "ppo": row(0.0, 4.0, math.nan), "random": row(-9.0, 1.0, math.nan),
+               "rule": row(9.0, 0.5, 50.0)}
     claims = {c["measure"]: c for c in pipeline.check_claims(results)}
-    assert claims["reward gain"]["holds"] and claims["execution time"]["holds"]
+    assert claims["reward gain"]["holds"] and claims["execution time"]["holds"]  # the rule is not a contender
     assert not claims["travel distance"]["holds"] and claims["travel distance"]["best"] == "hppo"  # random excluded
     md = pipeline.markdown(results, {"seeds": 1, "eval_episodes": 1, "episode_length": 5, "wall_s": 1.0, "cpus": 2,
                                      "claims": list(claims.values())})
     assert "| hppo |" in md and "–" in md
+
+
+def test_the_harvest_rule_drives_reaches_and_avoids_from_the_observation():
+    from hrljax.envs.orchard import WORKER_ORDER, harvest_rule
+    from hrljax.envs.orchard.orchard import SENSE_ARM, SENSE_BASE
+
+    assert [w.name for w in hrljax.make("orchard").workers] == list(WORKER_ORDER)
+    clear = np.zeros(49, np.float32)
+    clear[OBS_BLOCKS["arm_avoid"][0]:OBS_BLOCKS["arm_avoid"][0] + 6] = 1.0  # links 1 m from anything
+    clear[OBS_BLOCKS["base_avoid"][0]] = 1.0  # platform 2 m from anything
+
+    def case(arrived, d_link, d_base):
+        obs = clear.copy()
+        obs[OBS_BLOCKS["base_reach"][0]] = arrived
+        obs[OBS_BLOCKS["arm_avoid"][0] + 3] = d_link / SENSE_ARM
+        obs[OBS_BLOCKS["base_avoid"][0]] = d_base / SENSE_BASE
+        return obs
+
+    cases = {(0.0, 1.0, 2.0): "base_reach", (1.0, 1.0, 2.0): "arm_reach", (0.0, 1.0, 0.2): "base_avoid",
+             (1.0, 1.0, 0.2): "arm_reach",  # arrived: the platform stays, whatever is near it
+             (1.0, 0.05, 2.0): "arm_avoid", (0.0, 0.05, 2.0): "arm_avoid", (0.0, 0.05, 0.2): "base_avoid"}
+    obs = jnp.asarray(np.stack([case(*c) for c in cases]))
+    got = [WORKER_ORDER[int(i)] for i in harvest_rule(obs)]
+    assert got == list(cases.values())
 
 
 @pytest.mark.slow
@@ -74,7 +99,7 @@ def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
                           "--eval-episodes", "1", "--no-progress"])
     assert code == 0
     saved = json.loads((tmp_path / "out" / "orchard.json").read_text())
-    assert set(saved["results"]) == {"hddpg", "hppo", "ddpg", "ppo", "random"}
+    assert set(saved["results"]) == {"hddpg", "hppo", "ddpg", "ppo", "rule", "random"}
     assert len(saved["results"]["hddpg"]["return"]["per_seed"]) == 2
     assert (tmp_path / "out" / "orchard.md").read_text().startswith("# Orchard harvesting")
     # a second call skips every finished stage

@@ -13,6 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hrljax.batching import ENV_AXIS, SEED_AXIS, any_over
 from hrljax.envs.base import Bounds, Env, State
 
 
@@ -116,9 +117,9 @@ class TimeLimit(Wrapper):
         return state.replace(done=done, info={**state.info, "steps": steps, "truncation": truncation})
 
 
-BATCH_AXIS = "envs"
+BATCH_AXIS = ENV_AXIS
 """The ``vmap`` axis name :class:`VmapWrapper` gives its batch, so the wrappers inside it can
-reduce over the batch (:class:`AutoReset` asks whether any env ended)."""
+reduce over the batch (:class:`AutoReset` asks whether any env ended); :data:`hrljax.batching.ENV_AXIS`."""
 
 
 class AutoReset(Wrapper):
@@ -133,12 +134,13 @@ class AutoReset(Wrapper):
     The new episode uses the old one's ``params``, so a sweep keeps its setting across resets.
 
     **The reset runs only on steps where some env ended.** With ``batch_axis`` set (``wrap``
-    does, inside :class:`VmapWrapper`), "some" means any env of the batch: ``lax.pmax`` over
-    the named ``vmap`` axis gives an unbatched predicate, so ``lax.cond`` skips the reset and
-    carry-over for the whole batch on the other steps (for the Panda, these compute the
-    kinematics and capsule distances again). Batches whose episodes end together
-    (fixed-length episodes, started together) then reset once per episode instead of every
-    step. Under a further, unnamed ``vmap`` (seeds), or with ``batch_axis=None``, the predicate
+    does, inside :class:`VmapWrapper`), "some" means any env of the batch, and of every seed
+    when the trainers' seed ``vmap`` is named :data:`~hrljax.batching.SEED_AXIS` (as in
+    :mod:`hrljax.train`): :func:`~hrljax.batching.any_over` gives an unbatched predicate, so
+    ``lax.cond`` skips the reset and carry-over for the whole batch on the other steps (for the
+    Panda, these compute the kinematics and capsule distances again). Batches whose episodes
+    end together (fixed-length episodes, started together) then reset once per episode instead
+    of every step. Under a further, unnamed ``vmap``, or with ``batch_axis=None``, the predicate
     is batched: the reset then runs every step (a ``lax.cond`` would lower to a select of both
     branches; without ``batch_axis`` there is none). The result is the same either way: envs
     that did not end keep their stepped state.
@@ -179,7 +181,7 @@ class AutoReset(Wrapper):
         if self.batch_axis is None:
             data, obs, info = restart()
         else:  # skip the reset when no env of the batch ended (an unbatched predicate: a real branch)
-            any_done = jax.lax.pmax(done.astype(jnp.int32), self.batch_axis) > 0
+            any_done = any_over(done, (self.batch_axis, SEED_AXIS))
             data, obs, info = jax.lax.cond(any_done, restart, lambda: parts(stepped))
         info = {**stepped.info, **info, "rng": rng, "final_obs": stepped.obs}
         return stepped.replace(data=data, obs=obs, info=info)

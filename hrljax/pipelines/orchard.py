@@ -8,7 +8,9 @@ Stages, each an ordinary training run (:func:`hrljax.train.train`: progress bar,
 2. HDDPG and HPPO: a DDPG / PPO manager choosing among the frozen workers every step on the full
    task (:mod:`hrljax.agents.hrl.pretrained`), ``seeds`` seeds in one vmapped program;
 3. the flat baselines: DDPG and PPO on the full task with its combined reward, ``seeds`` seeds;
-4. evaluation of the four and of a uniform random policy: ``eval_episodes`` greedy episodes per
+4. evaluation of the four, of :func:`~hrljax.envs.orchard.orchard.harvest_rule` switching the
+   same frozen workers (the reference: what the workers allow a manager that knows the task)
+   and of a uniform random policy: ``eval_episodes`` greedy episodes per
    seed; the metrics of :mod:`hrljax.envs.orchard.orchard` summed per episode, then mean ± std
    over seeds, written to ``<out>/orchard.json`` and ``orchard.md``, and a video of one HDDPG
    episode (``<out>/plots/orchard_hddpg.mp4``, GIF without imageio-ffmpeg, or a clear message when no GL is available) and
@@ -49,10 +51,13 @@ class PipelineConfig:
     """Seeds of each manager and baseline (one vmapped program each)."""
     worker_steps: int = 60_000
     """Env steps per worker run."""
-    manager_steps: int = 60_000
-    """Env steps per seed of HDDPG and HPPO."""
+    manager_steps: int = 300_000
+    """Env steps per seed of HDDPG and HPPO (measured, session 7, HDDPG over the same workers:
+    0.9 apples per episode after 60k steps, 3.0 after 180k, 3.1–3.6 after 300k)."""
     flat_steps: int = 120_000
-    """Env steps per seed of the flat DDPG and PPO (twice the managers': they learn all 8 dims)."""
+    """Env steps per seed of the flat DDPG and PPO: fewer than the managers', to keep the whole
+    pipeline within 30 minutes on 2 cores (so the managers also have the workers' training
+    behind them; the note in ``benchmarks/orchard.md`` says so)."""
     eval_episodes: int = 20
     """Greedy evaluation episodes per seed."""
     episode_length: int = 600
@@ -96,7 +101,7 @@ def stages(cfg: PipelineConfig) -> list[tuple[str, str, int, object]]:
     select = dict(num_envs=16, total_steps=m, chunk_steps=chunk_of(m, 16), workers_dir=cfg.runs_dir)
     out.append(("orchard", "hddpg", cfg.seeds, HDDPGConfig(
         **select, learning_starts=min(4_000, m // 4), batch_size=128, actor_hidden=(128, 128),
-        critic_hidden=(128, 128), buffer_size=200_000, updates_per_segment=4)))
+        critic_hidden=(128, 128), buffer_size=200_000, updates_per_segment=2)))
     out.append(("orchard", "hppo", cfg.seeds, HPPOConfig(**select, num_segments=64, num_minibatches=4)))
     f = cfg.flat_steps
     out.append(("orchard", "ddpg", cfg.seeds, DDPGConfig(**_off_policy(f, chunk_of(f, 16), min(4_000, f // 4),
@@ -145,6 +150,28 @@ def evaluate_random(env_name: str, seeds: int, episodes: int, key: jax.Array) ->
     return _summarise(out, wall / (seeds * episodes))
 
 
+def evaluate_rule(env_name: str, workers_dir: str, seeds: int, episodes: int, key: jax.Array) -> dict:
+    """The same metrics for :func:`~hrljax.envs.orchard.orchard.harvest_rule` switching the
+    frozen workers (what the workers allow a manager that knows the task; ``seeds`` groups of
+    ``episodes``)."""
+    import hrljax
+    from hrljax.agents.hrl.pretrained import load_workers
+    from hrljax.agents.hrl.select import ensemble_worker, rule_manager
+    from hrljax.envs.orchard import harvest_rule
+    from hrljax.eval.episodes import episode_metrics
+
+    env = hrljax.make(env_name)
+    worker = ensemble_worker(load_workers(env, workers_dir), env)
+    manager = rule_manager(harvest_rule)
+
+    def policy(obs, k):
+        return worker.env_action(worker.act((), obs, manager.act((), obs, k)))
+
+    run = jax.jit(jax.vmap(lambda k: episode_metrics(env, policy, k, episodes)))
+    out, wall = stages_lib.timed(run, jax.random.split(key, seeds))
+    return _summarise(out, wall / (seeds * episodes))
+
+
 def _summarise(out: dict, wall_per_episode: float) -> dict:
     """Metrics [seeds, episodes] → per-seed means, then mean and std over seeds."""
     per_seed = {
@@ -170,15 +197,27 @@ COLUMNS = ("return", "apples", "collisions", "base_travel_m", "arm_path_m", "ste
 
 def markdown(results: dict, meta: dict) -> str:
     """The comparison table."""
-    lines = ["# Orchard harvesting: HDDPG, HPPO, DDPG, PPO and a random policy", "",
+    lines = ["# Orchard harvesting: HDDPG, HPPO, DDPG, PPO, a hand-written rule and a random policy", "",
              f"{meta['seeds']} seeds × {meta['eval_episodes']} greedy episodes of up to {meta['episode_length']} "
              f"steps; mean ± std over seeds. Pipeline wall-clock {meta['wall_s']:.0f} s on {meta['cpus']} CPU cores.",
              "", "| agent | " + " | ".join(COLUMNS) + " |", "|---|" + "---|" * len(COLUMNS)]
+    if meta.get("config"):
+        c = meta["config"]
+        lines[3:3] = ["", f"Budgets, env steps: each worker {c['worker_steps']:,} on its own env; HDDPG and HPPO "
+                      f"{c['manager_steps']:,} per seed on the full task, with the four trained workers behind them; "
+                      f"flat DDPG and PPO {c['flat_steps']:,} per seed (fewer, to fit the 30-minute budget)."]
+    if meta.get("phase_s"):
+        lines[3:3] = ["", "Where the time went [s] (a finished stage found on disk costs ~0): "
+                      + ", ".join(f"{k} {v:.0f}" for k, v in meta["phase_s"].items()) + "."]
     for name, row in results.items():
         cells = ["–" if not math.isfinite(row[c]["mean"]) else
                  f"{row[c]['mean']:.3f}" if c == "wall_s_per_episode" else f"{row[c]['mean']:.2f} ± {row[c]['std']:.2f}"
                  for c in COLUMNS]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    if "rule" in results:
+        lines += ["", "`rule` is not a learner: `hrljax.envs.orchard.harvest_rule` switches the same four frozen "
+                  "workers by hand (base reach until arrival, then arm reach; an avoid worker near an obstacle). "
+                  "It shows what the workers allow, and is left out of the claim below."]
     claims = meta.get("claims", [])
     if claims:
         lines += ["", "## Seed 000's claim: HDDPG best in reward gain, travel distance and execution time", "",
@@ -191,7 +230,7 @@ def markdown(results: dict, meta: dict) -> str:
 def check_claims(results: dict) -> list[dict]:
     """Seed 000: HDDPG beats HPPO, PPO and DDPG in reward gain (return, higher), travel distance
     (base travel, lower) and execution time (steps per apple, lower)."""
-    learned = {k: v for k, v in results.items() if k != "random"}
+    learned = {k: v for k, v in results.items() if k not in ("random", "rule")}
     out = []
     for measure, column, better in (("reward gain", "return", max), ("travel distance", "base_travel_m", min),
                                     ("execution time", "steps_per_apple", min)):
@@ -241,20 +280,28 @@ def main(argv=None) -> int:
     enable_compilation_cache()
     t0 = time.perf_counter()
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
-    dirs = {}
+    dirs, phase_s = {}, {}
     for env, algo, seeds, agent_config in stages(cfg):
+        s0 = time.perf_counter()
         dirs[(env, algo)] = run_stage(cfg, env, algo, seeds, agent_config, log=log)
+        phase_s[f"train {env}/{algo}"] = time.perf_counter() - s0
     train_s = time.perf_counter() - t0
     key = jax.random.PRNGKey(12345)
     results = {}
-    for algo in ("hddpg", "hppo", "ddpg", "ppo"):
-        log(f"[orchard] evaluating {algo}")
-        results[algo] = evaluate_run(dirs[("orchard", algo)], cfg.eval_episodes, key)
-    results["random"] = evaluate_random("orchard", cfg.seeds, cfg.eval_episodes, key)
+    evaluators = {algo: lambda algo=algo: evaluate_run(dirs[("orchard", algo)], cfg.eval_episodes, key)
+                  for algo in ("hddpg", "hppo", "ddpg", "ppo")}
+    evaluators["rule"] = lambda: evaluate_rule("orchard", cfg.runs_dir, cfg.seeds, cfg.eval_episodes, key)
+    evaluators["random"] = lambda: evaluate_random("orchard", cfg.seeds, cfg.eval_episodes, key)
+    for name, evaluate in evaluators.items():
+        log(f"[orchard] evaluating {name}")
+        s0 = time.perf_counter()
+        results[name] = evaluate()
+        phase_s[f"evaluate {name}"] = time.perf_counter() - s0
     out = pathlib.Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     curves = str(plot_curves(dirs, out / "plots" / "orchard_curves.png"))
     video = None
+    s0 = time.perf_counter()
     if cfg.video:
         from hrljax.eval.runs import load_run
         from hrljax.video import NoGL, default_suffix, policy_of, record_episode, render
@@ -267,8 +314,9 @@ def main(argv=None) -> int:
             log(f"[orchard] video: {video}")
         except NoGL as err:
             log(f"[orchard] no video: {err}")
+    phase_s["video"] = time.perf_counter() - s0
     meta = {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": cfg.episode_length,
-            "train_s": train_s, "wall_s": time.perf_counter() - t0, "cpus": os.cpu_count(),
+            "train_s": train_s, "wall_s": time.perf_counter() - t0, "phase_s": phase_s, "cpus": os.cpu_count(),
             "config": dataclasses.asdict(cfg), "runs": {f"{e}/{a}": str(d) for (e, a), d in dirs.items()},
             "video": video, "curves": curves}
     meta["claims"] = check_claims(results)

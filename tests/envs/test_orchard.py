@@ -63,7 +63,7 @@ def _with_info(state, **info):
     return state.replace(info={**state.info, **info})
 
 
-def test_touching_the_apple_gives_plus_one_and_picks_it():
+def test_touching_the_apple_pays_the_apple_bonus_and_picks_it():
     env, reset, step = _env("orchard")
     state = reset(jax.random.PRNGKey(0))
     ee = np.asarray(state.data.site_xpos[env._ee])
@@ -83,8 +83,9 @@ def test_touching_the_apple_gives_plus_one_and_picks_it():
     assert picked is not None, "the end-effector never touched the apple"
     assert float(state.info["picked"][0]) == 1.0 and int(state.info["target"]) == 1
     assert float(state.metrics["apples"]) == 1.0
-    # +1 for the pick; the other terms are small here (progress of one step, no contact)
-    assert 0.5 < float(state.reward) < 1.5
+    # apple_bonus for the pick; the other terms are small here (progress of one step, no contact)
+    bonus = env.unwrapped.config.apple_bonus
+    assert bonus - 0.5 < float(state.reward) < bonus + 0.5
     assert float(state.data.mocap_pos[env._m_apple[0], 2]) < 0  # the picked apple left the scene
     assert float(state.data.mocap_pos[env._m_apple[1], 2]) > 0
 

@@ -21,6 +21,7 @@ from hrljax.agents.common.targets import polyak
 from hrljax.agents.ddpg import losses
 from hrljax.agents.ddpg.networks import Networks, init_params, make_networks
 from hrljax.attacks import Heads
+from hrljax.batching import seed_schedule
 
 
 @struct.dataclass
@@ -89,7 +90,7 @@ def make_learner(config: Any, obs_dim: int, act_dim: int) -> Learner:
                               actor_target=polyak(ls.actor_target, actor, config.tau),
                               critic_target=polyak(ls.critic_target, ls.critic, config.tau)), a_loss
 
-        ls, a_loss = jax.lax.cond(ls.updates % config.policy_delay == 0, actor_step,
+        ls, a_loss = jax.lax.cond(seed_schedule(ls.updates % config.policy_delay == 0), actor_step,
                                   lambda ls: (ls, jnp.float32(jnp.nan)), ls)
         return ls, {"critic_loss": c_loss, "actor_loss": a_loss, "q": q}
 

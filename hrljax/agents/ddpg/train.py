@@ -24,6 +24,7 @@ from hrljax.agents.common.noise import OUState, gaussian_noise, ou_init, ou_rese
 from hrljax.agents.common.replay import ReplayBuffer, replay_add, replay_init, replay_sample, transition
 from hrljax.agents.common.trainer import Trainer
 from hrljax.agents.ddpg.learner import LearnerState, attack_heads, make_learner
+from hrljax.batching import seed_schedule
 from hrljax.envs.base import Env
 from hrljax.envs.wrappers import wrap
 
@@ -160,7 +161,7 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
             return ts, jax.tree.map(jnp.nanmean, logs)
 
         nan = jnp.float32(jnp.nan)
-        return jax.lax.cond(ts.steps >= config.learning_starts, learn,
+        return jax.lax.cond(seed_schedule(ts.steps >= config.learning_starts), learn,
                             lambda ts: (ts, {"critic_loss": nan, "actor_loss": nan, "q": nan}), ts)
 
     def chunk(ts: OffPolicyState):

@@ -32,6 +32,7 @@ from hrljax.agents.common.trainer import Trainer
 from hrljax.agents.dqn import losses
 from hrljax.agents.dqn.networks import init_params, make_networks
 from hrljax.attacks import Heads
+from hrljax.batching import seed_schedule
 from hrljax.envs.base import Env
 from hrljax.envs.wrappers import wrap
 
@@ -153,7 +154,7 @@ def make_train(config: DQNConfig, env: Env) -> Trainer:
         updates, opt_state = tx.update(grads, ts.opt_state, ts.params)
         params = optax.apply_updates(ts.params, updates)
         count = ts.updates + 1
-        target = jax.lax.cond(count % config.target_update_every == 0,
+        target = jax.lax.cond(seed_schedule(count % config.target_update_every == 0),
                               lambda: polyak(ts.target_params, params, config.tau),
                               lambda: ts.target_params)
         ts = ts.replace(params=params, target_params=target, opt_state=opt_state, updates=count)
@@ -174,7 +175,7 @@ def make_train(config: DQNConfig, env: Env) -> Trainer:
             return ts, jax.tree.map(jnp.mean, logs)
 
         nan = jnp.float32(jnp.nan)
-        ts, logs = jax.lax.cond(ts.steps >= config.learning_starts, learn,
+        ts, logs = jax.lax.cond(seed_schedule(ts.steps >= config.learning_starts), learn,
                                 lambda ts: (ts, {"loss": nan, "q": nan}), ts)
         return ts, {**logs, "epsilon": epsilon}
 

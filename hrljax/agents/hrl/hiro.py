@@ -45,6 +45,7 @@ from hrljax.agents.hrl.goals import from_goal, goal_transition, intrinsic_reward
 from hrljax.agents.hrl.protocol import Manager, Segment, WorkerView, no_learning
 from hrljax.agents.hrl.rollout import Worker, WorkerStep, make_trainer
 from hrljax.attacks import Heads
+from hrljax.batching import seed_schedule
 from hrljax.envs.base import Env, Hierarchy
 
 MANAGERS = ("td3", "dqn", "random", "pheromone", "blend")
@@ -390,7 +391,7 @@ def make_td3_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
 
         nan = jnp.float32(jnp.nan)
         skip = {"critic_loss": nan, "actor_loss": nan, "q": nan, "relabelled": nan}
-        ms, logs = jax.lax.cond(steps >= starts, lambda ms: _repeat(update, ms, key, config.manager_updates),
+        ms, logs = jax.lax.cond(seed_schedule(steps >= starts), lambda ms: _repeat(update, ms, key, config.manager_updates),
                                 lambda ms: (ms, skip), ms)
         return ms, {f"manager_{k}": v for k, v in logs.items()}
 
@@ -462,13 +463,13 @@ def make_dqn_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
             upd, opt_state = tx.update(grads, ms.opt_state, ms.params)
             params = optax.apply_updates(ms.params, upd)
             count = ms.updates + 1
-            target = jax.lax.cond(count % config.dqn_target_every == 0, lambda: polyak(ms.target_params, params, 1.0),
+            target = jax.lax.cond(seed_schedule(count % config.dqn_target_every == 0), lambda: polyak(ms.target_params, params, 1.0),
                                   lambda: ms.target_params)
             return ms.replace(params=params, target_params=target, opt_state=opt_state, updates=count), \
                 {"loss": loss, "q": q}
 
         nan = jnp.float32(jnp.nan)
-        ms, logs = jax.lax.cond(steps >= starts, lambda ms: _repeat(update, ms, key, config.manager_updates),
+        ms, logs = jax.lax.cond(seed_schedule(steps >= starts), lambda ms: _repeat(update, ms, key, config.manager_updates),
                                 lambda ms: (ms, {"loss": nan, "q": nan}), ms)
         return ms, {f"manager_{k}": v for k, v in logs.items()}
 

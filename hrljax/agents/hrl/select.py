@@ -59,6 +59,7 @@ from hrljax.agents.hrl.rollout import HierarchyState, Worker, WorkerStep, make_t
 from hrljax.agents.ppo.losses import Batch, ppo_loss
 from hrljax.agents.ppo.networks import CategoricalActor, Networks, ValueCritic, log_prob_entropy
 from hrljax.attacks import Heads
+from hrljax.batching import seed_schedule
 from hrljax.envs.base import Env
 
 # ----------------------------------------------------------------------------------------------
@@ -395,7 +396,7 @@ def make_ddpg_selector(config: SelectConfig, obs_dim: int, workers: Sequence[Fro
             return ms, jax.tree.map(jnp.nanmean, logs)
 
         nan = jnp.float32(jnp.nan)
-        ms, logs = jax.lax.cond(steps >= config.learning_starts, train,
+        ms, logs = jax.lax.cond(seed_schedule(steps >= config.learning_starts), train,
                                 lambda ms: (ms, {"critic_loss": nan, "actor_loss": nan, "q": nan}), ms)
         return ms, {f"manager_{k}": v for k, v in logs.items()}
 
@@ -558,7 +559,9 @@ def make_ppo_selector(config: SelectConfig, obs_dim: int, num_workers: int) -> M
                       reward=r.reward.at[i].set(seg.reward), done=r.done.at[i].set(seg.done),
                       terminal=r.terminal.at[i].set(seg.terminal),
                       next_obs=r.next_obs.at[i].set(seg.next_obs), count=i + 1)
-        ms, logs = jax.lax.cond(r.count >= n, update, skip, ms.replace(rollout=r), key)
+        # every seed fills its rollout on the same schedule: agreeing over the seed axis keeps
+        # the update a real branch under the trainers' seed vmap (hrljax.batching)
+        ms, logs = jax.lax.cond(seed_schedule(r.count >= n), update, skip, ms.replace(rollout=r), key)
         return ms, {f"manager_{k}": v for k, v in logs.items()}
 
     return Manager(init=init, propose=propose, act=act, learn=learn, learns=True,

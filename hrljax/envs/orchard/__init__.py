@@ -6,9 +6,11 @@ from hrljax.envs.orchard.orchard import (
     OBS_BLOCKS,
     TASK_ACTIONS,
     TASKS,
+    WORKER_ORDER,
     OrchardConfig,
     OrchardEnv,
     OrchardParams,
+    harvest_rule,
 )
 from hrljax.envs.registry import register
 
@@ -19,4 +21,4 @@ for _task in TASKS:
              OrchardConfig(episode_length=_LENGTHS[_task]), mjx=True, bench=_task == "orchard")
 
 __all__ = ["ARM_ACTIONS", "BASE_ACTIONS", "OBS_BLOCKS", "TASK_ACTIONS", "TASKS", "OrchardConfig", "OrchardEnv",
-           "OrchardParams"]
+           "OrchardParams", "WORKER_ORDER", "harvest_rule"]

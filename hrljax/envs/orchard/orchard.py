@@ -43,13 +43,19 @@ clipped to the declared bounds):
 * ``base_reach``: ``−d_base + 1`` on arrival within ``base_reach`` (ends the episode);
 * ``base_avoid``: ``d_nearest − 1`` if the platform touches;
 * ``orchard`` (the task reward of the managers and the flat baselines, the seed's "combined
-  reward"): +1 per apple picked, +1 the first time the platform arrives near each target apple
+  reward"): +``apple_bonus`` (10) per apple picked, +1 the first time the platform arrives near each target apple
   (once per apple: a first pipeline run's flat DDPG learned to drive in and out for it), −1 per step
   in which anything touches, the reach terms as progress ``Φ(s′) − Φ(s)`` with
   ``Φ = −(d_ee + d_base)`` measured to the same apple on both sides, and ``avoid_weight`` ×
   the avoid terms shifted to be ≤ 0 (``mean_links d_link − 1 + d_nearest − 1``). Progress instead
   of raw ``−d`` because a raw distance would punish every pick (the next apple is farther); it is
   potential-based shaping (Ng, Harada & Russell 1999), which keeps the optimal policy.
+  Why 10 per apple and ``avoid_weight`` 0.02 (measured, session 7, 20 episodes of a rule that
+  switches the four trained workers — base reach until arrival, then arm reach, an avoid
+  worker near an obstacle): with +1 per apple and ``avoid_weight`` 0.1, standing still
+  (return −36: the walking humans still bump into the robot) beat harvesting 3.7 apples
+  (−39) or 4.6 apples (−52), so a manager that maximises the return learned not to harvest.
+  With 10 and 0.02 harvesting with avoidance scores 26, harvesting alone 12, standing still −18.
 
 **Contact** ("touching"): signed distance ≤ ``touch_margin``. The platform is stopped physically
 by MuJoCo contacts (it cannot pass through a trunk); the arm is sensed exactly by geometry
@@ -150,8 +156,11 @@ class OrchardConfig:
     reaches it)."""
     touch_margin: float = 0.01
     """Signed distance [m] at or below which a link or the platform counts as touching."""
-    avoid_weight: float = 0.1
+    avoid_weight: float = 0.02
     """Weight of the (non-positive) avoidance terms in the full task's reward."""
+    apple_bonus: float = 10.0
+    """Reward of the full task for each apple picked (seed 000's worker reward is +1; the
+    module docstring says why the full task pays 10)."""
     human_speed_min: float = 0.2
     """Slowest walking speed of a human worker [m/s] (default of ``params``)."""
     human_speed_max: float = 0.8
@@ -164,7 +173,7 @@ class OrchardConfig:
         for name in ("arm_speed", "base_speed", "base_turn", "base_reach"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected > 0")
-        for name in ("touch_margin", "avoid_weight", "human_speed_min"):
+        for name in ("touch_margin", "avoid_weight", "apple_bonus", "human_speed_min"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected >= 0")
         if self.human_speed_max < self.human_speed_min:
@@ -180,6 +189,39 @@ class OrchardParams:
     """float32 [] — slowest walking speed drawn at reset [m/s]."""
     human_speed_max: jax.Array
     """float32 [] — fastest walking speed drawn at reset [m/s]."""
+
+
+WORKER_ORDER = ("arm_reach", "arm_avoid", "base_reach", "base_avoid")
+"""The full task's workers W1–W4 in the order :attr:`OrchardEnv.workers` lists them (a
+selector's worker index k is ``WORKER_ORDER[k]``)."""
+
+
+def harvest_rule(obs: jax.Array, base_clearance: float = 0.3, arm_clearance: float = 0.1) -> jax.Array:
+    """A hand-written selector over the four workers, the reference a learned manager is
+    measured against (``rule`` in ``benchmarks/orchard.md``): which worker the obvious
+    strategy runs, from the full task's observation alone.
+
+    Args:
+      obs: float32 [..., 49], the ``orchard`` observation (module docstring).
+      base_clearance: while the platform has not arrived, ``base_avoid`` drives when the
+        nearest obstacle is closer than this to the platform [m].
+      arm_clearance: ``arm_avoid`` moves the arm when a link is closer than this to an
+        obstacle [m] (while the platform drives, the base rule wins over it).
+
+    Returns:
+      int32 [...], an index into :data:`WORKER_ORDER`: ``base_reach`` until the platform has
+      arrived, then ``arm_reach``, overridden by the avoid workers as above. For
+      :func:`hrljax.agents.hrl.select.rule_manager`.
+    """
+    arrived = obs[..., OBS_BLOCKS["base_reach"][0]] > 0.5
+    a0 = OBS_BLOCKS["arm_avoid"][0]
+    d_link = jnp.min(obs[..., a0:a0 + 6], axis=-1) * SENSE_ARM
+    d_base = obs[..., OBS_BLOCKS["base_avoid"][0]] * SENSE_BASE
+    k = WORKER_ORDER.index
+    choice = jnp.where(arrived, k("arm_reach"), k("base_reach"))
+    choice = jnp.where(d_link < arm_clearance, k("arm_avoid"), choice)
+    choice = jnp.where((d_base < base_clearance) & ~arrived, k("base_avoid"), choice)
+    return choice.astype(jnp.int32)
 
 
 def _rot(yaw: jax.Array, v: jax.Array) -> jax.Array:
@@ -280,7 +322,7 @@ class OrchardEnv(MjxEnv):
         if self.task != "orchard":
             return None
         return tuple(WorkerSpec(task, f"orchard_{task}", tuple(range(*OBS_BLOCKS[task])), TASK_ACTIONS[task])
-                     for task in ("arm_reach", "arm_avoid", "base_reach", "base_avoid"))
+                     for task in WORKER_ORDER)
 
     def default_params(self) -> OrchardParams:
         """Human walking speeds from the config."""
@@ -484,7 +526,7 @@ class OrchardEnv(MjxEnv):
             phi_new = -(s["d_ee"] / ARM_NORM + s["d_goal"] / ORCHARD_NORM)
             # the arrival bonus is paid once per apple: driving out and back in earns nothing
             # (info["arrived"]: paid for the current target; reset when it is picked)
-            bonus = touch_goal + arrived * (1.0 - state.info["arrived"])
+            bonus = cfg.apple_bonus * touch_goal + arrived * (1.0 - state.info["arrived"])
             avoid = jnp.mean(d_links) - 1.0 + d_base - 1.0
             reward = bonus - touching + (phi_new - phi_old) + cfg.avoid_weight * avoid
             info["picked"] = info["picked"].at[k].max(touch_goal)

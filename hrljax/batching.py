@@ -1,0 +1,53 @@
+"""The names of the ``vmap`` axes hrljax batches over, and a vote across whichever are bound.
+
+Two batch axes nest in a training run: the trainers' seeds (``jax.vmap(trainer.chunk,
+axis_name=SEED_AXIS)`` in :mod:`hrljax.train`) around the parallel envs
+(:class:`~hrljax.envs.wrappers.VmapWrapper`, ``ENV_AXIS``). Under ``vmap`` a ``lax.cond`` whose
+predicate is batched becomes a select that computes *both* branches for every member, so a
+branch meant to run rarely (an episode reset, a PPO update once the rollout is full) would run
+every step. :func:`any_over` turns such a predicate into one shared by the whole batch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+
+ENV_AXIS = "envs"
+"""``vmap`` axis name of the parallel envs (:class:`~hrljax.envs.wrappers.VmapWrapper`)."""
+SEED_AXIS = "seeds"
+"""``vmap`` axis name of the independent seeds of one training program (:mod:`hrljax.train`)."""
+
+
+def any_over(pred: jax.Array, axes: Sequence[str | None] = (ENV_AXIS, SEED_AXIS)) -> jax.Array:
+    """``pred`` (bool or 0/1, any shape) OR-ed over every named ``vmap`` axis in ``axes`` that is
+    bound where this is traced; an unbound name (or None) is skipped, so one function runs the
+    same inside and outside those vmaps.
+
+    The result is unbatched along the reduced axes: ``lax.cond`` on it stays a real branch
+    there. Callers must make the branch correct for members whose own ``pred`` is false (for
+    example by picking per member inside it, as :class:`~hrljax.envs.wrappers.AutoReset` does),
+    or use it only where ``pred`` is the same for every member (a schedule).
+
+    Returns:
+      bool, the shape of ``pred`` minus the reduced (implicit) batch axes.
+    """
+    x = jnp.asarray(pred).astype(jnp.int32)
+    for name in axes:
+        if name is None:
+            continue
+        try:
+            x = jax.lax.pmax(x, name)
+        except NameError:  # "unbound axis name": not under that vmap here
+            pass
+    return x > 0
+
+
+def seed_schedule(pred: jax.Array) -> jax.Array:
+    """``pred`` for a ``lax.cond`` whose condition is a schedule every seed follows alike
+    (``steps >= learning_starts``, ``updates % policy_delay == 0``, a full rollout): OR-ed over
+    :data:`SEED_AXIS` when that axis is bound, so the seed ``vmap`` keeps the branch instead of
+    computing both sides every step. Not for per-seed conditions (a seed's own freeze)."""
+    return any_over(pred, (SEED_AXIS,))
