@@ -52,8 +52,9 @@ class PipelineConfig:
     worker_steps: int = 60_000
     """Env steps per worker run."""
     manager_steps: int = 300_000
-    """Env steps per seed of HDDPG and HPPO (measured, session 7, HDDPG over the same workers:
-    0.9 apples per episode after 60k steps, 3.0 after 180k, 3.1–3.6 after 300k)."""
+    """Env steps per seed of HDDPG and HPPO (session 7's scratch runs of HDDPG over one set of
+    workers, reported in its note: 0.9 apples per episode after 60k steps, 3.0 after 180k,
+    3.1–3.6 after 300k)."""
     flat_steps: int = 120_000
     """Env steps per seed of the flat DDPG and PPO: fewer than the managers', to keep the whole
     pipeline within 30 minutes on 2 cores (so the managers also have the workers' training

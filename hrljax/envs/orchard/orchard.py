@@ -50,12 +50,12 @@ clipped to the declared bounds):
   the avoid terms shifted to be ≤ 0 (``mean_links d_link − 1 + d_nearest − 1``). Progress instead
   of raw ``−d`` because a raw distance would punish every pick (the next apple is farther); it is
   potential-based shaping (Ng, Harada & Russell 1999), which keeps the optimal policy.
-  Why 10 per apple and ``avoid_weight`` 0.02 (measured, session 7, 20 episodes of a rule that
-  switches the four trained workers — base reach until arrival, then arm reach, an avoid
-  worker near an obstacle): with +1 per apple and ``avoid_weight`` 0.1, standing still
-  (return −36: the walking humans still bump into the robot) beat harvesting 3.7 apples
-  (−39) or 4.6 apples (−52), so a manager that maximises the return learned not to harvest.
-  With 10 and 0.02 harvesting with avoidance scores 26, harvesting alone 12, standing still −18.
+  Why 10 per apple and ``avoid_weight`` 0.02 (``python -m experiments.orchard_rewards`` →
+  ``benchmarks/orchard_rewards.json``: fixed policies over the trained workers). Under +1 and
+  0.1, harvesting scored −27 to −47 (4–5 apples, 20–27 touching steps: the walking humans bump
+  into the robot, 13 steps even when it stands still at −36), while the managers trained on it
+  found −9 by harvesting nothing (session 6's table: HDDPG 0.08 apples). Under 10 and 0.02 the
+  same harvesting scores 21 to 30 and standing still −18, and the managers harvest.
 
 **Contact** ("touching"): signed distance ≤ ``touch_margin``. The platform is stopped physically
 by MuJoCo contacts (it cannot pass through a trunk); the arm is sensed exactly by geometry
