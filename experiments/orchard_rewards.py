@@ -39,26 +39,20 @@ def main(argv=None) -> int:
     import jax.numpy as jnp
 
     import hrljax
-    from hrljax.agents.hrl.pretrained import load_workers
-    from hrljax.agents.hrl.select import ensemble_worker, rule_manager
     from hrljax.envs.orchard import harvest_rule
     from hrljax.eval.episodes import episode_metrics
     from hrljax.io.cache import enable_compilation_cache
+    from hrljax.pipelines.orchard import rule_policy
 
     enable_compilation_cache()
     rows = []
     for setting in args.settings:
         avoid_weight, apple_bonus = (float(x) for x in setting.split(","))
         env = hrljax.make("orchard", avoid_weight=avoid_weight, apple_bonus=apple_bonus)
-        worker = ensemble_worker(load_workers(env, args.runs_dir), env)
-
-        def switched(rule, obs, key):
-            return worker.env_action(worker.act((), obs, rule_manager(rule).act((), obs, key)))
-
+        reach_only = functools.partial(harvest_rule, base_clearance=0.0, arm_clearance=0.0)
         policies = {"still": lambda obs, key: jnp.zeros(env.action_size),
-                    "reach only": functools.partial(switched, functools.partial(
-                        harvest_rule, base_clearance=0.0, arm_clearance=0.0)),
-                    "rule": functools.partial(switched, harvest_rule)}
+                    "reach only": rule_policy(env, args.runs_dir, reach_only),
+                    "rule": rule_policy(env, args.runs_dir)}
         for name, policy in policies.items():
             out = jax.jit(lambda k, policy=policy: episode_metrics(env, policy, k, args.episodes))(
                 jax.random.PRNGKey(1))

@@ -135,42 +135,32 @@ def evaluate_run(run_dir: pathlib.Path, episodes: int, key: jax.Array) -> dict:
     return _summarise(out, wall / (loaded.instances * episodes))
 
 
-def evaluate_random(env_name: str, seeds: int, episodes: int, key: jax.Array) -> dict:
-    """The same metrics for a uniform random policy (``seeds`` groups of ``episodes``)."""
-    import hrljax
+def evaluate_policy(env, policy, seeds: int, episodes: int, key: jax.Array) -> dict:
+    """The same metrics for a fixed ``policy(obs, key) -> action`` (``seeds`` groups of ``episodes``)."""
     from hrljax.eval.episodes import episode_metrics
-
-    env = hrljax.make(env_name)
-    low, high = env.action_bounds.low, env.action_bounds.high
-
-    def policy(obs, k):
-        return jax.random.uniform(k, (env.action_size,), minval=low, maxval=high)
 
     run = jax.jit(jax.vmap(lambda k: episode_metrics(env, policy, k, episodes)))
     out, wall = stages_lib.timed(run, jax.random.split(key, seeds))
     return _summarise(out, wall / (seeds * episodes))
 
 
-def evaluate_rule(env_name: str, workers_dir: str, seeds: int, episodes: int, key: jax.Array) -> dict:
-    """The same metrics for :func:`~hrljax.envs.orchard.orchard.harvest_rule` switching the
-    frozen workers (what the workers allow a manager that knows the task; ``seeds`` groups of
-    ``episodes``)."""
-    import hrljax
+def random_policy(env):
+    """``policy(obs, key)``: a uniform random action in the env's box."""
+    low, high = env.action_bounds.low, env.action_bounds.high
+    return lambda obs, k: jax.random.uniform(k, (env.action_size,), minval=low, maxval=high)
+
+
+def rule_policy(env, workers_dir: str, rule=None):
+    """``policy(obs, key)``: ``rule(obs) -> worker index`` (default
+    :func:`~hrljax.envs.orchard.orchard.harvest_rule`) switching the env's frozen workers, loaded
+    from their newest runs under ``workers_dir``."""
     from hrljax.agents.hrl.pretrained import load_workers
     from hrljax.agents.hrl.select import ensemble_worker, rule_manager
     from hrljax.envs.orchard import harvest_rule
-    from hrljax.eval.episodes import episode_metrics
 
-    env = hrljax.make(env_name)
     worker = ensemble_worker(load_workers(env, workers_dir), env)
-    manager = rule_manager(harvest_rule)
-
-    def policy(obs, k):
-        return worker.env_action(worker.act((), obs, manager.act((), obs, k)))
-
-    run = jax.jit(jax.vmap(lambda k: episode_metrics(env, policy, k, episodes)))
-    out, wall = stages_lib.timed(run, jax.random.split(key, seeds))
-    return _summarise(out, wall / (seeds * episodes))
+    manager = rule_manager(harvest_rule if rule is None else rule)
+    return lambda obs, k: worker.env_action(worker.act((), obs, manager.act((), obs, k)))
 
 
 def _summarise(out: dict, wall_per_episode: float) -> dict:
@@ -201,15 +191,16 @@ def markdown(results: dict, meta: dict) -> str:
     lines = ["# Orchard harvesting: HDDPG, HPPO, DDPG, PPO, a hand-written rule and a random policy", "",
              f"{meta['seeds']} seeds × {meta['eval_episodes']} greedy episodes of up to {meta['episode_length']} "
              f"steps; mean ± std over seeds. Pipeline wall-clock {meta['wall_s']:.0f} s on {meta['cpus']} CPU cores.",
-             "", "| agent | " + " | ".join(COLUMNS) + " |", "|---|" + "---|" * len(COLUMNS)]
+             ""]
+    if meta.get("phase_s"):
+        lines += ["Where the time went [s] (a finished stage found on disk costs ~0): "
+                  + ", ".join(f"{k} {v:.0f}" for k, v in meta["phase_s"].items()) + ".", ""]
     if meta.get("config"):
         c = meta["config"]
-        lines[3:3] = ["", f"Budgets, env steps: each worker {c['worker_steps']:,} on its own env; HDDPG and HPPO "
-                      f"{c['manager_steps']:,} per seed on the full task, with the four trained workers behind them; "
-                      f"flat DDPG and PPO {c['flat_steps']:,} per seed (fewer, to fit the 30-minute budget)."]
-    if meta.get("phase_s"):
-        lines[3:3] = ["", "Where the time went [s] (a finished stage found on disk costs ~0): "
-                      + ", ".join(f"{k} {v:.0f}" for k, v in meta["phase_s"].items()) + "."]
+        lines += [f"Budgets, env steps: each worker {c['worker_steps']:,} on its own env; HDDPG and HPPO "
+                  f"{c['manager_steps']:,} per seed on the full task, with the four trained workers behind them; "
+                  f"flat DDPG and PPO {c['flat_steps']:,} per seed (fewer, to fit the 30-minute budget).", ""]
+    lines += ["| agent | " + " | ".join(COLUMNS) + " |", "|---|" + "---|" * len(COLUMNS)]
     for name, row in results.items():
         cells = ["–" if not math.isfinite(row[c]["mean"]) else
                  f"{row[c]['mean']:.3f}" if c == "wall_s_per_episode" else f"{row[c]['mean']:.2f} ± {row[c]['std']:.2f}"
@@ -291,8 +282,12 @@ def main(argv=None) -> int:
     results = {}
     evaluators = {algo: lambda algo=algo: evaluate_run(dirs[("orchard", algo)], cfg.eval_episodes, key)
                   for algo in ("hddpg", "hppo", "ddpg", "ppo")}
-    evaluators["rule"] = lambda: evaluate_rule("orchard", cfg.runs_dir, cfg.seeds, cfg.eval_episodes, key)
-    evaluators["random"] = lambda: evaluate_random("orchard", cfg.seeds, cfg.eval_episodes, key)
+    import hrljax
+
+    full = hrljax.make("orchard")
+    evaluators["rule"] = lambda: evaluate_policy(full, rule_policy(full, cfg.runs_dir), cfg.seeds,
+                                                 cfg.eval_episodes, key)
+    evaluators["random"] = lambda: evaluate_policy(full, random_policy(full), cfg.seeds, cfg.eval_episodes, key)
     for name, evaluate in evaluators.items():
         log(f"[orchard] evaluating {name}")
         s0 = time.perf_counter()
