@@ -5,12 +5,14 @@ doing nothing. This evaluates three fixed policies over the newest trained worke
 ``runs/`` (``make train ENV=orchard`` trains them) under each reward setting given:
 
 * ``still`` — every command 0 (the walking humans still bump into the robot);
+* ``random`` — a uniform random action every step (the pipeline's ``random`` row);
 * ``reach only`` — :func:`~hrljax.envs.orchard.harvest_rule` with both clearances 0: base reach
   until arrival, then arm reach, never an avoid worker;
 * ``rule`` — :func:`~hrljax.envs.orchard.harvest_rule` with its default clearances.
 
-Each row: mean return, apples, touching steps and collisions over ``--episodes`` episodes (the
-same keys for every setting, so the policies' motions are the same and only the reward differs).
+Each row: mean return, apples, touching steps, collisions and the collisions in which a walking
+human is touched, over ``--episodes`` episodes (the same keys for every setting, so the policies'
+motions are the same and only the reward differs).
 
     python -m experiments.orchard_rewards [--episodes 20] [--settings 0.1,1 0.02,10]
 """
@@ -42,7 +44,7 @@ def main(argv=None) -> int:
     from hrljax.envs.orchard import harvest_rule
     from hrljax.eval.episodes import episode_metrics
     from hrljax.io.cache import enable_compilation_cache
-    from hrljax.pipelines.orchard import rule_policy
+    from hrljax.pipelines.orchard import random_policy, rule_policy
 
     enable_compilation_cache()
     rows = []
@@ -50,7 +52,7 @@ def main(argv=None) -> int:
         avoid_weight, apple_bonus = (float(x) for x in setting.split(","))
         env = hrljax.make("orchard", avoid_weight=avoid_weight, apple_bonus=apple_bonus)
         reach_only = functools.partial(harvest_rule, base_clearance=0.0, arm_clearance=0.0)
-        policies = {"still": lambda obs, key: jnp.zeros(env.action_size),
+        policies = {"still": lambda obs, key: jnp.zeros(env.action_size), "random": random_policy(env),
                     "reach only": rule_policy(env, args.runs_dir, reach_only),
                     "rule": rule_policy(env, args.runs_dir)}
         for name, policy in policies.items():
@@ -59,11 +61,13 @@ def main(argv=None) -> int:
             row = {"avoid_weight": avoid_weight, "apple_bonus": apple_bonus, "policy": name,
                    **{k: float(out[m].mean()) for k, m in (("return", "return"), ("apples", "picked"),
                                                            ("touching_steps", "touching"),
-                                                           ("collisions", "collision"), ("length", "length"))}}
+                                                           ("collisions", "collision"),
+                                                           ("human_collisions", "human_collision"),
+                                                           ("length", "length"))}}
             rows.append(row)
             print(f"avoid_weight {avoid_weight:g}, apple_bonus {apple_bonus:g}, {name:>10}: return "
                   f"{row['return']:7.1f}, apples {row['apples']:.2f}, touching {row['touching_steps']:.1f} steps, "
-                  f"collisions {row['collisions']:.2f}", flush=True)
+                  f"collisions {row['collisions']:.2f} ({row['human_collisions']:.2f} with humans)", flush=True)
     path = pathlib.Path(args.out)
     path.write_text(json.dumps({"episodes": args.episodes, "runs_dir": args.runs_dir, "rows": rows}, indent=1) + "\n")
     print(f"wrote {path}")

@@ -55,7 +55,8 @@ def test_claims_and_table_handle_agents_that_picked_nothing():
     row = lambda ret, travel, spa: {  # noqa: E731
         "return": {"mean": ret, "std": 0.0}, "base_travel_m": {"mean": travel, "std": 0.0},
         "steps_per_apple": {"mean": spa, "std": 0.0},
-        **{c: {"mean": 0.0, "std": 0.0} for c in ("apples", "collisions", "arm_path_m", "wall_s_per_episode")}}
+        **{c: {"mean": 0.0, "std": 0.0} for c in ("apples", "collisions", "human_collisions", "arm_path_m",
+                                                 "wall_s_per_episode")}}
     results = {"hddpg": row(5.0, 3.0, 100.0), "hppo": row(1.0, 2.0, math.nan), "ddpg": row(2.0, 9.0, 150.0),
                "ppo": row(0.0, 4.0, math.nan), "random": row(-9.0, 1.0, math.nan),
                "rule": row(9.0, 0.5, 50.0)}

@@ -71,7 +71,9 @@ def test_tiny_pipeline_writes_its_tables(tmp_path):
     assert rc == 0
     res = json.loads((out / "panda.json").read_text())
     assert set(res["random"]) == {"monolithic", "hybrid", "reach alone", "avoid alone"}
-    assert len(res["scenarios"]["per_scenario"]) == 5 and set(res["penalties"]) == {"4,4", "1,10"}
+    assert len(res["scenarios"]["per_scenario"]) == 5
+    # the main run's 4,4 with its own budget, then the sweep's pairs with theirs
+    assert [(r["p_o"], r["p_s"], r["steps"]) for r in res["penalties"]] == [(4.0, 4.0, 2000), (1.0, 10.0, 2000)]
     assert "Seed 002's finding" in (out / "panda.md").read_text()
     assert (out / "plots" / "panda_training.png").exists()
 

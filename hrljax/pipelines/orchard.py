@@ -169,6 +169,7 @@ def _summarise(out: dict, wall_per_episode: float) -> dict:
         "return": out["return"].mean(1),
         "apples": out["picked"].mean(1),
         "collisions": out["collision"].mean(1),
+        "human_collisions": out["human_collision"].mean(1),
         "base_travel_m": out["base_travel"].mean(1),
         "arm_path_m": out["arm_path"].mean(1),
         "steps": out["length"].mean(1),
@@ -183,7 +184,8 @@ def _summarise(out: dict, wall_per_episode: float) -> dict:
     return rows
 
 
-COLUMNS = ("return", "apples", "collisions", "base_travel_m", "arm_path_m", "steps_per_apple", "wall_s_per_episode")
+COLUMNS = ("return", "apples", "collisions", "human_collisions", "base_travel_m", "arm_path_m", "steps_per_apple",
+           "wall_s_per_episode")
 
 
 def markdown(results: dict, meta: dict) -> str:
@@ -206,6 +208,9 @@ def markdown(results: dict, meta: dict) -> str:
                  f"{row[c]['mean']:.3f}" if c == "wall_s_per_episode" else f"{row[c]['mean']:.2f} ± {row[c]['std']:.2f}"
                  for c in COLUMNS]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += ["", "`collisions` counts contacts that begin (one per contact, however long it lasts); "
+              "`human_collisions` are those in which a walking human is touched (the humans keep to their "
+              "paths and walk into a robot in their way)."]
     if "rule" in results:
         lines += ["", "`rule` is not a learner: `hrljax.envs.orchard.harvest_rule` switches the same four frozen "
                   "workers by hand (base reach until arrival, then arm reach; an avoid worker near an obstacle). "

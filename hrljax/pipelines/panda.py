@@ -66,8 +66,9 @@ class PipelineConfig:
     """The hybrid's switching distance τ_hyb [m] for the main comparison."""
     tau_hyb_sweep: tuple[float, ...] = (0.07, 0.1, 0.15, 0.2, 0.3)
     """τ_hyb values of the sweep [m] (each must exceed the env's τ_o)."""
-    penalties: tuple[str, ...] = ("1,1", "10,10", "1,10", "10,1")
-    """``p_o,p_s`` pairs of the penalty sweep (besides the main run's 4,4); empty: no sweep."""
+    penalties: tuple[str, ...] = ("4,4", "1,1", "10,10", "1,10", "10,1")
+    """``p_o,p_s`` pairs of the penalty sweep, each trained with the sweep's budget (the main run's
+    4,4 is listed besides them with its own, larger budget); empty: no sweep."""
     penalty_seeds: int = 2
     """Seeds per penalty pair."""
     penalty_steps: int = 200_000
@@ -294,11 +295,10 @@ def markdown(res: dict) -> str:
         lines.append(f"| {float(tau) * 1000:.0f} | {cell(row, 'success')} | {cell(row, 'collision')} |")
     if res.get("penalties"):
         lines += ["", "## (p_o, p_s) sweep (monolithic, random episodes; like the thesis's Table 6.1)", "",
-                  "| p_o | p_s | seeds | success | collision |", "|---|---|---|---|---|"]
-        for key, row in res["penalties"].items():
-            p_o, p_s = key.split(",")
-            lines.append(f"| {p_o} | {p_s} | {len(row['success']['per_seed'])} | {cell(row, 'success')} | "
-                         f"{cell(row, 'collision')} |")
+                  "| p_o | p_s | env steps per seed | seeds | success | collision |", "|---|---|---|---|---|---|"]
+        for row in res["penalties"]:
+            lines.append(f"| {row['p_o']:g} | {row['p_s']:g} | {row['steps']:,} | {len(row['success']['per_seed'])} | "
+                         f"{cell(row, 'success')} | {cell(row, 'collision')} |")
     lines += ["", "## Training cost", "", "| controller | env steps per seed | wall-clock [s] | "
               "steps to 50 % training success |", "|---|---|---|---|"]
     for name, row in res["training"].items():
@@ -379,17 +379,19 @@ def main(argv=None) -> int:
             raise ValueError(f"tau_hyb_sweep value {tau!r} must exceed tau_o={env.unwrapped.config.tau_o!r}")
         out, _ = evaluate(env, ctrl.hybrid(), (p["reach"], p["avoid"], taus(tau)), key, cfg.eval_episodes)
         sweep[f"{tau:g}"] = _summary(_rates(out))
-    penalties = {"4,4": {k: random_rows["monolithic"][k] for k in ("success", "collision", "return")}}
+    pc = env.unwrapped.config
+    penalties = [dict(p_o=pc.p_o, p_s=pc.p_s, steps=cfg.mono_steps,
+                      **{k: random_rows["monolithic"][k] for k in ("success", "collision", "return")})]
     for st in stages(cfg)[3:]:
         from hrljax.eval.runs import load_run
 
         loaded = load_run(dirs[st["name"]])
         out, _ = evaluate(env, lambda prm, s, k, act=loaded.trainer.act: act(prm, s.obs), _seed_params(loaded), key,
                           cfg.eval_episodes)
-        penalties[st["name"].removeprefix("penalty ")] = _summary(_rates(out))
+        p_o, p_s = _pair(st["name"].removeprefix("penalty "))
+        penalties.append(dict(p_o=p_o, p_s=p_s, steps=st["config"].total_steps, **_summary(_rates(out))))
     out_dir = pathlib.Path(cfg.out)
     curves = plot_training(dirs, out_dir / "plots" / "panda_training.png")
-    pc = env.unwrapped.config
     res = {"meta": {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": env.episode_length,
                     "tau_o": pc.tau_o, "tau_s": pc.tau_s, "tau_hyb": cfg.tau_hyb, "cpus": os.cpu_count(),
                     "wall_s": time.perf_counter() - t0, "train_wall_s": train_wall, "config": dataclasses.asdict(cfg),

@@ -131,6 +131,7 @@ def test_touching_a_trunk_costs_one_and_counts_a_collision_once():
     state = _with_info(state, trees=jnp.asarray(trees))
     first = step(state, jnp.zeros(8))
     assert float(first.metrics["touching"]) == 1.0 and float(first.metrics["collision"]) == 1.0
+    assert float(first.metrics["human_collision"]) == 0.0  # a trunk, not a human
     assert float(first.reward) < -0.5  # −1 for touching, small other terms
     second = step(first, jnp.zeros(8))
     assert float(second.metrics["touching"]) == 1.0 and float(second.metrics["collision"]) == 0.0
@@ -142,6 +143,22 @@ def test_touching_a_trunk_costs_one_and_counts_a_collision_once():
     links = np.asarray(sa.obs[:6])
     assert float(sa.obs[6]) == 1.0 and links.min() == 0.0
     np.testing.assert_allclose(float(sa.reward), links.sum() - 1.0, rtol=1e-5)
+
+
+def test_a_human_walking_into_the_arm_is_a_human_collision():
+    env, reset, step = _env("orchard")
+    state = reset(jax.random.PRNGKey(2))
+    elbow = np.asarray(state.data.xpos[env._links[2]])
+    far = jnp.full((X.N_HUMANS,), -50.0)
+    state = _with_info(state, human_y=far, human_speed=jnp.zeros(X.N_HUMANS))
+    clear = step(state, jnp.zeros(8))
+    assert float(clear.metrics["collision"]) == 0.0 and float(clear.metrics["human_collision"]) == 0.0
+    hit = _with_info(clear, human_x=clear.info["human_x"].at[0].set(float(elbow[0])),
+                     human_y=far.at[0].set(float(elbow[1])))
+    hit = step(hit, jnp.zeros(8))
+    assert float(hit.metrics["collision"]) == 1.0 and float(hit.metrics["human_collision"]) == 1.0
+    again = step(hit, jnp.zeros(8))  # still touching: no new collision
+    assert float(again.metrics["touching"]) == 1.0 and float(again.metrics["human_collision"]) == 0.0
 
 
 def test_humans_walk_between_steps_and_differ_across_reset_keys():

@@ -68,6 +68,7 @@ picked in order of x. Obstacles a task does not use are parked far away.
 
 **Metrics** per step: ``picked`` (apple picked this step), ``apples`` (picked so far),
 ``touching`` (any contact), ``collision`` (a contact that was not there the step before),
+``human_collision`` (a collision in which a walking human is touched: they walk into the robot),
 ``base_travel`` [m] and ``arm_path`` [m] (end-effector displacement).
 """
 
@@ -419,8 +420,11 @@ class OrchardEnv(MjxEnv):
         d_base_all = jnp.concatenate([d_base_caps, d_base_crates])  # [obstacles]
         obs_xy = jnp.concatenate([cap_xy, info["crates"]], 0)
         margin = self.config.touch_margin
+        humans_at = slice(X.N_TREES, X.N_TREES + X.N_HUMANS)
+        d_human = jnp.minimum(jnp.min(d_caps[:, humans_at]), jnp.min(d_base_caps[humans_at]))
         s = dict(base_xy=base_xy, yaw=yaw, origins=origins, ee=origins[-1],
                  d_links=d_links, link_touch=(d_links <= margin).astype(jnp.float32),
+                 human_touch=(d_human <= margin).astype(jnp.float32),
                  d_base_all=d_base_all, d_base=jnp.min(d_base_all),
                  base_touch=(jnp.min(d_base_all) <= margin).astype(jnp.float32),
                  nearest=obs_xy[jnp.argmin(d_base_all)], obs_xy=obs_xy)
@@ -483,7 +487,8 @@ class OrchardEnv(MjxEnv):
         info["touching"] = jnp.maximum(jnp.max(s["link_touch"]), s["base_touch"])
         info.update(ee=s["ee"], d_ee=s["d_ee"], d_goal=s["d_goal"])
         zero = jnp.zeros(())
-        metrics = {k: zero for k in ("picked", "apples", "touching", "collision", "base_travel", "arm_path")}
+        metrics = {k: zero for k in ("picked", "apples", "touching", "collision", "human_collision", "base_travel",
+                                     "arm_path")}
         return State(data=data, obs=self._observe(s, qpos), reward=zero, done=zero, metrics=metrics,
                      info=info, params=params)
 
@@ -509,6 +514,7 @@ class OrchardEnv(MjxEnv):
         d_base = jnp.clip(s["d_base"] / SENSE_BASE, 0.0, 1.0)
         metrics = {"picked": jnp.zeros(()), "touching": touching,
                    "collision": touching * (1.0 - state.info["touching"]),
+                   "human_collision": touching * (1.0 - state.info["touching"]) * s["human_touch"],
                    "base_travel": jnp.linalg.norm(s["base_xy"] - state.data.qpos[self._q_base[:2]]),
                    "arm_path": jnp.linalg.norm(s["ee"] - state.info["ee"])}
         done = jnp.zeros(())
