@@ -13,8 +13,8 @@ Then, with no more training:
 
 4. **random episodes** (``eval_episodes`` per seed, the monolithic env's τ_o = 50 mm): success
    and collision rates of the monolithic and the hybrid controller (seed i's hybrid switches
-   between seed i's sub-controllers), and of either sub-controller alone; the **τ_hyb sweep** of the hybrid; the
-   penalty sweep's controllers;
+   between seed i's sub-controllers), and of either sub-controller alone; the **τ_hyb sweep** of
+   the hybrid; the penalty sweep's controllers;
 5. the **5 fixed scenarios** (:data:`hrljax.envs.panda.SCENARIOS`), monolithic against hybrid;
 6. figures: training curves of the three controllers (return, success, collision), the average
    minimum distance per episode during training (the thesis's Figure 6.6), and a video of both

@@ -512,9 +512,9 @@ class OrchardEnv(MjxEnv):
         touching = jnp.maximum(jnp.max(s["link_touch"]), s["base_touch"])
         d_links = jnp.clip(s["d_links"] / SENSE_ARM, 0.0, 1.0)
         d_base = jnp.clip(s["d_base"] / SENSE_BASE, 0.0, 1.0)
-        metrics = {"picked": jnp.zeros(()), "touching": touching,
-                   "collision": touching * (1.0 - state.info["touching"]),
-                   "human_collision": touching * (1.0 - state.info["touching"]) * s["human_touch"],
+        collision = touching * (1.0 - state.info["touching"])
+        metrics = {"picked": jnp.zeros(()), "touching": touching, "collision": collision,
+                   "human_collision": collision * s["human_touch"],
                    "base_travel": jnp.linalg.norm(s["base_xy"] - state.data.qpos[self._q_base[:2]]),
                    "arm_path": jnp.linalg.norm(s["ee"] - state.info["ee"])}
         done = jnp.zeros(())
