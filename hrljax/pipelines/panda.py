@@ -111,7 +111,7 @@ def ddpg_config(steps: int):
 
 def stages(cfg: PipelineConfig) -> list[dict]:
     """Every training stage, in order: ``name``, ``env``, ``seeds``, ``config``, ``runs_dir``,
-    ``env_overrides``."""
+    ``env_overrides``; a penalty-sweep stage also ``penalty``, its ``(p_o, p_s)``."""
     out = [dict(name="monolithic", env="panda_reach_avoid", seeds=cfg.seeds, config=ddpg_config(cfg.mono_steps),
                 runs_dir=cfg.runs_dir, env_overrides=()),
            dict(name="reach", env="panda_reach", seeds=cfg.seeds, config=ddpg_config(cfg.reach_steps),
@@ -123,7 +123,7 @@ def stages(cfg: PipelineConfig) -> list[dict]:
         out.append(dict(name=f"penalty {p_o:g},{p_s:g}", env="panda_reach_avoid", seeds=cfg.penalty_seeds,
                         config=ddpg_config(cfg.penalty_steps),
                         runs_dir=str(pathlib.Path(cfg.runs_dir) / "panda_penalties" / f"po{p_o:g}_ps{p_s:g}"),
-                        env_overrides=(f"p_o={p_o:g}", f"p_s={p_s:g}")))
+                        env_overrides=(f"p_o={p_o:g}", f"p_s={p_s:g}"), penalty=(p_o, p_s)))
     return out
 
 
@@ -388,7 +388,7 @@ def main(argv=None) -> int:
         loaded = load_run(dirs[st["name"]])
         out, _ = evaluate(env, lambda prm, s, k, act=loaded.trainer.act: act(prm, s.obs), _seed_params(loaded), key,
                           cfg.eval_episodes)
-        p_o, p_s = _pair(st["name"].removeprefix("penalty "))
+        p_o, p_s = st["penalty"]
         penalties.append(dict(p_o=p_o, p_s=p_s, steps=st["config"].total_steps, **_summary(_rates(out))))
     out_dir = pathlib.Path(cfg.out)
     curves = plot_training(dirs, out_dir / "plots" / "panda_training.png")
