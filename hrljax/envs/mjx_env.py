@@ -63,17 +63,27 @@ class MjxEnv(Env):
         qvel = jnp.zeros(self.mj_model.nv) if qvel is None else qvel
         return self._data_template.replace(qpos=qpos, qvel=qvel, **fields)
 
-    def physics_step(self, data: mjx.Data, ctrl: jax.Array) -> mjx.Data:
-        """Runs ``n_frames`` ``mjx.step`` calls with ``ctrl`` [nu] held fixed (the scan unrolled)."""
+    def physics_step(self, data: mjx.Data, ctrl: jax.Array, kinematics_done: bool = False) -> mjx.Data:
+        """Runs ``n_frames`` ``mjx.step`` calls with ``ctrl`` [nu] held fixed (the scan unrolled).
+
+        ``kinematics_done``: ``data`` already holds the kinematics of its ``qpos`` (it comes from
+        ``mjx.kinematics``, e.g. an env that senses at the new joint angles after every step, as
+        the Panda does), so the first substep skips that stage (:func:`step_on_kinematics`): the
+        same result, one kinematics pass fewer. A mocap body moved since that pass is seen at its
+        old pose during the first substep, which matters only if its geoms take part in contacts.
+        """
         data = data.replace(ctrl=ctrl)
+        n = self.n_frames
+        if kinematics_done:
+            data, n = step_on_kinematics(self.mjx_model, data), n - 1
 
         def substep(d: mjx.Data, _):
             return mjx.step(self.mjx_model, d), None
 
         # Unrolled: XLA then fuses across substeps (+23 % env steps/s on PointMaze, 2 CPU cores);
         # a large model may turn it off (``unroll_substeps``) to compile in a fraction of the time.
-        unroll = self.n_frames if self.unroll_substeps else 1
-        data, _ = jax.lax.scan(substep, data, None, length=self.n_frames, unroll=unroll)
+        if n:
+            data, _ = jax.lax.scan(substep, data, None, length=n, unroll=n if self.unroll_substeps else 1)
         return data
 
     def reset(self, key: jax.Array, params: Any = None) -> State:
@@ -100,3 +110,27 @@ class MjxEnv(Env):
     @abc.abstractmethod
     def _step(self, state: State, action: jax.Array) -> State:
         """Env-specific step; must carry every metric key that ``_reset`` creates."""
+
+
+def step_on_kinematics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
+    """``mjx.step(m, d)`` for a ``d`` whose kinematics (``mjx.kinematics``) are already done.
+
+    MJX 3.3.3's ``forward`` without its first stage, then the model's integrator: the stage list
+    below is MJX's own, in its order (all public ``mjx`` functions). The pinned stack (SPEC §0)
+    keeps it current, and ``tests/envs/test_physics_step.py`` compares it with ``mjx.step`` (the
+    Panda at a joint limit, PointPush in contact), so a changed MJX fails there instead of drifting.
+    """
+    for stage in (mjx.com_pos, mjx.camlight, mjx.tendon, mjx.crb, mjx.tendon_armature, mjx.factor_m, mjx.collision,
+                  mjx.make_constraint, mjx.transmission, mjx.sensor_pos, mjx.fwd_velocity, mjx.sensor_vel,
+                  mjx.fwd_actuation, mjx.fwd_acceleration, mjx.sensor_acc):
+        d = stage(m, d)
+    # like MJX's forward: no constraint rows, no solver (MJX offers no public count of them)
+    d = d.replace(qacc=d.qacc_smooth) if d._impl.efc_J.size == 0 else mjx.solve(m, d)
+    integrator = m.opt.integrator
+    if integrator == mjx.IntegratorType.EULER:
+        return mjx.euler(m, d)
+    if integrator == mjx.IntegratorType.IMPLICITFAST:
+        return mjx.implicit(m, d)
+    if integrator == mjx.IntegratorType.RK4:
+        return mjx.rungekutta4(m, d)  # its later stages run MJX's full forward
+    raise NotImplementedError(f"integrator {integrator!r}: not supported by MJX")

@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from mujoco import mjx
 
 import hrljax
 from hrljax.agents.hrl.hybrid import hybrid_action, hybrid_policy, switch
@@ -145,9 +146,11 @@ def test_d_min_against_a_hand_computed_case():
 
 
 def test_obstacle_moves_carries_over_across_auto_resets_and_keeps_clear_of_the_target():
+    """Also: every state's data holds the kinematics of its own qpos, across auto-resets too."""
     env = hrljax.make("panda_reach_avoid", episode_length=3)
     wrapped = wrap(env)
     reset, step = jax.jit(wrapped.reset), jax.jit(wrapped.step)
+    kinematics = jax.jit(lambda d: mjx.kinematics(env.mjx_model, d))
     state = reset(jax.random.PRNGKey(4))
     positions, targets, dones = [np.asarray(state.info["obstacle"])], [np.asarray(state.info["target"])], []
     speeds = [float(state.info["obstacle_speed"])]
@@ -158,6 +161,8 @@ def test_obstacle_moves_carries_over_across_auto_resets_and_keeps_clear_of_the_t
         speeds.append(float(state.info["obstacle_speed"]))
         dones.append(float(state.done))
         np.testing.assert_allclose(np.asarray(state.data.mocap_pos[env._m_obstacle]), positions[-1], atol=1e-6)
+        # the next step's first substep reuses these kinematics (physics_step's kinematics_done)
+        np.testing.assert_allclose(np.asarray(state.data.xpos), np.asarray(kinematics(state.data).xpos), atol=1e-6)
     assert dones[2] == 1.0 and dones[5] == 1.0  # auto-resets happened
     # every target, the first and each redrawn one, keeps clear of the obstacle, which never closes in
     gaps = np.linalg.norm(np.stack(positions)[:, :2] - np.stack(targets)[:, :2], axis=-1)

@@ -346,7 +346,7 @@ class PandaEnv(MjxEnv):
         keep = ("obstacle", "waypoint", "obstacle_speed", "obstacle_key")
         info = dict(new.info, **{k: jnp.where(fixed, new.info[k], old.info[k]) for k in keep})
         info["target"] = self._pick_target(info["target_draws"], info["obstacle"], new.params)
-        data = self._mocap(new.data, info)
+        data = mjx.kinematics(self.mjx_model, self._mocap(new.data, info))  # the moved mocap bodies too
         state = self._finish_reset(data, info, new.params)
         return state.replace(metrics=new.metrics)
 
@@ -355,7 +355,8 @@ class PandaEnv(MjxEnv):
         info = self._move_obstacle(dict(state.info), state.params)
         q = state.data.qpos
         ctrl = jnp.clip(jnp.clip(action, -1.0, 1.0) * self._vmax, (self._q_lo - q) / self.dt, (self._q_hi - q) / self.dt)
-        data = self.physics_step(self._mocap(state.data, info), ctrl)
+        # state.data's kinematics are those of its qpos (this step's last line, or the reset's): reused
+        data = self.physics_step(self._mocap(state.data, info), ctrl, kinematics_done=True)
         data = mjx.kinematics(self.mjx_model, data)  # sense at the new joint angles, not the substep's start
         s = self._sense(data, info)
         colliding = jnp.maximum((s["d_min"] < cfg.tau_o).astype(jnp.float32), s["table"])
