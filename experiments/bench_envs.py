@@ -12,7 +12,11 @@ For each env, on the same compiled model:
     ``--warm-cache``).
 
 Throughput is in env (control) steps per second; one env step is ``n_frames`` physics steps on
-both sides. Prints a table with MJX-best / C-2-threads and writes ``benchmarks/envs.json``.
+both sides. The ratio MJX / C-2-threads (``ratio_vs_c_2thread``) is the median of ``--pairs``
+paired rounds — MJX at its best batch, then one C rollout, back to back — because this machine's
+throughput drifts by ±20 % over minutes: measured minutes apart, the same model's C figure moved
+between 190,000 and 262,000 env steps/s. ``ratio_sequential`` keeps the unpaired quotient.
+Prints a table and writes ``benchmarks/envs.json``.
 """
 
 from __future__ import annotations
@@ -39,6 +43,8 @@ def _parse(argv):
     p.add_argument("--c-steps", type=int, default=200, help="env steps per C rollout")
     p.add_argument("--devices", type=int, default=os.cpu_count() or 1,
                    help="XLA host devices to shard the batch over (set before JAX starts)")
+    p.add_argument("--pairs", type=int, default=7, help="paired MJX/C rounds for the ratio (median)")
+    p.add_argument("--pair-seconds", type=float, default=1.0, help="MJX seconds per paired round")
     p.add_argument("--warm-cache", action="store_true", help="reuse $HRLJAX_CACHE_DIR (compile times then cached)")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "envs.json"))
     return p.parse_args(argv)
@@ -100,15 +106,19 @@ def main(argv=None) -> int:
         compile_s = time.perf_counter() - t0
         state, ctrl = compiled(state, key)
         jax.block_until_ready(state)
-        calls, t0 = 0, time.perf_counter()
-        while time.perf_counter() - t0 < args.seconds or calls < 3:
-            key, sub = jax.random.split(key)
-            state, ctrl = compiled(state, sub)
-            jax.block_until_ready(state.obs)
-            calls += 1
-        elapsed = time.perf_counter() - t0
-        return {"steps_per_s": calls * args.chunk * batch / elapsed, "compile_s": compile_s,
-                "devices": n_dev}, np.asarray(ctrl)
+        held = {"state": state, "key": key}
+
+        def run(seconds: float) -> float:
+            """Env steps/s over at least ``seconds`` of chunks (the program stays compiled)."""
+            calls, t0 = 0, time.perf_counter()
+            while time.perf_counter() - t0 < seconds or calls < 3:
+                held["key"], sub = jax.random.split(held["key"])
+                held["state"], _ = compiled(held["state"], sub)
+                jax.block_until_ready(held["state"].obs)
+                calls += 1
+            return calls * args.chunk * batch / (time.perf_counter() - t0)
+
+        return {"steps_per_s": run(args.seconds), "compile_s": compile_s, "devices": n_dev}, np.asarray(ctrl), run
 
     def bench_c(env, ctrl_per_env_step):
         m = env.mj_model
@@ -127,18 +137,22 @@ def main(argv=None) -> int:
         reps = int(np.ceil(nb * T / len(src)))
         ctrl = np.tile(src, (reps, 1))[: nb * T].reshape(nb, T, m.nu)
         ctrl = np.repeat(ctrl, env.n_frames, axis=1)
-        out = {}
+        out, runners = {}, {}
         for nthread in (1, 2):
             datas = [mujoco.MjData(m) for _ in range(nthread)]
-            with rollout.Rollout(nthread=nthread) as r:
-                r.rollout([m] * nb, datas, np.tile(state0, (nb, 1)), ctrl)  # warm-up
-                best = 0.0
-                for _ in range(3):
-                    t0 = time.perf_counter()
-                    r.rollout([m] * nb, datas, np.tile(state0, (nb, 1)), ctrl)
-                    best = max(best, nb * T / (time.perf_counter() - t0))
-            out[f"c_{nthread}thread_steps_per_s"] = best
-        return out
+            r = rollout.Rollout(nthread=nthread)
+            start = np.tile(state0, (nb, 1))
+
+            def once(r=r, datas=datas, start=start) -> float:
+                """Env steps/s of one C rollout of ``nb`` × ``T`` env steps."""
+                t0 = time.perf_counter()
+                r.rollout([m] * nb, datas, start, ctrl)
+                return nb * T / (time.perf_counter() - t0)
+
+            once()  # warm-up
+            out[f"c_{nthread}thread_steps_per_s"] = max(once() for _ in range(3))
+            runners[nthread] = (r, once)
+        return out, runners
 
     results = {
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": sys.version.split()[0],
@@ -151,16 +165,27 @@ def main(argv=None) -> int:
     for name in names:
         env = hrljax.make(name)
         row, ctrl = {"n_frames": env.n_frames, "mjx": {}}, None
+        runs = {}
         for batch in args.batches:
             bar.set_postfix_str(f"{name} B={batch}")
-            row["mjx"][str(batch)], ctrl_b = bench_mjx(env, batch)
+            row["mjx"][str(batch)], ctrl_b, runs[batch] = bench_mjx(env, batch)
             ctrl = ctrl_b if ctrl is None else ctrl
             bar.update()
-        row.update(bench_c(env, ctrl))
+        c_rates, c_runners = bench_c(env, ctrl)
+        row.update(c_rates)
         best_b = max(row["mjx"], key=lambda b: row["mjx"][b]["steps_per_s"])
         row["best_batch"] = int(best_b)
         row["mjx_best_steps_per_s"] = row["mjx"][best_b]["steps_per_s"]
-        row["ratio_vs_c_2thread"] = row["mjx_best_steps_per_s"] / row["c_2thread_steps_per_s"]
+        row["ratio_sequential"] = row["mjx_best_steps_per_s"] / row["c_2thread_steps_per_s"]
+        # paired rounds: MJX at its best batch, then C on 2 threads, back to back, so that the
+        # machine's drift (this VM's throughput moves by ±20 % over minutes) hits both alike
+        pairs = [(runs[int(best_b)](args.pair_seconds), c_runners[2][1]()) for _ in range(args.pairs)]
+        ratios = [a / c for a, c in pairs]
+        row["paired"] = {"mjx_steps_per_s": [a for a, _ in pairs], "c_2thread_steps_per_s": [c for _, c in pairs],
+                         "ratios": ratios}
+        row["ratio_vs_c_2thread"] = float(np.median(ratios))
+        for r, _ in c_runners.values():
+            r.close()
         row["max_compile_s"] = max(v["compile_s"] for v in row["mjx"].values())
         results["envs"][name] = row
     bar.close()
@@ -172,12 +197,14 @@ def main(argv=None) -> int:
             results["envs"].setdefault(name, row)
     out.write_text(json.dumps(results, indent=2) + "\n")
     head = f"{'env':<14}{'C 1thr':>11}{'C 2thr':>11}" + "".join(f"{'B=' + str(b):>11}" for b in args.batches)
-    print(f"\nenv steps/s ({len(devices)} XLA host devices; compile s in brackets)\n" + head
-          + f"{'MJX/C2':>8}{'compile':>9}")
+    print(f"\nenv steps/s ({len(devices)} XLA host devices; MJX/C2: best MJX over the C run, paired: "
+          f"median of {args.pairs} paired rounds)\n" + head
+          + f"{'MJX/C2':>8}{'paired':>8}{'compile':>9}")
     for name, row in results["envs"].items():
         cells = "".join(f"{row['mjx'][str(b)]['steps_per_s']:>11,.0f}" for b in args.batches)
         print(f"{name:<14}{row['c_1thread_steps_per_s']:>11,.0f}{row['c_2thread_steps_per_s']:>11,.0f}{cells}"
-              f"{row['ratio_vs_c_2thread']:>8.2f}{row['max_compile_s']:>8.1f}s")
+              f"{row.get('ratio_sequential', row['ratio_vs_c_2thread']):>8.2f}{row['ratio_vs_c_2thread']:>8.2f}"
+              f"{row['max_compile_s']:>8.1f}s")
     print(f"wrote {out}")
     return 0
 

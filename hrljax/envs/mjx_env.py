@@ -118,7 +118,7 @@ def step_on_kinematics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
     MJX 3.3.3's ``forward`` without its first stage, then the model's integrator: the stage list
     below is MJX's own, in its order (all public ``mjx`` functions). The pinned stack (SPEC §0)
     keeps it current, and ``tests/envs/test_physics_step.py`` compares it with ``mjx.step`` (the
-    Panda at a joint limit, PointPush in contact), so a changed MJX fails there instead of drifting.
+    Panda at a joint limit, PointMaze in contact), so a changed MJX fails there instead of drifting.
     """
     for stage in (mjx.com_pos, mjx.camlight, mjx.tendon, mjx.crb, mjx.tendon_armature, mjx.factor_m, mjx.collision,
                   mjx.make_constraint, mjx.transmission, mjx.sensor_pos, mjx.fwd_velocity, mjx.sensor_vel,
