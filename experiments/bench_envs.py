@@ -52,9 +52,9 @@ def _parse(argv):
 
 def main(argv=None) -> int:
     args = _parse(argv)
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_force_host_platform_device_count" not in flags:
-        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={args.devices}".strip()
+    from hrljax.runtime import use_host_devices
+
+    use_host_devices(args.devices)  # before JAX starts its backend
 
     import jax
     import mujoco

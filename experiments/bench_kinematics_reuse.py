@@ -30,23 +30,22 @@ def main(argv=None) -> int:
     p.add_argument("--devices", type=int, default=os.cpu_count() or 1)
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "kinematics_reuse.json"))
     args = p.parse_args(argv)
-    if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
-                                   + f" --xla_force_host_platform_device_count={args.devices}").strip()
+    from hrljax.runtime import use_host_devices
+
+    use_host_devices(args.devices)  # before JAX starts its backend
 
     import jax
     import numpy as np
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec
     from tqdm import tqdm
 
     import hrljax
+    from experiments import batch_shardings
     from hrljax.envs import wrap
     from hrljax.envs.mjx_env import MjxEnv
     from hrljax.io.cache import enable_compilation_cache
 
     enable_compilation_cache()
-    mesh = Mesh(np.array(jax.local_devices()), ("batch",))
-    shard, whole = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
+    shard, whole = batch_shardings()
     B = args.batch
 
     def program(env):
