@@ -1,11 +1,13 @@
 """The contract, checked for every registered env: shapes, bounds, determinism, batching, tracing,
 and (MJX envs) the non-finite guard.
 
-Compiling an MJX step takes 10–15 s on 2 cores, so every test of one env shares the same four
-jitted programs (:func:`_programs`): the batched wrapped ``reset`` / ``step`` and the single
-wrapped ``reset`` / ``step``. Each counts how often it was traced; the tracing test asserts that
+Compiling an MJX env's batched ``reset`` and ``step`` takes 25–45 s on 2 cores, so every test of
+one env shares the same two jitted programs (:func:`_programs`), the batched wrapped ``reset`` /
+``step`` of ``make train``. Each counts how often it was traced; the tracing test asserts that
 all the others' calls — new keys, new params, states coming back from the step itself, an
-auto-reset — never traced either a second time.
+auto-reset, a poisoned state — never traced either a second time. (The unbatched wrapper and
+batched-against-per-env auto-resets are checked on cheaper envs in ``test_wrappers.py``; a
+second pair of programs per env here cost ~30 s each, a third of ``make test``'s time.)
 """
 
 from __future__ import annotations
@@ -26,10 +28,10 @@ STEPS = 12
 
 @functools.cache
 def _programs(name: str) -> dict:
-    """The env's four shared jitted programs and their trace counters."""
+    """The env's two shared jitted programs and their trace counters."""
     env = hrljax.make(name)
-    batched, single = wrap(env, batch_size=B), wrap(env)
-    traces = {"batched_reset": 0, "batched_step": 0, "reset": 0, "step": 0}
+    batched = wrap(env, batch_size=B)
+    traces = {"batched_reset": 0, "batched_step": 0}
 
     def counted(label, fn):
         def traced(*args):
@@ -40,9 +42,7 @@ def _programs(name: str) -> dict:
 
     return dict(env=env, traces=traces,
                 batched_reset=counted("batched_reset", lambda keys, params: batched.reset(keys, params)),
-                batched_step=counted("batched_step", batched.step),
-                reset=counted("reset", lambda key, params: single.reset(key, params)),
-                step=counted("step", single.step))
+                batched_step=counted("batched_step", batched.step))
 
 
 def _rollout(name, key, steps=STEPS):
@@ -90,39 +90,51 @@ def test_same_key_same_trajectory_other_key_other(name):
 
 
 @pytest.mark.parametrize("name", hrljax.registered())
-def test_vmapped_batch_equals_per_env_loop(name):
+def test_an_env_in_the_batch_depends_only_on_its_own_key_and_actions(name):
+    """Env j of a batch follows the same trajectory whatever its place in the batch and whoever
+    its neighbours are: keys (k0, k1, k2, k3) against (k3, k4, k5, k0), each key with its own actions."""
     p = _programs(name)
     env = p["env"]
-    keys = jax.random.split(jax.random.PRNGKey(3), B)
-    actions = jax.random.uniform(jax.random.PRNGKey(4), (5, B, env.action_size), minval=-1.0, maxval=1.0)
-    sb = p["batched_reset"](keys, env.default_params())
-    singles = [p["reset"](k, env.default_params()) for k in keys]
-    for t in range(actions.shape[0]):
-        sb = p["batched_step"](sb, actions[t])
-        singles = [p["step"](s, actions[t, i]) for i, s in enumerate(singles)]
-        for i, s in enumerate(singles):
-            # float32 contact physics: batched and single programs fuse differently.
-            np.testing.assert_allclose(np.asarray(sb.obs[i]), np.asarray(s.obs), rtol=1e-4, atol=1e-3)
-            np.testing.assert_allclose(np.asarray(sb.reward[i]), np.asarray(s.reward), rtol=1e-6, atol=1e-6)
-            np.testing.assert_array_equal(np.asarray(sb.done[i]), np.asarray(s.done))
+    keys = jax.random.split(jax.random.PRNGKey(3), 6)
+    acts = jax.random.uniform(jax.random.PRNGKey(4), (5, 6, env.action_size), minval=-1.0, maxval=1.0)
+    acts = env.action_bounds.low + (acts + 1.0) / 2.0 * (env.action_bounds.high - env.action_bounds.low)
+    order_a, order_b = np.array([0, 1, 2, 3]), np.array([3, 4, 5, 0])
+    sa = p["batched_reset"](keys[order_a], env.default_params())
+    sb = p["batched_reset"](keys[order_b], env.default_params())
+    pairs = ((0, 3), (3, 0))  # (place in a, place in b) of k0 and of k3
+    for t in range(acts.shape[0] + 1):
+        for i, j in pairs:
+            # the same program, but a different SIMD lane: allow float32 rounding
+            np.testing.assert_allclose(np.asarray(sa.obs[i]), np.asarray(sb.obs[j]), rtol=1e-4, atol=1e-3)
+            np.testing.assert_allclose(np.asarray(sa.reward[i]), np.asarray(sb.reward[j]), rtol=1e-5, atol=1e-5)
+            np.testing.assert_array_equal(np.asarray(sa.done[i]), np.asarray(sb.done[j]))
+        if t < acts.shape[0]:
+            sa = p["batched_step"](sa, acts[t][order_a])
+            sb = p["batched_step"](sb, acts[t][order_b])
 
 
 @pytest.mark.parametrize("name", hrljax.registered(mjx_only=True))
 def test_nan_physics_ends_episode_and_autoreset_restores(name):
+    """A non-finite state ends its own episode (not a truncation), is replaced by a fresh one,
+    and leaves the other envs of the batch exactly as an unpoisoned step does."""
     p = _programs(name)
     env = p["env"]
-    state = p["reset"](jax.random.PRNGKey(0), env.default_params())
-    poisoned = state.replace(data=state.data.replace(qpos=state.data.qpos.at[0].set(jnp.nan)))
-    after = p["step"](poisoned, jnp.zeros(env.action_size))
-    assert float(after.done) == 1.0
-    assert float(after.metrics["nonfinite"]) == 1.0
-    assert float(after.info["truncation"]) == 0.0
-    assert np.isfinite(np.asarray(after.obs)).all()
-    assert np.isfinite(np.asarray(after.info["final_obs"])).all()
-    assert np.isfinite(np.asarray(after.data.qpos)).all() and np.isfinite(np.asarray(after.data.qvel)).all()
-    assert int(after.info["steps"]) == 0
-    again = p["step"](after, jnp.zeros(env.action_size))
-    assert float(again.metrics["nonfinite"]) == 0.0 and float(again.done) == 0.0
+    state = p["batched_reset"](jax.random.split(jax.random.PRNGKey(0), B), env.default_params())
+    zeros = jnp.zeros((B, env.action_size))
+    clean = p["batched_step"](state, zeros)
+    poisoned = state.replace(data=state.data.replace(qpos=state.data.qpos.at[0, 0].set(jnp.nan)))
+    after = p["batched_step"](poisoned, zeros)
+    assert float(after.done[0]) == 1.0
+    assert float(after.metrics["nonfinite"][0]) == 1.0
+    assert float(after.info["truncation"][0]) == 0.0
+    assert int(after.info["steps"][0]) == 0
+    for x in (after.obs, after.info["final_obs"], after.data.qpos, after.data.qvel):
+        assert np.isfinite(np.asarray(x)).all()
+    np.testing.assert_array_equal(np.asarray(after.metrics["nonfinite"][1:]), 0.0)
+    for x, y in ((after.obs, clean.obs), (after.reward, clean.reward), (after.done, clean.done)):
+        np.testing.assert_array_equal(np.asarray(x[1:]), np.asarray(y[1:]))
+    again = p["batched_step"](after, zeros)
+    assert float(again.metrics["nonfinite"][0]) == 0.0 and float(again.done[0]) == 0.0
 
 
 @pytest.mark.parametrize("name", hrljax.registered())
@@ -131,14 +143,18 @@ def test_step_traced_once_even_when_sweep_params_change(name):
     env = p["env"]
     params = env.default_params()
     assert jax.tree.leaves(params), f"{name} declares no sweep parameters"
+    zeros = jnp.zeros((B, env.action_size))
     for i in range(3):
         changed = jax.tree.map(lambda x: x * (1.0 + 0.25 * i), params)
-        state = p["reset"](jax.random.PRNGKey(i), changed)
+        state = p["batched_reset"](jax.random.split(jax.random.PRNGKey(i), B), changed)
         for _ in range(2):
-            state = p["step"](state, jnp.zeros(env.action_size))
+            state = p["batched_step"](state, zeros)
     # a whole episode, so that the auto-reset's fresh state comes back through the step
-    state = p["reset"](jax.random.PRNGKey(9), params)
+    state = p["batched_reset"](jax.random.split(jax.random.PRNGKey(9), B), params)
+    ended = np.zeros(B, bool)
     for _ in range(env.episode_length + 1):
-        state = p["step"](state, jnp.zeros(env.action_size))
+        state = p["batched_step"](state, zeros)
+        ended |= np.asarray(state.done) > 0
+    assert ended.all(), f"{name}: some episode never ended in {env.episode_length + 1} steps"
     _rollout(name, jax.random.PRNGKey(11), steps=3)
-    assert p["traces"] == {"batched_reset": 1, "batched_step": 1, "reset": 1, "step": 1}, p["traces"]
+    assert p["traces"] == {"batched_reset": 1, "batched_step": 1}, p["traces"]
