@@ -1,0 +1,110 @@
+"""Where a trained monolithic Panda controller collides: its success and collision rates as the
+Panda pipeline measures them, and the collisions split by cause and by scene.
+
+``python -m experiments.panda_collisions RUN_DIR [--episodes 100] [--out JSON]``
+
+``RUN_DIR`` is a DDPG run on ``panda_reach_avoid`` (``make train ENV=panda_reach_avoid ALGO=ddpg``,
+any number of vmapped seeds). Two evaluations, both greedy, ``--episodes`` random episodes per
+seed, τ_o of the run's env:
+
+* the pipeline's own (:func:`hrljax.pipelines.panda.evaluate`, key 2021): success, collision,
+  table-dip rates and the average minimum distance — the numbers of ``benchmarks/panda.md``;
+* a breakdown over the same number of episodes (key 2022): a collision with the obstacle or only
+  a capsule dipping below the table top, and whether the obstacle stood *in the way* at the
+  start (its centre within :data:`IN_THE_WAY` of the horizontal line from the robot's base to the
+  target): the collision rate inside and outside such scenes.
+
+Prints a table and writes ``--out`` (JSON) when given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+
+import jax
+import numpy as np
+
+IN_THE_WAY = 0.15
+"""Obstacle centre to the base→target line (horizontal) [m] below which the obstacle is in the way."""
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    t = np.clip(np.sum((p - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
+
+
+def breakdown(ctrl, episodes: int, key: jax.Array) -> dict:
+    """Per-episode collision causes and scene class over ``episodes`` greedy episodes per seed."""
+    from hrljax.envs.wrappers import TimeLimit, VmapWrapper
+
+    env, act = ctrl.env, ctrl.loaded["monolithic"].trainer.act
+    params = ctrl.params["monolithic"]
+    seeds = int(jax.tree.leaves(params)[0].shape[0])
+    stack = VmapWrapper(TimeLimit(env), episodes)
+
+    def per_seed(p, k):
+        start = stack.reset(k, None)
+
+        def body(s, _):
+            s = stack.step(s, act(p, s.obs))
+            return s, (s.metrics["colliding"], s.metrics["table"])
+
+        _, (colliding, table) = jax.lax.scan(body, start, None, env.episode_length)
+        return start.info["target"], start.info["obstacle"], colliding, table
+
+    target, obstacle, colliding, table = (np.asarray(x) for x in jax.jit(jax.vmap(per_seed))(
+        params, jax.random.split(key, seeds)))
+    any_hit = colliding.max(1) > 0  # [seeds, episodes]
+    table_hit = table.max(1) > 0
+    obstacle_hit = (colliding - table).max(1) > 0  # a colliding step that is not (only) a table dip
+    way = _segment_distance(obstacle[..., :2], np.zeros_like(target[..., :2]), target[..., :2]) < IN_THE_WAY
+    rate = lambda x: float(np.mean(x)) if np.size(x) else float("nan")  # noqa: E731
+    return {"episodes": int(any_hit.size), "collision": rate(any_hit), "obstacle_collision": rate(obstacle_hit),
+            "table_dip": rate(table_hit), "in_the_way_share": rate(way),
+            "obstacle_collision_in_the_way": rate(obstacle_hit[way]),
+            "obstacle_collision_otherwise": rate(obstacle_hit[~way]),
+            "obstacle_collisions_in_the_way_share": float(obstacle_hit[way].sum() / max(obstacle_hit.sum(), 1))}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("run_dir")
+    p.add_argument("--episodes", type=int, default=100, help="random episodes per seed")
+    p.add_argument("--out", default=None, help="JSON path")
+    args = p.parse_args(argv)
+    if args.episodes < 1:
+        raise SystemExit(f"--episodes {args.episodes}: expected >= 1")
+    from hrljax.io.cache import enable_compilation_cache
+    from hrljax.pipelines.panda import Controllers, _rates, _summary, evaluate
+
+    enable_compilation_cache()
+    ctrl = Controllers({"monolithic": args.run_dir})
+    if ctrl.loaded["monolithic"].env_name != "panda_reach_avoid":
+        raise SystemExit(f"{args.run_dir}: a {ctrl.loaded['monolithic'].env_name} run; expected panda_reach_avoid")
+    out, _ = evaluate(ctrl.env, ctrl.flat("monolithic"), ctrl.params["monolithic"], jax.random.PRNGKey(2021),
+                      args.episodes)
+    summary = _summary(_rates(out))
+    split = breakdown(ctrl, args.episodes, jax.random.PRNGKey(2022))
+    loaded = ctrl.loaded["monolithic"]
+    res = {"run_dir": str(args.run_dir), "agent": {k: list(v) if isinstance(v, tuple) else v
+                                                   for k, v in vars(loaded.config).items()},
+           "evaluation": summary, "breakdown": split}
+    for k in ("success", "collision", "table", "d_min_avg"):
+        v = summary[k]
+        unit = "m" if k == "d_min_avg" else "%"
+        scale = 1.0 if unit == "m" else 100.0
+        print(f"{k:10s} {scale * v['mean']:6.3g} ± {scale * v['std']:.3g} {unit}  per seed "
+              f"{[round(scale * x, 3) for x in v['per_seed']]}")
+    for k, v in split.items():
+        print(f"{k:38s} {v:.3f}" if isinstance(v, float) else f"{k:38s} {v}")
+    if args.out:
+        pathlib.Path(args.out).write_text(json.dumps(res, indent=1) + "\n")
+        print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
