@@ -30,14 +30,9 @@ IN_THE_WAY = 0.15
 """Obstacle centre to the base→target line (horizontal) [m] below which the obstacle is in the way."""
 
 
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    ab = b - a
-    t = np.clip(np.sum((p - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
-
-
 def breakdown(ctrl, episodes: int, key: jax.Array) -> dict:
     """Per-episode collision causes and scene class over ``episodes`` greedy episodes per seed."""
+    from hrljax.envs.geometry import point_segment_distance
     from hrljax.envs.wrappers import TimeLimit, VmapWrapper
 
     env, act = ctrl.env, ctrl.loaded["monolithic"].trainer.act
@@ -60,7 +55,7 @@ def breakdown(ctrl, episodes: int, key: jax.Array) -> dict:
     any_hit = colliding.max(1) > 0  # [seeds, episodes]
     table_hit = table.max(1) > 0
     obstacle_hit = (colliding - table).max(1) > 0  # a colliding step that is not (only) a table dip
-    way = _segment_distance(obstacle[..., :2], np.zeros_like(target[..., :2]), target[..., :2]) < IN_THE_WAY
+    way = np.asarray(point_segment_distance(obstacle[..., :2], np.zeros_like(target[..., :2]), target[..., :2])) < IN_THE_WAY
     rate = lambda x: float(np.mean(x)) if np.size(x) else float("nan")  # noqa: E731
     return {"episodes": int(any_hit.size), "collision": rate(any_hit), "obstacle_collision": rate(obstacle_hit),
             "table_dip": rate(table_hit), "in_the_way_share": rate(way),
