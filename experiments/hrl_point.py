@@ -178,11 +178,15 @@ def main(argv=None) -> int:
                 print(f"{algo} on {env}: {row['seeds_solved']}/{row['seeds']} seeds solved, "
                       f"final avg100 {np.round(row['final_avg100'], 1).tolist()}, {row['wall_s']:.0f} s")
     main_rows = [r for r in rows if r.get("label", r["algo"]) == r["algo"]]
-    plot(main_rows, pathlib.Path(args.plot))
     variants = pathlib.Path(args.plot).with_name(pathlib.Path(args.plot).stem + "_variants.png")
+    wrote = [str(out)]
+    if main_rows:  # a JSON of labelled variants only has no current-defaults figure
+        plot(main_rows, pathlib.Path(args.plot))
+        wrote.append(f"{args.plot} (current defaults)")
     if len(main_rows) < len(rows):
         plot([r for r in rows if r not in main_rows], variants)
-    print(f"wrote {out}, {args.plot} (current defaults) and {variants} (labelled variants)")
+        wrote.append(f"{variants} (labelled variants)")
+    print("wrote " + ", ".join(wrote))
     return 0
 
 

@@ -4,8 +4,10 @@ Panda pipeline measures them, and the collisions split by cause and by scene.
 ``python -m experiments.panda_collisions RUN_DIR [--episodes 100] [--out JSON]``
 
 ``RUN_DIR`` is a DDPG run on ``panda_reach_avoid`` (``make train ENV=panda_reach_avoid ALGO=ddpg``,
-any number of vmapped seeds). Two evaluations, both greedy, ``--episodes`` random episodes per
-seed, τ_o of the run's env:
+any number of vmapped seeds). The evaluation env is the run's with ``blocked_share`` set to 0: a
+run trained with more blocked scenes (``--env-overrides blocked_share=…``) is measured on seed
+002's random ones. Two evaluations, both greedy, ``--episodes`` random episodes per seed, τ_o of
+the run's env:
 
 * the pipeline's own (:func:`hrljax.pipelines.panda.evaluate`, key 2021): success, collision,
   table-dip rates and the average minimum distance — the numbers of ``benchmarks/panda.md``;
@@ -20,6 +22,7 @@ Prints a table and writes ``--out`` (JSON) when given.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pathlib
 
@@ -79,6 +82,10 @@ def main(argv=None) -> int:
     ctrl = Controllers({"monolithic": args.run_dir})
     if ctrl.loaded["monolithic"].env_name != "panda_reach_avoid":
         raise SystemExit(f"{args.run_dir}: a {ctrl.loaded['monolithic'].env_name} run; expected panda_reach_avoid")
+    env = ctrl.env
+    if env.config.blocked_share:  # trained on more blocked scenes; evaluated on seed 002's random ones
+        print(f"trained with blocked_share={env.config.blocked_share}; evaluating with 0")
+        ctrl.env = type(env)(env.task, dataclasses.replace(env.config, blocked_share=0.0))
     out, _ = evaluate(ctrl.env, ctrl.flat("monolithic"), ctrl.params["monolithic"], jax.random.PRNGKey(2021),
                       args.episodes)
     summary = _summary(_rates(out))

@@ -2,7 +2,7 @@
 <mujoco model="panda">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.025" gravity="0 0 0" integrator="implicitfast" solver="CG" iterations="1" ls_iterations="2" cone="pyramidal">
-    <flag eulerdamp="disable"/>
+    <flag eulerdamp="disable" limit="disable"/>
   </option>
   <visual><global offwidth="640" offheight="480"/><quality shadowsize="1024"/></visual>
   <default>

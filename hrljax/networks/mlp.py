@@ -43,9 +43,11 @@ class Actor(nn.Module):
     """Hidden widths."""
 
     @nn.compact
-    def __call__(self, obs: jax.Array) -> jax.Array:
-        """``obs`` float32 [..., obs_dim] → action float32 [..., action_dim] in [−1, 1]."""
-        return jnp.tanh(MLP(self.hidden, self.action_dim)(obs))
+    def __call__(self, obs: jax.Array, pre_tanh: bool = False) -> jax.Array:
+        """``obs`` float32 [..., obs_dim] → action float32 [..., action_dim] in [−1, 1] (or, with
+        ``pre_tanh``, the MLP's output before the tanh)."""
+        x = MLP(self.hidden, self.action_dim)(obs)
+        return x if pre_tanh else jnp.tanh(x)
 
 
 class Critic(nn.Module):

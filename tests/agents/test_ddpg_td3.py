@@ -99,3 +99,28 @@ def test_discrete_env_rejected():
 def test_bad_config_names_field(field, value, pattern):
     with pytest.raises(ValueError, match=pattern):
         DDPGConfig(**{field: value})
+
+
+def test_preact_penalty_pulls_a_saturated_actor_back():
+    """A critic that wants a > 1 drives the tanh actor into saturation, where the Q gradient dies;
+    the pre-tanh penalty still pulls the pre-activation back, and with weight 0 the loss is the
+    plain −Q(s, μ(s))."""
+    from hrljax.agents.common.replay import Transition
+    from hrljax.agents.ddpg.losses import actor_loss
+    from hrljax.agents.ddpg.networks import init_params, make_networks
+
+    nets = make_networks(1, (8,), (8,), twin=False)
+    actor, critic = init_params(nets, jax.random.PRNGKey(0), 2, 1)
+    # the actor's last bias at +20: tanh(≈20) = 1.0 in float32, so no Q gradient reaches it
+    actor = jax.tree_util.tree_map_with_path(
+        lambda path, x: x + 20.0 if "Dense_1" in jax.tree_util.keystr(path) and "bias" in jax.tree_util.keystr(path)
+        else x, actor)
+    obs = jnp.zeros((4, 2))
+    batch = Transition(obs=obs, action=jnp.zeros((4, 1)), reward=jnp.zeros(4), next_obs=obs, terminal=jnp.zeros(4))
+    bias = lambda g: g["params"]["MLP_0"]["Dense_1"]["bias"]  # noqa: E731
+    g0 = bias(jax.grad(actor_loss)(actor, critic, batch, nets))
+    g1 = bias(jax.grad(actor_loss)(actor, critic, batch, nets, 0.1))
+    assert float(jnp.abs(g0[0])) < 1e-6
+    assert float(g1[0]) == pytest.approx(2 * 0.1 * 20.0, rel=0.05)  # d(0.1·x²)/dx at x ≈ 20
+    q = nets.critic.apply(critic, obs, nets.actor.apply(actor, obs))[0]
+    assert float(actor_loss(actor, critic, batch, nets)) == pytest.approx(-float(jnp.mean(q)), abs=1e-6)

@@ -176,6 +176,32 @@ def test_obstacle_moves_carries_over_across_auto_resets_and_keeps_clear_of_the_t
     assert np.linalg.norm(np.asarray(fresh.info["obstacle"]) - positions[3]) > 0.01
 
 
+def test_blocked_share_puts_the_target_behind_the_obstacle():
+    """``blocked_share = 1``: every target is still clear of the obstacle, and the obstacle stands
+    nearer the line from the ready pose's end-effector to it than with the default pick (same keys,
+    so the same candidates and obstacle); the default config never does."""
+    from hrljax.envs.geometry import point_segment_distance
+
+    keys = jax.random.split(jax.random.PRNGKey(3), 512)
+    scenes = {}
+    for share in (0.0, 1.0):
+        env = hrljax.make("panda_reach_avoid", blocked_share=share)
+        s = jax.jit(jax.vmap(env.reset))(keys)
+        scenes[share] = (np.asarray(s.info["target"]), np.asarray(s.info["obstacle"]), np.asarray(s.info["blocked"]))
+    ee = _ready_tcp()[:2]
+    off_path = {k: np.asarray(point_segment_distance(o[:, :2], np.broadcast_to(ee, t[:, :2].shape), t[:, :2]))
+                for k, (t, o, _) in scenes.items()}
+    (_, o0, b0), (t1, o1, b1) = scenes[0.0], scenes[1.0]
+    np.testing.assert_array_equal(o0, o1)
+    assert not b0.any() and b1.all()
+    assert np.all(np.linalg.norm(t1[:, :2] - o1[:, :2], axis=-1) >= TARGET_CLEARANCE - 1e-6)
+    assert np.all(off_path[1.0] <= off_path[0.0] + 1e-6)
+    # measured on these keys: mean 0.33 → 0.20 m; within 10 cm of the path 6 % → 12 % of the scenes
+    # (an obstacle outside the target region's shadow, e.g. at y = ±0.6, cannot be put in the way)
+    assert np.mean(off_path[1.0]) < 0.75 * np.mean(off_path[0.0]), (off_path[1.0].mean(), off_path[0.0].mean())
+    assert np.sum(off_path[1.0] < 0.1) >= 1.5 * np.sum(off_path[0.0] < 0.1)
+
+
 def test_fixed_scenario_obstacle_shuttles_between_its_ends():
     reset, step = _programs()
     start, end = np.array([0.4, -0.2, 0.3]), np.array([0.4, -0.19, 0.3])  # 1 cm apart
@@ -253,5 +279,7 @@ def test_bad_config_is_rejected_by_name():
         hrljax.make("panda_reach_avoid", tau_o=0.0)
     with pytest.raises(ValueError, match="success_steps"):
         hrljax.make("panda_reach", success_steps=0)
+    with pytest.raises(ValueError, match="blocked_share"):
+        hrljax.make("panda_reach_avoid", blocked_share=1.5)
     with pytest.raises(ValueError, match="scenario 7"):
         scenario_params(7)

@@ -58,12 +58,13 @@ class Learner(NamedTuple):
     """The flax modules."""
 
 
-def make_learner(config: Any, obs_dim: int, act_dim: int) -> Learner:
+def make_learner(config: Any, obs_dim: int, act_dim: int, preact_penalty: float = 0.0) -> Learner:
     """A DDPG/TD3 learner for ``obs_dim`` inputs and ``act_dim`` actions.
 
     ``config`` supplies ``actor_hidden``, ``critic_hidden``, ``twin_critics``, ``actor_lr``,
     ``critic_lr``, ``gamma``, ``tau``, ``policy_delay``, ``target_noise`` and
     ``target_noise_clip`` (as :class:`~hrljax.agents.ddpg.train.DDPGConfig` documents them).
+    ``preact_penalty``: weight of the actor's pre-tanh penalty (:func:`~.losses.actor_loss`; 0: none).
     """
     nets = make_networks(act_dim, config.actor_hidden, config.critic_hidden, config.twin_critics)
     actor_tx, critic_tx = optax.adam(config.actor_lr), optax.adam(config.critic_lr)
@@ -83,7 +84,7 @@ def make_learner(config: Any, obs_dim: int, act_dim: int) -> Learner:
                         updates=ls.updates + 1)
 
         def actor_step(ls):
-            a_loss, a_grads = jax.value_and_grad(losses.actor_loss)(ls.actor, ls.critic, batch, nets)
+            a_loss, a_grads = jax.value_and_grad(losses.actor_loss)(ls.actor, ls.critic, batch, nets, preact_penalty)
             a_updates, actor_opt = actor_tx.update(a_grads, ls.actor_opt, ls.actor)
             actor = optax.apply_updates(ls.actor, a_updates)
             return ls.replace(actor=actor, actor_opt=actor_opt,

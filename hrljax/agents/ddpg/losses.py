@@ -31,7 +31,10 @@ def critic_loss(critic_params, actor_target, critic_target, batch: Transition, k
     return jnp.sum(jnp.mean((q - target[None]) ** 2, axis=-1)), jnp.mean(q)
 
 
-def actor_loss(actor_params, critic_params, batch: Transition, nets: Networks):
-    """Deterministic policy gradient objective ``−mean Q_0(s, μ(s))``."""
-    action = nets.actor.apply(actor_params, batch.obs)
-    return -jnp.mean(nets.critic.apply(critic_params, batch.obs, action)[0])
+def actor_loss(actor_params, critic_params, batch: Transition, nets: Networks, preact_penalty: float = 0.0):
+    """Deterministic policy gradient objective ``−mean Q_0(s, μ(s))``, plus ``preact_penalty`` ×
+    the mean square of the actor's pre-tanh output: a saturated tanh passes almost no gradient,
+    so an actor driven deep into it cannot come back; the penalty keeps it out."""
+    pre = nets.actor.apply(actor_params, batch.obs, pre_tanh=True)
+    loss = -jnp.mean(nets.critic.apply(critic_params, batch.obs, jnp.tanh(pre))[0])
+    return loss + preact_penalty * jnp.mean(jnp.sum(pre ** 2, axis=-1)) if preact_penalty else loss

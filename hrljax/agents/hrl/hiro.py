@@ -79,6 +79,11 @@ class HIROConfig:
     """Freeze the worker once its 100-episode average env return exceeds this (SPEC §3: 70)."""
     manager_reward_scale: float = 1.0
     """Factor on the summed env reward of a segment (the dissertation: 1; HIRO's code: 0.1)."""
+    manager_preact_penalty: float = 0.0
+    """TD3 manager: weight of a penalty on its actor's pre-tanh goal output (mean square; 0: off,
+    as in HIRO and the dissertation). A goal deep in the tanh's saturation gets no gradient back.
+    Measured on PointPush (5 seeds, 320k steps, README): 0.1 keeps the goals inside the maze but
+    solves no seed."""
     correction: bool = True
     """HIRO's off-policy correction of sampled manager goals (TD3 manager only)."""
     correction_samples: int = 8
@@ -137,7 +142,7 @@ class HIROConfig:
                       "dqn_epsilon_steps", "dqn_target_every", "pheromone_top_k", "blend_decay_steps"],
             unit=["gamma", "tau"],
             nonnegative=["learning_starts", "worker_pretrain_steps", "exploration_noise", "target_noise",
-                         "target_noise_clip", "correction_samples"],
+                         "target_noise_clip", "correction_samples", "manager_preact_penalty"],
             choices={"manager": MANAGERS},
         )
         per_chunk = self.num_envs * self.segment_steps
@@ -353,7 +358,7 @@ def _example_step(env: Env, hier: Hierarchy, c: int, action: jax.Array) -> Manag
 def make_td3_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
     """HIRO's TD3 manager with off-policy correction (SPEC §2)."""
     obs_dim = _view(jnp.zeros(env.observation_size), hier.manager_obs).shape[-1]
-    learner = make_learner(config, obs_dim, hier.goal_size)
+    learner = make_learner(config, obs_dim, hier.goal_size, preact_penalty=config.manager_preact_penalty)
     bounds = hier.goal_bounds
     starts = config.learning_starts + config.worker_pretrain_steps
     c = config.segment_steps

@@ -24,7 +24,8 @@ one-iteration solver pushes back hard). The env instead counts a capsule below t
 a collision (``metrics["table"]``).
 
 **Actuation**: a velocity servo per joint whose command range is that joint's published
-velocity limit (:data:`VELOCITY_LIMITS`), joint ranges from :data:`JOINT_LIMITS`. No gravity (the
+velocity limit (:data:`VELOCITY_LIMITS`), joint ranges from :data:`JOINT_LIMITS` (declared; the env
+holds them by limiting its commands, and the model's limit constraints are off: :data:`FLAGS`). No gravity (the
 robot's own controller compensates it, as on the real Panda in velocity mode). Joints carry an
 armature that dominates their inertia and the ``implicitfast`` integrator treats the servos'
 damping implicitly, so a stiff gain (:data:`SERVO_GAIN`) tracks the command in one physics step
@@ -102,10 +103,19 @@ TARGET_RADIUS = 0.02
 """Radius of the target marker [m] (visual only)."""
 
 SOLVER = 'solver="CG" iterations="1" ls_iterations="2"'
-"""Constraint solver settings (SPEC §0: low iterations keep MJX fast). The only constraints are
-the 7 joint limits; CG needs no Hessian factorisation and made ``n_frames`` MJX physics steps 9 %
-faster than Newton at 1024 envs on 2 CPU cores (8.60 → 7.80 ms), with the limits still held
-(``tests/envs/test_panda.py``)."""
+"""Constraint solver settings (SPEC §0: low iterations keep MJX fast). The model has no
+constraints at all (no contacts, and the joint-limit constraints are off: :data:`FLAGS`), so these
+matter only to a user who turns either back on."""
+FLAGS = 'eulerdamp="disable" limit="disable"'
+"""``<option><flag>``: no Euler damping (the integrator is ``implicitfast``), and **no joint-limit
+constraints**. The joint ranges stay declared (``jnt_range``); what holds them is the env's
+command limit (:class:`hrljax.envs.panda.PandaEnv`: each joint's command is cut so that it stops at
+its range within one control step, as the robot's own controller does). Measured on 256 envs ×
+600 steps of bang-bang actions driving the joints into their ranges (2 CPU cores): the largest
+excursion past a range was 2.6 mrad with the limit constraints on and the same 2.6 mrad with them
+off (the servo's lag, which the one-iteration solver did not correct either), while with them on
+the limit impulse threw joints to 1.10× their speed limit (1.004× off). The constraints cost 25 %
+of an MJX env step (9.0–10.1 → 7.5–7.6 ms per 1024-env step) and 4 % of a C one."""
 
 
 def _f(x) -> str:
@@ -134,7 +144,7 @@ def build() -> str:
         '<mujoco model="panda">',
         '  <compiler angle="radian" autolimits="true"/>',
         f'  <option timestep="{TIMESTEP}" gravity="0 0 0" integrator="implicitfast" {SOLVER} cone="pyramidal">',
-        '    <flag eulerdamp="disable"/>',
+        f'    <flag {FLAGS}/>',
         "  </option>",
         '  <visual><global offwidth="640" offheight="480"/><quality shadowsize="1024"/></visual>',
         "  <default>",

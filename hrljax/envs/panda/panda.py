@@ -13,7 +13,9 @@ One class, three tasks (registry names ``panda_<task>``):
 published limits :data:`~.build_xml.VELOCITY_LIMITS` (out-of-range actions are clipped; the
 velocity servos' command range enforces the limits once more). Like the robot's own controller,
 the env also limits each command so that the joint stops at its range in one control step
-instead of running into it (a limit impulse would throw the joint faster than its speed limit).
+instead of running into it. That is what holds the joint ranges: the model has no limit
+constraints (:data:`~.build_xml.FLAGS`: they changed no trajectory's excursion past a range, threw
+joints past their speed limits, and cost a quarter of the MJX step).
 Control step 50 ms.
 
 **State** (seed 002, eq. 4.5): joint positions (7) [rad], joint velocities (7) [rad/s], the
@@ -40,7 +42,8 @@ episodes: its position, waypoint, speed and random key carry over through an aut
 (:meth:`PandaEnv.carry_over`), so only the very first reset places it. The seed gives no region
 sizes; the thesis's real set-up tracks objects standing on a table (AprilTags on the objects and
 the table), so both regions lie on the table, and the obstacle can stand between the arm and
-every target, or on it.
+every target, or on it. ``PandaConfig.blocked_share`` (default 0) puts the target behind the
+obstacle in that share of episodes, to train on more scenes that need avoiding.
 
 **Fixed scenarios** (``params.scenario = 1``): the target is ``params.target`` and the obstacle
 shuttles between ``params.obstacle_start`` and ``params.obstacle_end`` at ``params.obstacle_speed``,
@@ -122,6 +125,14 @@ class PandaConfig:
     """Consecutive successful steps that make an episode a success (seed 002, Algorithm 4)."""
     obstacle_speed_max: float = 0.04
     """Fastest obstacle speed drawn [m/s] (the seed's range is [0, 0.04])."""
+    blocked_share: float = 0.0
+    """Random scenes: the share of episodes whose target is drawn *behind* the obstacle — of the
+    :data:`N_TARGET_DRAWS` candidates clear of it, the one whose horizontal line from the ready
+    pose's end-effector passes closest to the obstacle's centre. 0 (the default, seed 002's
+    scenes): every target is the first clear candidate. A training-distribution knob (more
+    episodes that need avoiding); evaluation uses 0. Measured (monolithic DDPG, 5 seeds, 400k
+    steps, README): training with 1.0 made the controller worse on the default scenes, 54 %
+    success and 22 % collisions against 97 % and 10 %."""
 
     def __post_init__(self):
         for name in ("episode_length", "n_frames", "success_steps"):
@@ -133,6 +144,8 @@ class PandaConfig:
         for name in ("p_o", "p_s", "obstacle_speed_max"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected >= 0")
+        if not 0.0 <= self.blocked_share <= 1.0:
+            raise ValueError(f"blocked_share={self.blocked_share!r}: expected a share in [0, 1]")
 
 
 @struct.dataclass
@@ -187,6 +200,10 @@ class PandaEnv(MjxEnv):
         self._vmax = np.array(X.VELOCITY_LIMITS, np.float32)
         self._q_lo, self._q_hi = (np.array(x, np.float32) for x in zip(*X.JOINT_LIMITS))
         self._moving = np.array([b != "world" for b, *_ in X.CAPSULES])
+        d = mujoco.MjData(m)
+        d.qpos[:] = X.READY
+        mujoco.mj_kinematics(m, d)
+        self._ready_ee = np.array(d.site_xpos[self._ee], np.float32)
 
     # -- declared spaces ---------------------------------------------------------------------
 
@@ -302,25 +319,33 @@ class PandaEnv(MjxEnv):
 
     # -- dynamics ----------------------------------------------------------------------------
 
-    @staticmethod
-    def _pick_target(draws: jax.Array, obstacle: jax.Array, params: PandaParams) -> jax.Array:
+    def _pick_target(self, draws: jax.Array, obstacle: jax.Array, params: PandaParams,
+                     blocked: jax.Array) -> jax.Array:
         """The first of the candidate targets ``draws`` [N, 3] clear of the ``obstacle`` [3]
-        (:data:`TARGET_CLEARANCE`; the farthest if none is), or the fixed scenario's target."""
+        (:data:`TARGET_CLEARANCE`; the farthest if none is) — or, if ``blocked`` (bool []), the
+        clear one whose path from the ready pose's end-effector passes closest to the obstacle
+        (:attr:`PandaConfig.blocked_share`) — or the fixed scenario's target."""
         gap = jnp.linalg.norm(draws[:, :2] - obstacle[:2], axis=-1)
         clear = gap >= TARGET_CLEARANCE
-        pick = jnp.where(jnp.any(clear), jnp.argmax(clear), jnp.argmax(gap))
+        first = jnp.where(jnp.any(clear), jnp.argmax(clear), jnp.argmax(gap))
+        start = jnp.broadcast_to(jnp.asarray(self._ready_ee[:2]), draws[:, :2].shape)
+        off_path = G.point_segment_distance(obstacle[:2], start, draws[:, :2])
+        behind = jnp.where(jnp.any(clear), jnp.argmin(jnp.where(clear, off_path, jnp.inf)), first)
+        pick = jnp.where(blocked, behind, first)
         return jnp.where(params.scenario > 0.5, params.target, draws[pick]).astype(jnp.float32)
 
     def _reset(self, key: jax.Array, params: PandaParams) -> State:
-        k_target, k_obstacle, k_leg, k_run = jax.random.split(key, 4)
+        k_target, k_obstacle, k_leg, k_run, k_blocked = jax.random.split(key, 5)
         fixed = params.scenario > 0.5
         lo, hi = (jnp.asarray(x, jnp.float32) for x in TARGET_REGION)
         draws = jax.random.uniform(k_target, (N_TARGET_DRAWS, 3), minval=lo, maxval=hi)
         olo, ohi = (jnp.asarray(x, jnp.float32) for x in OBSTACLE_REGION)
         obstacle = jnp.where(fixed, params.obstacle_start, jax.random.uniform(k_obstacle, (3,), minval=olo, maxval=ohi))
         waypoint, speed = self._draw_leg(k_leg)
+        blocked = jax.random.uniform(k_blocked) < self.config.blocked_share
         info = dict(
-            t=jnp.zeros((), jnp.int32), target=self._pick_target(draws, obstacle, params), target_draws=draws,
+            t=jnp.zeros((), jnp.int32), target=self._pick_target(draws, obstacle, params, blocked), target_draws=draws,
+            blocked=blocked,
             obstacle=obstacle.astype(jnp.float32),
             waypoint=jnp.where(fixed, params.obstacle_end, waypoint).astype(jnp.float32),
             obstacle_speed=jnp.where(fixed, params.obstacle_speed, speed).astype(jnp.float32),
@@ -345,7 +370,7 @@ class PandaEnv(MjxEnv):
         fixed = new.params.scenario > 0.5  # a fixed scenario restarts its obstacle path instead
         keep = ("obstacle", "waypoint", "obstacle_speed", "obstacle_key")
         info = dict(new.info, **{k: jnp.where(fixed, new.info[k], old.info[k]) for k in keep})
-        info["target"] = self._pick_target(info["target_draws"], info["obstacle"], new.params)
+        info["target"] = self._pick_target(info["target_draws"], info["obstacle"], new.params, info["blocked"])
         data = mjx.kinematics(self.mjx_model, self._mocap(new.data, info))  # the moved mocap bodies too
         state = self._finish_reset(data, info, new.params)
         return state.replace(metrics=new.metrics)
