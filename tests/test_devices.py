@@ -75,6 +75,19 @@ CHILD = textwrap.dedent("""
     out["qpos_shards"] = [list(s.data.shape) for s in state.data.qpos.addressable_shards]
     out["obs"] = np.asarray(state.obs).tolist()
 
+    # auto-resets of a seed-vmapped batch (each device steps its slice: VmapWrapper.step)
+    from hrljax.batching import SEED_AXIS
+    short = hrljax.wrap(env, episode_length=7, batch_size=4)
+
+    def rollout(key):
+        def body(s, k):
+            s = short.step(s, jax.random.uniform(k, (4, 2), minval=-1, maxval=1))
+            return s, (s.obs, s.done)
+        return jax.lax.scan(body, short.reset(key), jax.random.split(key, 20))[1]
+
+    obs, done = jax.jit(jax.vmap(rollout, axis_name=SEED_AXIS))(jax.random.split(jax.random.PRNGKey(2), 2))
+    out["seeded_obs"], out["seeded_dones"] = np.asarray(obs).tolist(), float(np.asarray(done).sum())
+
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         hrljax.wrap(env, batch_size=3)
@@ -115,6 +128,12 @@ def test_sharded_run_matches_single_device(runs):
     np.testing.assert_allclose(two["obs"], one["obs"], rtol=1e-5, atol=1e-6)
     for a, b in zip(one["actor"], two["actor"]):
         np.testing.assert_allclose(b, a, rtol=1e-4, atol=1e-5)
+
+
+def test_seed_vmapped_auto_resets_match_single_device(runs):
+    one, two = runs
+    assert one["seeded_dones"] == two["seeded_dones"] == 2 * 4 * 2  # 2 seeds × 4 envs × 2 time limits
+    np.testing.assert_allclose(two["seeded_obs"], one["seeded_obs"], rtol=1e-5, atol=1e-6)
 
 
 def test_indivisible_batch_warns(runs):
