@@ -194,15 +194,20 @@ def env_mesh() -> jax.sharding.Mesh:
     return jax.sharding.Mesh(np.array(jax.devices()), ("envs",))
 
 
+def splits(batch_size: int) -> bool:
+    """Whether a batch of ``batch_size`` envs is split over :func:`env_mesh`: several devices
+    that divide it."""
+    n = env_mesh().devices.size
+    return n > 1 and batch_size % n == 0
+
+
 def shard_batch(tree: Any, batch_size: int) -> Any:
     """``tree`` with every leaf whose leading axis is ``batch_size`` constrained to be split
-    over :func:`env_mesh` along that axis; a no-op on one device or when the devices do not
-    divide ``batch_size``. Under ``jit`` XLA then partitions the env computation (GSPMD)."""
-    mesh = env_mesh()
-    n = mesh.devices.size
-    if n == 1 or batch_size % n:
+    over :func:`env_mesh` along that axis; a no-op unless :func:`splits`. Under ``jit`` XLA then
+    partitions the env computation (GSPMD)."""
+    if not splits(batch_size):
         return tree
-    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("envs"))
+    sharding = jax.sharding.NamedSharding(env_mesh(), jax.sharding.PartitionSpec("envs"))
 
     def constrain(x):
         if jnp.ndim(x) >= 1 and x.shape[0] == batch_size:
@@ -239,12 +244,6 @@ class VmapWrapper(Wrapper):
     def _shard(self, state: State) -> State:
         return shard_batch(state, self.batch_size) if self.shard else state
 
-    @property
-    def _split(self) -> bool:
-        """Whether the batch is split over several devices (:func:`shard_batch`'s rule)."""
-        n = len(jax.devices())
-        return self.shard and n > 1 and self.batch_size % n == 0
-
     def reset(self, key: jax.Array, params: Any = None) -> State:
         typed = jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key)
         single = key.ndim == (0 if typed else 1)
@@ -257,10 +256,10 @@ class VmapWrapper(Wrapper):
         """One step of every env. With the batch split over devices, each device steps its own
         slice (``shard_map``): the batch-wide questions of the wrappers inside (AutoReset's "did
         any env end?") are then asked per device, with no collective between the devices on every
-        step. Measured on the Panda at 1024 envs over 2 host devices: 7.34 → 6.6 ms per step
+        step. Measured on the Panda at 1024 envs over 2 host devices: 7.34 → 6.4–6.7 ms per step
         (GSPMD's cross-device ``pmax`` made both devices wait for each other every step)."""
         vstep = jax.vmap(self.env.step, axis_name=BATCH_AXIS)
-        if not self._split:
+        if not (self.shard and splits(self.batch_size)):
             return self._shard(vstep(self._shard(state), action))
         split = jax.sharding.PartitionSpec("envs")
         specs = jax.tree.map(lambda _: split, state)  # every leaf is per env (params too, after reset)
