@@ -2,7 +2,8 @@
 kinematics (:func:`hrljax.envs.mjx_env.step_on_kinematics`) and must give what ``mjx.step`` gives.
 
 Two models cover MJX's paths, each from a state whose constraints act: the Panda (implicit-fast
-integrator; joint 1 past its limit) and PointMaze (Euler; the point pressed into a wall, a
+integrator; joint 1 past its limit, with the limit constraints that the committed model turns
+off, ``build_xml.FLAGS``, turned back on) and PointMaze (Euler; the point pressed into a wall, a
 contact). One step each: compiling a step costs ~15 s on 2 cores, and the Panda's own tests step
 the env that uses the reuse (``tests/envs/test_panda.py`` also checks that every state's data
 holds the kinematics of its qpos, the precondition).
@@ -10,8 +11,11 @@ holds the kinematics of its qpos, the precondition).
 
 from __future__ import annotations
 
+import copy
+
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 import pytest
 from mujoco import mjx
@@ -26,10 +30,13 @@ OFFSETS = {"panda_reach": [3.0, 0, 0, 0, 0, 0, 0.1], "point_maze": [0.0, 0.45]}
 @pytest.mark.parametrize("name", sorted(OFFSETS))
 def test_step_on_kinematics_equals_mjx_step(name):
     env = hrljax.make(name)
-    m, nu = env.mjx_model, env.mj_model.nu
-    data = env.reset(jax.random.PRNGKey(0)).data
-    data = data.replace(qpos=data.qpos + jnp.asarray(OFFSETS[name], jnp.float32),
-                        ctrl=jnp.full((nu,), 0.5))  # joint 1 pushes on past its limit
+    mj = copy.copy(env.mj_model)
+    mj.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_LIMIT)  # the Panda's limits act (a no-op on PointMaze)
+    m, nu = mjx.put_model(mj), mj.nu
+    reset = env.reset(jax.random.PRNGKey(0)).data
+    data = mjx.make_data(m).replace(  # the constraint arrays sized for this model
+        qpos=reset.qpos + jnp.asarray(OFFSETS[name], jnp.float32), qvel=reset.qvel, mocap_pos=reset.mocap_pos,
+        mocap_quat=reset.mocap_quat, ctrl=jnp.full((nu,), 0.5))  # joint 1 pushes on past its limit
 
     @jax.jit
     def both(d):
