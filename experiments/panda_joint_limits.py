@@ -65,7 +65,7 @@ def main(argv=None) -> int:
         run = jax.jit(lambda s, key, body=body: jax.lax.scan(body, s, jax.random.split(key, T))[1])
         q, qd = (np.asarray(x) for x in run(stack.reset(jax.random.PRNGKey(0)), jax.random.PRNGKey(1)))
         lo, hi = env._q_lo, env._q_hi
-        row = {"nefc": int(mjx.make_data(env.mjx_model).efc_J.shape[0]),
+        row = {"nefc": int(mjx.make_data(env.mjx_model)._impl.efc_J.shape[0]),  # MJX allocates a row per limit
                "max_excursion_rad": [float(x) for x in np.maximum(q - hi, lo - q).max(axis=(0, 1))],
                "max_speed_over_limit": float((np.abs(qd) / env._vmax).max()),
                "share_at_a_range_end": float(((q > hi - 1e-3) | (q < lo + 1e-3)).mean())}
