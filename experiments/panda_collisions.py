@@ -4,17 +4,19 @@ Panda pipeline measures them, and the collisions split by cause and by scene.
 ``python -m experiments.panda_collisions RUN_DIR [--episodes 100] [--out JSON]``
 
 ``RUN_DIR`` is a DDPG run on ``panda_reach_avoid`` (``make train ENV=panda_reach_avoid ALGO=ddpg``,
-any number of vmapped seeds). The evaluation env is the run's with ``blocked_share`` set to 0: a
-run trained with more blocked scenes (``--env-overrides blocked_share=…``) is measured on seed
-002's random ones. Two evaluations, both greedy, ``--episodes`` random episodes per seed, τ_o of
-the run's env:
+any number of vmapped seeds). The evaluation env is the run's with ``blocked_share`` and
+``beside_share`` set to 0: a run trained on more blocked or beside scenes (``--env-overrides
+blocked_share=…``) is measured on seed 002's random ones. Two evaluations, both greedy,
+``--episodes`` random episodes per seed, τ_o of the run's env:
 
 * the pipeline's own (:func:`hrljax.pipelines.panda.evaluate`, key 2021): success, collision,
   table-dip rates and the average minimum distance — the numbers of ``benchmarks/panda.md``;
 * a breakdown over the same number of episodes (key 2022): a collision with the obstacle or only
   a capsule dipping below the table top, and whether the obstacle stood *in the way* at the
   start (its centre within :data:`IN_THE_WAY` of the horizontal line from the robot's base to the
-  target): the collision rate inside and outside such scenes.
+  target): the collision rate inside and outside such scenes; and, at the first colliding step
+  of each obstacle collision, whether the end-effector was already at the target (within τ_s)
+  and which capsule was nearest the box.
 
 Prints a table and writes ``--out`` (JSON) when given.
 """
@@ -25,8 +27,10 @@ import argparse
 import dataclasses
 import json
 import pathlib
+from collections import Counter
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 IN_THE_WAY = 0.15
@@ -35,7 +39,8 @@ IN_THE_WAY = 0.15
 
 def breakdown(ctrl, episodes: int, key: jax.Array) -> dict:
     """Per-episode collision causes and scene class over ``episodes`` greedy episodes per seed."""
-    from hrljax.envs.geometry import point_segment_distance
+    from hrljax.envs.geometry import point_segment_distance, segment_box_distance
+    from hrljax.envs.panda.build_xml import CAPSULES, OBSTACLE_HALF
     from hrljax.envs.wrappers import TimeLimit, VmapWrapper
 
     env, act = ctrl.env, ctrl.loaded["monolithic"].trainer.act
@@ -43,28 +48,43 @@ def breakdown(ctrl, episodes: int, key: jax.Array) -> dict:
     seeds = int(jax.tree.leaves(params)[0].shape[0])
     stack = VmapWrapper(TimeLimit(env), episodes)
 
+    half = jnp.asarray(OBSTACLE_HALF)
+
+    def nearest_capsule(data, obstacle):
+        a, b = env.capsules(data)
+        return jnp.argmin(segment_box_distance(a, b, obstacle, jnp.zeros(()), half) - env._cap_r)
+
     def per_seed(p, k):
         start = stack.reset(k, None)
 
         def body(s, _):
             s = stack.step(s, act(p, s.obs))
-            return s, (s.metrics["colliding"], s.metrics["table"])
+            capsule = jax.vmap(nearest_capsule)(s.data, s.info["obstacle"])
+            return s, (s.metrics["colliding"], s.metrics["table"], s.metrics["d_target"], capsule)
 
-        _, (colliding, table) = jax.lax.scan(body, start, None, env.episode_length)
-        return start.info["target"], start.info["obstacle"], colliding, table
+        _, per_step = jax.lax.scan(body, start, None, env.episode_length)
+        return (start.info["target"], start.info["obstacle"]) + per_step
 
-    target, obstacle, colliding, table = (np.asarray(x) for x in jax.jit(jax.vmap(per_seed))(
+    target, obstacle, colliding, table, d_target, capsule = (np.asarray(x) for x in jax.jit(jax.vmap(per_seed))(
         params, jax.random.split(key, seeds)))
-    any_hit = colliding.max(1) > 0  # [seeds, episodes]
+    any_hit = colliding.max(1) > 0  # [seeds, episodes]; the per-step arrays are [seeds, steps, episodes]
     table_hit = table.max(1) > 0
-    obstacle_hit = (colliding - table).max(1) > 0  # a colliding step that is not (only) a table dip
+    obstacle_step = (colliding - table) > 0  # a colliding step that is not (only) a table dip
+    obstacle_hit = obstacle_step.max(1)
+    first = obstacle_step.argmax(1)[:, None, :]  # the first such step
+    at_first = lambda x: np.take_along_axis(x, first, axis=1)[:, 0][obstacle_hit]  # noqa: E731
+    at_target = at_first(d_target) < env.config.tau_s
+    names = [body for body, *_ in CAPSULES]
+    by_capsule = Counter(f"{i}:{names[i]}" for i in at_first(capsule))
     way = np.asarray(point_segment_distance(obstacle[..., :2], np.zeros_like(target[..., :2]), target[..., :2])) < IN_THE_WAY
     rate = lambda x: float(np.mean(x)) if np.size(x) else float("nan")  # noqa: E731
     return {"episodes": int(any_hit.size), "collision": rate(any_hit), "obstacle_collision": rate(obstacle_hit),
             "table_dip": rate(table_hit), "in_the_way_share": rate(way),
             "obstacle_collision_in_the_way": rate(obstacle_hit[way]),
             "obstacle_collision_otherwise": rate(obstacle_hit[~way]),
-            "obstacle_collisions_in_the_way_share": float(obstacle_hit[way].sum() / max(obstacle_hit.sum(), 1))}
+            "obstacle_collisions_in_the_way_share": float(obstacle_hit[way].sum() / max(obstacle_hit.sum(), 1)),
+            "obstacle_collisions_at_target_share": rate(at_target),
+            "obstacle_collisions_by_capsule": dict(sorted(by_capsule.items()))}
 
 
 def main(argv=None) -> int:
@@ -83,9 +103,10 @@ def main(argv=None) -> int:
     if ctrl.loaded["monolithic"].env_name != "panda_reach_avoid":
         raise SystemExit(f"{args.run_dir}: a {ctrl.loaded['monolithic'].env_name} run; expected panda_reach_avoid")
     env = ctrl.env
-    if env.config.blocked_share:  # trained on more blocked scenes; evaluated on seed 002's random ones
-        print(f"trained with blocked_share={env.config.blocked_share}; evaluating with 0")
-        ctrl.env = type(env)(env.task, dataclasses.replace(env.config, blocked_share=0.0))
+    if env.config.blocked_share or env.config.beside_share:  # evaluated on seed 002's random scenes
+        print(f"trained with blocked_share={env.config.blocked_share}, beside_share={env.config.beside_share}; "
+              "evaluating with 0")
+        ctrl.env = type(env)(env.task, dataclasses.replace(env.config, blocked_share=0.0, beside_share=0.0))
     out, _ = evaluate(ctrl.env, ctrl.flat("monolithic"), ctrl.params["monolithic"], jax.random.PRNGKey(2021),
                       args.episodes)
     summary = _summary(_rates(out))

@@ -95,10 +95,37 @@ def test_discrete_env_rejected():
     ("actor_lr", -1e-3, "actor_lr must be > 0"),
     ("gamma", 1.5, r"gamma must be in \[0, 1\]"),
     ("noise", "pink", "noise must be 'gaussian' or 'ou'"),
+    ("exploration_noise_final", -0.1, "exploration_noise_final=-0.1"),
 ])
 def test_bad_config_names_field(field, value, pattern):
     with pytest.raises(ValueError, match=pattern):
         DDPGConfig(**{field: value})
+
+
+def test_exploration_noise_decays_linearly_to_its_final_value():
+    """``noise_std``: the start value up to ``learning_starts``, then a straight line to
+    ``exploration_noise_final`` at ``total_steps``; constant when that is None. And it is the
+    noise the run explores with: at the end, with a final std of 0, the stored action is greedy."""
+    from hrljax.agents.ddpg.train import noise_std
+
+    cfg = DDPGConfig(**dict(TINY, exploration_noise=0.4, exploration_noise_final=0.0))
+    span = cfg.total_steps - cfg.learning_starts
+    for steps, want in ((0, 0.4), (cfg.learning_starts, 0.4), (cfg.learning_starts + span // 2, 0.2),
+                        (cfg.total_steps, 0.0), (2 * cfg.total_steps, 0.0)):
+        np.testing.assert_allclose(float(noise_std(cfg, jnp.int32(steps))), want, atol=1e-6)
+    constant = DDPGConfig(**dict(TINY, exploration_noise=0.4))
+    assert float(noise_std(constant, jnp.int32(cfg.total_steps))) == pytest.approx(0.4)
+
+    env = hrljax.make("probe_obs_reward")
+    for c, greedy in ((cfg, True), (constant, False)):
+        trainer = make_train(c, env)
+        ts = trainer.init(jax.random.PRNGKey(0))
+        ts = ts.replace(steps=jnp.int32(c.total_steps))  # the very end of the schedule
+        first = int(ts.buffer.position)
+        after, _ = jax.jit(trainer.chunk)(ts)
+        stored = np.asarray(after.buffer.data.action[first:first + c.num_envs])
+        want = np.asarray(trainer.networks.actor.apply(ts.learner.actor, ts.env_state.obs))
+        assert np.allclose(stored, want, atol=1e-5) == greedy
 
 
 def test_preact_penalty_pulls_a_saturated_actor_back():

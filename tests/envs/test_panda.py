@@ -274,6 +274,37 @@ def test_hybrid_policy_rejects_bad_thresholds_and_workers():
         hybrid_policy(env, workers[:1], tau_hyb=0.2)
 
 
+def test_beside_share_puts_the_target_next_to_the_obstacle():
+    """``beside_share = 1``: every target is still clear of the obstacle and is the clear candidate
+    nearest it, so never farther from it than the default pick (same keys: the same candidates and
+    obstacle); after an auto-reset's carry-over the rule still holds."""
+    keys = jax.random.split(jax.random.PRNGKey(4), 512)
+    scenes = {}
+    for share in (0.0, 1.0):
+        env = hrljax.make("panda_reach_avoid", beside_share=share)
+        s = jax.jit(jax.vmap(env.reset))(keys)
+        scenes[share] = s
+    gap = {k: np.linalg.norm(np.asarray(s.info["target"])[:, :2] - np.asarray(s.info["obstacle"])[:, :2], axis=-1)
+           for k, s in scenes.items()}
+    s0, s1 = scenes[0.0], scenes[1.0]
+    np.testing.assert_array_equal(np.asarray(s0.info["obstacle"]), np.asarray(s1.info["obstacle"]))
+    assert not np.asarray(s0.info["beside"]).any() and np.asarray(s1.info["beside"]).all()
+    assert not np.asarray(s1.info["blocked"]).any()
+    assert np.all(gap[1.0] >= TARGET_CLEARANCE - 1e-6)
+    assert np.all(gap[1.0] <= gap[0.0] + 1e-6) and np.mean(gap[1.0]) < np.mean(gap[0.0]) - 0.05
+    draws, obstacle = np.asarray(s1.info["target_draws"]), np.asarray(s1.info["obstacle"])
+    cand = np.linalg.norm(draws[:, :, :2] - obstacle[:, None, :2], axis=-1)
+    nearest = np.min(np.where(cand >= TARGET_CLEARANCE, cand, np.inf), axis=1)
+    np.testing.assert_allclose(gap[1.0], nearest, atol=1e-6)
+    # the carried-over obstacle of an ending episode: the fresh target is re-picked beside it
+    env = hrljax.make("panda_reach_avoid", beside_share=1.0)
+    old, new = jax.tree.map(lambda x: x[0], s1), jax.tree.map(lambda x: x[1], s1)
+    carried = jax.jit(env.carry_over)(old, new)
+    o, t = np.asarray(carried.info["obstacle"]), np.asarray(carried.info["target"])
+    cand = np.linalg.norm(np.asarray(new.info["target_draws"])[:, :2] - o[:2], axis=-1)
+    np.testing.assert_allclose(np.linalg.norm(t[:2] - o[:2]), np.min(cand[cand >= TARGET_CLEARANCE]), atol=1e-6)
+
+
 def test_bad_config_is_rejected_by_name():
     with pytest.raises(ValueError, match="tau_o"):
         hrljax.make("panda_reach_avoid", tau_o=0.0)
@@ -281,5 +312,7 @@ def test_bad_config_is_rejected_by_name():
         hrljax.make("panda_reach", success_steps=0)
     with pytest.raises(ValueError, match="blocked_share"):
         hrljax.make("panda_reach_avoid", blocked_share=1.5)
+    with pytest.raises(ValueError, match="beside_share"):
+        hrljax.make("panda_reach_avoid", blocked_share=0.6, beside_share=0.6)
     with pytest.raises(ValueError, match="scenario 7"):
         scenario_params(7)

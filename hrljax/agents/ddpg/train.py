@@ -59,6 +59,10 @@ class DDPGConfig:
     """Critic hidden widths."""
     exploration_noise: float = 0.1
     """Std of the exploration noise, in normalised action units ([−1, 1])."""
+    exploration_noise_final: float | None = None
+    """Std of the exploration noise at the end of training: it decays linearly from
+    ``exploration_noise`` over the steps after ``learning_starts`` (seed 002 §3.2: "we gradually
+    decrease the randomness in the noise"). ``None``: constant."""
     noise: str = "gaussian"
     """Exploration noise process: ``"gaussian"`` or ``"ou"`` (Ornstein–Uhlenbeck, θ 0.15, dt 0.01)."""
     updates_per_step: int = 1
@@ -82,6 +86,20 @@ class DDPGConfig:
             choices={"noise": ("gaussian", "ou")},
         )
         check_chunk_multiple(self)
+        if self.exploration_noise_final is not None and not self.exploration_noise_final >= 0:
+            raise ValueError(f"exploration_noise_final={self.exploration_noise_final!r}: expected >= 0 or None")
+
+
+def noise_std(config: DDPGConfig, steps: jax.Array) -> jax.Array:
+    """float32 [] — the exploration noise std after ``steps`` env steps (int32 []):
+    ``exploration_noise``, decaying linearly to ``exploration_noise_final`` between
+    ``learning_starts`` and ``total_steps`` when that is set."""
+    start = jnp.float32(config.exploration_noise)
+    if config.exploration_noise_final is None:
+        return start
+    span = max(config.total_steps - config.learning_starts, 1)
+    frac = jnp.clip((steps - config.learning_starts) / span, 0.0, 1.0)
+    return start + (config.exploration_noise_final - start) * frac
 
 
 @struct.dataclass
@@ -131,11 +149,12 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
         """Normalised exploratory actions [num_envs, act_dim] and the new OU state."""
         k_rand, k_noise = jax.random.split(key)
         greedy = learner.act(ts.learner, ts.env_state.obs)
+        sigma = noise_std(config, ts.steps)
         if config.noise == "ou":
-            noise_state, noise = ou_step(ts.noise, k_noise, sigma=config.exploration_noise)
+            noise_state, noise = ou_step(ts.noise, k_noise, sigma=sigma)
         else:
             noise_state = ts.noise
-            noise = gaussian_noise(k_noise, greedy.shape, config.exploration_noise)
+            noise = gaussian_noise(k_noise, greedy.shape, sigma)
         uniform = jax.random.uniform(k_rand, greedy.shape, minval=-1.0, maxval=1.0)
         action = jnp.where(ts.steps < config.learning_starts, uniform, jnp.clip(greedy + noise, -1.0, 1.0))
         return action, noise_state

@@ -42,8 +42,9 @@ episodes: its position, waypoint, speed and random key carry over through an aut
 (:meth:`PandaEnv.carry_over`), so only the very first reset places it. The seed gives no region
 sizes; the thesis's real set-up tracks objects standing on a table (AprilTags on the objects and
 the table), so both regions lie on the table, and the obstacle can stand between the arm and
-every target, or on it. ``PandaConfig.blocked_share`` (default 0) puts the target behind the
-obstacle in that share of episodes, to train on more scenes that need avoiding.
+every target, or on it. ``PandaConfig.blocked_share`` and ``beside_share`` (default 0) put the
+target behind the obstacle, or beside it, in those shares of episodes, to train on more scenes
+that need avoiding.
 
 **Fixed scenarios** (``params.scenario = 1``): the target is ``params.target`` and the obstacle
 shuttles between ``params.obstacle_start`` and ``params.obstacle_end`` at ``params.obstacle_speed``,
@@ -133,6 +134,15 @@ class PandaConfig:
     episodes that need avoiding); evaluation uses 0. Measured (monolithic DDPG, 5 seeds, 400k
     steps, README): training with 1.0 made the controller worse on the default scenes, 54 %
     success and 22 % collisions against 97 % and 10 %."""
+    beside_share: float = 0.0
+    """Random scenes: the share of episodes whose target is drawn *beside* the obstacle — of the
+    :data:`N_TARGET_DRAWS` candidates clear of it, the nearest one, so that the hand held at the
+    target has the box within reach of its fingers' span and must be turned away from it. Drawn
+    after ``blocked_share`` (the two shares add up to at most 1). 0 (the default, seed 002's
+    scenes): every target is the first clear candidate. A training-distribution knob; evaluation
+    uses 0. Why it exists: of the trained monolithic controller's collisions, 74 % happen with the
+    end-effector already at the target, 63 % of them with the hand capsule, the box 20–28 cm from
+    the target (``experiments/panda_collisions.py``)."""
 
     def __post_init__(self):
         for name in ("episode_length", "n_frames", "success_steps"):
@@ -144,8 +154,12 @@ class PandaConfig:
         for name in ("p_o", "p_s", "obstacle_speed_max"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected >= 0")
-        if not 0.0 <= self.blocked_share <= 1.0:
-            raise ValueError(f"blocked_share={self.blocked_share!r}: expected a share in [0, 1]")
+        for name in ("blocked_share", "beside_share"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name}={getattr(self, name)!r}: expected a share in [0, 1]")
+        if self.blocked_share + self.beside_share > 1.0 + 1e-9:
+            raise ValueError(f"blocked_share={self.blocked_share!r} + beside_share={self.beside_share!r}: "
+                             "expected shares that add up to at most 1")
 
 
 @struct.dataclass
@@ -320,18 +334,19 @@ class PandaEnv(MjxEnv):
     # -- dynamics ----------------------------------------------------------------------------
 
     def _pick_target(self, draws: jax.Array, obstacle: jax.Array, params: PandaParams,
-                     blocked: jax.Array) -> jax.Array:
+                     blocked: jax.Array, beside: jax.Array) -> jax.Array:
         """The first of the candidate targets ``draws`` [N, 3] clear of the ``obstacle`` [3]
         (:data:`TARGET_CLEARANCE`; the farthest if none is) — or, if ``blocked`` (bool []), the
         clear one whose path from the ready pose's end-effector passes closest to the obstacle
-        (:attr:`PandaConfig.blocked_share`) — or the fixed scenario's target."""
+        (:attr:`PandaConfig.blocked_share`), or, if ``beside`` (bool []), the clear one nearest the
+        obstacle (:attr:`PandaConfig.beside_share`) — or the fixed scenario's target."""
         gap = jnp.linalg.norm(draws[:, :2] - obstacle[:2], axis=-1)
         clear = gap >= TARGET_CLEARANCE
         first = jnp.where(jnp.any(clear), jnp.argmax(clear), jnp.argmax(gap))
         start = jnp.broadcast_to(jnp.asarray(self._ready_ee[:2]), draws[:, :2].shape)
         off_path = G.point_segment_distance(obstacle[:2], start, draws[:, :2])
-        behind = jnp.where(jnp.any(clear), jnp.argmin(jnp.where(clear, off_path, jnp.inf)), first)
-        pick = jnp.where(blocked, behind, first)
+        nearest_clear = lambda score: jnp.where(jnp.any(clear), jnp.argmin(jnp.where(clear, score, jnp.inf)), first)  # noqa: E731
+        pick = jnp.where(blocked, nearest_clear(off_path), jnp.where(beside, nearest_clear(gap), first))
         return jnp.where(params.scenario > 0.5, params.target, draws[pick]).astype(jnp.float32)
 
     def _reset(self, key: jax.Array, params: PandaParams) -> State:
@@ -342,10 +357,12 @@ class PandaEnv(MjxEnv):
         olo, ohi = (jnp.asarray(x, jnp.float32) for x in OBSTACLE_REGION)
         obstacle = jnp.where(fixed, params.obstacle_start, jax.random.uniform(k_obstacle, (3,), minval=olo, maxval=ohi))
         waypoint, speed = self._draw_leg(k_leg)
-        blocked = jax.random.uniform(k_blocked) < self.config.blocked_share
+        u = jax.random.uniform(k_blocked)  # one draw decides the target rule: behind, beside or first clear
+        blocked = u < self.config.blocked_share
+        beside = (~blocked) & (u < self.config.blocked_share + self.config.beside_share)
         info = dict(
-            t=jnp.zeros((), jnp.int32), target=self._pick_target(draws, obstacle, params, blocked), target_draws=draws,
-            blocked=blocked,
+            t=jnp.zeros((), jnp.int32), target=self._pick_target(draws, obstacle, params, blocked, beside),
+            target_draws=draws, blocked=blocked, beside=beside,
             obstacle=obstacle.astype(jnp.float32),
             waypoint=jnp.where(fixed, params.obstacle_end, waypoint).astype(jnp.float32),
             obstacle_speed=jnp.where(fixed, params.obstacle_speed, speed).astype(jnp.float32),
@@ -370,7 +387,8 @@ class PandaEnv(MjxEnv):
         fixed = new.params.scenario > 0.5  # a fixed scenario restarts its obstacle path instead
         keep = ("obstacle", "waypoint", "obstacle_speed", "obstacle_key")
         info = dict(new.info, **{k: jnp.where(fixed, new.info[k], old.info[k]) for k in keep})
-        info["target"] = self._pick_target(info["target_draws"], info["obstacle"], new.params, info["blocked"])
+        info["target"] = self._pick_target(info["target_draws"], info["obstacle"], new.params, info["blocked"],
+                                           info["beside"])
         data = mjx.kinematics(self.mjx_model, self._mocap(new.data, info))  # the moved mocap bodies too
         state = self._finish_reset(data, info, new.params)
         return state.replace(metrics=new.metrics)
