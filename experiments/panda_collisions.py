@@ -4,9 +4,11 @@ Panda pipeline measures them, and the collisions split by cause and by scene.
 ``python -m experiments.panda_collisions RUN_DIR [--episodes 100] [--out JSON]``
 
 ``RUN_DIR`` is a DDPG run on ``panda_reach_avoid`` (``make train ENV=panda_reach_avoid ALGO=ddpg``,
-any number of vmapped seeds). The evaluation env is the run's with ``blocked_share`` and
-``beside_share`` set to 0: a run trained on more blocked or beside scenes (``--env-overrides
-blocked_share=…``) is measured on seed 002's random ones. Two evaluations, both greedy,
+any number of vmapped seeds). The evaluation env is the pipeline's
+(:func:`hrljax.envs.panda.evaluation_env`: seed 002's random scenes, so a run trained on more
+blocked or beside scenes is measured on those; episodes end with their success, as in the seed's
+test). ``--whole-episodes`` runs every episode to the time limit instead, counting collisions
+after success too (the protocol of the figures before session 12). Two evaluations, both greedy,
 ``--episodes`` random episodes per seed, τ_o of the run's env:
 
 * the pipeline's own (:func:`hrljax.pipelines.panda.evaluate`, key 2021): success, collision,
@@ -57,12 +59,14 @@ def breakdown(ctrl, episodes: int, key: jax.Array) -> dict:
     def per_seed(p, k):
         start = stack.reset(k, None)
 
-        def body(s, _):
+        def body(carry, _):
+            s, alive = carry  # alive: the episode has not ended (success ends it under the test protocol)
             s = stack.step(s, act(p, s.obs))
             capsule = jax.vmap(nearest_capsule)(s.data, s.info["obstacle"])
-            return s, (s.metrics["colliding"], s.metrics["table"], s.metrics["d_target"], capsule)
+            out = (alive * s.metrics["colliding"], alive * s.metrics["table"], s.metrics["d_target"], capsule)
+            return (s, alive * (1.0 - s.done)), out
 
-        _, per_step = jax.lax.scan(body, start, None, env.episode_length)
+        _, per_step = jax.lax.scan(body, (start, jnp.ones(episodes)), None, env.episode_length)
         return (start.info["target"], start.info["obstacle"]) + per_step
 
     target, obstacle, colliding, table, d_target, capsule = (np.asarray(x) for x in jax.jit(jax.vmap(per_seed))(
@@ -92,6 +96,8 @@ def main(argv=None) -> int:
     p.add_argument("run_dir")
     p.add_argument("--episodes", type=int, default=100, help="random episodes per seed")
     p.add_argument("--out", default=None, help="JSON path")
+    p.add_argument("--whole-episodes", action="store_true",
+                   help="run every episode to the time limit (count collisions after success too)")
     args = p.parse_args(argv)
     if args.episodes < 1:
         raise SystemExit(f"--episodes {args.episodes}: expected >= 1")
@@ -103,16 +109,15 @@ def main(argv=None) -> int:
     if ctrl.loaded["monolithic"].env_name != "panda_reach_avoid":
         raise SystemExit(f"{args.run_dir}: a {ctrl.loaded['monolithic'].env_name} run; expected panda_reach_avoid")
     env = ctrl.env
-    if env.config.blocked_share or env.config.beside_share:  # evaluated on seed 002's random scenes
-        print(f"trained with blocked_share={env.config.blocked_share}, beside_share={env.config.beside_share}; "
-              "evaluating with 0")
-        ctrl.env = type(env)(env.task, dataclasses.replace(env.config, blocked_share=0.0, beside_share=0.0))
+    if args.whole_episodes:
+        ctrl.env = type(env)(env.task, dataclasses.replace(env.config, end_on_success=False))
     out, _ = evaluate(ctrl.env, ctrl.flat("monolithic"), ctrl.params["monolithic"], jax.random.PRNGKey(2021),
                       args.episodes)
     summary = _summary(_rates(out))
     split = breakdown(ctrl, args.episodes, jax.random.PRNGKey(2022))
     loaded = ctrl.loaded["monolithic"]
-    res = {"run_dir": str(args.run_dir), "agent": {k: list(v) if isinstance(v, tuple) else v
+    res = {"run_dir": str(args.run_dir), "protocol": "whole episodes" if args.whole_episodes else "ends on success",
+           "agent": {k: list(v) if isinstance(v, tuple) else v
                                                    for k, v in vars(loaded.config).items()},
            "evaluation": summary, "breakdown": split}
     for k in ("success", "collision", "table", "d_min_avg"):

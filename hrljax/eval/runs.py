@@ -82,7 +82,9 @@ def _typed(cls: type, values: dict) -> Any:
 
 
 def load_run(run_dir: str | pathlib.Path) -> LoadedRun:
-    """Rebuilds the run in ``run_dir`` from its ``config.json`` and newest readable checkpoint."""
+    """Rebuilds the run in ``run_dir`` from its ``config.json`` and newest readable checkpoint
+    (matched by leaf path: a run still loads after its env's state gained a field, see
+    :meth:`hrljax.io.checkpoint.Checkpointer.restore`)."""
     run_dir = pathlib.Path(run_dir)
     path = run_dir / "config.json"
     if not path.exists():
@@ -99,7 +101,7 @@ def load_run(run_dir: str | pathlib.Path) -> LoadedRun:
     like = jax.jit(jax.vmap(trainer.init))(keys)
     ckpt = Checkpointer(run_dir / "checkpoints")
     try:
-        step, state = ckpt.restore(like)
+        step, state = ckpt.restore(like, strict=False)
     finally:
         ckpt.close()
     return LoadedRun(run_dir, run["env"], run["algo"], config, env, trainer, state, step)

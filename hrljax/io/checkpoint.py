@@ -9,6 +9,11 @@ so every leaf comes back with its dtype and shape and no Python object is ever u
 Reading falls back: if the newest checkpoint is unreadable (a crash mid-write, a corrupted
 file), the previous one is tried and a message names both; if none can be read,
 :class:`NoReadableCheckpoint` is raised rather than starting fresh silently.
+
+A resume must restore the exact structure. Evaluation need not: ``restore(like, strict=False)``
+matches leaves by their path, so a run still loads after its env's state gained a field (the
+new leaves keep ``like``'s values, and the message names them); a leaf whose shape or dtype
+changed is still an error.
 """
 
 from __future__ import annotations
@@ -37,7 +42,9 @@ class Checkpointer:
         self.directory = pathlib.Path(directory).resolve()
         options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True,
                                                enable_async_checkpointing=False)
-        self._manager = ocp.CheckpointManager(self.directory, options=options)
+        # handlers named up front, so a fresh manager can read a checkpoint's metadata (restore by path)
+        handlers = {"arrays": ocp.StandardCheckpointHandler(), "paths": ocp.JsonCheckpointHandler()}
+        self._manager = ocp.CheckpointManager(self.directory, options=options, item_handlers=handlers)
 
     def steps(self) -> list[int]:
         """Saved checkpoint indices, oldest first."""
@@ -50,12 +57,14 @@ class Checkpointer:
             arrays=ocp.args.StandardSave(arrays), paths=ocp.args.JsonSave(paths)))
         self._manager.wait_until_finished()
 
-    def restore(self, like: Any, log=None) -> tuple[int, Any]:
+    def restore(self, like: Any, log=None, strict: bool = True) -> tuple[int, Any]:
         """Restores the newest readable checkpoint into the structure of ``like``.
 
         Args:
           like: a pytree with the run's structure, shapes and dtypes (e.g. ``trainer.init(key)``).
-          log: where fallback messages go (default stderr).
+          log: where fallback and missing-leaf messages go (default stderr).
+          strict: the saved structure must be ``like``'s exactly (a resume). False (evaluation):
+            leaves are matched by path; those the checkpoint lacks keep ``like``'s values.
 
         Returns:
           ``(step, state)``.
@@ -69,12 +78,16 @@ class Checkpointer:
         failures = []
         for step in reversed(self.steps()):
             try:
-                saved = self._manager.restore(step, args=ocp.args.Composite(
-                    arrays=ocp.args.StandardRestore(abstract), paths=ocp.args.JsonRestore()))
-                if saved["paths"] != paths:
-                    missing = sorted(set(paths) - set(saved["paths"]))[:3]
-                    raise ValueError(f"state structure differs from the run's (e.g. {missing})")
-                state = _unflatten(like, saved["arrays"])
+                if strict:
+                    saved_paths = self._saved_paths(step)
+                    if saved_paths != paths:
+                        new, gone = sorted(set(paths) - set(saved_paths))[:3], sorted(set(saved_paths) - set(paths))[:3]
+                        raise ValueError(f"state structure differs from the run's (not saved: {new}; saved but "
+                                         f"not in the state: {gone})")
+                    saved = self._manager.restore(step, args=ocp.args.Composite(arrays=ocp.args.StandardRestore(abstract)))
+                    state = _unflatten(like, saved["arrays"])
+                else:
+                    state = self._restore_by_path(step, like, paths, abstract, log)
             except Exception as err:  # noqa: BLE001 - any unreadable checkpoint falls back
                 failures.append(f"{self.directory / str(step)} ({type(err).__name__}: {err})")
                 continue
@@ -85,6 +98,32 @@ class Checkpointer:
         if not failures:
             raise NoReadableCheckpoint(f"no checkpoint in {self.directory}")
         raise NoReadableCheckpoint("no readable checkpoint; tried: " + "; ".join(failures))
+
+    def _saved_paths(self, step: int) -> list[str]:
+        """The leaf paths checkpoint ``step`` was saved with."""
+        return self._manager.restore(step, args=ocp.args.Composite(paths=ocp.args.JsonRestore()))["paths"]
+
+    def _restore_by_path(self, step: int, like: Any, paths: list[str], abstract: dict, log) -> Any:
+        """Checkpoint ``step`` into ``like``, leaves matched by path (``restore(strict=False)``)."""
+        saved_paths = self._saved_paths(step)
+        where = {path: f"{i:05d}" for i, path in enumerate(saved_paths)}
+        wanted = {where[path]: abstract[key] for key, path in ((f"{i:05d}", p) for i, p in enumerate(paths))
+                  if key in abstract and path in where}
+        # orbax's non-strict restore pads or truncates an array of another shape: refuse that here
+        meta = self._manager.item_metadata(step)["arrays"].tree
+        changed = [f"{saved_paths[int(k)]} {tuple(meta[k].shape)} {meta[k].dtype} -> {tuple(v.shape)} {v.dtype}"
+                   for k, v in wanted.items() if k in meta and (tuple(meta[k].shape) != tuple(v.shape)
+                                                                 or meta[k].dtype != v.dtype)]
+        if changed:
+            raise ValueError(f"leaves changed shape or dtype since the checkpoint: {', '.join(changed[:3])}")
+        restored = self._manager.restore(step, args=ocp.args.Composite(
+            arrays=ocp.args.StandardRestore(wanted, strict=False)))["arrays"]
+        back = {f"{i:05d}": restored[where[path]] for i, path in enumerate(paths) if where.get(path) in restored}
+        missing = [path for i, path in enumerate(paths) if f"{i:05d}" in abstract and f"{i:05d}" not in back]
+        if missing:
+            log(f"{self.directory / str(step)}: {len(missing)} leaves of the state are not in the checkpoint and "
+                f"keep their initial values: {', '.join(missing[:4])}{', …' if len(missing) > 4 else ''}")
+        return _unflatten(like, back)
 
     def close(self) -> None:
         """Releases the manager's resources."""

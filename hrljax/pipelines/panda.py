@@ -9,7 +9,8 @@ when cut short (:mod:`hrljax.pipelines.stages`):
 3. the **penalty sweep** (the thesis's Table 6.1): the monolithic controller retrained with each
    ``(p_o, p_s)`` of ``penalties`` (``penalty_seeds`` seeds, under ``<runs_dir>/panda_penalties``).
 
-Then, with no more training:
+Then, with no more training, on :func:`hrljax.envs.panda.evaluation_env` (seed 002's test,
+Algorithm 4: an episode ends with its success, so a collision after it does not count):
 
 4. **random episodes** (``eval_episodes`` per seed, the monolithic env's τ_o = 50 mm): success
    and collision rates of the monolithic and the hybrid controller (seed i's hybrid switches
@@ -151,13 +152,16 @@ def _summary(per_seed: dict) -> dict:
 
 class Controllers:
     """The trained controllers of a pipeline run, as per-seed jittable policies on
-    ``panda_reach_avoid``."""
+    ``panda_reach_avoid``; ``env`` is the monolithic run's env as seed 002 tests on it
+    (:func:`hrljax.envs.panda.evaluation_env`)."""
 
     def __init__(self, dirs: dict):
         from hrljax.eval.runs import load_run
 
         self.loaded = {name: load_run(d) for name, d in dirs.items()}
-        self.env = self.loaded["monolithic"].env
+        from hrljax.envs.panda import evaluation_env
+
+        self.env = evaluation_env(self.loaded["monolithic"].env)
         self.params = {name: _seed_params(run) for name, run in self.loaded.items()}
 
     def flat(self, name: str, obs_slice: slice = slice(None)):

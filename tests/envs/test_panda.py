@@ -227,6 +227,7 @@ def test_success_counting_and_reward_terms_on_scripted_episodes():
         rewards.append(float(state.reward))
         successes.append(float(state.metrics["success"]))
         assert float(state.metrics["r_o"]) == 0.0
+        assert float(state.done) == 0.0  # training: the episode runs on past its success
     np.testing.assert_allclose(rewards, cfg.p_s - 0.01, atol=1e-4)  # R_t + R_s
     assert successes.index(1.0) == cfg.success_steps - 1 and sum(successes) == 1.0
     # the same, with the obstacle within tau_o of the arm: R_o instead of R_s, no success
@@ -303,6 +304,35 @@ def test_beside_share_puts_the_target_next_to_the_obstacle():
     o, t = np.asarray(carried.info["obstacle"]), np.asarray(carried.info["target"])
     cand = np.linalg.norm(np.asarray(new.info["target_draws"])[:, :2] - o[:2], axis=-1)
     np.testing.assert_allclose(np.linalg.norm(t[:2] - o[:2]), np.min(cand[cand >= TARGET_CLEARANCE]), atol=1e-6)
+
+
+def test_evaluation_env_ends_the_episode_with_its_success():
+    """Seed 002's test (Algorithm 4): the episode ends on the step it succeeds, so a collision
+    after the success is never counted; the training knobs are off."""
+    from hrljax.envs.panda import evaluation_env
+    from hrljax.eval.episodes import episode_metrics
+
+    env = evaluation_env(hrljax.make("panda_reach_avoid", beside_share=0.5))
+    assert env.config.end_on_success and env.config.beside_share == 0.0 and env.config.blocked_share == 0.0
+    tcp = _ready_tcp()
+    step = jax.jit(env.step)
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0), _scene(tcp + [0.01, 0, 0], FAR))
+    dones = []
+    for _ in range(env.config.success_steps + 3):
+        state = step(state, jnp.zeros(7))
+        dones.append(float(state.done))
+        if dones[-1]:
+            assert float(state.metrics["success"]) == 1.0
+    assert dones.index(1.0) == env.config.success_steps - 1
+    # the obstacle comes at the held arm after the success: counted in training, not in the test
+    box = tcp - np.array([0.0, 0.0, 0.01 + 0.5 * env.config.tau_o + X.OBSTACLE_HALF[2]])
+    late = _scene(tcp + [0.01, 0, 0], box + [0.0, -0.25, 0.0], speed=0.04, end=box + [0.0, 0.1, 0.0])
+    hold = lambda obs, key: jnp.zeros(7)  # noqa: E731
+    tested = jax.jit(lambda k: episode_metrics(env, hold, k, 1, params=late))(jax.random.PRNGKey(1))
+    trained = jax.jit(lambda k: episode_metrics(_env(), hold, k, 1, params=late))(jax.random.PRNGKey(1))
+    assert float(tested["success"][0]) == 1.0 and float(tested["collision"][0]) == 0.0
+    assert float(tested["length"][0]) == env.config.success_steps
+    assert float(trained["success"][0]) == 1.0 and float(trained["collision"][0]) == 1.0
 
 
 def test_bad_config_is_rejected_by_name():

@@ -85,3 +85,28 @@ def test_no_pickle_in_checkpoint_files(tmp_path):
         if p.is_file():
             head = p.read_bytes()[:2]
             assert head[:1] != b"\x80", f"{p} looks like a pickle stream"
+
+
+def test_restore_by_path_survives_a_new_state_field(tmp_path):
+    """An evaluation (``strict=False``) of a run whose state has since gained a leaf: every saved
+    leaf comes back by its path, the new one keeps its initial value and is named; a resume
+    (strict) refuses; a leaf whose shape changed is still an error."""
+    old = {"actor": {"w": np.arange(6.0, dtype=np.float32).reshape(2, 3)},
+           "env": {"obstacle": np.float32([1.0, 2.0, 3.0]), "t": np.int32(7)}}
+    ckpt = Checkpointer(tmp_path / "ckpt")
+    ckpt.save(1, jax.tree.map(jax.numpy.asarray, old))
+    like = {"actor": {"w": np.zeros((2, 3), np.float32)},
+            "env": {"beside": np.bool_(False), "obstacle": np.zeros(3, np.float32), "t": np.int32(0)}}
+    like = jax.tree.map(jax.numpy.asarray, like)
+    messages = []
+    step, got = ckpt.restore(like, log=messages.append, strict=False)
+    assert step == 1
+    np.testing.assert_array_equal(got["actor"]["w"], old["actor"]["w"])
+    np.testing.assert_array_equal(got["env"]["obstacle"], old["env"]["obstacle"])
+    assert int(got["env"]["t"]) == 7 and not bool(got["env"]["beside"])
+    assert len(messages) == 1 and "['env']['beside']" in messages[0] and "1 leaves" in messages[0]
+    with pytest.raises(NoReadableCheckpoint, match="structure differs"):
+        ckpt.restore(like)
+    reshaped = dict(like, actor={"w": jax.numpy.zeros((3, 2), jax.numpy.float32)})
+    with pytest.raises(NoReadableCheckpoint, match=r"changed shape or dtype.*\['actor'\]\['w'\] \(2, 3\)"):
+        ckpt.restore(reshaped, strict=False)

@@ -31,8 +31,10 @@ moving capsule below the table top: the model has no table contact (:mod:`.build
 going through the table is penalised like touching the obstacle instead of being impossible.
 
 **Success** (seed 002, Algorithm 4): an episode succeeds once ``success_steps`` consecutive steps
-satisfy the ``R_s`` condition. Episodes are not cut short by success or collision (as in the
-seed's training loop); both are recorded once per episode in the metrics.
+satisfy the ``R_s`` condition. In training, episodes are not cut short by success or collision
+(as in the seed's training loop); both are recorded once per episode in the metrics. The seed's
+*test* (Algorithm 4) ends an episode with its success, so a collision after it is never seen:
+``PandaConfig.end_on_success``, set by :func:`evaluation_env`, which every evaluation uses.
 
 **Scene**: the arm at the origin starts each episode in Franka's ready pose; the target is drawn
 uniformly in :data:`TARGET_REGION` (in front of the robot); the obstacle moves in a straight line
@@ -143,6 +145,11 @@ class PandaConfig:
     uses 0. Why it exists: of the trained monolithic controller's collisions, 74 % happen with the
     end-effector already at the target, 63 % of them with the hand capsule, the box 20–28 cm from
     the target (``experiments/panda_collisions.py``)."""
+
+    end_on_success: bool = False
+    """End the episode (``done = 1``) on the step it succeeds, as seed 002's test does
+    (Algorithm 4: "End the episode with success"). False, the default, is its training loop, which
+    runs every episode to the time limit. :func:`evaluation_env` sets it for evaluation."""
 
     def __post_init__(self):
         for name in ("episode_length", "n_frames", "success_steps"):
@@ -415,5 +422,14 @@ class PandaEnv(MjxEnv):
                     d_target=s["d_target"])
         metrics = dict(success=success, collision=collision, colliding=colliding, r_t=r_t, r_o=r_o, r_s=r_s,
                        d_min=s["d_min"], d_target=s["d_target"], table=s["table"])
+        done = success if cfg.end_on_success else jnp.zeros(())
         return state.replace(data=data, obs=self._observe(data, info, s), reward=r_t + r_o + r_s,
-                             done=jnp.zeros(()), metrics=metrics, info=info)
+                             done=done, metrics=metrics, info=info)
+
+
+def evaluation_env(env: PandaEnv) -> PandaEnv:
+    """``env`` as seed 002 tests a controller (Algorithm 4): on its random scenes
+    (``blocked_share = beside_share = 0``: those are training knobs) and with episodes that end
+    on success (:attr:`PandaConfig.end_on_success`). Every Panda evaluation runs on this."""
+    cfg = dataclasses.replace(env.config, blocked_share=0.0, beside_share=0.0, end_on_success=True)
+    return PandaEnv(env.task, cfg)
