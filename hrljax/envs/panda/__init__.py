@@ -1,8 +1,15 @@
 """The Panda of seed 002: ``panda_reach_avoid`` (monolithic), ``panda_avoid`` and ``panda_reach``
 (the hybrid controller's two sub-controllers)."""
 
-from hrljax.envs.panda.panda import (SCENARIOS, TASKS, PandaConfig, PandaEnv, PandaParams, evaluation_env,
-                                     scenario_params)
+from hrljax.envs.panda.panda import (
+    SCENARIOS,
+    TASKS,
+    PandaConfig,
+    PandaEnv,
+    PandaParams,
+    evaluation_env,
+    scenario_params,
+)
 from hrljax.envs.registry import register
 
 _PENALTIES = {"reach_avoid": (4.0, 4.0), "avoid": (10.0, 10.0), "reach": (0.0, 4.0)}
