@@ -17,8 +17,10 @@ after success too (the protocol of the figures before session 12). Two evaluatio
   a capsule dipping below the table top, and whether the obstacle stood *in the way* at the
   start (its centre within :data:`IN_THE_WAY` of the horizontal line from the robot's base to the
   target): the collision rate inside and outside such scenes; and, at the first colliding step
-  of each obstacle collision, whether the end-effector was already at the target (within τ_s)
-  and which capsule was nearest the box.
+  of each obstacle collision, whether the end-effector was already at the target (within τ_s),
+  which capsule was nearest the box, and, for those at the target, whether turning joint 7 alone
+  (:data:`WRIST_ANGLES` angles over its range; the TCP lies on its axis and stays put) would have
+  kept ``d_min`` at τ_o or more.
 
 Prints a table and writes ``--out`` (JSON) when given.
 """
@@ -37,12 +39,16 @@ import numpy as np
 
 IN_THE_WAY = 0.15
 """Obstacle centre to the base→target line (horizontal) [m] below which the obstacle is in the way."""
+WRIST_ANGLES = 64
+"""Joint-7 angles tried, evenly over its range, when asking whether turning the wrist clears a collision."""
 
 
 def breakdown(ctrl, episodes: int, key: jax.Array) -> dict:
     """Per-episode collision causes and scene class over ``episodes`` greedy episodes per seed."""
+    from mujoco import mjx
+
     from hrljax.envs.geometry import point_segment_distance, segment_box_distance
-    from hrljax.envs.panda.build_xml import CAPSULES, OBSTACLE_HALF
+    from hrljax.envs.panda.build_xml import CAPSULES, JOINT_LIMITS, OBSTACLE_HALF
     from hrljax.envs.wrappers import TimeLimit, VmapWrapper
 
     env, act = ctrl.env, ctrl.loaded["monolithic"].trainer.act
@@ -63,21 +69,31 @@ def breakdown(ctrl, episodes: int, key: jax.Array) -> dict:
             s, alive = carry  # alive: the episode has not ended (success ends it under the test protocol)
             s = stack.step(s, act(p, s.obs))
             capsule = jax.vmap(nearest_capsule)(s.data, s.info["obstacle"])
-            out = (alive * s.metrics["colliding"], alive * s.metrics["table"], s.metrics["d_target"], capsule)
+            out = (alive * s.metrics["colliding"], alive * s.metrics["table"], s.metrics["d_target"], capsule,
+                   s.data.qpos, s.info["obstacle"])
             return (s, alive * (1.0 - s.done)), out
 
         _, per_step = jax.lax.scan(body, (start, jnp.ones(episodes)), None, env.episode_length)
         return (start.info["target"], start.info["obstacle"]) + per_step
 
-    target, obstacle, colliding, table, d_target, capsule = (np.asarray(x) for x in jax.jit(jax.vmap(per_seed))(
-        params, jax.random.split(key, seeds)))
+    target, obstacle, colliding, table, d_target, capsule, qpos, box = (
+        np.asarray(x) for x in jax.jit(jax.vmap(per_seed))(params, jax.random.split(key, seeds)))
     any_hit = colliding.max(1) > 0  # [seeds, episodes]; the per-step arrays are [seeds, steps, episodes]
     table_hit = table.max(1) > 0
     obstacle_step = (colliding - table) > 0  # a colliding step that is not (only) a table dip
     obstacle_hit = obstacle_step.max(1)
     first = obstacle_step.argmax(1)[:, None, :]  # the first such step
-    at_first = lambda x: np.take_along_axis(x, first, axis=1)[:, 0][obstacle_hit]  # noqa: E731
+    at_first = lambda x: np.take_along_axis(  # noqa: E731
+        x, first.reshape(first.shape + (1,) * (x.ndim - 3)), axis=1)[:, 0][obstacle_hit]
     at_target = at_first(d_target) < env.config.tau_s
+    wrist = jnp.linspace(*JOINT_LIMITS[6], WRIST_ANGLES)
+
+    def best_wrist(q, o):  # the largest d_min over joint-7 angles, the other joints held
+        d = jax.vmap(lambda a: env.d_min(mjx.kinematics(env.mjx_model, env.make_data(q.at[6].set(a))), o))(wrist)
+        return d.max()
+
+    cases = (jnp.asarray(at_first(qpos)[at_target]), jnp.asarray(at_first(box)[at_target]))
+    cleared = np.asarray(jax.jit(jax.vmap(best_wrist))(*cases)) >= env.config.tau_o if len(cases[0]) else np.zeros(0)
     names = [body for body, *_ in CAPSULES]
     by_capsule = Counter(f"{i}:{names[i]}" for i in at_first(capsule))
     way = np.asarray(point_segment_distance(obstacle[..., :2], np.zeros_like(target[..., :2]), target[..., :2])) < IN_THE_WAY
@@ -88,6 +104,7 @@ def breakdown(ctrl, episodes: int, key: jax.Array) -> dict:
             "obstacle_collision_otherwise": rate(obstacle_hit[~way]),
             "obstacle_collisions_in_the_way_share": float(obstacle_hit[way].sum() / max(obstacle_hit.sum(), 1)),
             "obstacle_collisions_at_target_share": rate(at_target),
+            "at_target_cleared_by_joint7_share": rate(cleared),
             "obstacle_collisions_by_capsule": dict(sorted(by_capsule.items()))}
 
 
