@@ -40,14 +40,17 @@ def test_penalty_stages_go_to_their_own_runs_dirs():
 
 
 def test_claims_compare_hybrid_with_monolithic():
-    def rates(success, collision):
-        return {"success": {"mean": success}, "collision": {"mean": collision}}
+    def rates(success, collision, std=0.01):
+        return {k: {"mean": v, "std": std, "per_seed": [v] * 5} for k, v in (("success", success), ("collision", collision))}
 
     res = {"random": {"monolithic": rates(0.9, 0.05), "hybrid": rates(0.95, 0.02)},
-           "scenarios": {"all": {"monolithic": rates(0.6, 0.2), "hybrid": rates(0.4, 0.2)}},
+           "scenarios": {"all": {"monolithic": rates(0.6, 0.2, std=0.3), "hybrid": rates(0.4, 0.2, std=0.3)}},
            "training": {"monolithic": {"wall_s": 100.0}, "reach": {"wall_s": 30.0}, "avoid": {"wall_s": 80.0}}}
-    holds = [c["holds"] for c in pipeline.check_claims(res)]
-    assert holds == [True, True, False, False, False]
+    claims = pipeline.check_claims(res)
+    assert [c["holds"] for c in claims] == [True, True, False, False, False]
+    # 5 vs 3 points apart with a 1-point spread is clear; 20 points within a 30-point spread is not
+    assert [c.get("clear") for c in claims] == [True, True, False, False, None]
+    assert "less than 2 standard errors" in claims[2]["detail"]
 
 
 def test_steps_to_and_run_seconds(tmp_path):

@@ -274,8 +274,9 @@ def markdown(res: dict) -> str:
 
     lines = ["# Panda reach with a moving obstacle: monolithic DDPG against the hybrid controller", "",
              f"{meta['seeds']} seeds; τ_o = {meta['tau_o'] * 1000:.0f} mm, τ_s = {meta['tau_s'] * 1000:.0f} mm, "
-             f"τ_hyb = {meta['tau_hyb'] * 1000:.0f} mm; {meta['eval_episodes']} random episodes of "
-             f"{meta['episode_length']} steps per seed; mean ± std over seeds. This invocation of the "
+             f"τ_hyb = {meta['tau_hyb'] * 1000:.0f} mm; {meta['eval_episodes']} random episodes of up to "
+             f"{meta['episode_length']} steps per seed, each ending with its success (seed 002's test, Algorithm 4); "
+             "mean ± std over seeds. This invocation of the "
              f"pipeline took {meta['wall_s']:.0f} s on {meta['cpus']} CPU cores, "
              f"{meta.get('train_wall_s', meta['wall_s']):.0f} s of it in training stages (finished stages are "
              "reused, so a rerun only evaluates; each controller's own training time is in the training table).", "",
@@ -315,16 +316,20 @@ def markdown(res: dict) -> str:
 
 
 def check_claims(res: dict) -> list[dict]:
-    """Seed 002: the hybrid has higher success, lower collision and cheaper training."""
+    """Seed 002: the hybrid has higher success, lower collision and cheaper training. A rate claim
+    holds when the hybrid's mean over seeds is on the claimed side; its detail also says whether
+    the gap exceeds two standard errors of the difference over the seeds (``clear``)."""
     out = []
     for where, rows in (("random episodes", res["random"]), ("fixed scenarios", res["scenarios"]["all"])):
         mono, hyb = rows["monolithic"], rows["hybrid"]
-        out.append({"claim": f"hybrid succeeds more often ({where})",
-                    "holds": hyb["success"]["mean"] > mono["success"]["mean"],
-                    "detail": f"{100 * hyb['success']['mean']:.1f} % vs {100 * mono['success']['mean']:.1f} %"})
-        out.append({"claim": f"hybrid collides less often ({where})",
-                    "holds": hyb["collision"]["mean"] < mono["collision"]["mean"],
-                    "detail": f"{100 * hyb['collision']['mean']:.1f} % vs {100 * mono['collision']['mean']:.1f} %"})
+        for key, verb, better in (("success", "succeeds more often", 1.0), ("collision", "collides less often", -1.0)):
+            gap = better * (hyb[key]["mean"] - mono[key]["mean"])
+            n = max(len(hyb[key]["per_seed"]), 2)
+            se = math.sqrt((hyb[key]["std"] ** 2 + mono[key]["std"] ** 2) / (n - 1))
+            clear = abs(gap) > 2 * se
+            out.append({"claim": f"hybrid {verb} ({where})", "holds": gap > 0, "clear": clear,
+                        "detail": f"{100 * hyb[key]['mean']:.1f} % vs {100 * mono[key]['mean']:.1f} %; the gap is "
+                                  f"{'more' if clear else 'less'} than 2 standard errors over the seeds"})
     t = res["training"]
     hybrid_wall = t["reach"]["wall_s"] + t["avoid"]["wall_s"]
     out.append({"claim": "hybrid is cheaper to train (both sub-controllers against the monolithic)",
