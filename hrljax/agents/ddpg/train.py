@@ -62,7 +62,9 @@ class DDPGConfig:
     exploration_noise_final: float | None = None
     """Std of the exploration noise at the end of training: it decays linearly from
     ``exploration_noise`` over the steps after ``learning_starts`` (seed 002 §3.2: "we gradually
-    decrease the randomness in the noise"). ``None``: constant."""
+    decrease the randomness in the noise"). ``None``: constant. Measured on ``panda_reach_avoid``
+    (5 seeds, 400k steps, README): 0.1 → 0 gave 96.2 % success and 10.2 % collisions against
+    96.8 % and 10.6 % with a constant 0.1."""
     noise: str = "gaussian"
     """Exploration noise process: ``"gaussian"`` or ``"ou"`` (Ornstein–Uhlenbeck, θ 0.15, dt 0.01)."""
     updates_per_step: int = 1

@@ -142,9 +142,11 @@ class PandaConfig:
     target has the box within reach of its fingers' span and must be turned away from it. Drawn
     after ``blocked_share`` (the two shares add up to at most 1). 0 (the default, seed 002's
     scenes): every target is the first clear candidate. A training-distribution knob; evaluation
-    uses 0. Why it exists: of the trained monolithic controller's collisions, 74 % happen with the
-    end-effector already at the target, 63 % of them with the hand capsule, the box 20–28 cm from
-    the target (``experiments/panda_collisions.py``)."""
+    uses 0. Why it exists: of the trained monolithic controller's collisions (whole episodes),
+    74 % happen with the end-effector already at the target, 63 % of them with the hand capsule,
+    the box 20–28 cm from the target (``experiments/panda_collisions.py``). Measured (monolithic
+    DDPG, 5 seeds, 400k steps, README): 0.5 gave 97.8 % success and 8.0 % collisions against 96.8 %
+    and 10.6 % by default (seed 002's test), a gap inside the seeds' spread."""
 
     end_on_success: bool = False
     """End the episode (``done = 1``) on the step it succeeds, as seed 002's test does
