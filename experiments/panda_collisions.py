@@ -7,9 +7,10 @@ Panda pipeline measures them, and the collisions split by cause and by scene.
 any number of vmapped seeds). The evaluation env is the pipeline's
 (:func:`hrljax.envs.panda.evaluation_env`: seed 002's random scenes, so a run trained on more
 blocked or beside scenes is measured on those; episodes end with their success, as in the seed's
-test). ``--whole-episodes`` runs every episode to the time limit instead, counting collisions
-after success too (the protocol of the figures before session 12). Two evaluations, both greedy,
-``--episodes`` random episodes per seed, τ_o of the run's env:
+test). ``--tau-o`` counts collisions at another τ_o than the run's. ``--whole-episodes`` runs
+every episode to the time limit instead, counting collisions after success too (the protocol of
+the figures before session 12). Two evaluations, both greedy, ``--episodes`` random episodes per
+seed, τ_o of the run's env (or ``--tau-o``'s):
 
 * the pipeline's own (:func:`hrljax.pipelines.panda.evaluate`, key 2021): success, collision,
   table-dip rates and the average minimum distance — the numbers of ``benchmarks/panda.md``;
@@ -115,6 +116,9 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=None, help="JSON path")
     p.add_argument("--whole-episodes", action="store_true",
                    help="run every episode to the time limit (count collisions after success too)")
+    p.add_argument("--tau-o", type=float, default=None,
+                   help="count collisions at this τ_o [m] instead of the run's (a run trained at the seed's "
+                        "100 mm, tested at 50 mm)")
     args = p.parse_args(argv)
     if args.episodes < 1:
         raise SystemExit(f"--episodes {args.episodes}: expected >= 1")
@@ -126,6 +130,10 @@ def main(argv=None) -> int:
     if ctrl.loaded["monolithic"].env_name != "panda_reach_avoid":
         raise SystemExit(f"{args.run_dir}: a {ctrl.loaded['monolithic'].env_name} run; expected panda_reach_avoid")
     env = ctrl.env
+    if args.tau_o is not None:
+        if not args.tau_o > 0:
+            raise SystemExit(f"--tau-o {args.tau_o}: expected > 0 [m]")
+        env = ctrl.env = type(env)(env.task, dataclasses.replace(env.config, tau_o=args.tau_o))
     if args.whole_episodes:
         ctrl.env = type(env)(env.task, dataclasses.replace(env.config, end_on_success=False))
     out, _ = evaluate(ctrl.env, ctrl.flat("monolithic"), ctrl.params["monolithic"], jax.random.PRNGKey(2021),
@@ -134,6 +142,7 @@ def main(argv=None) -> int:
     split = breakdown(ctrl, args.episodes, jax.random.PRNGKey(2022))
     loaded = ctrl.loaded["monolithic"]
     res = {"run_dir": str(args.run_dir), "protocol": "whole episodes" if args.whole_episodes else "ends on success",
+           "tau_o": ctrl.env.config.tau_o,
            "agent": {k: list(v) if isinstance(v, tuple) else v
                                                    for k, v in vars(loaded.config).items()},
            "evaluation": summary, "breakdown": split}

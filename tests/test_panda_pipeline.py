@@ -39,6 +39,16 @@ def test_penalty_stages_go_to_their_own_runs_dirs():
         pipeline.PipelineConfig(penalties=("1;10",))
 
 
+def test_reward_margin_goes_to_every_stage_with_a_collision_penalty():
+    stages = {s["name"]: s for s in pipeline.stages(pipeline.PipelineConfig(penalties=("1,10",), reward_margin=0.05))}
+    assert stages["monolithic"]["env_overrides"] == stages["avoid"]["env_overrides"] == ("reward_margin=0.05",)
+    assert stages["reach"]["env_overrides"] == ()  # the reaching controller's reward has no R_o
+    assert stages["penalty 1,10"]["env_overrides"] == ("p_o=1", "p_s=10", "reward_margin=0.05")
+    assert all(s["env_overrides"] == () for s in pipeline.stages(pipeline.PipelineConfig(penalties=())))
+    with pytest.raises(ValueError, match="reward_margin"):
+        pipeline.PipelineConfig(reward_margin=-0.1)
+
+
 def test_claims_compare_hybrid_with_monolithic():
     def rates(success, collision, std=0.01):
         return {k: {"mean": v, "std": std, "per_seed": [v] * 5} for k, v in (("success", success), ("collision", collision))}

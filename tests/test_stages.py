@@ -20,6 +20,24 @@ def test_a_finished_stage_is_skipped(tmp_path):
     assert again == first and "skipping" in lines[0]
 
 
+def test_a_stage_with_other_settings_is_trained_afresh(tmp_path):
+    """Another agent config (here observation normalisation) is not the finished run's stage; a
+    field the saved run predates counts as its default."""
+    import dataclasses
+    import json
+
+    first = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lambda m: None)
+    other = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, dataclasses.replace(TINY, normalise_obs=True),
+                      progress=False, log=lambda m: None)
+    assert other != first
+    saved = json.loads((other / "config.json").read_text())
+    del saved["agent"]["normalise_obs"]  # as written before the field existed: it means False
+    (other / "config.json").write_text(json.dumps(saved))
+    lines = []
+    assert run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append) == other
+    assert "skipping" in lines[0]
+
+
 def test_sigterm_during_a_stage_stops_the_pipeline(tmp_path, monkeypatch):
     monkeypatch.setattr(hrljax.train._Stop, "requested", True)  # as if SIGTERM arrived mid-stage
     lines = []

@@ -13,13 +13,15 @@ from tensorboardX import SummaryWriter
 from tqdm import tqdm
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """``value`` as JSON holds it: dataclasses and dicts as dicts, tuples as lists, non-finite
+    floats as None (what ``config.json`` stores, so configs compare in this form)."""
     if dataclasses.is_dataclass(value):
-        return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return {f.name: jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
     if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
+        return {k: jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
@@ -30,7 +32,7 @@ def write_config(run_dir: pathlib.Path, **configs: Any) -> pathlib.Path:
     the file :func:`hrljax.eval.runs.load_run` rebuilds a run from; returns its path."""
     path = pathlib.Path(run_dir) / "config.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_jsonable(configs), indent=2) + "\n")
+    path.write_text(json.dumps(jsonable(configs), indent=2) + "\n")
     return path
 
 
@@ -59,7 +61,7 @@ class RunLogger:
 
     def log(self, steps: int, scalars: dict[str, float]) -> None:
         """Appends one ``metrics.jsonl`` row and TensorBoard scalars at x = ``steps``; moves the bar."""
-        row = {"steps": int(steps), **{k: _jsonable(float(v)) for k, v in scalars.items()}}
+        row = {"steps": int(steps), **{k: jsonable(float(v)) for k, v in scalars.items()}}
         self._metrics.write(json.dumps(row) + "\n")
         self._metrics.flush()
         for key, value in scalars.items():

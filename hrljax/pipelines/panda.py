@@ -74,6 +74,10 @@ class PipelineConfig:
     """Seeds per penalty pair."""
     penalty_steps: int = 200_000
     """Env steps per seed of each penalty pair."""
+    reward_margin: float = 0.0
+    """:attr:`hrljax.envs.panda.PandaConfig.reward_margin` [m] of every stage whose reward has
+    R_o (monolithic, avoid, the penalty sweep): the reward asks for ``τ_o + reward_margin`` of
+    clearance while every evaluation counts collisions at τ_o. 0: the seed's reward."""
     video: bool = True
     """Render both controllers in scenario 0."""
     fresh: bool = False
@@ -88,6 +92,8 @@ class PipelineConfig:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected an integer >= 1")
         for pair in self.penalties:
             _pair(pair)
+        if not self.reward_margin >= 0:
+            raise ValueError(f"reward_margin={self.reward_margin!r}: expected >= 0 [m]")
 
 
 def _pair(text: str) -> tuple[float, float]:
@@ -113,18 +119,19 @@ def ddpg_config(steps: int):
 def stages(cfg: PipelineConfig) -> list[dict]:
     """Every training stage, in order: ``name``, ``env``, ``seeds``, ``config``, ``runs_dir``,
     ``env_overrides``; a penalty-sweep stage also ``penalty``, its ``(p_o, p_s)``."""
+    margin = (f"reward_margin={cfg.reward_margin:g}",) if cfg.reward_margin > 0 else ()
     out = [dict(name="monolithic", env="panda_reach_avoid", seeds=cfg.seeds, config=ddpg_config(cfg.mono_steps),
-                runs_dir=cfg.runs_dir, env_overrides=()),
+                runs_dir=cfg.runs_dir, env_overrides=margin),
            dict(name="reach", env="panda_reach", seeds=cfg.seeds, config=ddpg_config(cfg.reach_steps),
                 runs_dir=cfg.runs_dir, env_overrides=()),
            dict(name="avoid", env="panda_avoid", seeds=cfg.seeds, config=ddpg_config(cfg.avoid_steps),
-                runs_dir=cfg.runs_dir, env_overrides=())]
+                runs_dir=cfg.runs_dir, env_overrides=margin)]
     for pair in cfg.penalties:
         p_o, p_s = _pair(pair)
         out.append(dict(name=f"penalty {p_o:g},{p_s:g}", env="panda_reach_avoid", seeds=cfg.penalty_seeds,
                         config=ddpg_config(cfg.penalty_steps),
                         runs_dir=str(pathlib.Path(cfg.runs_dir) / "panda_penalties" / f"po{p_o:g}_ps{p_s:g}"),
-                        env_overrides=(f"p_o={p_o:g}", f"p_s={p_s:g}"), penalty=(p_o, p_s)))
+                        env_overrides=(f"p_o={p_o:g}", f"p_s={p_s:g}") + margin, penalty=(p_o, p_s)))
     return out
 
 
@@ -274,6 +281,9 @@ def markdown(res: dict) -> str:
 
     lines = ["# Panda reach with a moving obstacle: monolithic DDPG against the hybrid controller", "",
              f"{meta['seeds']} seeds; τ_o = {meta['tau_o'] * 1000:.0f} mm, τ_s = {meta['tau_s'] * 1000:.0f} mm, "
+             + (f"trained with a reward margin of {meta['reward_margin'] * 1000:.0f} mm (R_o below "
+                f"{(meta['tau_o'] + meta['reward_margin']) * 1000:.0f} mm; collisions counted at τ_o), "
+                if meta.get("reward_margin") else "") +
              f"τ_hyb = {meta['tau_hyb'] * 1000:.0f} mm; {meta['eval_episodes']} random episodes of up to "
              f"{meta['episode_length']} steps per seed, each ending with its success (seed 002's test, Algorithm 4); "
              "mean ± std over seeds. This invocation of the "
@@ -403,6 +413,7 @@ def main(argv=None) -> int:
     curves = plot_training(dirs, out_dir / "plots" / "panda_training.png")
     res = {"meta": {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": env.episode_length,
                     "tau_o": pc.tau_o, "tau_s": pc.tau_s, "tau_hyb": cfg.tau_hyb, "cpus": os.cpu_count(),
+                    "reward_margin": cfg.reward_margin,
                     "wall_s": time.perf_counter() - t0, "train_wall_s": train_wall, "config": dataclasses.asdict(cfg),
                     "runs": {k: str(v) for k, v in dirs.items()}, "curves": str(curves), "video": None},
            "random": random_rows, "scenarios": scenarios, "tau_hyb_sweep": sweep, "penalties": penalties,

@@ -4,6 +4,7 @@ compiled evaluation."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import pathlib
@@ -23,13 +24,23 @@ def _finished(run_dir: pathlib.Path, num_chunks: int) -> bool:
         ckpt.close()
 
 
+def _same_agent(saved: dict, agent_config) -> bool:
+    """Whether a run's saved agent config (``config.json``'s ``agent``) is ``agent_config``; a
+    field the saved run predates counts as that field's default."""
+    from hrljax.io.logging import jsonable
+
+    now = jsonable(dataclasses.asdict(agent_config))
+    defaults = jsonable({f.name: f.default for f in dataclasses.fields(agent_config)})
+    return all(saved.get(k, defaults[k]) == v for k, v in now.items())
+
+
 def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fresh: bool = False,
               progress: bool = True, log=print, tag: str = "pipeline",
               env_overrides: tuple[str, ...] = ()) -> pathlib.Path:
     """Trains one stage with :func:`hrljax.train.train` under ``<runs_dir>/<env>/<algo>/``; returns
     its run directory.
 
-    The newest run there is reused when it has the same budget, seeds and env overrides: skipped
+    The newest run there is reused when it has the same agent config, seeds and env overrides: skipped
     if it finished, resumed from its newest checkpoint if it stopped part-way (``fresh``
     retrains). A SIGTERM during the stage saves it and exits the process with status 0 (later
     stages would otherwise each run one chunk and stop). ``tag`` prefixes the log lines.
@@ -43,7 +54,7 @@ def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fres
     if runs and not fresh:
         saved = json.loads((runs[-1] / "config.json").read_text())
         num_chunks = math.ceil(saved["agent"]["total_steps"] / saved["agent"]["chunk_steps"])
-        same = (saved["agent"]["total_steps"] == agent_config.total_steps and saved["run"]["num_seeds"] == seeds
+        same = (_same_agent(saved["agent"], agent_config) and saved["run"]["num_seeds"] == seeds
                 and tuple(saved["run"].get("env_overrides", ())) == tuple(env_overrides))
         if same and _finished(runs[-1], num_chunks):
             log(f"[{tag}] {env}/{algo}: finished run {runs[-1]} (skipping)")

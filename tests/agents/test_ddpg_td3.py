@@ -151,3 +151,26 @@ def test_preact_penalty_pulls_a_saturated_actor_back():
     assert float(g1[0]) == pytest.approx(2 * 0.1 * 20.0, rel=0.05)  # d(0.1·x²)/dx at x ≈ 20
     q = nets.critic.apply(critic, obs, nets.actor.apply(actor, obs))[0]
     assert float(actor_loss(actor, critic, batch, nets)) == pytest.approx(-float(jnp.mean(q)), abs=1e-6)
+
+
+def test_normalised_observations_are_what_the_networks_see():
+    """``normalise_obs``: the run's statistics are those of the observations it saw (U(−1, 1):
+    mean 0, variance 1/3), the policy acts on the normalised observation, and it still learns
+    the probe's answer a = sign(obs). Without it the state holds no statistics."""
+    from hrljax.agents.common.normalise import normalise
+
+    env = hrljax.make("probe_obs_action")
+    cfg = DDPGConfig(**dict(TINY, normalise_obs=True))
+    trainer = make_train(cfg, env)
+    state, _ = jax.jit(trainer.train)(jax.random.PRNGKey(0))
+    stats = state.obs_stats
+    np.testing.assert_allclose(float(stats.count), cfg.total_steps + cfg.num_envs, rtol=1e-4)
+    np.testing.assert_allclose(np.asarray(stats.mean), 0.0, atol=0.05)
+    np.testing.assert_allclose(np.asarray(stats.var), 1.0 / 3.0, atol=0.04)
+    obs = jnp.array([[-0.5], [0.5]])
+    want = trainer.networks.actor.apply(state.learner.actor, normalise(stats, obs))
+    np.testing.assert_allclose(np.asarray(trainer.act(state, obs)), np.asarray(want), atol=1e-6)
+    assert not np.allclose(np.asarray(want), np.asarray(trainer.networks.actor.apply(state.learner.actor, obs)))
+    action = np.asarray(trainer.act(state, obs))[:, 0]
+    assert action[0] < -0.5 and action[1] > 0.5, f"acts {action}, the optimum is sign(obs)"
+    assert make_train(CONFIGS["ddpg"], env).init(jax.random.PRNGKey(0)).obs_stats is None

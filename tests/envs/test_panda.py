@@ -246,6 +246,36 @@ def test_success_counting_and_reward_terms_on_scripted_episodes():
     assert float(state.reward) == pytest.approx(-0.2, abs=1e-4)
 
 
+def test_reward_margin_penalises_inside_the_margin_and_counts_collisions_at_tau_o():
+    """``reward_margin``: a box between τ_o and τ_o + margin from the arm costs R_o and withholds
+    R_s, yet is no collision and the held target still succeeds; without the margin the same
+    scene is the seed's full success reward. The evaluation env turns the margin off."""
+    from hrljax.envs.panda import evaluation_env
+
+    margin = 0.05
+    env = hrljax.make("panda_reach_avoid", reward_margin=margin)
+    cfg = env.config
+    tcp = _ready_tcp()
+    # the fingers' capsule bottoms out 1 cm below the TCP: the box top τ_o + margin/2 under that
+    box = tcp - np.array([0.0, 0.0, 0.01 + cfg.tau_o + 0.5 * margin + X.OBSTACLE_HALF[2]])
+    scene = _scene(tcp + [0.01, 0, 0], box)
+    for e, penalised in ((env, True), (_env(), False)):
+        step = jax.jit(e.step)
+        state = jax.jit(e.reset)(jax.random.PRNGKey(0), scene)
+        successes = []
+        for _ in range(cfg.success_steps + 2):
+            state = step(state, jnp.zeros(7))
+            assert cfg.tau_o < float(state.metrics["d_min"]) < cfg.tau_o + margin
+            assert float(state.metrics["collision"]) == 0.0 and float(state.metrics["colliding"]) == 0.0
+            want_o, want_s = (-cfg.p_o, 0.0) if penalised else (0.0, cfg.p_s)
+            assert float(state.metrics["r_o"]) == want_o and float(state.metrics["r_s"]) == want_s
+            successes.append(float(state.metrics["success"]))
+        assert sum(successes) == 1.0  # the success metric is the test's, margin or not
+    assert evaluation_env(env).config.reward_margin == 0.0
+    with pytest.raises(ValueError, match="reward_margin"):
+        hrljax.make("panda_reach_avoid", reward_margin=-0.01)
+
+
 def _constant_worker(name, value, obs_index):
     return FrozenWorker(name, lambda obs: jnp.full(7, value) + 0.0 * jnp.sum(obs), tuple(obs_index), tuple(range(7)))
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import pathlib
 
@@ -18,8 +19,9 @@ CONFIG = TD3Config(num_envs=2, total_steps=400, chunk_steps=100, learning_starts
 
 
 @functools.cache
-def _trainer():
-    return make_train(CONFIG, hrljax.make("point_maze"))
+def _trainer(normalise_obs: bool = False):
+    config = dataclasses.replace(CONFIG, normalise_obs=normalise_obs)
+    return make_train(config, hrljax.make("point_maze"))
 
 
 def _assert_trees_equal(a, b):
@@ -29,8 +31,10 @@ def _assert_trees_equal(a, b):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
-def test_save_restore_gives_identical_state_and_next_action(tmp_path):
-    trainer = _trainer()
+@pytest.mark.parametrize("normalise_obs", [False, True])
+def test_save_restore_gives_identical_state_and_next_action(tmp_path, normalise_obs):
+    """Also with observation statistics in the state (``normalise_obs``), and without (None)."""
+    trainer = _trainer(normalise_obs)
     chunk = jax.jit(trainer.chunk)
     state, _ = chunk(trainer.init(jax.random.PRNGKey(0)))
     ckpt = Checkpointer(tmp_path / "ckpt")

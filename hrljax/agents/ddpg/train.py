@@ -21,6 +21,7 @@ from flax import struct
 from hrljax.agents.common.acting import EpisodeStats, to_env_action
 from hrljax.agents.common.checks import check_chunk_multiple, check_fields
 from hrljax.agents.common.noise import OUState, gaussian_noise, ou_init, ou_reset, ou_step
+from hrljax.agents.common.normalise import normalise, stats_init, stats_update
 from hrljax.agents.common.replay import ReplayBuffer, replay_add, replay_init, replay_sample, transition
 from hrljax.agents.common.trainer import Trainer
 from hrljax.agents.ddpg.learner import LearnerState, attack_heads, make_learner
@@ -69,6 +70,12 @@ class DDPGConfig:
     """Exploration noise process: ``"gaussian"`` or ``"ou"`` (Ornstein–Uhlenbeck, θ 0.15, dt 0.01)."""
     updates_per_step: int = 1
     """Gradient updates after each vectorised env step."""
+    normalise_obs: bool = False
+    """Feed the actor and critic running-normalised observations ``(obs − mean) / std`` (clipped
+    to ±10), the statistics taken over every observation the run has seen
+    (:mod:`hrljax.agents.common.normalise`, as in PPO and in the DDPG of Andrychowicz et al.
+    2017). The buffer keeps raw observations; batches are normalised when sampled, with the
+    statistics of the moment. False: raw observations (Spinning Up)."""
     twin_critics: bool = False
     """TD3's clipped double Q."""
     policy_delay: int = 1
@@ -122,6 +129,9 @@ class OffPolicyState:
     """The run's PRNG key (split every step; never reused)."""
     steps: jax.Array
     """int32 [] env steps taken so far (summed over envs)."""
+    obs_stats: Any = None
+    """:class:`~hrljax.agents.common.normalise.RunningStats` [obs_dim] of every observation seen,
+    with ``normalise_obs``; None without (so runs without it keep their old checkpoint layout)."""
 
     @property
     def updates(self) -> jax.Array:
@@ -137,6 +147,10 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
     obs_dim, act_dim = env.observation_size, env.action_size
     learner = make_learner(config, obs_dim, act_dim)
 
+    def inputs(ts: OffPolicyState, obs: jax.Array) -> jax.Array:
+        """What the networks see of ``obs`` [..., obs_dim]: normalised with ``normalise_obs``."""
+        return normalise(ts.obs_stats, obs) if config.normalise_obs else obs
+
     def init(key: jax.Array) -> OffPolicyState:
         k_net, k_env, key = jax.random.split(key, 3)
         env_state = stack.reset(k_env)
@@ -145,12 +159,13 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
             learner=learner.init(k_net), buffer=replay_init(one, config.buffer_size), env_state=env_state,
             noise=ou_init((config.num_envs, act_dim)), episodes=EpisodeStats.create(config.num_envs, env.episode_metrics),
             key=key, steps=jnp.zeros((), jnp.int32),
+            obs_stats=stats_update(stats_init(obs_dim), env_state.obs) if config.normalise_obs else None,
         )
 
     def explore(ts: OffPolicyState, key: jax.Array):
         """Normalised exploratory actions [num_envs, act_dim] and the new OU state."""
         k_rand, k_noise = jax.random.split(key)
-        greedy = learner.act(ts.learner, ts.env_state.obs)
+        greedy = learner.act(ts.learner, inputs(ts, ts.env_state.obs))
         sigma = noise_std(config, ts.steps)
         if config.noise == "ou":
             noise_state, noise = ou_step(ts.noise, k_noise, sigma=sigma)
@@ -164,7 +179,9 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
     def update(ts: OffPolicyState, key: jax.Array):
         """One learner update (critic; actor and targets every ``policy_delay``) on a replay batch."""
         k_batch, k_target = jax.random.split(key)
-        ls, logs = learner.update(ts.learner, replay_sample(ts.buffer, k_batch, config.batch_size), k_target)
+        batch = replay_sample(ts.buffer, k_batch, config.batch_size)
+        batch = batch.replace(obs=inputs(ts, batch.obs), next_obs=inputs(ts, batch.next_obs))
+        ls, logs = learner.update(ts.learner, batch, k_target)
         return ts.replace(learner=ls), logs
 
     def env_step(ts: OffPolicyState, _):
@@ -176,6 +193,8 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
                         noise=ou_reset(noise_state, next_state.done),
                         episodes=ts.episodes.update(next_state.reward, next_state.done, next_state.metrics),
                         steps=ts.steps + config.num_envs)
+        if config.normalise_obs:
+            ts = ts.replace(obs_stats=stats_update(ts.obs_stats, next_state.obs))
 
         def learn(ts):
             ts, logs = jax.lax.scan(update, ts, jax.random.split(k_update, config.updates_per_step))
@@ -199,7 +218,7 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
         return ts, metrics
 
     def act(ts: OffPolicyState, obs: jax.Array) -> jax.Array:
-        return to_env_action(env, learner.act(ts.learner, obs))
+        return to_env_action(env, learner.act(ts.learner, inputs(ts, obs)))
 
     return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=learner.networks,
-                   heads=attack_heads(learner, lambda ts: ts.learner))
+                   heads=attack_heads(learner, lambda ts: ts.learner, inputs))

@@ -148,6 +148,12 @@ class PandaConfig:
     DDPG, 5 seeds, 400k steps, README): 0.5 gave 97.8 % success and 8.0 % collisions against 96.8 %
     and 10.6 % by default (seed 002's test), a gap inside the seeds' spread."""
 
+    reward_margin: float = 0.0
+    """Extra clearance [m] the *reward* asks for: ``R_o`` applies, and ``R_s`` is withheld, while
+    ``d_min < τ_o + reward_margin``. The collision and success metrics (and the hybrid's halt) stay
+    at τ_o, so a controller trained with a margin is tested like every other. 0 (the default):
+    the seed's reward. A training knob, like training at the seed's larger τ_o = 100 mm while
+    testing at 50 mm; evaluation uses 0."""
     end_on_success: bool = False
     """End the episode (``done = 1``) on the step it succeeds, as seed 002's test does
     (Algorithm 4: "End the episode with success"). False, the default, is its training loop, which
@@ -160,7 +166,7 @@ class PandaConfig:
         for name in ("tau_o", "tau_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected > 0 [m]")
-        for name in ("p_o", "p_s", "obstacle_speed_max"):
+        for name in ("p_o", "p_s", "obstacle_speed_max", "reward_margin"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected >= 0")
         for name in ("blocked_share", "beside_share"):
@@ -412,10 +418,14 @@ class PandaEnv(MjxEnv):
         data = mjx.kinematics(self.mjx_model, data)  # sense at the new joint angles, not the substep's start
         s = self._sense(data, info)
         colliding = jnp.maximum((s["d_min"] < cfg.tau_o).astype(jnp.float32), s["table"])
-        good = (s["d_target"] < cfg.tau_s).astype(jnp.float32) * (1.0 - colliding)
+        reached = (s["d_target"] < cfg.tau_s).astype(jnp.float32)
+        good = reached * (1.0 - colliding)
+        penalised = colliding
+        if cfg.reward_margin > 0:  # static: the seed's reward has none
+            penalised = jnp.maximum((s["d_min"] < cfg.tau_o + cfg.reward_margin).astype(jnp.float32), s["table"])
         r_t = -s["d_target"]
-        r_o = -cfg.p_o * colliding if self.task != "reach" else jnp.zeros(())
-        r_s = cfg.p_s * good
+        r_o = -cfg.p_o * penalised if self.task != "reach" else jnp.zeros(())
+        r_s = cfg.p_s * reached * (1.0 - penalised)
         streak = (state.info["streak"] + 1.0) * good
         success = (streak >= cfg.success_steps).astype(jnp.float32) * (1.0 - state.info["succeeded"])
         collision = colliding * (1.0 - state.info["collided"])
@@ -431,7 +441,7 @@ class PandaEnv(MjxEnv):
 
 def evaluation_env(env: PandaEnv) -> PandaEnv:
     """``env`` as seed 002 tests a controller (Algorithm 4): on its random scenes
-    (``blocked_share = beside_share = 0``: those are training knobs) and with episodes that end
+    (``blocked_share = beside_share = reward_margin = 0``: those are training knobs) and with episodes that end
     on success (:attr:`PandaConfig.end_on_success`). Every Panda evaluation runs on this."""
-    cfg = dataclasses.replace(env.config, blocked_share=0.0, beside_share=0.0, end_on_success=True)
+    cfg = dataclasses.replace(env.config, blocked_share=0.0, beside_share=0.0, reward_margin=0.0, end_on_success=True)
     return PandaEnv(env.task, cfg)
