@@ -41,8 +41,8 @@
                   <joint name="joint7" type="hinge" axis="0 0 1" range="-2.8973 2.8973" armature="0.1"/>
                   <geom name="cap6" type="capsule" fromto="0 0 0 0 0 0.107" size="0.045" mass="0.05" rgba="0.95 0.95 0.95 1"/>
                   <body name="hand" pos="0 0 0.107" quat="0.92388 0 0 -0.382683">
-                    <geom name="cap7" type="capsule" fromto="0 -0.085 0.06 0 0.085 0.06" size="0.035" mass="0.05" rgba="0.25 0.25 0.25 1"/>
-                    <geom name="cap8" type="capsule" fromto="0 0 0 0 0 0.0934" size="0.02" mass="0.05" rgba="0.25 0.25 0.25 1"/>
+                    <geom name="cap7" type="capsule" fromto="0 -0.05 0.04 0 0.05 0.04" size="0.04" mass="0.05" rgba="0.25 0.25 0.25 1"/>
+                    <geom name="cap8" type="capsule" fromto="0 -0.05 0.1 0 0.05 0.1" size="0.02" mass="0.05" rgba="0.25 0.25 0.25 1"/>
                     <site name="ee" pos="0 0 0.1034" size="0.01" rgba="0.9 0.2 0.2 1"/>
                   </body>
                 </body>

@@ -26,6 +26,12 @@ from hrljax.envs.panda import build_xml as X
 from hrljax.envs.panda.panda import TARGET_CLEARANCE
 
 FAR = (5.0, 5.0, 5.0)
+FINGERS = X.CAPSULES[-1]
+"""The fingers' capsule: across the hand frame's y at the fingertips."""
+AXIS_ABOVE_TCP = X.TCP_OFFSET - FINGERS[1][2]
+"""How far its axis lies above the TCP when the hand points down (the ready pose) [m]."""
+BOTTOM_BELOW_TCP = FINGERS[3] - AXIS_ABOVE_TCP
+"""How far the hand's lowest point lies below the TCP when it points down [m]."""
 
 
 @functools.cache
@@ -127,15 +133,16 @@ def test_velocity_and_joint_limits_are_enforced():
 
 
 def test_d_min_against_a_hand_computed_case():
-    """Box straight below the fingertips at the ready pose: the fingers' capsule (axis ending
-    1 cm above the TCP, radius 2 cm) is the nearest part, 0.01 + gap − 0.02 from the box top."""
+    """Box straight below the fingertips at the ready pose: the fingers' capsule (horizontal,
+    its axis 3.4 mm above the TCP, radius 2 cm) is the nearest part, ``gap − 1.66 cm`` from the box top."""
     env = _env()
     reset, _ = _programs()
     tcp = _ready_tcp()
     gap = 0.12
     box = tcp - np.array([0.0, 0.0, gap + X.OBSTACLE_HALF[2]])
     state = reset(jax.random.PRNGKey(0), _scene((0.5, 0.0, 0.3), box))
-    assert float(state.info["d_min"]) == pytest.approx(0.01 + gap - 0.02, abs=1e-5)
+    assert BOTTOM_BELOW_TCP == pytest.approx(0.0166, abs=1e-9)
+    assert float(state.info["d_min"]) == pytest.approx(gap - BOTTOM_BELOW_TCP, abs=1e-5)
     # and against brute force over every capsule (dense points along each axis)
     a, b = (np.asarray(x) for x in jax.jit(env.capsules)(state.data))
     t = np.linspace(0, 1, 20001)[:, None, None]
@@ -231,8 +238,8 @@ def test_success_counting_and_reward_terms_on_scripted_episodes():
     np.testing.assert_allclose(rewards, cfg.p_s - 0.01, atol=1e-4)  # R_t + R_s
     assert successes.index(1.0) == cfg.success_steps - 1 and sum(successes) == 1.0
     # the same, with the obstacle within tau_o of the arm: R_o instead of R_s, no success
-    # the fingers' capsule bottoms out 1 cm below the TCP: put the box top 0.8 tau_o under that
-    box = tcp - np.array([0.0, 0.0, 0.01 + 0.8 * cfg.tau_o + X.OBSTACLE_HALF[2]])
+    # the box top 0.8 tau_o under the hand's lowest point
+    box = tcp - np.array([0.0, 0.0, BOTTOM_BELOW_TCP + 0.8 * cfg.tau_o + X.OBSTACLE_HALF[2]])
     state = reset(jax.random.PRNGKey(0), _scene(tcp + [0.01, 0, 0], box))
     collisions = []
     for _ in range(cfg.success_steps + 5):
@@ -256,8 +263,8 @@ def test_reward_margin_penalises_inside_the_margin_and_counts_collisions_at_tau_
     env = hrljax.make("panda_reach_avoid", reward_margin=margin)
     cfg = env.config
     tcp = _ready_tcp()
-    # the fingers' capsule bottoms out 1 cm below the TCP: the box top τ_o + margin/2 under that
-    box = tcp - np.array([0.0, 0.0, 0.01 + cfg.tau_o + 0.5 * margin + X.OBSTACLE_HALF[2]])
+    # the box top τ_o + margin/2 under the hand's lowest point
+    box = tcp - np.array([0.0, 0.0, BOTTOM_BELOW_TCP + cfg.tau_o + 0.5 * margin + X.OBSTACLE_HALF[2]])
     scene = _scene(tcp + [0.01, 0, 0], box)
     for e, penalised in ((env, True), (_env(), False)):
         step = jax.jit(e.step)
@@ -355,7 +362,7 @@ def test_evaluation_env_ends_the_episode_with_its_success():
             assert float(state.metrics["success"]) == 1.0
     assert dones.index(1.0) == env.config.success_steps - 1
     # the obstacle comes at the held arm after the success: counted in training, not in the test
-    box = tcp - np.array([0.0, 0.0, 0.01 + 0.5 * env.config.tau_o + X.OBSTACLE_HALF[2]])
+    box = tcp - np.array([0.0, 0.0, BOTTOM_BELOW_TCP + 0.5 * env.config.tau_o + X.OBSTACLE_HALF[2]])
     late = _scene(tcp + [0.01, 0, 0], box + [0.0, -0.25, 0.0], speed=0.04, end=box + [0.0, 0.1, 0.0])
     hold = lambda obs, key: jnp.zeros(7)  # noqa: E731
     tested = jax.jit(lambda k: episode_metrics(env, hold, k, 1, params=late))(jax.random.PRNGKey(1))

@@ -15,7 +15,8 @@ hand is fixed to it turned by −π/4 about z (as on the real robot), and the en
 
 **Collision geometry**: each link is covered by capsules along the DH skeleton (the segments
 from a frame's origin to the next frame's origin, in the body that holds them rigidly) with the
-radii of :data:`CAPSULES`, plus the base and a capsule across the hand. They are visual and
+radii of :data:`CAPSULES`, plus the base and the hand's two capsules of Franka's own collision
+model. They are visual and
 sensed only: the env computes ``d_min``, the exact distance from every capsule to the obstacle
 box (:mod:`hrljax.envs.geometry`), so the obstacle is never pushed by MuJoCo. The model has **no
 contacts**: measured here, capsule–table pairs against the stiff velocity servos made the joints
@@ -85,10 +86,15 @@ CAPSULES = (
     ("link4", (-0.0825, 0.0, 0.0), (-0.0825, 0.384, 0.0), 0.055),  # forearm (on joint 5's axis)
     ("link6", (0.0, 0.0, 0.0), (0.088, 0.0, 0.0), 0.05),  # wrist
     ("link7", (0.0, 0.0, 0.0), (0.0, 0.0, FLANGE_D), 0.045),  # flange
-    ("hand", (0.0, -0.085, 0.06), (0.0, 0.085, 0.06), 0.035),  # hand, across the fingers
-    ("hand", (0.0, 0.0, 0.0), (0.0, 0.0, TCP_OFFSET - 0.01), 0.02),  # fingers
+    ("hand", (0.0, -0.05, 0.04), (0.0, 0.05, 0.04), 0.04),  # hand body, across the fingers' span
+    ("hand", (0.0, -0.05, 0.10), (0.0, 0.05, 0.10), 0.02),  # fingers, at the fingertips
 )
-"""The robot's collision capsules; ``d_min`` is measured from all of them."""
+"""The robot's collision capsules; ``d_min`` is measured from all of them. The hand's two are
+Franka's own collision capsules of the hand (``franka_description``, ``franka_hand.xacro``:
+centres z = 0.04 and 0.10 m in the hand frame, along its y, cylinder length 0.1 m, radii 0.04
+and 0.02 m). Until session 13 the hand was one capsule of radius 0.035 m spanning ±0.085 m at
+z = 0.06 m, plus one along the fingers: 3 cm wider on either side than Franka's, and the part of
+the arm most Panda collisions were measured on (README)."""
 ARMATURE = 0.1
 """Joint armature [kg·m²] (dominates the light links' inertia)."""
 LINK_MASS = 0.05
