@@ -75,7 +75,10 @@ class DDPGConfig:
     to ±10), the statistics taken over every observation the run has seen
     (:mod:`hrljax.agents.common.normalise`, as in PPO and in the DDPG of Andrychowicz et al.
     2017). The buffer keeps raw observations; batches are normalised when sampled, with the
-    statistics of the moment. False: raw observations (Spinning Up)."""
+    statistics of the moment. False: raw observations (Spinning Up). Measured on
+    ``panda_reach_avoid`` (5 seeds, 400k steps, session 13, the hand model before Franka's
+    capsules; README): 94.8 % success and 7.8 % collisions against 96.8 % and 10.6 % without,
+    and faster early learning (41 % training success at 120k steps against 14 %)."""
     twin_critics: bool = False
     """TD3's clipped double Q."""
     policy_delay: int = 1

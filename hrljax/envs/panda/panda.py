@@ -143,7 +143,8 @@ class PandaConfig:
     after ``blocked_share`` (the two shares add up to at most 1). 0 (the default, seed 002's
     scenes): every target is the first clear candidate. A training-distribution knob; evaluation
     uses 0. Why it exists: of the trained monolithic controller's collisions (whole episodes),
-    74 % happen with the end-effector already at the target, 63 % of them with the hand capsule,
+    74 % happen with the end-effector already at the target, 63 % of them with the hand capsule
+    (the hand model before Franka's capsules, :data:`~.build_xml.CAPSULES`),
     the box 20–28 cm from the target (``experiments/panda_collisions.py``). Measured (monolithic
     DDPG, 5 seeds, 400k steps, README): 0.5 gave 97.8 % success and 8.0 % collisions against 96.8 %
     and 10.6 % by default (seed 002's test), a gap inside the seeds' spread."""
@@ -153,7 +154,11 @@ class PandaConfig:
     ``d_min < τ_o + reward_margin``. The collision and success metrics (and the hybrid's halt) stay
     at τ_o, so a controller trained with a margin is tested like every other. 0 (the default):
     the seed's reward. A training knob, like training at the seed's larger τ_o = 100 mm while
-    testing at 50 mm; evaluation uses 0."""
+    testing at 50 mm; evaluation uses 0. Measured (monolithic DDPG, 5 seeds, 400k steps, the hand
+    model before Franka's capsules, README): trained at τ_o = 100 mm (the reward of a 50 mm
+    margin), tested at 50 mm, obstacle collisions fell to 4.0 % of episodes and none at the
+    target, but table dips rose to 9 % and success fell to 76 %; with ``normalise_obs`` too,
+    81 % success and 8.4 % collisions (6.2 % table dips)."""
     end_on_success: bool = False
     """End the episode (``done = 1``) on the step it succeeds, as seed 002's test does
     (Algorithm 4: "End the episode with success"). False, the default, is its training loop, which
