@@ -16,10 +16,9 @@ hand is fixed to it turned by −π/4 about z (as on the real robot), and the en
 **Collision geometry**: each link is covered by capsules along the DH skeleton (the segments
 from a frame's origin to the next frame's origin, in the body that holds them rigidly) with the
 radii of :data:`CAPSULES`, plus the base and the hand's two capsules of Franka's own collision
-model. They are visual and
-sensed only: the env computes ``d_min``, the exact distance from every capsule to the obstacle
-box (:mod:`hrljax.envs.geometry`), so the obstacle is never pushed by MuJoCo. The model has **no
-contacts**: measured here, capsule–table pairs against the stiff velocity servos made the joints
+model. They are visual and sensed only: the env computes ``d_min``, the exact distance from
+every capsule to the obstacle box (:mod:`hrljax.envs.geometry`), so the obstacle is never
+pushed by MuJoCo. The model has **no contacts**: measured here, capsule–table pairs against the stiff velocity servos made the joints
 overshoot their speed limits up to 13× (the servo drives the hand into the table and the
 one-iteration solver pushes back hard). The env instead counts a capsule below the table top as
 a collision (``metrics["table"]``).
