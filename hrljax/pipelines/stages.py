@@ -29,7 +29,7 @@ def _same_agent(saved: dict, agent_config) -> bool:
     field the saved run predates counts as that field's default."""
     from hrljax.io.logging import jsonable
 
-    now = jsonable(dataclasses.asdict(agent_config))
+    now = jsonable(agent_config)
     defaults = jsonable({f.name: f.default for f in dataclasses.fields(agent_config)})
     return all(saved.get(k, defaults[k]) == v for k, v in now.items())
 
