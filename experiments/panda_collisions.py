@@ -98,7 +98,7 @@ def breakdown(ctrl, episodes: int, key: jax.Array) -> dict:
     names = [body for body, *_ in CAPSULES]
     by_capsule = Counter(f"{i}:{names[i]}" for i in at_first(capsule))
     way = np.asarray(point_segment_distance(obstacle[..., :2], np.zeros_like(target[..., :2]), target[..., :2])) < IN_THE_WAY
-    rate = lambda x: float(np.mean(x)) if np.size(x) else float("nan")  # noqa: E731
+    rate = lambda x: float(np.mean(x)) if np.size(x) else None  # noqa: E731  (None: no such episode; strict JSON)
     return {"episodes": int(any_hit.size), "collision": rate(any_hit), "obstacle_collision": rate(obstacle_hit),
             "table_dip": rate(table_hit), "in_the_way_share": rate(way),
             "obstacle_collision_in_the_way": rate(obstacle_hit[way]),

@@ -88,6 +88,10 @@ class RunConfig:
         """The bare env this run trains on: ``hrljax.make(env, **env_overrides)``."""
         return hrljax.make(self.env, **parse_overrides(self.env_overrides))
 
+    def env_config(self):
+        """The env's resolved config: the registered defaults with ``env_overrides`` applied."""
+        return make_config(self.env, **parse_overrides(self.env_overrides))
+
     def __post_init__(self):
         object.__setattr__(self, "env_overrides", tuple(self.env_overrides))
         if self.algo not in algorithms():
@@ -200,7 +204,7 @@ def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
         log(f"resumed {run_dir} at chunk {start}/{trainer.num_chunks}")
     chunk_steps = agent_config.chunk_steps
     logger = RunLogger(run_dir, trainer.num_chunks * chunk_steps, start * chunk_steps, run.progress)
-    logger.write_config(run=run, agent=agent_config)
+    logger.write_config(run=run, agent=agent_config, env=run.env_config())
     previous = signal.signal(signal.SIGTERM, _Stop.handler)
     previous_updates = float(np.mean(np.asarray(getattr(state, "updates", 0))))
     try:

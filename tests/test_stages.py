@@ -45,3 +45,21 @@ def test_sigterm_during_a_stage_stops_the_pipeline(tmp_path, monkeypatch):
         run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append)
     assert stop.value.code == 0 and "run the same command again to resume" in lines[-1]
     assert list((tmp_path / "probe_obs_action" / "ddpg").glob("*/checkpoints/1"))
+
+
+def test_a_stage_is_reused_by_its_resolved_env_config(tmp_path):
+    """An override naming a default resolves to the finished run's env config, so it is reused; a
+    run saved under another registered default (here ``reward_scale`` 2) is trained afresh."""
+    import json
+
+    first = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lambda m: None)
+    saved = json.loads((first / "config.json").read_text())
+    assert saved["env"]["reward_scale"] == 1.0
+    lines = []
+    same = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append,
+                     env_overrides=("reward_scale=1.0",))
+    assert same == first and "skipping" in lines[0]
+    saved["env"]["reward_scale"] = 2.0  # as if the registry's default had been 2 when it trained
+    (first / "config.json").write_text(json.dumps(saved))
+    assert run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False,
+                     log=lambda m: None) != first

@@ -34,13 +34,26 @@ def _same_agent(saved: dict, agent_config) -> bool:
     return all(saved.get(k, defaults[k]) == v for k, v in now.items())
 
 
+def _same_env(saved: dict, env: str, env_overrides: tuple[str, ...]) -> bool:
+    """Whether a saved run trained on the env config ``env`` with ``env_overrides`` resolves to
+    now. A run that saved its env config (``config.json``'s ``env``) is compared field by field, so
+    a changed registered default retrains it; an older one by its overrides alone."""
+    from hrljax.envs import make_config
+    from hrljax.io.logging import jsonable
+    from hrljax.train import parse_overrides
+
+    if "env" not in saved:
+        return tuple(saved["run"].get("env_overrides", ())) == tuple(env_overrides)
+    return saved["env"] == jsonable(make_config(env, **parse_overrides(env_overrides)))
+
+
 def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fresh: bool = False,
               progress: bool = True, log=print, tag: str = "pipeline",
               env_overrides: tuple[str, ...] = ()) -> pathlib.Path:
     """Trains one stage with :func:`hrljax.train.train` under ``<runs_dir>/<env>/<algo>/``; returns
     its run directory.
 
-    The newest run there is reused when it has the same agent config, seeds and env overrides: skipped
+    The newest run there is reused when it has the same agent config, seeds and env config: skipped
     if it finished, resumed from its newest checkpoint if it stopped part-way (``fresh``
     retrains). A SIGTERM during the stage saves it and exits the process with status 0 (later
     stages would otherwise each run one chunk and stop). ``tag`` prefixes the log lines.
@@ -55,7 +68,7 @@ def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fres
         saved = json.loads((runs[-1] / "config.json").read_text())
         num_chunks = math.ceil(saved["agent"]["total_steps"] / saved["agent"]["chunk_steps"])
         same = (_same_agent(saved["agent"], agent_config) and saved["run"]["num_seeds"] == seeds
-                and tuple(saved["run"].get("env_overrides", ())) == tuple(env_overrides))
+                and _same_env(saved, env, env_overrides))
         if same and _finished(runs[-1], num_chunks):
             log(f"[{tag}] {env}/{algo}: finished run {runs[-1]} (skipping)")
             return runs[-1]
