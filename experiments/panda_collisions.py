@@ -142,7 +142,9 @@ def main(argv=None) -> int:
     split = breakdown(ctrl, args.episodes, jax.random.PRNGKey(2022))
     loaded = ctrl.loaded["monolithic"]
     res = {"run_dir": str(args.run_dir), "protocol": "whole episodes" if args.whole_episodes else "ends on success",
-           "tau_o": ctrl.env.config.tau_o,
+           "tau_o": ctrl.env.config.tau_o, "episodes_per_seed": args.episodes,
+           "env_overrides": json.loads((pathlib.Path(args.run_dir) / "config.json").read_text())["run"].get(
+               "env_overrides", []),
            "agent": {k: list(v) if isinstance(v, tuple) else v
                                                    for k, v in vars(loaded.config).items()},
            "evaluation": summary, "breakdown": split}

@@ -61,8 +61,10 @@ class PipelineConfig:
     """Env steps per seed of the reaching sub-controller."""
     avoid_steps: int = 400_000
     """Env steps per seed of the avoiding sub-controller."""
-    eval_episodes: int = 100
-    """Random evaluation episodes per seed."""
+    eval_episodes: int = 1000
+    """Random evaluation episodes per seed. Measured: one monolithic run's 5 seeds collided in
+    5.0 % of 100 episodes each and in 6.5 % of 1000 (``experiments/panda_collisions.py``), so 100
+    leaves about ±1 % of evaluation noise on a rate near 5 %."""
     tau_hyb: float = 0.15
     """The hybrid's switching distance τ_hyb [m] for the main comparison."""
     tau_hyb_sweep: tuple[float, ...] = (0.07, 0.1, 0.15, 0.2, 0.3)
