@@ -97,7 +97,7 @@ def test_make_train_uses_the_registered_panda_ddpg_settings_and_flags_still_win(
 
     _, cfg = parse(["--env", "panda_reach_avoid", "--algo", "ddpg"])
     assert cfg == pipeline.ddpg_config(400_000)  # the short command trains what the study trains
-    assert (cfg.num_envs, cfg.updates_per_step, cfg.gamma, cfg.actor_lr) == (16, 8, 0.95, 1e-4)
+    assert (cfg.num_envs, cfg.updates_per_step, cfg.gamma) == (16, 8, 0.95)
     _, cfg = parse(["--env", "panda_reach_avoid", "--algo", "ddpg", "--gamma", "0.9"])
     assert cfg.gamma == 0.9 and cfg.num_envs == 16
     _, cfg = parse(["--env", "point_maze", "--algo", "ddpg"])  # no registered settings: the generic ones

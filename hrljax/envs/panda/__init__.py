@@ -15,17 +15,17 @@ from hrljax.envs.registry import register
 _PENALTIES = {"reach_avoid": (4.0, 4.0), "avoid": (10.0, 10.0), "reach": (0.0, 4.0)}
 DDPG_DEFAULTS = dict(num_envs=16, total_steps=400_000, chunk_steps=4_000, learning_starts=4_000, batch_size=128,
                      actor_hidden=(128, 128), critic_hidden=(128, 128), buffer_size=200_000, updates_per_step=8,
-                     gamma=0.95, actor_lr=1e-4)
+                     gamma=0.95)
 """DDPG settings of every Panda controller (``make train ENV=panda_reach_avoid ALGO=ddpg`` and
 the study's pipeline, :func:`hrljax.pipelines.panda.ddpg_config`): 16 envs, 8 updates per
-vectorised step, 128×128 networks, 4k warm-up steps, γ = 0.95, actor Adam 1e-4 (DDPG's own,
-Lillicrap et al. 2016; the critic keeps 1e-3), 400k steps. Measured on ``panda_reach_avoid``
-(2 seeds, 300k steps): with γ = 0.99 and 4 updates the critic's Q drifted up to +19 while the
-arm never reached (0 % success at 150k); γ = 0.95 with 8 updates reached 81–87 % greedy
-success. The actor's rate (monolithic, 5 seeds, 400k steps, random episodes): with 1e-3 the
-seeds collided in 1–10 % of episodes (6.6 ± 3.1 %, 100 episodes each, session 13's pipeline),
-with 1e-4 in 2.8–6.4 % (4.0 ± 1.3 %, 1000 each, ``experiments/panda_collisions.py``) at 96.4 %
-success."""
+vectorised step, 128×128 networks, 4k warm-up steps, γ = 0.95, 400k steps (actor and critic
+Adam 1e-3). Measured on ``panda_reach_avoid`` (2 seeds, 300k steps): with γ = 0.99 and 4 updates
+the critic's Q drifted up to +19 while the arm never reached (0 % success at 150k); γ = 0.95 with
+8 updates reached 81–87 % greedy success. The actor's rate (5 seeds, 1000 random episodes per
+seed, session 14): the monolithic controller at 1e-4 (``--actor-lr 1e-4``, DDPG's own) collides
+in 4.0 ± 1.3 % against 6.6 ± 3.1 % at 1e-3; but with 1e-4 for all three controllers the reaching
+and avoiding ones fall to 81 % and 31 % success in their budgets
+(``benchmarks/panda_all_actor_lr1e-4.md``), so 1e-4 is not the default here."""
 
 for _task in TASKS:
     _p_o, _p_s = _PENALTIES[_task]
