@@ -96,8 +96,12 @@ def test_make_train_uses_the_registered_panda_ddpg_settings_and_flags_still_win(
     from hrljax.train import parse
 
     _, cfg = parse(["--env", "panda_reach_avoid", "--algo", "ddpg"])
-    assert cfg == pipeline.ddpg_config(400_000)  # the short command trains what the study trains
-    assert (cfg.num_envs, cfg.updates_per_step, cfg.gamma) == (16, 8, 0.95)
+    assert cfg == pipeline.ddpg_config("panda_reach_avoid", 400_000)  # the short command trains the study's
+    assert (cfg.num_envs, cfg.updates_per_step, cfg.gamma, cfg.actor_lr) == (16, 8, 0.95, 1e-4)
+    _, cfg = parse(["--env", "panda_avoid", "--algo", "ddpg"])  # the sub-controllers keep the actor's 1e-3
+    assert cfg == pipeline.ddpg_config("panda_avoid", 400_000) and cfg.actor_lr == 1e-3
+    assert {s["name"]: s["config"].actor_lr for s in pipeline.stages(pipeline.PipelineConfig(penalties=("1,10",)))} \
+        == {"monolithic": 1e-4, "reach": 1e-3, "avoid": 1e-3, "penalty 1,10": 1e-4}
     _, cfg = parse(["--env", "panda_reach_avoid", "--algo", "ddpg", "--gamma", "0.9"])
     assert cfg.gamma == 0.9 and cfg.num_envs == 16
     _, cfg = parse(["--env", "point_maze", "--algo", "ddpg"])  # no registered settings: the generic ones

@@ -107,33 +107,37 @@ def _pair(text: str) -> tuple[float, float]:
     return p_o, p_s
 
 
-def ddpg_config(steps: int):
-    """The DDPG settings of every Panda controller (:data:`hrljax.envs.panda.DDPG_DEFAULTS`, the
-    registry's training defaults for the Panda envs) for a budget of ``steps`` env steps."""
+def ddpg_config(env: str, steps: int):
+    """The DDPG settings registered for ``env`` (:func:`hrljax.envs.train_defaults`, the same ones
+    ``make train ENV=<env> ALGO=ddpg`` uses; see :mod:`hrljax.envs.panda`) for a budget of
+    ``steps`` env steps."""
     from hrljax.agents.ddpg import DDPGConfig
-    from hrljax.envs.panda import DDPG_DEFAULTS
+    from hrljax.envs import train_defaults
 
-    chunk = max(16, min(DDPG_DEFAULTS["chunk_steps"], steps) // 16 * 16)
-    return DDPGConfig(**dict(DDPG_DEFAULTS, total_steps=steps, chunk_steps=chunk,
-                             learning_starts=min(DDPG_DEFAULTS["learning_starts"], steps // 4)))
+    defaults = train_defaults(env, "ddpg")
+    chunk = max(16, min(defaults["chunk_steps"], steps) // 16 * 16)
+    return DDPGConfig(**dict(defaults, total_steps=steps, chunk_steps=chunk,
+                             learning_starts=min(defaults["learning_starts"], steps // 4)))
 
 
 def stages(cfg: PipelineConfig) -> list[dict]:
     """Every training stage, in order: ``name``, ``env``, ``seeds``, ``config``, ``runs_dir``,
     ``env_overrides``; a penalty-sweep stage also ``penalty``, its ``(p_o, p_s)``."""
     margin = (f"reward_margin={cfg.reward_margin:g}",) if cfg.reward_margin > 0 else ()
-    out = [dict(name="monolithic", env="panda_reach_avoid", seeds=cfg.seeds, config=ddpg_config(cfg.mono_steps),
-                runs_dir=cfg.runs_dir, env_overrides=margin),
-           dict(name="reach", env="panda_reach", seeds=cfg.seeds, config=ddpg_config(cfg.reach_steps),
-                runs_dir=cfg.runs_dir, env_overrides=()),
-           dict(name="avoid", env="panda_avoid", seeds=cfg.seeds, config=ddpg_config(cfg.avoid_steps),
-                runs_dir=cfg.runs_dir, env_overrides=margin)]
+
+    def stage(name, env, steps, env_overrides, seeds=cfg.seeds, runs_dir=cfg.runs_dir, **extra):
+        return dict(name=name, env=env, seeds=seeds, config=ddpg_config(env, steps), runs_dir=runs_dir,
+                    env_overrides=env_overrides, **extra)
+
+    out = [stage("monolithic", "panda_reach_avoid", cfg.mono_steps, env_overrides=margin),
+           stage("reach", "panda_reach", cfg.reach_steps, env_overrides=()),
+           stage("avoid", "panda_avoid", cfg.avoid_steps, env_overrides=margin)]
     for pair in cfg.penalties:
         p_o, p_s = _pair(pair)
-        out.append(dict(name=f"penalty {p_o:g},{p_s:g}", env="panda_reach_avoid", seeds=cfg.penalty_seeds,
-                        config=ddpg_config(cfg.penalty_steps),
-                        runs_dir=str(pathlib.Path(cfg.runs_dir) / "panda_penalties" / f"po{p_o:g}_ps{p_s:g}"),
-                        env_overrides=(f"p_o={p_o:g}", f"p_s={p_s:g}") + margin, penalty=(p_o, p_s)))
+        out.append(stage(f"penalty {p_o:g},{p_s:g}", "panda_reach_avoid", cfg.penalty_steps,
+                         seeds=cfg.penalty_seeds,
+                         runs_dir=str(pathlib.Path(cfg.runs_dir) / "panda_penalties" / f"po{p_o:g}_ps{p_s:g}"),
+                         env_overrides=(f"p_o={p_o:g}", f"p_s={p_s:g}") + margin, penalty=(p_o, p_s)))
     return out
 
 
