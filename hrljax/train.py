@@ -90,7 +90,7 @@ class RunConfig:
 
     def env_config(self):
         """The env's resolved config: the registered defaults with ``env_overrides`` applied."""
-        return make_config(self.env, **parse_overrides(self.env_overrides))
+        return resolved_env_config(self.env, self.env_overrides)
 
     def __post_init__(self):
         object.__setattr__(self, "env_overrides", tuple(self.env_overrides))
@@ -103,7 +103,7 @@ class RunConfig:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected an integer >= 1")
         if self.eval_every < 0:
             raise ValueError(f"eval_every={self.eval_every!r}: expected an integer >= 0")
-        make_config(self.env, **parse_overrides(self.env_overrides))  # names a bad one now
+        self.env_config()  # names a bad override now
 
 
 def parse_overrides(items) -> dict:
@@ -118,6 +118,12 @@ def parse_overrides(items) -> dict:
         except json.JSONDecodeError:
             out[key] = value
     return out
+
+
+def resolved_env_config(env: str, env_overrides) -> object:
+    """The config ``env`` trains on: its registered defaults with ``env_overrides``
+    (``KEY=VALUE`` strings, :func:`parse_overrides`) applied; ValueError naming a bad one."""
+    return make_config(env, **parse_overrides(env_overrides))
 
 
 def parse(argv: list[str] | None = None):

@@ -38,13 +38,12 @@ def _same_env(saved: dict, env: str, env_overrides: tuple[str, ...]) -> bool:
     """Whether a saved run trained on the env config ``env`` with ``env_overrides`` resolves to
     now. A run that saved its env config (``config.json``'s ``env``) is compared field by field, so
     a changed registered default retrains it; an older one by its overrides alone."""
-    from hrljax.envs import make_config
     from hrljax.io.logging import jsonable
-    from hrljax.train import parse_overrides
+    from hrljax.train import resolved_env_config
 
     if "env" not in saved:
         return tuple(saved["run"].get("env_overrides", ())) == tuple(env_overrides)
-    return saved["env"] == jsonable(make_config(env, **parse_overrides(env_overrides)))
+    return saved["env"] == jsonable(resolved_env_config(env, env_overrides))
 
 
 def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fresh: bool = False,
