@@ -75,13 +75,14 @@ CHILD = textwrap.dedent("""
     out["qpos_shards"] = [list(s.data.shape) for s in state.data.qpos.addressable_shards]
     out["obs"] = np.asarray(state.obs).tolist()
 
-    # auto-resets of a seed-vmapped batch (each device steps its slice: VmapWrapper.step)
+    # auto-resets of a seed-vmapped batch (each device steps its slice: VmapWrapper.step); the
+    # wrappers' work, so on a pure-JAX env (a second MJX program cost ~20 s per child)
     from hrljax.batching import SEED_AXIS
-    short = hrljax.wrap(env, episode_length=7, batch_size=4)
+    short = hrljax.wrap(hrljax.make("mountain_car_continuous"), episode_length=7, batch_size=4)
 
     def rollout(key):
         def body(s, k):
-            s = short.step(s, jax.random.uniform(k, (4, 2), minval=-1, maxval=1))
+            s = short.step(s, jax.random.uniform(k, (4, 1), minval=-1, maxval=1))
             return s, (s.obs, s.done)
         return jax.lax.scan(body, short.reset(key), jax.random.split(key, 20))[1]
 

@@ -154,8 +154,8 @@ def test_d_min_against_a_hand_computed_case():
 
 def test_obstacle_moves_carries_over_across_auto_resets_and_keeps_clear_of_the_target():
     """Also: every state's data holds the kinematics of its own qpos, across auto-resets too."""
-    env = hrljax.make("panda_reach_avoid", episode_length=3)
-    wrapped = wrap(env)
+    env = _env()
+    wrapped = wrap(env, episode_length=3)
     reset, step = jax.jit(wrapped.reset), jax.jit(wrapped.step)
     kinematics = jax.jit(lambda d: mjx.kinematics(env.mjx_model, d))
     state = reset(jax.random.PRNGKey(4))
@@ -179,7 +179,7 @@ def test_obstacle_moves_carries_over_across_auto_resets_and_keeps_clear_of_the_t
     assert np.sum(steps > 1e-5) >= 10, f"the obstacle hardly moved: {steps}"
     assert not np.allclose(targets[3], targets[2]), "the target should be redrawn at a reset"
     # a bare reset from scratch would put it elsewhere
-    fresh = jax.jit(env.reset)(jax.random.PRNGKey(5))
+    fresh = _programs()[0](jax.random.PRNGKey(5), env.default_params())
     assert np.linalg.norm(np.asarray(fresh.info["obstacle"]) - positions[3]) > 0.01
 
 
@@ -345,31 +345,34 @@ def test_beside_share_puts_the_target_next_to_the_obstacle():
 
 def test_evaluation_env_ends_the_episode_with_its_success():
     """Seed 002's test (Algorithm 4): the episode ends on the step it succeeds, so a collision
-    after the success is never counted; the training knobs are off."""
+    after the success is never counted; the training knobs are off. Both envs are stepped by
+    their own jitted reset/step (the training env's are this file's shared programs)."""
     from hrljax.envs.panda import evaluation_env
-    from hrljax.eval.episodes import episode_metrics
 
     env = evaluation_env(hrljax.make("panda_reach_avoid", beside_share=0.5))
     assert env.config.end_on_success and env.config.beside_share == 0.0 and env.config.blocked_share == 0.0
     tcp = _ready_tcp()
-    step = jax.jit(env.step)
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0), _scene(tcp + [0.01, 0, 0], FAR))
-    dones = []
-    for _ in range(env.config.success_steps + 3):
-        state = step(state, jnp.zeros(7))
-        dones.append(float(state.done))
-        if dones[-1]:
-            assert float(state.metrics["success"]) == 1.0
-    assert dones.index(1.0) == env.config.success_steps - 1
-    # the obstacle comes at the held arm after the success: counted in training, not in the test
+    # the arm holds still 1 cm from the target; the obstacle comes at it after the success
     box = tcp - np.array([0.0, 0.0, BOTTOM_BELOW_TCP + 0.5 * env.config.tau_o + X.OBSTACLE_HALF[2]])
     late = _scene(tcp + [0.01, 0, 0], box + [0.0, -0.25, 0.0], speed=0.04, end=box + [0.0, 0.1, 0.0])
-    hold = lambda obs, key: jnp.zeros(7)  # noqa: E731
-    tested = jax.jit(lambda k: episode_metrics(env, hold, k, 1, params=late))(jax.random.PRNGKey(1))
-    trained = jax.jit(lambda k: episode_metrics(_env(), hold, k, 1, params=late))(jax.random.PRNGKey(1))
-    assert float(tested["success"][0]) == 1.0 and float(tested["collision"][0]) == 0.0
-    assert float(tested["length"][0]) == env.config.success_steps
-    assert float(trained["success"][0]) == 1.0 and float(trained["collision"][0]) == 1.0
+
+    def held(reset, step, steps):
+        """Per step until the episode ends or the first collision: (success, collision, done)."""
+        state, out = reset(jax.random.PRNGKey(1), late), []
+        for _ in range(steps):
+            state = step(state, jnp.zeros(7))
+            out.append(tuple(float(x) for x in (state.metrics["success"], state.metrics["collision"], state.done)))
+            if out[-1][1] or out[-1][2]:
+                break
+        return np.array(out)
+
+    tested = held(jax.jit(env.reset), jax.jit(env.step), env.episode_length)
+    assert len(tested) == env.config.success_steps and tested[-1, 2] == 1.0 and not tested[:-1, 2].any()
+    assert tested[-1, 0] == 1.0 and tested[:, 0].sum() == 1.0 and tested[:, 1].sum() == 0.0
+    # the same scene in training: the episode runs on past the success, into the collision
+    trained = held(*_programs(), _env().episode_length)
+    assert trained[env.config.success_steps - 1, 0] == 1.0 and trained[:, 0].sum() == 1.0
+    assert trained[-1, 1] == 1.0 and not trained[:, 2].any(), "the obstacle never reached the held arm"
 
 
 def test_bad_config_is_rejected_by_name():

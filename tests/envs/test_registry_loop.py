@@ -1,13 +1,20 @@
 """The contract, checked for every registered env: shapes, bounds, determinism, batching, tracing,
 and (MJX envs) the non-finite guard.
 
-Compiling an MJX env's batched ``reset`` and ``step`` takes 25–45 s on 2 cores, so every test of
+Compiling an MJX env's batched ``reset`` and ``step`` takes 25–80 s on 2 cores, so every test of
 one env shares the same two jitted programs (:func:`_programs`), the batched wrapped ``reset`` /
 ``step`` of ``make train``. Each counts how often it was traced; the tracing test asserts that
 all the others' calls — new keys, new params, states coming back from the step itself, an
 auto-reset, a poisoned state — never traced either a second time. (The unbatched wrapper and
 batched-against-per-env auto-resets are checked on cheaper envs in ``test_wrappers.py``; a
 second pair of programs per env here cost ~30 s each, a third of ``make test``'s time.)
+
+Several tasks share one MJCF model (the five orchard tasks, the three Panda tasks): they step the
+same physics through the same base class and wrappers, and differ in their observation, reward and
+reset draws. The whole contract runs on the first registered task of each model (:data:`FULL`);
+each other task (:data:`SIBLINGS`) gets what its own code decides — shapes, bounds, finiteness
+and key-determinism of its reset and steps — from one unbatched program (reset, then a scan of
+steps), about a third of the batched pair's compile time.
 """
 
 from __future__ import annotations
@@ -24,6 +31,20 @@ from hrljax.envs import wrap
 
 B = 4
 STEPS = 12
+
+
+def _split_by_model() -> tuple[list[str], list[str]]:
+    """(FULL, SIBLINGS): the first registered task of each MJCF model (and every env without
+    one), and the other tasks on an already covered model."""
+    full, siblings, seen = [], [], set()
+    for name in hrljax.registered():
+        model = getattr(hrljax.make(name).unwrapped, "xml_path", name)
+        (siblings if model in seen else full).append(name)
+        seen.add(model)
+    return full, siblings
+
+
+FULL, SIBLINGS = _split_by_model()
 
 
 @functools.cache
@@ -63,7 +84,7 @@ def _rollout(name, key, steps=STEPS):
     return first, (obs, reward, done)
 
 
-@pytest.mark.parametrize("name", hrljax.registered())
+@pytest.mark.parametrize("name", FULL)
 def test_reset_and_step_are_finite_shaped_and_bounded(name):
     env = _programs(name)["env"]
     first, (obs, reward, done) = _rollout(name, jax.random.PRNGKey(1))
@@ -75,7 +96,7 @@ def test_reset_and_step_are_finite_shaped_and_bounded(name):
     assert bool(jnp.all(jnp.isfinite(reward)))
 
 
-@pytest.mark.parametrize("name", hrljax.registered())
+@pytest.mark.parametrize("name", FULL)
 def test_same_key_same_trajectory_other_key_other(name):
     env = _programs(name)["env"]
     a = _rollout(name, jax.random.PRNGKey(7))
@@ -89,7 +110,7 @@ def test_same_key_same_trajectory_other_key_other(name):
         assert not np.array_equal(np.asarray(a[0]), np.asarray(c[0]))
 
 
-@pytest.mark.parametrize("name", hrljax.registered())
+@pytest.mark.parametrize("name", FULL)
 def test_an_env_in_the_batch_depends_only_on_its_own_key_and_actions(name):
     """Env j of a batch follows the same trajectory whatever its place in the batch and whoever
     its neighbours are: keys (k0, k1, k2, k3) against (k3, k4, k5, k0), each key with its own actions."""
@@ -113,7 +134,7 @@ def test_an_env_in_the_batch_depends_only_on_its_own_key_and_actions(name):
             sb = p["batched_step"](sb, acts[t][order_b])
 
 
-@pytest.mark.parametrize("name", hrljax.registered(mjx_only=True))
+@pytest.mark.parametrize("name", [n for n in hrljax.registered(mjx_only=True) if n in FULL])
 def test_nan_physics_ends_episode_and_autoreset_restores(name):
     """A non-finite state ends its own episode (not a truncation), is replaced by a fresh one,
     and leaves the other envs of the batch exactly as an unpoisoned step does."""
@@ -137,7 +158,7 @@ def test_nan_physics_ends_episode_and_autoreset_restores(name):
     assert float(again.metrics["nonfinite"][0]) == 0.0 and float(again.done[0]) == 0.0
 
 
-@pytest.mark.parametrize("name", hrljax.registered())
+@pytest.mark.parametrize("name", FULL)
 def test_step_traced_once_even_when_sweep_params_change(name):
     p = _programs(name)
     env = p["env"]
@@ -158,3 +179,46 @@ def test_step_traced_once_even_when_sweep_params_change(name):
     assert ended.all(), f"{name}: some episode never ended in {env.episode_length + 1} steps"
     _rollout(name, jax.random.PRNGKey(11), steps=3)
     assert p["traces"] == {"batched_reset": 1, "batched_step": 1}, p["traces"]
+
+
+def test_every_registered_env_is_covered_and_siblings_share_a_fully_checked_model():
+    assert sorted(FULL + SIBLINGS) == sorted(hrljax.registered()) and not set(FULL) & set(SIBLINGS)
+    assert {"orchard", "panda_avoid", "point_maze"} <= set(FULL)
+    models = {getattr(hrljax.make(n).unwrapped, "xml_path", n) for n in FULL}
+    assert all(hrljax.make(n).unwrapped.xml_path in models for n in SIBLINGS)
+
+
+@functools.cache
+def _sibling_rollout(name: str):
+    """One jitted program: the bare env's reset and a scan of its steps over given actions."""
+    env = hrljax.make(name)
+
+    def rollout(key, actions):
+        state = env.reset(key, env.default_params())
+
+        def body(s, a):
+            s = env.step(s, a)
+            return s, (s.obs, s.reward, s.done)
+
+        return state.obs, jax.lax.scan(body, state, actions)[1]
+
+    return env, jax.jit(rollout)
+
+
+@pytest.mark.parametrize("name", SIBLINGS)
+def test_sibling_task_reset_and_steps_are_finite_shaped_bounded_and_seeded(name):
+    env, rollout = _sibling_rollout(name)
+    low, high = env.action_bounds.low, env.action_bounds.high
+    actions = jax.random.uniform(jax.random.PRNGKey(2), (STEPS, env.action_size), minval=low, maxval=high)
+    a, b, c = (rollout(jax.random.PRNGKey(k), actions) for k in (7, 7, 8))
+    first, (obs, reward, done) = a
+    assert first.shape == (env.observation_size,) and obs.shape == (STEPS, env.observation_size)
+    assert reward.shape == (STEPS,) and done.shape == (STEPS,)
+    for o in (first[None], obs):
+        assert bool(jnp.all(jnp.isfinite(o)))
+        assert bool(jnp.all(env.observation_bounds.contains(o))), f"{name}: obs outside bounds: {o}"
+    assert bool(jnp.all(jnp.isfinite(reward)))
+    assert jax.tree.leaves(env.default_params()), f"{name} declares no sweep parameters"
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert not np.array_equal(np.asarray(a[0]), np.asarray(c[0])), f"{name}: reset ignores its key"

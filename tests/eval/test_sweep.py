@@ -137,12 +137,25 @@ def test_a_scale_and_start_range_sweep_traces_the_step_once():
     clean = jax.tree.map(lambda x: x[None], evaluate(env, run.trainer.act, jax.tree.map(lambda x: x[0], run.state),
                                                      jax.random.PRNGKey(0), 2))
     _assert_clean(res, sw.SCALES.index(4.0), clean, "s = 4")
-    # blocks of points reuse the one program
+
+
+def test_blocks_of_points_reuse_one_program_and_give_the_unblocked_results():
+    """``block``: 7 points 3 at a time (the last block padded) through one trace of the step."""
+    run = _trained_probe()
+    env = CountSteps(run.env)
+    run = run._replace(env=env, trainer=agent("ddpg")[1](run.config, env))
+    state = without_buffers(run.state, batch_dims=1)
+    [family] = sw.families(run, sw.SweepConfig(epsilons=(0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5), episodes=8,
+                                               families=("noise",)))
+    key = jax.random.PRNGKey(0)
+    whole = sw.run_family(family, state, key)
     CountSteps.traces = 0
     program = sw.compile_family(family)
-    blocked = sw.run_family(family, run.state, jax.random.PRNGKey(0), block=5, program=program)
+    blocked = sw.run_family(family, state, key, block=3, program=program)
     assert CountSteps.traces == 1
-    np.testing.assert_array_equal(blocked.returns, res.returns)
+    assert blocked.returns.shape == whole.returns.shape == (2, 7, 8)
+    for x, y in zip(jax.tree.leaves(blocked), jax.tree.leaves(whole)):
+        np.testing.assert_array_equal(x, y)
 
 
 def test_sweep_is_deterministic_for_a_seed():
