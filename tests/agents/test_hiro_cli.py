@@ -32,10 +32,15 @@ def test_every_hierarchy_trains_through_the_cli(algo, tmp_path):
 
 def test_make_train_point_push_hiro_runs(tmp_path):
     # `make train ENV=point_push ALGO=hiro`, on a tiny budget: the MJX env through the same path.
-    run_dir = train(*parse(["--env", "point_push", "--algo", "hiro", *TINY, "--runs-dir", str(tmp_path)]))
+    # Without evaluation (tested through the CLI on probe_goal above): compiling the hierarchy's
+    # evaluation of 500-step MJX episodes cost 31 of this test's 78 s.
+    no_eval = list(TINY)
+    no_eval[TINY.index("--eval-every") + 1] = "0"
+    run_dir = train(*parse(["--env", "point_push", "--algo", "hiro", *no_eval, "--runs-dir", str(tmp_path)]))
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
     assert [r["steps"] for r in rows] == [400, 800]
-    assert np.isfinite(rows[-1]["eval_return"]) and np.isfinite(rows[-1]["worker_critic_loss"])
+    for name in ("worker_critic_loss", "worker_intrinsic_reward", "manager_critic_loss", "manager_q"):
+        assert np.isfinite(rows[-1][name]), (name, rows[-1])
     assert list((run_dir / "tb").glob("events.out.tfevents.*"))
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import jax
@@ -29,12 +30,34 @@ BLOCK_FIRST_SKIPPED = {
 }
 
 
-def _run_route(env, route, steps=500, key=0, start_range=0.0):
+ROUTE_STEPS = 500
+"""Steps of every route run: one episode (the time limit)."""
+MAX_WAYPOINTS = 5
+"""Routes are padded to this many waypoints with their last one (the follower then stays on it)."""
+
+
+@functools.cache
+def _programs(env):
+    """Jitted programs shared by every test of one env (compiling one costs 10–40 s on 2 cores):
+    the bare ``reset`` / ``step``, and the time-limited env's ``reset`` and route follower over
+    :data:`ROUTE_STEPS` steps and :data:`MAX_WAYPOINTS` waypoints."""
     wrapped = wrap(env, auto_reset=False)
+    follow = jax.jit(lambda state, route: follow_route(wrapped, state, route, ROUTE_STEPS))
+    return dict(reset=jax.jit(env.reset), step=jax.jit(env.step), limited_reset=jax.jit(wrapped.reset),
+                follow=follow)
+
+
+def _start(env, start_range=0.0, key=0):
+    """The time-limited env's reset (``start_range`` [m], default: the nominal start)."""
     params = env.default_params().replace(start_range=jnp.float32(start_range))
-    state = wrapped.reset(jax.random.PRNGKey(key), params)
-    run = jax.jit(lambda s: follow_route(wrapped, s, jnp.array(route), steps))
-    return run(state)
+    return _programs(env)["limited_reset"](jax.random.PRNGKey(key), params)
+
+
+def _run_route(env, route, state=None):
+    """Follows ``route`` [(x, y)] from ``state`` (default :func:`_start`) for :data:`ROUTE_STEPS` steps."""
+    assert len(route) <= MAX_WAYPOINTS
+    padded = jnp.array(list(route) + [route[-1]] * (MAX_WAYPOINTS - len(route)), jnp.float32)
+    return _programs(env)["follow"](_start(env) if state is None else state, padded)
 
 
 @pytest.mark.parametrize("name", sorted(ROUTES))
@@ -63,9 +86,9 @@ def test_push_moves_block(make_env, name):
 
 def test_walls_block_motion(make_env):
     env = make_env("point_maze")
-    wrapped = wrap(env, auto_reset=False)
-    state = wrapped.reset(jax.random.PRNGKey(0), env.default_params().replace(start_range=jnp.float32(0.0)))
-    step = jax.jit(wrapped.step)
+    p = _programs(env)
+    state = p["reset"](jax.random.PRNGKey(0), env.default_params().replace(start_range=jnp.float32(0.0)))
+    step = p["step"]
     state = step(state, jnp.array([0.0, 1.0]))  # turn +π/4 four times: face −x
     for _ in range(3):
         state = step(state, jnp.array([0.0, 1.0]))
@@ -86,18 +109,20 @@ def test_walls_block_motion(make_env):
 @pytest.mark.parametrize("scale", [4.0, 2.0, 7.0])
 def test_free_step_moves_exactly_one_over_scale(make_env, scale):
     env = make_env("point_maze")
+    p = _programs(env)
     params = env.default_params().replace(scale=jnp.float32(scale), start_range=jnp.float32(0.0))
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0), params)
-    state = jax.jit(env.step)(state, jnp.array([1.0, 0.0]))  # facing +x, a free corridor ahead
+    state = p["reset"](jax.random.PRNGKey(0), params)
+    state = p["step"](state, jnp.array([1.0, 0.0]))  # facing +x, a free corridor ahead
     np.testing.assert_allclose(np.asarray(state.obs[:2]), [1.0 / scale, 0.0], atol=1e-5)
-    state = jax.jit(env.step)(state, jnp.array([0.5, 0.0]))
+    state = p["step"](state, jnp.array([0.5, 0.0]))
     np.testing.assert_allclose(float(state.obs[0]), 1.5 / scale, atol=1e-5)
 
 
 def test_turn_then_move_and_heading_wraps(make_env):
     env = make_env("point_maze")
-    state = env.reset(jax.random.PRNGKey(0), env.default_params().replace(start_range=jnp.float32(0.0)))
-    step = jax.jit(env.step)
+    p = _programs(env)
+    state = p["reset"](jax.random.PRNGKey(0), env.default_params().replace(start_range=jnp.float32(0.0)))
+    step = p["step"]
     state = step(state, jnp.array([0.0, -1.0]))  # θ = −π/4 wraps to 7π/4
     np.testing.assert_allclose(float(state.obs[2]), 7 / 8, atol=1e-6)
     before = np.asarray(state.obs[:2])
@@ -109,21 +134,12 @@ def test_turn_then_move_and_heading_wraps(make_env):
 
 def test_time_limit_truncates_at_500(make_env):
     env = make_env("point_maze")
-    wrapped = wrap(env, auto_reset=False)
-
-    @jax.jit
-    def run(key):
-        state = wrapped.reset(key)
-
-        def body(s, _):
-            s = wrapped.step(s, jnp.zeros(2))
-            return s, (s.done, s.info["truncation"], s.info["steps"])
-
-        return jax.lax.scan(body, state, None, length=501)[1]
-
-    done, trunc, steps = map(np.asarray, run(jax.random.PRNGKey(0)))
-    assert env.episode_length == 500
-    assert not done[:499].any() and done[499] == 1.0 and trunc[499] == 1.0 and steps[499] == 500
+    start = env.layout.start[:2]
+    final, rec = _run_route(env, [tuple(start)])  # hold the start: the goal is never reached
+    done = np.asarray(rec.done)
+    assert env.episode_length == ROUTE_STEPS == 500
+    assert not done[:499].any() and done[499] == 1.0
+    assert float(final.info["truncation"]) == 1.0 and int(final.info["steps"]) == 500
 
 
 def test_goal_ends_episode_as_termination_not_truncation(make_env):
@@ -134,23 +150,22 @@ def test_goal_ends_episode_as_termination_not_truncation(make_env):
 def test_start_range_randomises_start(make_env):
     env = make_env("point_maze")
     params = env.default_params().replace(start_range=jnp.float32(0.5))
-    starts = np.stack([np.asarray(env.reset(jax.random.PRNGKey(k), params).obs) for k in range(16)])
+    reset = _programs(env)["reset"]
+    starts = np.stack([np.asarray(reset(jax.random.PRNGKey(k), params).obs) for k in range(16)])
     assert np.all(np.abs(starts[:, :2]) <= 0.5 + 1e-6)
     assert starts[:, :2].std(axis=0).min() > 0.1
-    zero = np.asarray(env.reset(jax.random.PRNGKey(0), params.replace(start_range=jnp.float32(0.0))).obs)
+    zero = np.asarray(reset(jax.random.PRNGKey(0), params.replace(start_range=jnp.float32(0.0))).obs)
     np.testing.assert_allclose(zero, [0.0, 0.0, 0.0, 0.0], atol=1e-7)
 
 
 def test_chasm_stops_point_until_filled(make_env):
     env = make_env("point_fall")
-    wrapped = wrap(env, auto_reset=False)
-    state = wrapped.reset(jax.random.PRNGKey(0), env.default_params().replace(start_range=jnp.float32(0.0)))
+    state = _start(env)
     # Take the block out of the way (sunk but the chasm not marked filled): the empty pit must
     # still stop the point at its edge, y = 3.
     qpos = state.data.qpos.at[env._q_block_z].set(-1.0)
     state = state.replace(data=state.data.replace(qpos=qpos))
-    run = jax.jit(lambda s: follow_route(wrapped, s, jnp.array([(2.5, 1.5), (2.5, 4.5)]), 120))
-    final, rec = run(state)
+    final, rec = _run_route(env, [(2.5, 1.5), (2.5, 4.5)], state)
     y = env.layout.start[1] + np.asarray(rec.obs[:, 1])
     assert y.max() < 3.0 - 0.8 * POINT_RADIUS, f"point entered the empty chasm: y max {y.max()}"
     assert float(final.info["filled"]) == 0.0
@@ -170,12 +185,12 @@ def test_push_block_stops_where_it_straddles_a_wall_end(make_env, block_dy, stop
     and must stop when its east face reaches x = 3, i.e. after 0.05 m.
     """
     env = make_env("point_push")
-    wrapped = wrap(env, auto_reset=False)
-    state = wrapped.reset(jax.random.PRNGKey(0), env.default_params().replace(start_range=jnp.float32(0.0)))
+    p = _programs(env)
+    state = p["reset"](jax.random.PRNGKey(0), env.default_params().replace(start_range=jnp.float32(0.0)))
     qpos = state.data.qpos.at[env._qx].set(-1.0).at[env._qy].set(1.0 + block_dy)
     qpos = qpos.at[env._q_block].set(jnp.array([0.0, block_dy]))
     state = state.replace(data=state.data.replace(qpos=qpos), info={**state.info, "heading": jnp.float32(0.0)})
-    step = jax.jit(wrapped.step)
+    step = p["step"]
     for _ in range(25):
         state = step(state, jnp.array([1.0, 0.0]))
     moved = float(state.data.qpos[env._q_block[0]])

@@ -39,36 +39,38 @@ def test_autoreset_draws_fresh_starts_and_keeps_final_obs(make_env):
 
 
 def test_params_survive_autoreset(make_env):
-    env = make_env("point_maze")
+    env = make_env("mountain_car_continuous")  # the wrappers' work: a pure-JAX env compiles in seconds
     wrapped = wrap(env, episode_length=2)
-    params = env.default_params().replace(scale=jnp.float32(2.0))
+    params = env.default_params().replace(gravity=jnp.float32(0.005))
     state = wrapped.reset(jax.random.PRNGKey(0), params)
     step = jax.jit(wrapped.step)
     for _ in range(5):
-        state = step(state, jnp.zeros(2))
-    assert float(state.params.scale) == 2.0
+        state = step(state, jnp.zeros(1))
+    assert float(state.info["steps"]) == 1.0  # two auto-resets happened
+    assert state.params.gravity == np.float32(0.005)
 
 
 def test_batched_autoreset_skips_the_reset_as_a_branch_and_matches_per_env_resets(make_env):
     """``wrap(..., batch_size)`` resets under one batch-wide ``lax.cond`` (``pmax`` over the named
-    vmap axis); with episodes ending at different steps it gives exactly what per-env resets give."""
+    vmap axis); with episodes ending at different steps it gives exactly what per-env resets give.
+    On a pure-JAX env: this is the wrappers' work, and two batched MJX programs cost ~45 s."""
     from hrljax.envs import AutoReset, TimeLimit, VmapWrapper
 
-    env = make_env("point_maze")
+    env = make_env("mountain_car_continuous")
     branched = wrap(env, episode_length=3, batch_size=4)
     per_env = VmapWrapper(AutoReset(TimeLimit(env, 3), batch_axis=None), 4)
     state = branched.reset(jax.random.PRNGKey(0))
     state = state.replace(info={**state.info, "steps": jnp.array([0, 1, 2, 0], jnp.int32)})  # staggered ends
-    action = jnp.tile(jnp.array([[1.0, 0.5]]), (4, 1))
+    action = jnp.tile(jnp.array([[0.5]]), (4, 1))
     assert "cond[" in str(jax.make_jaxpr(branched.step)(state, action))
 
     def run(stack):
         def body(s, _):
             s = stack.step(s, action)
-            return s, (s.obs, s.done, s.info["final_obs"], s.data.qpos)
+            return s, (s.obs, s.done, s.info["final_obs"], s.data)
         return jax.jit(lambda s: jax.lax.scan(body, s, None, length=7)[1])(state)
 
     got, want = run(branched), run(per_env)
     assert 0 < float(got[1].sum()) < got[1].size  # some steps end some of the episodes
-    for g, w in zip(got, want):
+    for g, w in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
         np.testing.assert_array_equal(np.asarray(g), np.asarray(w))

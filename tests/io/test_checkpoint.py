@@ -20,8 +20,10 @@ CONFIG = TD3Config(num_envs=2, total_steps=400, chunk_steps=100, learning_starts
 
 @functools.cache
 def _trainer(normalise_obs: bool = False):
+    """TD3 on PointMaze (MJX physics data in the state); with ``normalise_obs`` (observation
+    statistics in the state) on a pure-JAX probe, whose chunk compiles in seconds, not ~50 s."""
     config = dataclasses.replace(CONFIG, normalise_obs=normalise_obs)
-    return make_train(config, hrljax.make("point_maze"))
+    return make_train(config, hrljax.make("probe_obs_action" if normalise_obs else "point_maze"))
 
 
 def _assert_trees_equal(a, b):
@@ -33,7 +35,8 @@ def _assert_trees_equal(a, b):
 
 @pytest.mark.parametrize("normalise_obs", [False, True])
 def test_save_restore_gives_identical_state_and_next_action(tmp_path, normalise_obs):
-    """Also with observation statistics in the state (``normalise_obs``), and without (None)."""
+    """Also with observation statistics in the state (``normalise_obs``), and without (None);
+    and an MJX env's physics data (see :func:`_trainer`)."""
     trainer = _trainer(normalise_obs)
     chunk = jax.jit(trainer.chunk)
     state, _ = chunk(trainer.init(jax.random.PRNGKey(0)))
