@@ -153,12 +153,6 @@ def test_frozen_worker_stops_changing():
     assert float(metrics["worker_frozen"]) == 1.0
 
 
-def test_without_a_threshold_the_worker_never_freezes():
-    trainer = make_train(HIROConfig(total_steps=4_000, **{**SMALL, "learning_starts": 800}), hrljax.make("probe_goal"))
-    hs, _ = jax.jit(trainer.chunk)(jax.jit(trainer.init)(jax.random.PRNGKey(0)))
-    assert float(hs.worker.frozen) == 0.0
-
-
 def test_scan_rollout_equals_python_loop():
     env = hrljax.make("probe_goal")
     cfg = HIROConfig(manager="random", **SMALL)
@@ -221,14 +215,15 @@ def test_hiro_learns_to_use_its_goals(trained):
     assert trained["td3"] > -8.0, trained
 
 
-@pytest.mark.parametrize("manager", ["dqn", "pheromone", "blend"])
-def test_every_manager_trains_a_chunk(manager):
+@pytest.mark.parametrize("manager", ["td3", "dqn", "pheromone", "blend"])
+def test_every_manager_trains_a_chunk_and_without_a_threshold_the_worker_never_freezes(manager):
     trainer = make_train(HIROConfig(manager=manager, total_steps=4_000, **{**SMALL, "learning_starts": 800}),
                          hrljax.make("probe_goal"))
     hs, metrics = jax.jit(trainer.chunk)(jax.jit(trainer.init)(jax.random.PRNGKey(0)))
     assert int(hs.steps) == 4_000
     assert np.isfinite(float(metrics["episode_return"]))
     assert np.isfinite(float(metrics["worker_critic_loss"]))
+    assert float(hs.worker.frozen) == 0.0 and float(metrics["worker_frozen"]) == 0.0  # 133 episodes, no threshold
 
 
 def test_bad_configs_name_the_field():
