@@ -11,10 +11,10 @@ second pair of programs per env here cost ~30 s each, a third of ``make test``'s
 
 Several tasks share one MJCF model (the five orchard tasks, the three Panda tasks): they step the
 same physics through the same base class and wrappers, and differ in their observation, reward and
-reset draws. The whole contract runs on the first registered task of each model (:data:`FULL`);
-each other task (:data:`SIBLINGS`) gets what its own code decides — shapes, bounds, finiteness
-and key-determinism of its reset and steps — from one unbatched program (reset, then a scan of
-steps), about a third of the batched pair's compile time.
+reset draws. The whole contract runs on the first registered task of each model
+(:data:`tests.envs.FULL`); each other task gets what its own code decides from one unbatched
+program in ``test_registry_siblings.py`` (a file of its own, so that ``pytest -n 2 --dist
+loadfile`` can run the two halves side by side).
 """
 
 from __future__ import annotations
@@ -28,23 +28,10 @@ import pytest
 
 import hrljax
 from hrljax.envs import wrap
+from tests.envs import FULL
 
 B = 4
 STEPS = 12
-
-
-def _split_by_model() -> tuple[list[str], list[str]]:
-    """(FULL, SIBLINGS): the first registered task of each MJCF model (and every env without
-    one), and the other tasks on an already covered model."""
-    full, siblings, seen = [], [], set()
-    for name in hrljax.registered():
-        model = getattr(hrljax.make(name).unwrapped, "xml_path", name)
-        (siblings if model in seen else full).append(name)
-        seen.add(model)
-    return full, siblings
-
-
-FULL, SIBLINGS = _split_by_model()
 
 
 @functools.cache
@@ -179,46 +166,3 @@ def test_step_traced_once_even_when_sweep_params_change(name):
     assert ended.all(), f"{name}: some episode never ended in {env.episode_length + 1} steps"
     _rollout(name, jax.random.PRNGKey(11), steps=3)
     assert p["traces"] == {"batched_reset": 1, "batched_step": 1}, p["traces"]
-
-
-def test_every_registered_env_is_covered_and_siblings_share_a_fully_checked_model():
-    assert sorted(FULL + SIBLINGS) == sorted(hrljax.registered()) and not set(FULL) & set(SIBLINGS)
-    assert {"orchard", "panda_avoid", "point_maze"} <= set(FULL)
-    models = {getattr(hrljax.make(n).unwrapped, "xml_path", n) for n in FULL}
-    assert all(hrljax.make(n).unwrapped.xml_path in models for n in SIBLINGS)
-
-
-@functools.cache
-def _sibling_rollout(name: str):
-    """One jitted program: the bare env's reset and a scan of its steps over given actions."""
-    env = hrljax.make(name)
-
-    def rollout(key, actions):
-        state = env.reset(key, env.default_params())
-
-        def body(s, a):
-            s = env.step(s, a)
-            return s, (s.obs, s.reward, s.done)
-
-        return state.obs, jax.lax.scan(body, state, actions)[1]
-
-    return env, jax.jit(rollout)
-
-
-@pytest.mark.parametrize("name", SIBLINGS)
-def test_sibling_task_reset_and_steps_are_finite_shaped_bounded_and_seeded(name):
-    env, rollout = _sibling_rollout(name)
-    low, high = env.action_bounds.low, env.action_bounds.high
-    actions = jax.random.uniform(jax.random.PRNGKey(2), (STEPS, env.action_size), minval=low, maxval=high)
-    a, b, c = (rollout(jax.random.PRNGKey(k), actions) for k in (7, 7, 8))
-    first, (obs, reward, done) = a
-    assert first.shape == (env.observation_size,) and obs.shape == (STEPS, env.observation_size)
-    assert reward.shape == (STEPS,) and done.shape == (STEPS,)
-    for o in (first[None], obs):
-        assert bool(jnp.all(jnp.isfinite(o)))
-        assert bool(jnp.all(env.observation_bounds.contains(o))), f"{name}: obs outside bounds: {o}"
-    assert bool(jnp.all(jnp.isfinite(reward)))
-    assert jax.tree.leaves(env.default_params()), f"{name} declares no sweep parameters"
-    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
-        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
-    assert not np.array_equal(np.asarray(a[0]), np.asarray(c[0])), f"{name}: reset ignores its key"
