@@ -10,7 +10,7 @@ contract compiles (``tests/envs/test_registry_loop.py``, ``test_registry_sibling
   ``make train`` runs; timed as trace + lower, then XLA compile, per program, and the step's
   steady time per call.
 * ``unbatched_rollout``: the bare env's ``reset`` and a 12-step ``lax.scan`` of ``step`` in one
-  program.
+  program, built by the siblings' test itself (``_sibling_rollout``).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ import json, sys, time
 import hrljax, jax, jax.numpy as jnp
 from hrljax.envs import wrap
 
-name, B, T = sys.argv[1], 4, 12
+name, B = sys.argv[1], 4
 env = hrljax.make(name)
 out = {"env": name, "batch": B}
 
@@ -50,14 +50,9 @@ for _ in range(50):
 jax.block_until_ready(state)
 out["batched_step"]["run_ms_per_call"] = round((time.perf_counter() - t0) / 50 * 1e3, 2)
 
-def rollout(key, actions):
-    s = env.reset(key, env.default_params())
-    def body(s, a):
-        s = env.step(s, a)
-        return s, (s.obs, s.reward, s.done)
-    return s.obs, jax.lax.scan(body, s, actions)[1]
-
-_, out["unbatched_rollout"] = timed(rollout, jax.random.PRNGKey(0), jnp.zeros((T, env.action_size)))
+from tests.envs.test_registry_siblings import STEPS, _sibling_rollout  # the very program the test compiles
+_, rollout = _sibling_rollout(name)
+_, out["unbatched_rollout"] = timed(rollout, jax.random.PRNGKey(0), jnp.zeros((STEPS, env.action_size)))
 print("RESULT" + json.dumps(out))
 """
 

@@ -47,10 +47,10 @@ def _programs(env):
                 follow=follow)
 
 
-def _start(env, start_range=0.0, key=0):
-    """The time-limited env's reset (``start_range`` [m], default: the nominal start)."""
-    params = env.default_params().replace(start_range=jnp.float32(start_range))
-    return _programs(env)["limited_reset"](jax.random.PRNGKey(key), params)
+def _start(env):
+    """The time-limited env's reset at the nominal start (``start_range = 0``)."""
+    params = env.default_params().replace(start_range=jnp.float32(0.0))
+    return _programs(env)["limited_reset"](jax.random.PRNGKey(0), params)
 
 
 def _run_route(env, route, state=None):
