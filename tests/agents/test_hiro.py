@@ -217,13 +217,46 @@ def test_hiro_learns_to_use_its_goals(trained):
 
 @pytest.mark.parametrize("manager", ["td3", "dqn", "pheromone", "blend"])
 def test_every_manager_trains_a_chunk_and_without_a_threshold_the_worker_never_freezes(manager):
-    trainer = make_train(HIROConfig(manager=manager, total_steps=4_000, **{**SMALL, "learning_starts": 800}),
+    # the learned managers also run with scaled network inputs (the raw path: the learning test)
+    trainer = make_train(HIROConfig(manager=manager, total_steps=4_000, scale_inputs=manager in ("td3", "dqn"),
+                                    **{**SMALL, "learning_starts": 800}),
                          hrljax.make("probe_goal"))
     hs, metrics = jax.jit(trainer.chunk)(jax.jit(trainer.init)(jax.random.PRNGKey(0)))
     assert int(hs.steps) == 4_000
     assert np.isfinite(float(metrics["episode_return"]))
     assert np.isfinite(float(metrics["worker_critic_loss"]))
     assert float(hs.worker.frozen) == 0.0 and float(metrics["worker_frozen"]) == 0.0  # 133 episodes, no threshold
+
+
+def test_scaled_inputs_map_the_declared_box_to_the_unit_box():
+    env = hrljax.make("point_push")
+    b = env.observation_bounds
+    low, high = np.asarray(b.low, np.float32), np.asarray(b.high, np.float32)
+    seen = hiro._net_input(env, None, True)
+    np.testing.assert_allclose(seen(jnp.stack([low, high, (low + high) / 2])),
+                               [[-1.0] * 4, [1.0] * 4, [0.0] * 4], atol=1e-6)
+    # a view keeps its own dimensions' scaling: t/10 = 25 is the middle of [0, 50]
+    obs = jnp.asarray([0.0, 0.0, 0.0, 25.0])
+    np.testing.assert_allclose(hiro._net_input(env, (3,), True)(obs), [(25.0 - (low[3] + high[3]) / 2) * 2 / (high[3] - low[3])],
+                               atol=1e-6)
+    np.testing.assert_array_equal(hiro._net_input(env, (0, 3), False)(obs), [0.0, 25.0])
+
+    class Unbounded:
+        name = "unbounded"
+        observation_bounds = Bounds(low=np.array([-np.inf], np.float32), high=np.array([1.0], np.float32))
+
+    with pytest.raises(ValueError, match="unbounded"):
+        hiro._net_input(Unbounded(), None, True)
+
+
+def test_exploration_std_is_constant_or_decays_linearly_after_the_first_update():
+    std = hiro._exploration_std
+    assert float(std(HIROConfig(**SMALL), jnp.int32(10**6), 100)) == pytest.approx(0.1)
+    cfg = HIROConfig(exploration_noise=0.2, exploration_decay_steps=1_000, exploration_noise_final=0.05, **SMALL)
+    got = [float(std(cfg, jnp.int32(s), 100)) for s in (0, 100, 600, 1_100, 5_000)]
+    np.testing.assert_allclose(got, [0.2, 0.2, 0.125, 0.05, 0.05], rtol=1e-6)
+    with pytest.raises(ValueError, match="exploration_decay_steps"):
+        HIROConfig(exploration_decay_steps=-1)
 
 
 def test_bad_configs_name_the_field():

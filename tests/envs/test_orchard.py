@@ -14,6 +14,7 @@ from hrljax.envs import geometry as G
 from hrljax.envs.orchard import OBS_BLOCKS, TASK_ACTIONS
 from hrljax.envs.orchard import build_xml as X
 from hrljax.envs.orchard.orchard import PICK_DISTANCE
+from tests.envs import check_sibling, stepwise
 
 
 @functools.cache
@@ -57,6 +58,13 @@ def test_observation_and_action_sizes_match_the_documented_blocks(name, obs, act
     if task != "orchard":
         a, b = OBS_BLOCKS[task]
         assert b - a == obs
+
+
+def test_the_arm_worker_tasks_meet_the_sibling_contract():
+    # the registry contract of these two siblings (tests/envs/__init__.py), on this file's programs
+    for name in ("orchard_arm_reach", "orchard_arm_avoid"):
+        env, reset, step = _env(name)
+        check_sibling(name, env, stepwise(reset, step))
 
 
 def _with_info(state, **info):
@@ -153,8 +161,10 @@ def test_a_human_walking_into_the_arm_is_a_human_collision():
     state = _with_info(state, human_y=far, human_speed=jnp.zeros(X.N_HUMANS))
     clear = step(state, jnp.zeros(8))
     assert float(clear.metrics["collision"]) == 0.0 and float(clear.metrics["human_collision"]) == 0.0
+    # a standing human at the elbow (its lane stretched over the platform's home, where none walk)
     hit = _with_info(clear, human_x=clear.info["human_x"].at[0].set(float(elbow[0])),
-                     human_y=far.at[0].set(float(elbow[1])))
+                     human_y=far.at[0].set(float(elbow[1])),
+                     human_lane=clear.info["human_lane"].at[0].set(jnp.array([-2.0, 8.0])))
     hit = step(hit, jnp.zeros(8))
     assert float(hit.metrics["collision"]) == 1.0 and float(hit.metrics["human_collision"]) == 1.0
     again = step(hit, jnp.zeros(8))  # still touching: no new collision

@@ -24,6 +24,7 @@ from hrljax.envs import wrap
 from hrljax.envs.panda import PandaConfig, scenario_params
 from hrljax.envs.panda import build_xml as X
 from hrljax.envs.panda.panda import TARGET_CLEARANCE
+from tests.envs import check_sibling, stepwise
 
 FAR = (5.0, 5.0, 5.0)
 FINGERS = X.CAPSULES[-1]
@@ -43,6 +44,12 @@ def _env():
 def _programs():
     env = _env()
     return jax.jit(env.reset), jax.jit(env.step)
+
+
+def test_panda_reach_avoid_meets_the_sibling_contract():
+    # the registry contract of this sibling (tests/envs/__init__.py), on this file's programs
+    env, (reset, step) = _env(), _programs()
+    check_sibling("panda_reach_avoid", env, stepwise(lambda key: reset(key, env.default_params()), step))
 
 
 def _scene(target, obstacle, speed=0.0, end=None):

@@ -4,23 +4,25 @@
 They step the same physics through the same base class and wrappers as the first task of their
 model, on which ``test_registry_loop.py`` runs the whole contract (batching, tracing once, the
 non-finite guard, auto-resets). What differs is each task's own observation, reward and reset
-draws, so each gets shapes, bounds, finiteness and key-determinism of its reset and steps, from one
-unbatched program (reset, then a scan of steps): about a third of the batched pair's compile time.
+draws, so each gets :func:`tests.envs.check_sibling` — shapes, bounds, finiteness and
+key-determinism of its reset and steps — here from one unbatched program (reset, then a scan of
+steps: about a third of the batched pair's compile time), or, for the siblings in
+:data:`tests.envs.CHECKED_IN`, in the file that compiles their reset and step anyway.
 """
 
 from __future__ import annotations
 
 import functools
+import pathlib
 
 import jax
-import jax.numpy as jnp
-import numpy as np
 import pytest
 
 import hrljax
-from tests.envs import FULL, SIBLINGS, model_of
+from tests.envs import CHECKED_IN, FULL, SIBLING_STEPS, SIBLINGS, check_sibling, model_of
 
-STEPS = 12
+STEPS = SIBLING_STEPS
+HERE = [n for n in SIBLINGS if n not in CHECKED_IN]
 
 
 def test_every_registered_env_is_covered_and_siblings_share_a_fully_checked_model():
@@ -28,6 +30,11 @@ def test_every_registered_env_is_covered_and_siblings_share_a_fully_checked_mode
     assert {"orchard", "panda_avoid", "point_maze"} <= set(FULL)
     models = {model_of(n) for n in FULL}
     assert all(model_of(n) in models and model_of(n).endswith(".xml") for n in SIBLINGS)
+    assert set(CHECKED_IN) <= set(SIBLINGS)
+    tests = pathlib.Path(__file__).parent
+    for name, file in CHECKED_IN.items():  # each one checked where CHECKED_IN says
+        text = (tests / file).read_text()
+        assert "check_sibling(" in text and f'"{name}"' in text, f"{file} does not check {name}"
 
 
 @functools.cache
@@ -47,20 +54,7 @@ def _sibling_rollout(name: str):
     return env, jax.jit(rollout)
 
 
-@pytest.mark.parametrize("name", SIBLINGS)
+@pytest.mark.parametrize("name", HERE)
 def test_sibling_task_reset_and_steps_are_finite_shaped_bounded_and_seeded(name):
     env, rollout = _sibling_rollout(name)
-    low, high = env.action_bounds.low, env.action_bounds.high
-    actions = jax.random.uniform(jax.random.PRNGKey(2), (STEPS, env.action_size), minval=low, maxval=high)
-    a, b, c = (rollout(jax.random.PRNGKey(k), actions) for k in (7, 7, 8))
-    first, (obs, reward, done) = a
-    assert first.shape == (env.observation_size,) and obs.shape == (STEPS, env.observation_size)
-    assert reward.shape == (STEPS,) and done.shape == (STEPS,)
-    for o in (first[None], obs):
-        assert bool(jnp.all(jnp.isfinite(o)))
-        assert bool(jnp.all(env.observation_bounds.contains(o))), f"{name}: obs outside bounds: {o}"
-    assert bool(jnp.all(jnp.isfinite(reward)))
-    assert jax.tree.leaves(env.default_params()), f"{name} declares no sweep parameters"
-    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
-        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
-    assert not np.array_equal(np.asarray(a[0]), np.asarray(c[0])), f"{name}: reset ignores its key"
+    check_sibling(name, env, rollout)

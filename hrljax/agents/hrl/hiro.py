@@ -23,6 +23,7 @@ whole state (both levels, buffers, env, keys) is one pytree, checkpointed as a u
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import jax
@@ -84,6 +85,11 @@ class HIROConfig:
     as in HIRO and the dissertation). A goal deep in the tanh's saturation gets no gradient back.
     Measured on PointPush (5 seeds, 320k steps, README): 0.1 keeps the goals inside the maze but
     solves no seed."""
+    scale_inputs: bool = False
+    """Feed every network (both levels) its view of the observation mapped affinely from the
+    env's declared observation box to [−1, 1] (``Env.observation_bounds``); goals stay in metres.
+    Off (the dissertation and HIRO feed raw observations), the Point envs' time input t/10
+    spans [0, 50] while the positions span a few metres."""
     correction: bool = True
     """HIRO's off-policy correction of sampled manager goals (TD3 manager only)."""
     correction_samples: int = 8
@@ -116,6 +122,12 @@ class HIROConfig:
     """Clip of the target smoothing noise."""
     exploration_noise: float = 0.1
     """Gaussian exploration std in normalised units, worker actions and TD3 goals."""
+    exploration_decay_steps: int = 0
+    """Env steps, from the level's first update, over which that std falls linearly from
+    ``exploration_noise`` to ``exploration_noise_final`` (0: constant, as HIRO's code; the
+    dissertation's ε of SPEC §2 decays to 0)."""
+    exploration_noise_final: float = 0.0
+    """The std once ``exploration_decay_steps`` have passed."""
     updates_per_step: int = 4
     """Worker updates per vectorised env step (``num_envs`` = 16 transitions). HIRO's code makes
     one update per transition at each level; 4 per 16 (as ``experiments/point_maze_td3.py``)
@@ -142,7 +154,8 @@ class HIROConfig:
                       "dqn_epsilon_steps", "dqn_target_every", "pheromone_top_k", "blend_decay_steps"],
             unit=["gamma", "tau"],
             nonnegative=["learning_starts", "worker_pretrain_steps", "exploration_noise", "target_noise",
-                         "target_noise_clip", "correction_samples", "manager_preact_penalty"],
+                         "target_noise_clip", "correction_samples", "manager_preact_penalty",
+                         "exploration_decay_steps", "exploration_noise_final"],
             choices={"manager": MANAGERS},
         )
         per_chunk = self.num_envs * self.segment_steps
@@ -200,6 +213,31 @@ def _view(obs: jax.Array, index: tuple[int, ...] | None) -> jax.Array:
     return obs if index is None else obs[..., np.asarray(index)]
 
 
+def _net_input(env: Env, index: tuple[int, ...] | None, scaled: bool) -> Callable[[jax.Array], jax.Array]:
+    """``obs [..., env obs_dim] -> [..., n]``: what a level's networks see of the observation —
+    its view (``index``), mapped from the env's declared box to [−1, 1] when ``scaled``
+    (:attr:`HIROConfig.scale_inputs`). ValueError names the env when its box is not finite."""
+    if not scaled:
+        return lambda obs: _view(obs, index)
+    b = env.observation_bounds
+    low, high = np.asarray(b.low, np.float64), np.asarray(b.high, np.float64)
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high > low)):
+        raise ValueError(f"scale_inputs needs a finite observation box with high > low; env {env.name!r} "
+                         f"declares low={low.tolist()} high={high.tolist()}")
+    mid = _view(jnp.asarray((low + high) / 2, jnp.float32), index)
+    half = _view(jnp.asarray((high - low) / 2, jnp.float32), index)
+    return lambda obs: (_view(obs, index) - mid) / half
+
+
+def _exploration_std(config: HIROConfig, steps: jax.Array, starts: int) -> jax.Array:
+    """float32 [] — the Gaussian exploration std after ``steps`` env steps of a level that starts
+    updating at ``starts`` (:attr:`HIROConfig.exploration_decay_steps`)."""
+    if config.exploration_decay_steps <= 0:
+        return jnp.float32(config.exploration_noise)
+    return linear_epsilon(jnp.maximum(steps - starts, 0), config.exploration_noise, config.exploration_noise_final,
+                          config.exploration_decay_steps)
+
+
 def _uniform_goal(key: jax.Array, batch: int, hier: Hierarchy) -> jax.Array:
     b = hier.goal_bounds
     return jax.random.uniform(key, (batch, hier.goal_size), minval=b.low, maxval=b.high)
@@ -233,9 +271,10 @@ def make_hiro_worker(config: HIROConfig, env: Env, hier: Hierarchy) -> Worker:
     learner = make_learner(config, obs_dim + hier.goal_size, act_dim)
     dims = hier.goal_dims
     B = config.num_envs
+    seen = _net_input(env, hier.worker_obs, config.scale_inputs)
 
     def inputs(obs, goal):
-        return jnp.concatenate([_view(obs, hier.worker_obs), goal], axis=-1)
+        return jnp.concatenate([seen(obs), goal], axis=-1)
 
     def init(key):
         one = Transition(obs=jnp.zeros(obs_dim + hier.goal_size), action=jnp.zeros(act_dim), reward=jnp.zeros(()),
@@ -250,7 +289,8 @@ def make_hiro_worker(config: HIROConfig, env: Env, hier: Hierarchy) -> Worker:
     def explore(ws, obs, goal, key, steps):
         k_rand, k_noise = jax.random.split(key)
         greedy = act(ws, obs, goal)
-        noisy = jnp.clip(greedy + gaussian_noise(k_noise, greedy.shape, config.exploration_noise), -1.0, 1.0)
+        sigma = _exploration_std(config, steps, config.learning_starts)
+        noisy = jnp.clip(greedy + gaussian_noise(k_noise, greedy.shape, sigma), -1.0, 1.0)
         uniform = jax.random.uniform(k_rand, greedy.shape, minval=-1.0, maxval=1.0)
         return jnp.where(steps < config.learning_starts, uniform, noisy)
 
@@ -332,9 +372,10 @@ class TD3ManagerState:
     """Manager transitions (:class:`ManagerStep`)."""
 
 
-def _manager_step(seg: Segment, action: jax.Array, hier: Hierarchy, scale: float) -> ManagerStep:
-    return ManagerStep(obs=_view(seg.obs, hier.manager_obs), action=action, reward=scale * seg.reward,
-                       terminal=seg.terminal, next_obs=_view(seg.next_obs, hier.manager_obs),
+def _manager_step(seg: Segment, action: jax.Array, seen: Callable[[jax.Array], jax.Array],
+                  scale: float) -> ManagerStep:
+    return ManagerStep(obs=seen(seg.obs), action=action, reward=scale * seg.reward,
+                       terminal=seg.terminal, next_obs=seen(seg.next_obs),
                        worker_obs=seg.worker_obs, worker_action=seg.worker_action, mask=seg.mask,
                        start=seg.obs, end=seg.next_obs)
 
@@ -352,13 +393,14 @@ def _example_step(env: Env, hier: Hierarchy, c: int, action: jax.Array) -> Manag
                   next_obs=jnp.zeros((1, n)), terminal=jnp.zeros(1), done=jnp.zeros(1),
                   worker_obs=jnp.zeros((1, c, n)), worker_action=jnp.zeros((1, c, a)), mask=jnp.zeros((1, c)),
                   episode_return=jnp.zeros(1))
-    return jax.tree.map(lambda x: x[0], _manager_step(seg, action[None], hier, 1.0))
+    return jax.tree.map(lambda x: x[0], _manager_step(seg, action[None], lambda o: _view(o, hier.manager_obs), 1.0))
 
 
 def make_td3_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
     """HIRO's TD3 manager with off-policy correction (SPEC §2)."""
     obs_dim = _view(jnp.zeros(env.observation_size), hier.manager_obs).shape[-1]
     learner = make_learner(config, obs_dim, hier.goal_size, preact_penalty=config.manager_preact_penalty)
+    seen = _net_input(env, hier.manager_obs, config.scale_inputs)
     bounds = hier.goal_bounds
     starts = config.learning_starts + config.worker_pretrain_steps
     c = config.segment_steps
@@ -368,17 +410,18 @@ def make_td3_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
         return TD3ManagerState(learner=learner.init(key), buffer=replay_init(one, config.buffer_size))
 
     def act(ms, obs, key):
-        return to_goal(learner.act(ms.learner, _view(obs, hier.manager_obs)), bounds)
+        return to_goal(learner.act(ms.learner, seen(obs)), bounds)
 
     def propose(ms, obs, key, steps):
         k_rand, k_noise = jax.random.split(key)
-        greedy = learner.act(ms.learner, _view(obs, hier.manager_obs))
-        noisy = jnp.clip(greedy + gaussian_noise(k_noise, greedy.shape, config.exploration_noise), -1.0, 1.0)
+        greedy = learner.act(ms.learner, seen(obs))
+        noisy = jnp.clip(greedy + gaussian_noise(k_noise, greedy.shape, _exploration_std(config, steps, starts)),
+                         -1.0, 1.0)
         goal = to_goal(noisy, bounds)
         return jnp.where(steps < starts, _uniform_goal(k_rand, obs.shape[0], hier), goal)
 
     def learn(ms, seg: Segment, worker: WorkerView, key, steps):
-        ms = ms.replace(buffer=replay_add(ms.buffer, _manager_step(seg, from_goal(seg.goal, bounds), hier,
+        ms = ms.replace(buffer=replay_add(ms.buffer, _manager_step(seg, from_goal(seg.goal, bounds), seen,
                                                                     config.manager_reward_scale)))
 
         def update(ms, k):
@@ -401,7 +444,7 @@ def make_td3_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
         return ms, {f"manager_{k}": v for k, v in logs.items()}
 
     return Manager(init=init, propose=propose, act=act, learn=learn,
-                   heads=attack_heads(learner, lambda ms: ms.learner, lambda ms, obs: _view(obs, hier.manager_obs)))
+                   heads=attack_heads(learner, lambda ms: ms.learner, lambda ms, obs: seen(obs)))
 
 
 def grid_goals(hier: Hierarchy, per_dim: int) -> np.ndarray:
@@ -433,6 +476,7 @@ def make_dqn_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
     goals = jnp.asarray(grid_goals(hier, config.dqn_grid))
     obs_dim = _view(jnp.zeros(env.observation_size), hier.manager_obs).shape[-1]
     nets = dqn_networks(goals.shape[0], tuple(config.critic_hidden))
+    seen = _net_input(env, hier.manager_obs, config.scale_inputs)
     tx = optax.adam(config.critic_lr)
     starts = config.learning_starts + config.worker_pretrain_steps
     c = config.segment_steps
@@ -447,17 +491,17 @@ def make_dqn_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
                                buffer=replay_init(one, config.buffer_size), updates=jnp.zeros((), jnp.int32))
 
     def act(ms, obs, key):
-        q = nets.q.apply(ms.params, _view(obs, hier.manager_obs))
+        q = nets.q.apply(ms.params, seen(obs))
         return goals[jnp.argmax(q, axis=-1)]
 
     def propose(ms, obs, key, steps):
         eps = linear_epsilon(steps, 1.0, 0.05, config.dqn_epsilon_steps)
         eps = jnp.where(steps < starts, 1.0, eps)
-        index = epsilon_greedy(key, nets.q.apply(ms.params, _view(obs, hier.manager_obs)), eps)
+        index = epsilon_greedy(key, nets.q.apply(ms.params, seen(obs)), eps)
         return goals[index]
 
     def learn(ms, seg: Segment, worker: WorkerView, key, steps):
-        ms = ms.replace(buffer=replay_add(ms.buffer, _manager_step(seg, nearest(seg.goal), hier,
+        ms = ms.replace(buffer=replay_add(ms.buffer, _manager_step(seg, nearest(seg.goal), seen,
                                                                     config.manager_reward_scale)))
 
         def update(ms, k):
@@ -479,7 +523,7 @@ def make_dqn_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
         return ms, {f"manager_{k}": v for k, v in logs.items()}
 
     return Manager(init=init, propose=propose, act=act, learn=learn,
-                   heads=Heads(output=lambda ms, obs: nets.q.apply(ms.params, _view(obs, hier.manager_obs)),
+                   heads=Heads(output=lambda ms, obs: nets.q.apply(ms.params, seen(obs)),
                                discrete=True))
 
 

@@ -123,8 +123,11 @@ CRATE_Y = 1.65
 """Crates stand at y = ±this [m] (beside the rows, with yaw jitter)."""
 LANE_Y = 1.2
 """Apples lie within |y| ≤ this [m]; human workers walk within |y| ≤ 1.0."""
-LANE_X = (0.5, 8.0)
-"""The lane's ends [m]: apples lie in x ∈ [1, 7.5]; humans turn at these."""
+LANE_X = (1.0, 8.0)
+"""The lane's ends [m]: apples lie in x ∈ [1, 7.5]; humans turn at these. The lower end keeps a
+turning human 0.43 m clear of the platform at its home (x = 0; ``BASE_RADIUS + HUMAN_RADIUS`` =
+0.57 m): with it at 0.5, the humans turned inside the parked platform's footprint and a robot
+that never moved was walked into 1.09 times per 600-step episode (32 episodes; 0 at 1.0)."""
 PARKED = -50.0
 """x and y [m] of obstacles and apples a task does not use."""
 HOME = (0.0, -0.6, 2.0, 0.0, 0.8, 0.0)
