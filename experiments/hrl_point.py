@@ -173,6 +173,9 @@ def main(argv=None) -> int:
                 row = run(algo, env, args.seeds, args.total_steps, overrides=parse_overrides(args.set, algo),
                           runs_dir=pathlib.Path(args.runs_dir))
                 row["label"] = args.label or algo
+                # re-read: another run may have written its row since this one started (two runs at
+                # once lost one row in session 17)
+                rows = json.loads(out.read_text())["runs"] if out.exists() else []
                 rows = [r for r in rows if (r.get("label", r["algo"]), r["env"]) != (row["label"], env)] + [row]
                 out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")
                 print(f"{algo} on {env}: {row['seeds_solved']}/{row['seeds']} seeds solved, "

@@ -4,7 +4,7 @@ A manager that maximises the full task's return only harvests if harvesting scor
 doing nothing. This evaluates three fixed policies over the newest trained workers under
 ``runs/`` (``make train ENV=orchard`` trains them) under each reward setting given:
 
-* ``still`` — every command 0 (the walking humans still bump into the robot);
+* ``still`` — every command 0 (no human walks where the platform starts: it collides 0 times);
 * ``random`` — a uniform random action every step (the pipeline's ``random`` row);
 * ``reach only`` — :func:`~hrljax.envs.orchard.harvest_rule` with both clearances 0: base reach
   until arrival, then arm reach, never an avoid worker;

@@ -89,7 +89,8 @@ class HIROConfig:
     """Feed every network (both levels) its view of the observation mapped affinely from the
     env's declared observation box to [−1, 1] (``Env.observation_bounds``); goals stay in metres.
     Off (the dissertation and HIRO feed raw observations), the Point envs' time input t/10
-    spans [0, 50] while the positions span a few metres."""
+    spans [0, 50] while the positions span a few metres. Measured on PointPush (5 seeds, 600k
+    steps, README): no seed solved; the best peaked at 59."""
     correction: bool = True
     """HIRO's off-policy correction of sampled manager goals (TD3 manager only)."""
     correction_samples: int = 8
@@ -125,7 +126,8 @@ class HIROConfig:
     exploration_decay_steps: int = 0
     """Env steps, from the level's first update, over which that std falls linearly from
     ``exploration_noise`` to ``exploration_noise_final`` (0: constant, as HIRO's code; the
-    dissertation's ε of SPEC §2 decays to 0)."""
+    dissertation's ε of SPEC §2 decays to 0). Measured on PointPush with 300k (5 seeds, 600k
+    steps, README): two seeds passed 90 and fell back; none ended solved."""
     exploration_noise_final: float = 0.0
     """The std once ``exploration_decay_steps`` have passed."""
     updates_per_step: int = 4

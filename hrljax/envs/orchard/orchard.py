@@ -52,10 +52,11 @@ clipped to the declared bounds):
   potential-based shaping (Ng, Harada & Russell 1999), which keeps the optimal policy.
   Why 10 per apple and ``avoid_weight`` 0.02 (``python -m experiments.orchard_rewards`` →
   ``benchmarks/orchard_rewards.json``: fixed policies over the trained workers). Under +1 and
-  0.1, harvesting scored −27 to −47 (4–5 apples, 20–27 touching steps: the walking humans bump
-  into the robot, 13 steps even when it stands still at −36), while the managers trained on it
-  found −9 by harvesting nothing (session 6's table: HDDPG 0.08 apples). Under 10 and 0.02 the
-  same harvesting scores 21 to 30 and standing still −18, and the managers harvest.
+  0.1, harvesting scored −17 to −36 (4.4–4.9 apples, 18–20 touching steps, mostly walking humans
+  bumping into the robot as it works the lane) against −14.5 for standing still, and the
+  managers trained on it found −9 by harvesting nothing (session 6's table: HDDPG 0.08 apples).
+  Under 10 and 0.02 the same harvesting scores 30 to 38 and standing still −2.9, and the
+  managers harvest.
 
 **Contact** ("touching"): signed distance ≤ ``touch_margin``. The platform is stopped physically
 by MuJoCo contacts (it cannot pass through a trunk); the arm is sensed exactly by geometry
