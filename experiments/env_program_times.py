@@ -50,7 +50,8 @@ for _ in range(50):
 jax.block_until_ready(state)
 out["batched_step"]["run_ms_per_call"] = round((time.perf_counter() - t0) / 50 * 1e3, 2)
 
-from tests.envs.test_registry_siblings import STEPS, _sibling_rollout  # the very program the test compiles
+from tests.envs import SIBLING_STEPS as STEPS
+from tests.envs.test_registry_siblings import _sibling_rollout  # the very program the test compiles
 _, rollout = _sibling_rollout(name)
 _, out["unbatched_rollout"] = timed(rollout, jax.random.PRNGKey(0), jnp.zeros((STEPS, env.action_size)))
 print("RESULT" + json.dumps(out))

@@ -150,6 +150,11 @@ def plot(rows: list[dict], path: pathlib.Path) -> None:
     plt.close(fig)
 
 
+def _read_rows(out: pathlib.Path) -> list[dict]:
+    """The rows of ``out`` (``hrl_point.json``), or none when it does not exist yet."""
+    return json.loads(out.read_text())["runs"] if out.exists() else []
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--algos", nargs="+", default=["hiro"])
@@ -165,7 +170,7 @@ def main(argv=None) -> int:
     p.add_argument("--plot-only", action="store_true", help="redraw the PNG from the JSON")
     args = p.parse_args(argv)
     out = pathlib.Path(args.out)
-    rows = json.loads(out.read_text())["runs"] if out.exists() else []
+    rows = _read_rows(out)
     if not args.plot_only:
         enable_compilation_cache()
         for env in args.envs:
@@ -175,7 +180,7 @@ def main(argv=None) -> int:
                 row["label"] = args.label or algo
                 # re-read: another run may have written its row since this one started (two runs at
                 # once lost one row in session 17)
-                rows = json.loads(out.read_text())["runs"] if out.exists() else []
+                rows = _read_rows(out)
                 rows = [r for r in rows if (r.get("label", r["algo"]), r["env"]) != (row["label"], env)] + [row]
                 out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")
                 print(f"{algo} on {env}: {row['seeds_solved']}/{row['seeds']} seeds solved, "

@@ -19,9 +19,8 @@ import jax
 import pytest
 
 import hrljax
-from tests.envs import CHECKED_IN, FULL, SIBLING_STEPS, SIBLINGS, check_sibling, model_of
+from tests.envs import CHECKED_IN, FULL, SIBLINGS, check_sibling, model_of
 
-STEPS = SIBLING_STEPS
 HERE = [n for n in SIBLINGS if n not in CHECKED_IN]
 
 
