@@ -98,7 +98,8 @@ class HIROConfig:
     batch_size: int = 64
     """Transitions per gradient update, both levels."""
     buffer_size: int = 100_000
-    """Replay capacity of each level [transitions]."""
+    """Replay capacity of each level [transitions]. Measured on PointPush with 1M and the noise
+    decay of 300k steps (5 seeds, 600k steps, README): worse than 100k, best peak 59 against 91.5."""
     gamma: float = 0.99
     """Discount of both levels."""
     tau: float = 0.005
