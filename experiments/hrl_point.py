@@ -2,7 +2,8 @@
 ``benchmarks/hrl_point.json`` and ``benchmarks/plots/hrl_point_curves.png``.
 
 ``python -m experiments.hrl_point --algos hiro hiro_random --envs point_maze [--seeds 5]
-[--total-steps 1000000] [--set critic_lr=1e-3 ...] [--runs-dir runs] [--plot-only]``
+[--total-steps 1000000] [--set critic_lr=1e-3 ...] [--env-set observe_block=true ...] [--runs-dir runs]
+[--plot-only]``
 
 Each (algo, env) is one program: ``vmap`` over the seeds of the registered algorithm's default
 config (the dissertation's Point settings, SPEC §2; TD3 uses those of
@@ -32,7 +33,6 @@ import time
 import jax
 import numpy as np
 
-import hrljax
 from hrljax.agents.registry import agent
 from hrljax.agents.td3 import TD3Config
 from hrljax.batching import SEED_AXIS
@@ -75,11 +75,13 @@ def parse_overrides(items: list[str], algo: str) -> dict:
     return out
 
 
-def save_run(runs_dir: pathlib.Path, algo: str, env_name: str, seeds: int, config, state, num_chunks: int) -> pathlib.Path:
+def save_run(runs_dir: pathlib.Path, algo: str, env_name: str, seeds: int, config, state, num_chunks: int,
+             env_overrides: tuple[str, ...] = ()) -> pathlib.Path:
     """The trained seeds as a ``make train``-style run directory (config + final checkpoint)."""
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = runs_dir / env_name / algo / f"{stamp}-hrl_point"
-    write_config(run_dir, run=RunConfig(env=env_name, algo=algo, num_seeds=seeds, runs_dir=str(runs_dir)),
+    write_config(run_dir, run=RunConfig(env=env_name, algo=algo, num_seeds=seeds, runs_dir=str(runs_dir),
+                                        env_overrides=tuple(env_overrides)),
                  agent=config)
     ckpt = Checkpointer(run_dir / "checkpoints", max_to_keep=1)
     ckpt.save(num_chunks, state)
@@ -88,10 +90,12 @@ def save_run(runs_dir: pathlib.Path, algo: str, env_name: str, seeds: int, confi
 
 
 def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 100, overrides: dict | None = None,
-        runs_dir: pathlib.Path | None = None) -> dict:
-    """Trains ``seeds`` seeds of ``algo`` on ``env_name`` in one vmapped program (saved under
+        runs_dir: pathlib.Path | None = None, env_overrides: tuple[str, ...] = ()) -> dict:
+    """Trains ``seeds`` seeds of ``algo`` on ``env_name`` (its config changed by ``env_overrides``,
+    ``"field=value"`` strings as ``make train``'s) in one vmapped program (saved under
     ``runs_dir`` when given)."""
-    env = hrljax.make(env_name)
+    run_config = RunConfig(env=env_name, algo=algo, num_seeds=seeds, env_overrides=tuple(env_overrides))
+    env = run_config.make_env()
     config = config_for(algo, total_steps, overrides)
     trainer = agent(algo)[1](config, env)
     chunk = jax.jit(jax.vmap(trainer.chunk, axis_name=SEED_AXIS))  # hrljax.batching
@@ -117,9 +121,11 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
             break
     final = curve[-1]["avg100"]
     wall = time.perf_counter() - t0
-    saved = None if runs_dir is None else str(save_run(runs_dir, algo, env_name, seeds, config, state, i + 1))
+    saved = None if runs_dir is None else str(save_run(runs_dir, algo, env_name, seeds, config, state, i + 1,
+                                                       env_overrides))
     return {"algo": algo, "env": env_name, "seeds": seeds, "total_steps": total_steps, "solved_at": solved_at,
             "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in (overrides or {}).items()},
+            "env_overrides": list(env_overrides),
             "run_dir": saved,
             "seeds_solved": int(sum(a >= SOLVED for a in final if np.isfinite(a))), "final_avg100": final,
             "wall_s": wall, "curve": curve}
@@ -163,6 +169,8 @@ def main(argv=None) -> int:
     p.add_argument("--total-steps", type=int, default=1_000_000)
     p.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                    help="config overrides for every algo (JSON values), e.g. critic_lr=1e-3")
+    p.add_argument("--env-set", nargs="*", default=[], metavar="FIELD=VALUE",
+                   help="env config overrides (as make train's --env-overrides), e.g. observe_block=true")
     p.add_argument("--label", default=None, help="row name (default: the algo); rows merge by (label, env)")
     p.add_argument("--runs-dir", default=str(ROOT / "runs"), help="where the trained seeds are saved")
     p.add_argument("--out", default=str(OUT))
@@ -176,7 +184,7 @@ def main(argv=None) -> int:
         for env in args.envs:
             for algo in args.algos:
                 row = run(algo, env, args.seeds, args.total_steps, overrides=parse_overrides(args.set, algo),
-                          runs_dir=pathlib.Path(args.runs_dir))
+                          runs_dir=pathlib.Path(args.runs_dir), env_overrides=tuple(args.env_set))
                 row["label"] = args.label or algo
                 # re-read: another run may have written its row since this one started (two runs at
                 # once lost one row in session 17)

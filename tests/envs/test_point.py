@@ -195,3 +195,20 @@ def test_push_block_stops_where_it_straddles_a_wall_end(make_env, block_dy, stop
         state = step(state, jnp.array([1.0, 0.0]))
     moved = float(state.data.qpos[env._q_block[0]])
     assert abs(moved - stop) < 0.03, f"block moved {moved:.3f} m east, expected {stop} m"
+
+
+def test_observe_block_appends_the_blocks_displacement_and_needs_a_block(make_env):
+    env = make_env("point_push", observe_block=True)
+    plain = make_env("point_push")
+    limits = build_xml.block_limits(env.layout)
+    assert env.observation_size == plain.observation_size + 2
+    np.testing.assert_allclose(env.observation_bounds.low[4:], [limits["x"][0], limits["y"][0]])
+    np.testing.assert_allclose(env.observation_bounds.high[4:], [limits["x"][1], limits["y"][1]])
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0), env.default_params())
+    np.testing.assert_allclose(np.asarray(state.obs[4:]), 0.0, atol=1e-6)
+    pushed = state.data.replace(qpos=state.data.qpos.at[env._q_block].set(jnp.array([0.5, -0.2])))
+    obs = np.asarray(env._obs(pushed, state.info))
+    np.testing.assert_allclose(obs[4:], [0.5, -0.2], rtol=1e-6)
+    np.testing.assert_allclose(obs[:4], np.asarray(state.obs[:4]))
+    with pytest.raises(ValueError, match="no movable block"):
+        make_env("point_maze", observe_block=True)

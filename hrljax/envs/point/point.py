@@ -22,7 +22,7 @@ lowered out of reach (its mocap body to z = −10 m): the filled pit is the brid
 
 Reward −0.1 per step, +100 on the step that enters the goal cell (99.9 that step), which ends
 the episode (termination). Observation float32 [4]: ``(x − x0 [m], y − y0 [m], θ/2π, t/10)``
-with ``t`` the step count. Time limit 500 steps is the default of the time-limit wrapper.
+with ``t`` the step count (``PointConfig.observe_block`` appends the block's displacement). Time limit 500 steps is the default of the time-limit wrapper.
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ from flax import struct
 
 from hrljax.envs.base import Bounds, Hierarchy, State
 from hrljax.envs.mjx_env import MjxEnv
+from hrljax.envs.point.build_xml import block_limits
 from hrljax.envs.point.layouts import Layout
 
 FILL_TRAVEL = 0.9
@@ -62,6 +63,11 @@ class PointConfig:
     """Time limit [steps] applied by the time-limit wrapper (SPEC §1: 500)."""
     n_frames: int = 5
     """Physics substeps per control step (timestep 0.02 s, so dt = 0.1 s by default)."""
+    observe_block: bool = False
+    """Append the block's displacement from its start [m] on each of its slide axes (PointPush:
+    x, y; PointFall: y) to the observation. Not SPEC §1's observation, whose 4 variables leave
+    a pushed block's place to be inferred from t: a diagnostic of whether that aliasing is what
+    makes HIRO's PointPush seeds collapse (README). Goals stay on (x, y)."""
 
     def __post_init__(self):
         if not self.scale > 0:
@@ -109,6 +115,8 @@ class PointEnv(MjxEnv):
             self._mocap = int(m.body_mocapid[body])
             self._barrier_lowered = np.array(m.body_pos[body], np.float32) * [1, 1, 0] + [0, 0, -10.0]
         self._q_block = np.array([qadr(f"block_{axis}") for axis in layout.block_axes], np.int32)
+        if config.observe_block and not layout.block_axes:
+            raise ValueError(f"observe_block=True: layout {layout.name!r} has no movable block to observe")
         self._goal_lo = np.array(layout.goal_cell, np.float32)
         self._start = np.array(layout.start, np.float32)
 
@@ -116,11 +124,13 @@ class PointEnv(MjxEnv):
 
     @property
     def observation_bounds(self) -> Bounds:
-        """``(x − x0, y − y0)`` per SPEC §1, ``θ/2π ∈ [0, 1]``, ``t/10 ∈ [0, episode_length/10]``."""
+        """``(x − x0, y − y0)`` per SPEC §1, ``θ/2π ∈ [0, 1]``, ``t/10 ∈ [0, episode_length/10]``;
+        with ``observe_block``, then the block's slide-joint ranges [m]."""
         lay = self.layout
+        block = [block_limits(lay)[a] for a in lay.block_axes] if self.config.observe_block else []
         return Bounds(
-            low=[*lay.obs_xy_low, 0.0, 0.0],
-            high=[*lay.obs_xy_high, 1.0, self.config.episode_length / 10],
+            low=[*lay.obs_xy_low, 0.0, 0.0, *(lo for lo, _ in block)],
+            high=[*lay.obs_xy_high, 1.0, self.config.episode_length / 10, *(hi for _, hi in block)],
         )
 
     @property
@@ -207,6 +217,8 @@ class PointEnv(MjxEnv):
 
     def _obs(self, data, info) -> jax.Array:
         q = data.qpos
-        return jnp.stack(
-            [q[self._qx], q[self._qy], info["heading"] / (2 * jnp.pi), info["t"] / 10.0]
-        ).astype(jnp.float32)
+        obs = jnp.stack([q[self._qx], q[self._qy], info["heading"] / (2 * jnp.pi), info["t"] / 10.0])
+        if self.config.observe_block:
+            lo, hi = np.array([block_limits(self.layout)[a] for a in self.layout.block_axes], np.float32).T
+            obs = jnp.concatenate([obs, jnp.clip(q[self._q_block], lo, hi)])  # a joint limit is soft
+        return obs.astype(jnp.float32)
