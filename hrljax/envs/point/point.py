@@ -66,8 +66,9 @@ class PointConfig:
     observe_block: bool = False
     """Append the block's displacement from its start [m] on each of its slide axes (PointPush:
     x, y; PointFall: y) to the observation. Not SPEC §1's observation, whose 4 variables leave
-    a pushed block's place to be inferred from t: a diagnostic of whether that aliasing is what
-    makes HIRO's PointPush seeds collapse (README). Goals stay on (x, y)."""
+    a pushed block's place to be inferred from t. Measured (5 seeds, README): HIRO at its defaults
+    solves PointPush 5/5 with it (all ≥ 90 at 496k steps) and 0/5 without, so that aliasing is
+    what made its seeds learn and collapse. Goals stay on (x, y)."""
 
     def __post_init__(self):
         if not self.scale > 0:
