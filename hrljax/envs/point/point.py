@@ -22,7 +22,8 @@ lowered out of reach (its mocap body to z = −10 m): the filled pit is the brid
 
 Reward −0.1 per step, +100 on the step that enters the goal cell (99.9 that step), which ends
 the episode (termination). Observation float32 [4]: ``(x − x0 [m], y − y0 [m], θ/2π, t/10)``
-with ``t`` the step count (``PointConfig.observe_block`` appends the block's displacement). Time limit 500 steps is the default of the time-limit wrapper.
+with ``t`` the step count (``PointConfig.observe_block`` appends the block's displacement).
+Time limit 500 steps is the default of the time-limit wrapper.
 """
 
 from __future__ import annotations
@@ -118,6 +119,9 @@ class PointEnv(MjxEnv):
         self._q_block = np.array([qadr(f"block_{axis}") for axis in layout.block_axes], np.int32)
         if config.observe_block and not layout.block_axes:
             raise ValueError(f"observe_block=True: layout {layout.name!r} has no movable block to observe")
+        observed = layout.block_axes if config.observe_block else ""
+        self._block_range = np.array([block_limits(layout)[a] for a in observed], np.float32).reshape(-1, 2)
+        """[observed axes, 2]: (low, high) [m] of each observed block displacement (none when off)."""
         self._goal_lo = np.array(layout.goal_cell, np.float32)
         self._start = np.array(layout.start, np.float32)
 
@@ -128,10 +132,9 @@ class PointEnv(MjxEnv):
         """``(x − x0, y − y0)`` per SPEC §1, ``θ/2π ∈ [0, 1]``, ``t/10 ∈ [0, episode_length/10]``;
         with ``observe_block``, then the block's slide-joint ranges [m]."""
         lay = self.layout
-        block = [block_limits(lay)[a] for a in lay.block_axes] if self.config.observe_block else []
         return Bounds(
-            low=[*lay.obs_xy_low, 0.0, 0.0, *(lo for lo, _ in block)],
-            high=[*lay.obs_xy_high, 1.0, self.config.episode_length / 10, *(hi for _, hi in block)],
+            low=[*lay.obs_xy_low, 0.0, 0.0, *self._block_range[:, 0].tolist()],
+            high=[*lay.obs_xy_high, 1.0, self.config.episode_length / 10, *self._block_range[:, 1].tolist()],
         )
 
     @property
@@ -220,6 +223,6 @@ class PointEnv(MjxEnv):
         q = data.qpos
         obs = jnp.stack([q[self._qx], q[self._qy], info["heading"] / (2 * jnp.pi), info["t"] / 10.0])
         if self.config.observe_block:
-            lo, hi = np.array([block_limits(self.layout)[a] for a in self.layout.block_axes], np.float32).T
+            lo, hi = self._block_range.T
             obs = jnp.concatenate([obs, jnp.clip(q[self._q_block], lo, hi)])  # a joint limit is soft
         return obs.astype(jnp.float32)
