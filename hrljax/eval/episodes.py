@@ -2,18 +2,66 @@
 
 :func:`evaluate` in :mod:`hrljax.agents.common.acting` reports returns and success; task
 comparisons (the orchard's apples picked, collisions, travel) need the env's own per-step
-metrics summed over each episode. :func:`episode_metrics` runs ``n`` episodes in one jitted,
-vmapped ``lax.scan`` of the env's full time limit, masking steps after each episode's end.
+metrics summed over each episode. :func:`episode_metrics` runs ``n`` episodes of one policy, and
+:func:`seeds_episode_metrics` ``n`` episodes of each of a stack of trained seeds, in one jitted
+``lax.scan`` over the env's full time limit, masking steps after each episode's end.
+
+The scan is outermost and the episodes (and seeds) are vmapped inside its body, never the other
+way round: ``vmap`` of a ``scan`` re-batches the scan body until its carry's batching settles
+(twice per vmapped axis), and on the orchard's MJX step that doubled the trace time (measured:
+40 s → 19 s to lower one 5-seed × 20-episode evaluation, session 19).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 
 from hrljax.envs.base import Env
+
+
+def _over(fn: Callable, depth: int, in_axes=0) -> Callable:
+    """``fn`` vmapped over ``depth`` leading axes."""
+    for _ in range(depth):
+        fn = jax.vmap(fn, in_axes=in_axes)
+    return fn
+
+
+def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable | None, on_state: bool) -> dict:
+    """Episodes for the keys ``keys`` [*lead, 2]: ``act(obs or state [*lead, ...], keys [*lead, 2])
+    -> actions [*lead, action_size]``. Returns the sums of :func:`episode_metrics`, [*lead]."""
+    depth = keys.ndim - 1
+    T = env.episode_length
+    split = _over(jax.random.split, depth)(keys)
+    k_reset, k_act = split[..., 0, :], split[..., 1, :]
+    state = _over(lambda k: env.reset(k, params), depth)(k_reset)
+    step = _over(env.step, depth)
+    fold = _over(jax.random.fold_in, depth, in_axes=(0, None))
+    lead = keys.shape[:-1]
+
+    def body(carry, t):
+        state, alive, sums = carry
+        action = act(state if on_state else state.obs, fold(k_act, t))
+        nxt = step(state, action)
+        per_step = {"return": nxt.reward, "length": jnp.ones(lead), **nxt.metrics}
+        sums = {name: sums[name] + alive * v for name, v in per_step.items()}
+        alive = alive * (1.0 - nxt.done)
+        out = record(nxt) if record is not None else None
+
+        def keep(a, b):  # a finished episode keeps its last state
+            mask = (alive > 0).reshape(lead + (1,) * (a.ndim - len(lead)))
+            return jnp.where(mask, a, b)
+
+        return (jax.tree.map(keep, nxt, state), alive, sums), out
+
+    zero = {name: jnp.zeros(lead) for name in ("return", "length", *state.metrics)}
+    (_, _, sums), trace = jax.lax.scan(body, (state, jnp.ones(lead), zero), jnp.arange(T))
+    if record is not None:  # [T, *lead, ...] -> [*lead, T, ...]
+        sums["trace"] = jax.tree.map(lambda x: jnp.moveaxis(x, 0, depth), trace)
+    return sums
 
 
 def episode_metrics(env: Env, policy: Callable[[jax.Array, jax.Array], jax.Array], key: jax.Array, n: int,
@@ -23,32 +71,24 @@ def episode_metrics(env: Env, policy: Callable[[jax.Array, jax.Array], jax.Array
     With ``on_state`` the policy gets the whole :class:`~hrljax.envs.base.State` instead of its
     ``obs`` (a rule-based controller reading the env's sensed ``info``, e.g. the Panda's hybrid).
     ``params``: the env's sweepable parameters for every episode (default: its defaults).
+    Episode i resets with, and draws its action keys from, ``split(key, n)[i]``.
 
     Returns a dict of float32 [n]: ``return``, ``length`` [steps] and, for every key of the env's
     ``metrics``, its sum over the episode. With ``record(state) -> pytree`` the dict also holds
     ``"trace"``: that pytree per step, [n, episode_length, ...] (for rendering).
     """
-    T = env.episode_length
+    return _rollout(env, jax.vmap(policy), jax.random.split(key, n), params, record, on_state)
 
-    def one(k):
-        k_reset, k_act = jax.random.split(k)
-        state = env.reset(k_reset, params)
 
-        def body(carry, t):
-            state, alive, sums = carry
-            action = policy(state if on_state else state.obs, jax.random.fold_in(k_act, t))
-            nxt = env.step(state, action)
-            step = {"return": nxt.reward, "length": jnp.ones(()), **nxt.metrics}
-            sums = {name: sums[name] + alive * v for name, v in step.items()}
-            alive = alive * (1.0 - nxt.done)
-            out = record(nxt) if record is not None else None
-            state = jax.tree.map(lambda a, b: jnp.where(alive > 0, a, b), nxt, state)
-            return (state, alive, sums), out
+def seeds_episode_metrics(env: Env, policy: Callable[[Any, jax.Array, jax.Array], jax.Array], policy_params: Any,
+                          key: jax.Array, n: int, params=None, on_state: bool = False) -> dict:
+    """``n`` episodes of each trained seed: ``policy(policy_params[s], obs, key) -> action`` with
+    ``policy_params`` stacked on a leading [seeds] axis (a vmapped training run's state).
 
-        zero = {"return": jnp.zeros(()), "length": jnp.zeros(()), **{k: jnp.zeros(()) for k in state.metrics}}
-        (_, _, sums), trace = jax.lax.scan(body, (state, jnp.ones(()), zero), jnp.arange(T))
-        if record is not None:
-            sums["trace"] = trace
-        return sums
-
-    return jax.vmap(one)(jax.random.split(key, n))
+    Seed s runs the episodes :func:`episode_metrics` runs with ``split(key, seeds)[s]``; the
+    dict's arrays are [seeds, n].
+    """
+    seeds = int(jax.tree.leaves(policy_params)[0].shape[0])
+    keys = jax.vmap(lambda k: jax.random.split(k, n))(jax.random.split(key, seeds))
+    act = jax.vmap(lambda p, obs, k: jax.vmap(lambda o, kk: policy(p, o, kk))(obs, k))
+    return _rollout(env, lambda obs, k: act(policy_params, obs, k), keys, params, None, on_state)

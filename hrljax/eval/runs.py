@@ -98,10 +98,14 @@ def load_run(run_dir: str | pathlib.Path) -> LoadedRun:
     env = hrljax.make(run["env"], **parse_overrides(run.get("env_overrides", ())))
     trainer = make_train(config, env)
     keys = jax.random.split(jax.random.PRNGKey(run.get("seed", 0)), run.get("num_seeds", 1))
-    like = jax.jit(jax.vmap(trainer.init))(keys)
+    # the structure only, from one instance's trace (vmap stacks every leaf on a leading axis):
+    # compiling and running the init (a replay buffer per seed, env resets) cost ~20 s a run,
+    # and its values are needed only for leaves the checkpoint lacks
+    one = jax.eval_shape(trainer.init, keys[0])
+    like = jax.tree.map(lambda s: jax.ShapeDtypeStruct((len(keys),) + s.shape, s.dtype), one)
     ckpt = Checkpointer(run_dir / "checkpoints")
     try:
-        step, state = ckpt.restore(like, strict=False)
+        step, state = ckpt.restore(like, strict=False, initial=lambda: jax.jit(jax.vmap(trainer.init))(keys))
     finally:
         ckpt.close()
     return LoadedRun(run_dir, run["env"], run["algo"], config, env, trainer, state, step)

@@ -20,9 +20,11 @@ from __future__ import annotations
 
 import pathlib
 import sys
+from collections.abc import Callable
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import orbax.checkpoint as ocp
 
 
@@ -57,14 +59,19 @@ class Checkpointer:
             arrays=ocp.args.StandardSave(arrays), paths=ocp.args.JsonSave(paths)))
         self._manager.wait_until_finished()
 
-    def restore(self, like: Any, log=None, strict: bool = True) -> tuple[int, Any]:
+    def restore(self, like: Any, log=None, strict: bool = True,
+                initial: Callable[[], Any] | None = None) -> tuple[int, Any]:
         """Restores the newest readable checkpoint into the structure of ``like``.
 
         Args:
-          like: a pytree with the run's structure, shapes and dtypes (e.g. ``trainer.init(key)``).
+          like: a pytree with the run's structure, shapes and dtypes: concrete (``trainer.init(key)``)
+            or abstract (``jax.eval_shape(trainer.init, key)``, which skips compiling and running
+            the init; zero-size leaves are then rebuilt as zeros).
           log: where fallback and missing-leaf messages go (default stderr).
           strict: the saved structure must be ``like``'s exactly (a resume). False (evaluation):
             leaves are matched by path; those the checkpoint lacks keep ``like``'s values.
+          initial: for an abstract ``like``, ``() -> the concrete pytree`` whose values the leaves
+            the checkpoint lacks keep; called only when some are missing.
 
         Returns:
           ``(step, state)``.
@@ -87,7 +94,7 @@ class Checkpointer:
                     saved = self._manager.restore(step, args=ocp.args.Composite(arrays=ocp.args.StandardRestore(abstract)))
                     state = _unflatten(like, saved["arrays"])
                 else:
-                    state = self._restore_by_path(step, like, paths, abstract, log)
+                    state = self._restore_by_path(step, like, paths, abstract, log, initial)
             except Exception as err:  # noqa: BLE001 - any unreadable checkpoint falls back
                 failures.append(f"{self.directory / str(step)} ({type(err).__name__}: {err})")
                 continue
@@ -103,7 +110,8 @@ class Checkpointer:
         """The leaf paths checkpoint ``step`` was saved with."""
         return self._manager.restore(step, args=ocp.args.Composite(paths=ocp.args.JsonRestore()))["paths"]
 
-    def _restore_by_path(self, step: int, like: Any, paths: list[str], abstract: dict, log) -> Any:
+    def _restore_by_path(self, step: int, like: Any, paths: list[str], abstract: dict, log,
+                         initial: Callable[[], Any] | None) -> Any:
         """Checkpoint ``step`` into ``like``, leaves matched by path (``restore(strict=False)``)."""
         saved_paths = self._saved_paths(step)
         where = {path: f"{i:05d}" for i, path in enumerate(saved_paths)}
@@ -123,6 +131,11 @@ class Checkpointer:
         if missing:
             log(f"{self.directory / str(step)}: {len(missing)} leaves of the state are not in the checkpoint and "
                 f"keep their initial values: {', '.join(missing[:4])}{', …' if len(missing) > 4 else ''}")
+            if any(isinstance(leaf, jax.ShapeDtypeStruct) for leaf in jax.tree.leaves(like)):
+                if initial is None:
+                    raise ValueError(f"{len(missing)} leaves are not in the checkpoint and the restore target is "
+                                     "abstract: pass `initial` to give them values")
+                like = initial()
         return _unflatten(like, back)
 
     def close(self) -> None:
@@ -143,6 +156,17 @@ def _flatten(state: Any) -> tuple[list[str], dict[str, jax.Array]]:
 
 
 def _unflatten(like: Any, arrays: dict[str, jax.Array]) -> Any:
-    """``like`` with its non-empty leaves replaced by the restored ``arrays``."""
+    """``like`` with its non-empty leaves replaced by the restored ``arrays`` (an abstract
+    zero-size leaf becomes an empty array)."""
     leaves, treedef = jax.tree.flatten(like)
-    return jax.tree.unflatten(treedef, [arrays.get(f"{i:05d}", leaf) for i, leaf in enumerate(leaves)])
+
+    def leaf_at(i, leaf):
+        if f"{i:05d}" in arrays:
+            return arrays[f"{i:05d}"]
+        if isinstance(leaf, jax.ShapeDtypeStruct):
+            if leaf.size:
+                raise ValueError(f"leaf {i} of the abstract restore target was not restored")
+            return jnp.zeros(leaf.shape, leaf.dtype)
+        return leaf
+
+    return jax.tree.unflatten(treedef, [leaf_at(i, leaf) for i, leaf in enumerate(leaves)])

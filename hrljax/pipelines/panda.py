@@ -208,13 +208,11 @@ class Controllers:
 def evaluate(env, policy, params, key: jax.Array, episodes: int, env_params=None) -> tuple[dict, float]:
     """Episode sums for every seed: ``policy(params_i, state, key)`` with ``params`` stacked
     [seeds, ...]; returns ``(dict of [seeds, episodes], seconds per episode)``."""
-    from hrljax.eval.episodes import episode_metrics
-
-    def per_seed(p, k):
-        return episode_metrics(env, lambda s, k2: policy(p, s, k2), k, episodes, params=env_params, on_state=True)
+    from hrljax.eval.episodes import seeds_episode_metrics
 
     seeds = int(jax.tree.leaves(params)[0].shape[0])
-    out, wall = stages_lib.timed(jax.jit(jax.vmap(per_seed)), params, jax.random.split(key, seeds))
+    run = jax.jit(lambda p, k: seeds_episode_metrics(env, policy, p, k, episodes, params=env_params, on_state=True))
+    out, wall = stages_lib.timed(run, params, key)
     return out, wall / (seeds * episodes)
 
 

@@ -117,3 +117,22 @@ def test_restore_by_path_survives_a_new_state_field(tmp_path):
     reshaped = dict(like, actor={"w": jax.numpy.zeros((3, 2), jax.numpy.float32)})
     with pytest.raises(NoReadableCheckpoint, match=r"changed shape or dtype.*\['actor'\]\['w'\] \(2, 3\)"):
         ckpt.restore(reshaped, strict=False)
+
+
+def test_restore_into_an_abstract_target(tmp_path):
+    """``restore(jax.eval_shape(...), strict=False)`` (what :func:`hrljax.eval.runs.load_run` does,
+    skipping the init's compile): saved leaves come back, a zero-size leaf (orbax stores none) is
+    rebuilt empty; a leaf the checkpoint lacks takes its value from ``initial``, and without
+    ``initial`` the restore refuses, naming why."""
+    saved = {"w": jax.numpy.arange(6.0).reshape(2, 3), "empty": jax.numpy.zeros((0, 4), jax.numpy.int32)}
+    ckpt = Checkpointer(tmp_path / "ckpt")
+    ckpt.save(2, saved)
+    abstract = jax.eval_shape(lambda: saved)
+    step, got = ckpt.restore(abstract, strict=False)
+    assert step == 2
+    _assert_trees_equal(saved, got)
+    grown = dict(saved, new=jax.numpy.float32(5.0))
+    step, got = ckpt.restore(jax.eval_shape(lambda: grown), strict=False, log=lambda _: None, initial=lambda: grown)
+    _assert_trees_equal(grown, got)
+    with pytest.raises(NoReadableCheckpoint, match="restore target is abstract: pass `initial`"):
+        ckpt.restore(jax.eval_shape(lambda: grown), strict=False, log=lambda _: None)

@@ -11,6 +11,10 @@ The pipeline :mod:`hrljax.pipelines.orchard` does both steps in order.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import pathlib
+from collections.abc import Callable
+from typing import Any
 
 from hrljax.agents.common.trainer import Trainer
 from hrljax.agents.hrl.select import FrozenWorker, SelectConfig, make_select
@@ -43,7 +47,7 @@ def load_workers(env: Env, workers_dir: str) -> tuple[FrozenWorker, ...]:
       ValueError: the env declares no workers, or a worker has no trained run (the message
         names the worker env and the command that trains it).
     """
-    from hrljax.eval.runs import find_runs, first_instance, load_run
+    from hrljax.eval.runs import find_runs
 
     specs = env.unwrapped.workers
     if not specs:
@@ -55,17 +59,33 @@ def load_workers(env: Env, workers_dir: str) -> tuple[FrozenWorker, ...]:
         except ValueError as err:
             raise ValueError(f"worker {spec.name!r} of {env.name!r}: {err}; train it first with "
                              f"`make train ENV={spec.env} ALGO={spec.algo}`") from None
-        loaded = load_run(run_dir)
-        worker_env = loaded.env
-        if worker_env.observation_size != len(spec.obs_index) or worker_env.action_size != len(spec.action_index):
+        sizes, act, params = _frozen_policy(str(run_dir.resolve()), _newest_checkpoint(run_dir))
+        if sizes != (len(spec.obs_index), len(spec.action_index)):
             raise ValueError(f"worker {spec.name!r}: {spec.env} has observation/action sizes "
-                             f"{worker_env.observation_size}/{worker_env.action_size}, but {env.name!r} maps "
+                             f"{sizes[0]}/{sizes[1]}, but {env.name!r} maps "
                              f"{len(spec.obs_index)}/{len(spec.action_index)} dims to it")
-        params = first_instance(loaded)
-        act = loaded.trainer.act
         workers.append(FrozenWorker(spec.name, lambda obs, act=act, params=params: act(params, obs),
                                     tuple(spec.obs_index), tuple(spec.action_index)))
     return tuple(workers)
+
+
+def _newest_checkpoint(run_dir: pathlib.Path) -> tuple[str, int]:
+    """Name and modification time [ns] of the run's newest checkpoint: a new one (a resumed or
+    retrained run) makes :func:`_frozen_policy` load again."""
+    newest = max((run_dir / "checkpoints").glob("[0-9]*"), key=lambda p: int(p.name))
+    return newest.name, newest.stat().st_mtime_ns
+
+
+@functools.lru_cache(maxsize=16)
+def _frozen_policy(run_dir: str, checkpoint: tuple[str, int]) -> tuple[tuple[int, int], Callable, Any]:
+    """``((obs size, action size), act, first seed's params)`` of a trained worker run, loaded
+    once per process and checkpoint: the orchard pipeline needs the same four workers six times
+    (two trainings, three evaluations, the video), and each load traces the worker's init (~6 s)."""
+    from hrljax.eval.runs import first_instance, load_run
+
+    loaded = load_run(run_dir)
+    sizes = (loaded.env.observation_size, loaded.env.action_size)
+    return sizes, loaded.trainer.act, first_instance(loaded)
 
 
 def make_train(config: HDDPGConfig, env: Env) -> Trainer:
