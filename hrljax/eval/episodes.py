@@ -8,8 +8,8 @@ metrics summed over each episode. :func:`episode_metrics` runs ``n`` episodes of
 
 The scan is outermost and the episodes (and seeds) are vmapped inside its body, never the other
 way round: ``vmap`` of a ``scan`` re-batches the scan body until its carry's batching settles
-(twice per vmapped axis), and on the orchard's MJX step that doubled the trace time (measured:
-40 s → 19 s to lower one 5-seed × 20-episode evaluation, session 19).
+(twice per vmapped axis). Measured on HDDPG's orchard evaluation (5 seeds × 20 episodes, 2 cores,
+session 19), with the same sums: lowering 55 s → 22 s, compiling 34 s → 25 s.
 """
 
 from __future__ import annotations
