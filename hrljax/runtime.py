@@ -10,7 +10,16 @@ they compile in 12 s and 10 s, and run as fast (the hoisted values were cheap to
 recompute but costly to carry).
 
 The flag is appended to ``XLA_FLAGS`` (merged with any ``--xla_disable_hlo_passes`` already
-there). Set ``HRLJAX_XLA_DEFAULTS=0`` to leave ``XLA_FLAGS`` untouched. Importing ``hrljax``
+there).
+
+``HRLJAX_FAST_COMPILE=1`` (``tests/conftest.py`` sets it for ``make test``) also appends
+``--xla_backend_optimization_level=0``: LLVM compiles the generated CPU code without its
+optimisation passes. XLA's own HLO passes, and so the computation, are unchanged; the code runs
+slower. Measured on 2 cores (session 19, ``jit`` of a 4-env wrapped step): PointMaze compiles in
+13.7 s instead of 19.2 s and steps 2× slower; the orchard in 18.5 s instead of 30.0 s. A test
+compiles far more than it runs; training and benchmarks keep the default.
+
+Set ``HRLJAX_XLA_DEFAULTS=0`` to leave ``XLA_FLAGS`` untouched. Importing ``hrljax``
 after JAX has already started its backend cannot change the flags; :func:`configure` then warns.
 """
 
@@ -22,6 +31,9 @@ import warnings
 
 DISABLED_PASSES = ("while-loop-invariant-code-motion",)
 """XLA HLO passes turned off (see the module docstring for why)."""
+
+FAST_COMPILE_FLAG = "--xla_backend_optimization_level=0"
+"""What ``HRLJAX_FAST_COMPILE=1`` adds to ``XLA_FLAGS`` (see the module docstring)."""
 
 
 def merged_flags(flags: str, disabled: tuple[str, ...] = DISABLED_PASSES) -> str:
@@ -46,6 +58,8 @@ def configure() -> None:
         return
     flags = os.environ.get("XLA_FLAGS", "")
     new = merged_flags(flags)
+    if os.environ.get("HRLJAX_FAST_COMPILE", "0") == "1" and "--xla_backend_optimization_level" not in new:
+        new = f"{new} {FAST_COMPILE_FLAG}"
     if new == flags:
         return
     from jax._src import xla_bridge  # private, but the only way to know whether flags still apply

@@ -1,12 +1,17 @@
-"""Shared test set-up: the persistent compilation cache and cached env instances."""
+"""Shared test set-up: fast compiles, the persistent compilation cache and cached env instances."""
 
 from __future__ import annotations
 
 import functools
+import os
 
 import pytest
 
-from hrljax.io.cache import enable_compilation_cache
+# before hrljax is imported: cheaper compiles for the whole suite, child processes included
+# (see hrljax/runtime.py; set HRLJAX_FAST_COMPILE=0 to test the default code generation)
+os.environ.setdefault("HRLJAX_FAST_COMPILE", "1")
+
+from hrljax.io.cache import enable_compilation_cache  # noqa: E402
 
 enable_compilation_cache()
 

@@ -15,7 +15,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from hrljax.runtime import DISABLED_PASSES, merged_flags
+from hrljax.runtime import DISABLED_PASSES, FAST_COMPILE_FLAG, merged_flags
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -25,6 +25,15 @@ def test_import_sets_the_xla_flag():
                          env={**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"},
                          capture_output=True, text=True, check=True).stdout
     assert "--xla_force_host_platform_device_count=2" in out
+    assert f"--xla_disable_hlo_passes={DISABLED_PASSES[0]}" in out
+
+
+@pytest.mark.parametrize("fast", ["0", "1"])
+def test_fast_compile_adds_the_backend_optimisation_level(fast):
+    env = {**os.environ, "HRLJAX_FAST_COMPILE": fast, "XLA_FLAGS": ""}
+    out = subprocess.run([sys.executable, "-c", "import os, hrljax; print(os.environ['XLA_FLAGS'])"],
+                         env=env, capture_output=True, text=True, check=True).stdout
+    assert (FAST_COMPILE_FLAG in out) == (fast == "1")
     assert f"--xla_disable_hlo_passes={DISABLED_PASSES[0]}" in out
 
 

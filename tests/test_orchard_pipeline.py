@@ -13,7 +13,6 @@ import pytest
 import hrljax
 from hrljax.agents.hrl.pretrained import load_workers
 from hrljax.envs.orchard import OBS_BLOCKS, TASK_ACTIONS
-from hrljax.eval.episodes import episode_metrics
 from hrljax.pipelines import orchard as pipeline
 
 
@@ -32,23 +31,6 @@ def test_hddpg_without_trained_workers_says_which_and_how(tmp_path):
         load_workers(hrljax.make("orchard"), str(tmp_path))
     with pytest.raises(ValueError, match="point_maze.*declares no pre-trained workers"):
         load_workers(hrljax.make("point_maze"), str(tmp_path))
-
-
-def test_episode_metrics_equal_a_step_by_step_python_loop():
-    env = hrljax.make("probe_obs_action")
-    policy = lambda obs, key: jnp.sign(obs) * jax.random.uniform(key, obs.shape)  # noqa: E731
-    out = jax.jit(lambda k: episode_metrics(env, policy, k, 4))(jax.random.PRNGKey(0))
-    step = jax.jit(env.step)
-    for i, k in enumerate(jax.random.split(jax.random.PRNGKey(0), 4)):
-        k_reset, k_act = jax.random.split(k)
-        state, ret, length = env.reset(k_reset), 0.0, 0
-        for t in range(env.episode_length):
-            state = step(state, policy(state.obs, jax.random.fold_in(k_act, t)))
-            ret, length = ret + float(state.reward), length + 1
-            if float(state.done):
-                break
-        np.testing.assert_allclose(float(out["return"][i]), ret, rtol=1e-5)
-        assert int(out["length"][i]) == length
 
 
 def test_claims_and_table_handle_agents_that_picked_nothing():

@@ -24,10 +24,13 @@ def test_adapter_steps_like_the_env():
 
 
 def test_brax_ppo_learns_probe_action_reward():
+    # learning rate 1e-3: with 3e-3, seed 0 learned the wrong sign (action -1) once LLVM compiled
+    # without its optimisations (HRLJAX_FAST_COMPILE, hrljax/runtime.py); with 1e-3, seeds 0-5
+    # all reach action > 0.99 with either code generation (session 19)
     env = BraxAdapter(hrljax.make("probe_action_reward"))
     make_policy, params, metrics = brax_ppo.train(
         env, num_timesteps=20_000, episode_length=10, num_envs=16, batch_size=16, num_minibatches=4,
-        unroll_length=5, num_updates_per_batch=4, learning_rate=3e-3, entropy_cost=1e-3,
+        unroll_length=5, num_updates_per_batch=4, learning_rate=1e-3, entropy_cost=1e-3,
         num_evals=2, seed=0, normalize_observations=False)
     policy = make_policy(params, deterministic=True)
     action, _ = policy(jax.numpy.zeros((1, 1)), jax.random.PRNGKey(0))
