@@ -3,11 +3,13 @@ on SIGTERM instead of running every later stage for one chunk."""
 
 from __future__ import annotations
 
+import pathlib
+
 import pytest
 
 import hrljax.train
 from hrljax.agents.ddpg import DDPGConfig
-from hrljax.pipelines.stages import run_stage
+from hrljax.pipelines.stages import Task, run_stage, run_tasks
 
 TINY = DDPGConfig(num_envs=2, total_steps=64, chunk_steps=32, learning_starts=16, batch_size=8,
                   actor_hidden=(8,), critic_hidden=(8,), buffer_size=128)
@@ -63,3 +65,29 @@ def test_a_stage_is_reused_by_its_resolved_env_config(tmp_path):
     (first / "config.json").write_text(json.dumps(saved))
     assert run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False,
                      log=lambda m: None) != first
+
+
+def _mark(folder: str, name: str, needs: tuple[str, ...]) -> str:
+    """A task: fails unless every file in ``needs`` exists, then writes its own."""
+    missing = [n for n in needs if not (pathlib.Path(folder) / n).exists()]
+    if missing:
+        raise RuntimeError(f"{name} started before {missing}")
+    (pathlib.Path(folder) / name).write_text(name)
+    return name.upper()
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_tasks_run_after_their_dependencies_in_this_or_child_processes(tmp_path, jobs):
+    folder = str(tmp_path)
+    tasks = [Task("c", _mark, (folder, "c", ("a", "b")), after=("a", "b")),
+             Task("a", _mark, (folder, "a", ())), Task("b", _mark, (folder, "b", ("a",)), after=("a",))]
+    with pytest.raises(ValueError, match="unknown dependencies"):
+        run_tasks([*tasks, Task("d", _mark, (folder, "d", ()), after=("e",))], jobs, progress=False)
+    with pytest.raises(ValueError, match="wait on each other"):
+        run_tasks([Task("p", _mark, (folder, "p", ()), after=("q",)), Task("q", _mark, (folder, "q", ()), after=("p",))],
+                  jobs, progress=False)
+    results, seconds = run_tasks(tasks, jobs, log=lambda _: None, progress=False)
+    assert results == {"a": "A", "b": "B", "c": "C"} and set(seconds) == {"a", "b", "c"}
+    if jobs == 2:  # a failing child names its task
+        with pytest.raises(RuntimeError, match="task 'x' failed: RuntimeError: x started before"):
+            run_tasks([Task("x", _mark, (folder, "x", ("nothing",)))], 2, log=lambda _: None, progress=False)

@@ -16,9 +16,12 @@ Stages, each an ordinary training run (:func:`hrljax.train.train`: progress bar,
    episode (``<out>/plots/orchard_hddpg.mp4``, GIF without imageio-ffmpeg, or a clear message when no GL is available) and
    the training curves (``<out>/plots/orchard_curves.png``).
 
-Nothing is lost on a crash: a stage whose run finished is skipped, one that stopped part-way is
-resumed from its newest checkpoint (``--fresh`` retrains everything). The default budget is sized
-to finish on 2 CPU cores in about 30 minutes (``benchmarks/orchard.json`` records the time).
+Stages run two at a time (``--jobs``), each in a process of its own, as their inputs allow: the
+four workers, then the two managers and the flat baselines, then the evaluations and the video
+(:func:`hrljax.pipelines.stages.run_tasks`). Nothing is lost on a crash: a stage whose run
+finished is skipped, one that stopped part-way is resumed from its newest checkpoint (``--fresh``
+retrains everything). The default budget is sized to finish on 2 CPU cores in about 30 minutes
+(``benchmarks/orchard.json`` records the time).
 """
 
 from __future__ import annotations
@@ -69,9 +72,13 @@ class PipelineConfig:
     """Retrain every stage even when a finished run exists."""
     progress: bool = True
     """Progress bars."""
+    jobs: int = 2
+    """Stages (trainings, evaluations) run side by side, each in a process of its own, as their
+    inputs allow (:func:`hrljax.pipelines.stages.run_tasks`); 1 runs them one after another in
+    this process, each training with its own progress bar."""
 
     def __post_init__(self):
-        for name in ("seeds", "worker_steps", "manager_steps", "flat_steps", "eval_episodes", "episode_length"):
+        for name in ("seeds", "worker_steps", "manager_steps", "flat_steps", "eval_episodes", "episode_length", "jobs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected an integer >= 1")
 
@@ -192,7 +199,11 @@ def markdown(results: dict, meta: dict) -> str:
              f"steps; mean ± std over seeds. Pipeline wall-clock {meta['wall_s']:.0f} s on {meta['cpus']} CPU cores.",
              ""]
     if meta.get("phase_s"):
-        lines += ["Where the time went [s] (a finished stage found on disk costs ~0): "
+        jobs = meta.get("config", {}).get("jobs", 1)
+        side = (f" {jobs} stages ran side by side, so these overlap and add up to more than the wall-clock;"
+                if jobs > 1 else "")
+        lines += [f"Where the time went [s] (a finished stage found on disk costs ~0;{side} an evaluation's "
+                  "`wall_s_per_episode` is its compiled run alone): "
                   + ", ".join(f"{k} {v:.0f}" for k, v in meta["phase_s"].items()) + ".", ""]
     if meta.get("config"):
         c = meta["config"]
@@ -265,54 +276,90 @@ def plot_curves(dirs: dict, path: pathlib.Path) -> pathlib.Path:
     return path
 
 
+EVAL_KEY = 12345
+"""Seed of the evaluation key: every agent meets the same episodes."""
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _train(cfg: PipelineConfig, env: str, algo: str, seeds: int, agent_config) -> str:
+    """One training stage (a :class:`~hrljax.pipelines.stages.Task`); its run directory."""
+    return str(run_stage(cfg, env, algo, seeds, agent_config, log=_log))
+
+
+def _evaluate(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
+    """The table row of ``name``: a trained run's, or the rule's or random policy's."""
+    key = jax.random.PRNGKey(EVAL_KEY)
+    if run_dir is not None:
+        return evaluate_run(pathlib.Path(run_dir), cfg.eval_episodes, key)
+    import hrljax
+
+    full = hrljax.make("orchard")
+    policy = rule_policy(full, cfg.runs_dir) if name == "rule" else random_policy(full)
+    return evaluate_policy(full, policy, cfg.seeds, cfg.eval_episodes, key)
+
+
+def _video(run_dir: str, out: str) -> str | None:
+    """One HDDPG episode rendered under ``<out>/plots`` (None, with the reason logged, without GL)."""
+    from hrljax.eval.runs import load_run
+    from hrljax.video import NoGL, default_suffix, policy_of, record_episode, render
+
+    loaded = load_run(run_dir)
+    episode = record_episode(loaded.env, policy_of(loaded), jax.random.PRNGKey(EVAL_KEY))
+    try:
+        video = str(render(loaded.env, episode, pathlib.Path(out) / "plots" / f"orchard_hddpg{default_suffix()}",
+                           camera="overview"))
+        _log(f"[orchard] video: {video}")
+        return video
+    except NoGL as err:
+        _log(f"[orchard] no video: {err}")
+        return None
+
+
+def tasks(cfg: PipelineConfig) -> list:
+    """Every training, evaluation and the video as :class:`~hrljax.pipelines.stages.Task` s: the
+    managers after the four workers, each evaluation after its training."""
+    from hrljax.pipelines.stages import Task
+
+    child = dataclasses.replace(cfg, progress=False) if cfg.jobs > 1 else cfg
+    out, workers = [], []
+    for env, algo, seeds, agent_config in stages(cfg):
+        name = f"train {env}/{algo}"
+        out.append(Task(name, _train, (child, env, algo, seeds, agent_config),
+                        tuple(workers) if env == "orchard" and algo in ("hddpg", "hppo") else ()))
+        if env != "orchard":
+            workers.append(name)
+    return out
+
+
 def main(argv=None) -> int:
     import os
 
     from hrljax.io.cache import enable_compilation_cache
+    from hrljax.pipelines.stages import Task, run_tasks
 
     cfg = tyro.cli(PipelineConfig, args=argv, description=__doc__.splitlines()[0])
     enable_compilation_cache()
     t0 = time.perf_counter()
-    log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
-    dirs, phase_s = {}, {}
-    for env, algo, seeds, agent_config in stages(cfg):
-        s0 = time.perf_counter()
-        dirs[(env, algo)] = run_stage(cfg, env, algo, seeds, agent_config, log=log)
-        phase_s[f"train {env}/{algo}"] = time.perf_counter() - s0
+    trained, phase_s = run_tasks(tasks(cfg), cfg.jobs, log=_log, progress=cfg.progress and cfg.jobs > 1)
+    dirs = {tuple(name.removeprefix("train ").split("/")): pathlib.Path(d) for name, d in trained.items()}
     train_s = time.perf_counter() - t0
-    key = jax.random.PRNGKey(12345)
-    results = {}
-    evaluators = {algo: lambda algo=algo: evaluate_run(dirs[("orchard", algo)], cfg.eval_episodes, key)
-                  for algo in ("hddpg", "hppo", "ddpg", "ppo")}
-    import hrljax
-
-    full = hrljax.make("orchard")
-    evaluators["rule"] = lambda: evaluate_policy(full, rule_policy(full, cfg.runs_dir), cfg.seeds,
-                                                 cfg.eval_episodes, key)
-    evaluators["random"] = lambda: evaluate_policy(full, random_policy(full), cfg.seeds, cfg.eval_episodes, key)
-    for name, evaluate in evaluators.items():
-        log(f"[orchard] evaluating {name}")
-        s0 = time.perf_counter()
-        results[name] = evaluate()
-        phase_s[f"evaluate {name}"] = time.perf_counter() - s0
+    evals = [Task(f"evaluate {algo}", _evaluate, (cfg, algo, str(dirs[("orchard", algo)])))
+             for algo in ("hddpg", "hppo", "ddpg", "ppo")]
+    evals += [Task(f"evaluate {name}", _evaluate, (cfg, name, None)) for name in ("rule", "random")]
+    if cfg.video:
+        evals.append(Task("video", _video, (str(dirs[("orchard", "hddpg")]), cfg.out)))
+    _log("[orchard] evaluating " + ", ".join(t.name.removeprefix("evaluate ") for t in evals))
+    done, eval_s = run_tasks(evals, cfg.jobs, log=_log, progress=cfg.progress)
+    phase_s.update(eval_s)
+    results = {name.removeprefix("evaluate "): row for name, row in done.items() if name != "video"}
+    results = {name: results[name] for name in ("hddpg", "hppo", "ddpg", "ppo", "rule", "random")}
+    video = done.get("video")
     out = pathlib.Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     curves = str(plot_curves(dirs, out / "plots" / "orchard_curves.png"))
-    video = None
-    s0 = time.perf_counter()
-    if cfg.video:
-        from hrljax.eval.runs import load_run
-        from hrljax.video import NoGL, default_suffix, policy_of, record_episode, render
-
-        loaded = load_run(dirs[("orchard", "hddpg")])
-        episode = record_episode(loaded.env, policy_of(loaded), key)
-        try:
-            suffix = default_suffix()
-            video = str(render(loaded.env, episode, out / "plots" / f"orchard_hddpg{suffix}", camera="overview"))
-            log(f"[orchard] video: {video}")
-        except NoGL as err:
-            log(f"[orchard] no video: {err}")
-    phase_s["video"] = time.perf_counter() - s0
     meta = {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": cfg.episode_length,
             "train_s": train_s, "wall_s": time.perf_counter() - t0, "phase_s": phase_s, "cpus": os.cpu_count(),
             "config": dataclasses.asdict(cfg), "runs": {f"{e}/{a}": str(d) for (e, a), d in dirs.items()},

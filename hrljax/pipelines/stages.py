@@ -9,6 +9,7 @@ import json
 import math
 import pathlib
 import time
+import typing
 
 import jax
 import numpy as np
@@ -109,3 +110,86 @@ def run_seconds(run_dir, fallback: float = math.nan) -> float:
         if rate:
             total += per_chunk / rate
     return total if total > 0 else fallback
+
+
+class Task(typing.NamedTuple):
+    """One unit of a pipeline for :func:`run_tasks`: ``fn(*args)`` once every task named in
+    ``after`` has finished. ``fn`` and ``args`` must be picklable (a module-level function and
+    plain values) when the tasks run in child processes."""
+
+    name: str
+    """Unique; the key of its result and its time."""
+    fn: typing.Callable
+    """What to run; its return value is the task's result."""
+    args: tuple = ()
+    """Its arguments."""
+    after: tuple[str, ...] = ()
+    """Names of the tasks it needs finished first."""
+
+
+def run_tasks(tasks: typing.Sequence[Task], jobs: int = 1, log=print, progress: bool = True) -> tuple[dict, dict]:
+    """Runs ``tasks`` respecting their ``after``; returns ``({name: result}, {name: seconds})``.
+
+    A task starts once its dependencies are done, the earliest in the list first: with
+    ``jobs == 1`` one after another in this process; with ``jobs > 1`` up to ``jobs`` at a time,
+    each in a fresh (spawned) process. On 2 cores the gain is real because a training stage spends
+    most of its time compiling (one thread) and its small batches keep the second core idle;
+    the orchard pipeline measured it (``benchmarks/orchard.md``). A progress bar counts
+    finished tasks (the training bars of the children are off). A failing task stops the
+    pipeline with its name; finished tasks keep their results on disk, so a rerun resumes.
+    """
+    from tqdm import tqdm
+
+    names = [t.name for t in tasks]
+    unknown = sorted({a for t in tasks for a in t.after} - set(names))
+    if len(set(names)) != len(names) or unknown:
+        raise ValueError(f"tasks: duplicate names or unknown dependencies {unknown} in {names}")
+    results, seconds = {}, {}
+    bar = tqdm(total=len(tasks), unit="task", disable=not progress, dynamic_ncols=True)
+    try:
+        if jobs <= 1:
+            pending = list(tasks)
+            while pending:
+                ready = [t for t in pending if all(a in results for a in t.after)]
+                if not ready:
+                    raise ValueError(f"tasks {[t.name for t in pending]} wait on each other")
+                t = ready[0]
+                pending.remove(t)
+                t0 = time.perf_counter()
+                results[t.name] = t.fn(*t.args)
+                seconds[t.name] = time.perf_counter() - t0
+                bar.update(1)
+            return results, seconds
+        import concurrent.futures as cf
+        import multiprocessing
+
+        pending, running = list(tasks), {}
+        with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            while pending or running:
+                for t in [t for t in pending if all(a in results for a in t.after)][:jobs - len(running)]:
+                    pending.remove(t)
+                    running[pool.submit(_timed_call, t.fn, t.args)] = t
+                    log(f"[tasks] started {t.name}")
+                if not running:
+                    raise ValueError(f"tasks {[t.name for t in pending]} wait on each other")
+                done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                for future in done:
+                    t = running.pop(future)
+                    try:
+                        results[t.name], seconds[t.name] = future.result()
+                    except BaseException as err:
+                        raise RuntimeError(f"task {t.name!r} failed: {type(err).__name__}: {err}") from err
+                    log(f"[tasks] finished {t.name} in {seconds[t.name]:.0f} s")
+                    bar.update(1)
+        return results, seconds
+    finally:
+        bar.close()
+
+
+def _timed_call(fn, args) -> tuple[typing.Any, float]:
+    """``(fn(*args), seconds)`` in a child process, with the persistent compilation cache on."""
+    from hrljax.io.cache import enable_compilation_cache
+
+    enable_compilation_cache()
+    t0 = time.perf_counter()
+    return fn(*args), time.perf_counter() - t0
