@@ -116,3 +116,17 @@ def test_make_train_env_orchard_runs_the_pipeline():
     assert "-m hrljax.pipelines.orchard" in dry("ENV=orchard")
     assert "-m hrljax.train --env orchard --algo hddpg" in dry("ENV=orchard", "ALGO=hddpg")
     assert "--algo td3" in dry("ENV=point_maze")
+
+
+def test_the_managers_wait_for_the_four_workers_and_nothing_else_waits():
+    cfg = pipeline.PipelineConfig(runs_dir="runs", jobs=2)
+    tasks = {t.name: t for t in pipeline.tasks(cfg)}
+    workers = tuple(f"train {spec.env}/ddpg" for spec in hrljax.make("orchard").unwrapped.workers)
+    assert len(workers) == 4 and all(w in tasks for w in workers)
+    assert tasks["train orchard/hddpg"].after == tasks["train orchard/hppo"].after == workers
+    assert all(not t.after for name, t in tasks.items() if name not in ("train orchard/hddpg", "train orchard/hppo"))
+    # the children train without progress bars (they would overwrite each other); one job keeps them
+    assert all(not t.args[0].progress for t in tasks.values())
+    assert all(t.args[0].progress for t in pipeline.tasks(pipeline.PipelineConfig(jobs=1)))
+    with pytest.raises(ValueError, match="jobs=0"):
+        pipeline.PipelineConfig(jobs=0)
