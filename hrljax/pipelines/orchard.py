@@ -200,10 +200,10 @@ def markdown(results: dict, meta: dict) -> str:
              ""]
     if meta.get("phase_s"):
         jobs = meta.get("config", {}).get("jobs", 1)
-        side = (f" {jobs} stages ran side by side, so these overlap and add up to more than the wall-clock;"
-                if jobs > 1 else "")
-        lines += [f"Where the time went [s] (a finished stage found on disk costs ~0;{side} an evaluation's "
-                  "`wall_s_per_episode` is its compiled run alone): "
+        side = (f"; {jobs} stages ran side by side, so these overlap and add up to more than the wall-clock, "
+                "and `wall_s_per_episode`, which times an evaluation's compiled run, may include another "
+                "stage's load" if jobs > 1 else "")
+        lines += [f"Where the time went [s] (a finished stage found on disk costs ~0{side}): "
                   + ", ".join(f"{k} {v:.0f}" for k, v in meta["phase_s"].items()) + ".", ""]
     if meta.get("config"):
         c = meta["config"]
