@@ -209,3 +209,24 @@ def test_the_platform_cannot_drive_through_a_trunk():
     assert max(xs) > 1.5 - gap - 0.05, "the platform stopped short of the trunk"
     assert max(xs) < 1.5, "the platform got past the trunk"
     assert touching[-1] == 1.0
+
+
+def test_an_idle_arm_is_stowed_at_home_and_a_commanded_one_is_not():
+    """All six arm actions 0 (a base worker acting): the arm servoes to HOME (``idle_arm="stow"``,
+    the default), while a commanded arm moves as commanded."""
+    from hrljax.envs.orchard.orchard import HOME
+
+    env, reset, step = _env("orchard")
+    state = reset(jax.random.PRNGKey(2))
+    q = env._q_arm
+    away = state.replace(data=state.data.replace(qpos=state.data.qpos.at[q].set(jnp.asarray(HOME) + 0.4)))
+    err0 = np.abs(np.asarray(away.data.qpos[q]) - HOME).max()
+    idle = away
+    for _ in range(10):
+        idle = step(idle, jnp.zeros(8).at[6].set(0.5))  # driving, arm idle
+    assert np.abs(np.asarray(idle.data.qpos[q]) - HOME).max() < 0.2 * err0
+    moved = step(away, jnp.zeros(8).at[0].set(1.0))  # j1 commanded, the rest zero: not idle
+    dq = np.asarray(moved.data.qpos[q]) - np.asarray(away.data.qpos[q])
+    assert dq[0] > 0.05 and np.abs(dq[1:]).max() < 0.02
+    with pytest.raises(ValueError, match="idle_arm='fold'"):
+        hrljax.make("orchard", idle_arm="fold")

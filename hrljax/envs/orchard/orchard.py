@@ -15,7 +15,8 @@ One class, five tasks (the registry names ``orchard`` and ``orchard_<task>``):
 [−1, 1]: joint velocities ``a_i · arm_speed`` [rad/s] of j1…j6, then the platform's forward speed
 ``a_6 · base_speed`` [m/s] and turn rate ``a_7 · base_turn`` [rad/s]. The platform drives like a
 differential-drive base: its x/y velocity servos get ``v (cos ψ, sin ψ)``, with heading ψ at the
-start of the control step.
+start of the control step. An idle arm (all six arm components 0: a base worker acting under
+HDDPG/HPPO, or a base worker's own env) is stowed at :data:`HOME` (``OrchardConfig.idle_arm``).
 
 **The state variables** (SPEC §5 lists 48 but its items add up to 49; these are the 49,
 ``OBS_BLOCKS`` gives each worker's slice; "norm." means divided by the constant named and
@@ -170,12 +171,24 @@ class OrchardConfig:
     """Slowest walking speed of a human worker [m/s] (default of ``params``)."""
     human_speed_max: float = 0.8
     """Fastest walking speed of a human worker [m/s] (default of ``params``)."""
+    idle_arm: str = "stow"
+    """What the arm does when an action leaves it idle (all six arm components exactly 0, as
+    HDDPG/HPPO's selection does whenever a base worker acts, and as the base workers' own envs
+    do): ``"stow"`` servoes it to :data:`HOME` (folded over the platform) at ``stow_gain``;
+    ``"hold"`` keeps it still (zero joint velocity; sessions up to 18). Measured in session 19
+    with session 17's trained HDDPG, not retrained (5 seeds × 20 episodes): "hold" 4.23 apples
+    and 2.01 collisions per episode, "stow" 4.69 and 1.03: driving down the lane with the arm
+    frozen in its last reaching pose swept it into the walking humans."""
+    stow_gain: float = 2.0
+    """Joint speed per radian from :data:`HOME` while stowing [1/s], capped at ``arm_speed``."""
 
     def __post_init__(self):
         for name in ("episode_length", "n_frames"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected an integer >= 1")
-        for name in ("arm_speed", "base_speed", "base_turn", "base_reach"):
+        if self.idle_arm not in ("stow", "hold"):
+            raise ValueError(f"idle_arm={self.idle_arm!r}: expected 'stow' or 'hold'")
+        for name in ("arm_speed", "base_speed", "base_turn", "base_reach", "stow_gain"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected > 0")
         for name in ("touch_margin", "avoid_weight", "apple_bonus", "human_speed_min"):
@@ -501,8 +514,11 @@ class OrchardEnv(MjxEnv):
         full = jnp.zeros(8).at[self._actions].set(jnp.clip(action, -1.0, 1.0))
         yaw = data.qpos[self._q_base[2]]
         v = full[6] * cfg.base_speed
-        ctrl = jnp.concatenate([jnp.stack([v * jnp.cos(yaw), v * jnp.sin(yaw), full[7] * cfg.base_turn]),
-                                full[:6] * cfg.arm_speed])
+        arm = full[:6] * cfg.arm_speed
+        if cfg.idle_arm == "stow":
+            stow = jnp.clip(cfg.stow_gain * (jnp.asarray(HOME) - data.qpos[self._q_arm]), -cfg.arm_speed, cfg.arm_speed)
+            arm = jnp.where(jnp.all(full[:6] == 0.0), stow, arm)
+        ctrl = jnp.concatenate([jnp.stack([v * jnp.cos(yaw), v * jnp.sin(yaw), full[7] * cfg.base_turn]), arm])
         # the humans walk, turning at their lane's ends
         x = info["human_x"] + info["human_dir"] * info["human_speed"] * self.dt
         lo, hi = info["human_lane"][:, 0], info["human_lane"][:, 1]
