@@ -176,9 +176,10 @@ class OrchardConfig:
     HDDPG/HPPO's selection does whenever a base worker acts, and as the base workers' own envs
     do): ``"stow"`` servoes it to :data:`HOME` (folded over the platform) at ``stow_gain``;
     ``"hold"`` keeps it still (zero joint velocity; sessions up to 18). Measured in session 19
-    with session 17's trained HDDPG, not retrained (5 seeds × 20 episodes): "hold" 4.23 apples
+    with HDDPG trained under "hold", not retrained (5 seeds × 20 episodes): "hold" 4.23 apples
     and 2.01 collisions per episode, "stow" 4.69 and 1.03: driving down the lane with the arm
-    frozen in its last reaching pose swept it into the walking humans."""
+    frozen in its last reaching pose swept it into the walking humans. Retrained over "stow"
+    (the whole pipeline, ``benchmarks/orchard.md``): 4.81 apples and 1.13 collisions."""
     stow_gain: float = 2.0
     """Joint speed per radian from :data:`HOME` while stowing [1/s], capped at ``arm_speed``."""
 
