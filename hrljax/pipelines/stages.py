@@ -147,31 +147,24 @@ def run_tasks(tasks: typing.Sequence[Task], jobs: int = 1, log=print, progress: 
     results, seconds = {}, {}
     bar = tqdm(total=len(tasks), unit="task", disable=not progress, dynamic_ncols=True)
     try:
+        pending = list(tasks)
         if jobs <= 1:
-            pending = list(tasks)
             while pending:
-                ready = [t for t in pending if all(a in results for a in t.after)]
-                if not ready:
-                    raise ValueError(f"tasks {[t.name for t in pending]} wait on each other")
-                t = ready[0]
+                t = _ready(pending, results, running=0)[0]
                 pending.remove(t)
-                t0 = time.perf_counter()
-                results[t.name] = t.fn(*t.args)
-                seconds[t.name] = time.perf_counter() - t0
+                results[t.name], seconds[t.name] = _call(t.fn, t.args)
                 bar.update(1)
             return results, seconds
         import concurrent.futures as cf
         import multiprocessing
 
-        pending, running = list(tasks), {}
+        running = {}
         with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
             while pending or running:
-                for t in [t for t in pending if all(a in results for a in t.after)][:jobs - len(running)]:
+                for t in _ready(pending, results, len(running))[:jobs - len(running)]:
                     pending.remove(t)
                     running[pool.submit(_timed_call, t.fn, t.args)] = t
                     log(f"[tasks] started {t.name}")
-                if not running:
-                    raise ValueError(f"tasks {[t.name for t in pending]} wait on each other")
                 done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
                 for future in done:
                     t = running.pop(future)
@@ -186,10 +179,24 @@ def run_tasks(tasks: typing.Sequence[Task], jobs: int = 1, log=print, progress: 
         bar.close()
 
 
+def _ready(pending: list, results: dict, running: int) -> list:
+    """The pending tasks whose dependencies have finished, in list order; refuses a set that can
+    never start (nothing ready and nothing running that could unblock it)."""
+    ready = [t for t in pending if all(a in results for a in t.after)]
+    if pending and not ready and not running:
+        raise ValueError(f"tasks {[t.name for t in pending]} wait on each other")
+    return ready
+
+
+def _call(fn, args) -> tuple[typing.Any, float]:
+    """``(fn(*args), seconds)``."""
+    t0 = time.perf_counter()
+    return fn(*args), time.perf_counter() - t0
+
+
 def _timed_call(fn, args) -> tuple[typing.Any, float]:
-    """``(fn(*args), seconds)`` in a child process, with the persistent compilation cache on."""
+    """:func:`_call` in a child process, with the persistent compilation cache on."""
     from hrljax.io.cache import enable_compilation_cache
 
     enable_compilation_cache()
-    t0 = time.perf_counter()
-    return fn(*args), time.perf_counter() - t0
+    return _call(fn, args)
