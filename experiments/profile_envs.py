@@ -11,6 +11,14 @@ times the same ``lax.scan`` of steps with parts of the pipeline switched off:
 
 Differences between rows attribute time to env logic, the solver, collision detection and
 smooth dynamics. Times are milliseconds per env step for the whole batch, and env steps/s.
+
+``stages`` then times each stage of one ``mjx.step`` alone (``mjx.kinematics``,
+:data:`hrljax.envs.mjx_env.FORWARD_STAGES`, the solver, the integrator), each as a scan of its
+own, on the batch's physics data after the env's reset: milliseconds per *physics* step for the
+whole batch. Their sum exceeds one fused ``mjx.step`` (XLA fuses across stage boundaries), so
+read them as shares. ``model`` records the sizes they scale with: bodies, geoms, degrees of
+freedom, the contacts MJX evaluates every step (it has no broad phase: every listed pair, near or
+far) and the constraint rows.
 """
 
 from __future__ import annotations
@@ -75,6 +83,21 @@ def main(argv=None) -> int:
         return chunk
 
     results = {"batch": B, "devices": len(jax.local_devices()), "envs": {}}
+    def stage_times(env, data) -> dict:
+        """ms per physics step of each stage of ``mjx.step`` alone, on ``data`` [B]."""
+        from hrljax.envs.mjx_env import FORWARD_STAGES, integrate, solve
+
+        m = env.mjx_model
+        stages = [("kinematics", mjx.kinematics)] + [(f.__name__, f) for f in FORWARD_STAGES] + [
+            ("solve", solve), ("integrate", integrate)]
+        out = {}
+        for label, fn in stages:
+            one = jax.jit(jax.vmap(lambda d, fn=fn: fn(m, d)), out_shardings=shard)
+            after = one(data)  # the next stage sees what this one computed
+            out[label] = timed(scan(lambda d, k, one=one: one(d)), data)["ms_per_batch_step"]  # donates data
+            data = after
+        return out
+
     for name in args.envs or hrljax.registered(mjx_only=True, bench_only=True):
         env = hrljax.make(name)
         stack = wrap(env, batch_size=B)
@@ -98,8 +121,16 @@ def main(argv=None) -> int:
 
             data = jax.device_put(jax.vmap(lambda _: mjx.make_data(ablated.mjx_model))(np.arange(B)), shard)
             row[label] = timed(scan(physics), data)
+        data = jax.jit(jax.vmap(env.reset), out_shardings=shard)(jax.random.split(jax.random.PRNGKey(2), B)).data
+        row["stages"] = stage_times(env, data)
+        mm = env.mj_model
+        row["model"] = {"nbody": mm.nbody, "ngeom": mm.ngeom, "nv": mm.nv, "nmocap": mm.nmocap,
+                        "contacts": int(data._impl.contact.dist.shape[-1]), "constraint_rows": int(data._impl.efc_J.shape[-2])}
         results["envs"][name] = row
-        print(f"{name}: " + ", ".join(f"{k} {v['ms_per_batch_step']:.2f} ms" for k, v in row.items()))
+        print(f"{name}: " + ", ".join(f"{k} {row[k]['ms_per_batch_step']:.2f} ms" for k in (
+            "env", "physics", "no_solver", "no_contacts", "smooth")))
+        print("  stages (ms per physics step): " + ", ".join(f"{k} {v:.2f}" for k, v in row["stages"].items()))
+        print(f"  model: {row['model']}")
     out = pathlib.Path(args.out)
     if args.envs and out.exists():  # a partial profile keeps the other envs' rows (same batch only)
         old = json.loads(out.read_text())

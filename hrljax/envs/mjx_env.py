@@ -112,20 +112,34 @@ class MjxEnv(Env):
         """Env-specific step; must carry every metric key that ``_reset`` creates."""
 
 
+FORWARD_STAGES = (mjx.com_pos, mjx.camlight, mjx.tendon, mjx.crb, mjx.tendon_armature, mjx.factor_m, mjx.collision,
+                  mjx.make_constraint, mjx.transmission, mjx.sensor_pos, mjx.fwd_velocity, mjx.sensor_vel,
+                  mjx.fwd_actuation, mjx.fwd_acceleration, mjx.sensor_acc)
+"""MJX 3.3.3's ``forward`` after ``mjx.kinematics`` and before the constraint solver, in its order
+(all public ``mjx`` functions, each ``(Model, Data) -> Data``). The pinned stack (SPEC §0) keeps
+it current; :func:`step_on_kinematics` runs them and ``make profile`` times each one."""
+
+
 def step_on_kinematics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
     """``mjx.step(m, d)`` for a ``d`` whose kinematics (``mjx.kinematics``) are already done.
 
-    MJX 3.3.3's ``forward`` without its first stage, then the model's integrator: the stage list
-    below is MJX's own, in its order (all public ``mjx`` functions). The pinned stack (SPEC §0)
-    keeps it current, and ``tests/envs/test_physics_step.py`` compares it with ``mjx.step`` (the
-    Panda at a joint limit, PointMaze in contact), so a changed MJX fails there instead of drifting.
+    :data:`FORWARD_STAGES`, then the solver and the model's integrator (:func:`solve_and_integrate`).
+    ``tests/envs/test_physics_step.py`` compares it with ``mjx.step`` (the Panda at a joint limit,
+    PointMaze in contact), so a changed MJX fails there instead of drifting.
     """
-    for stage in (mjx.com_pos, mjx.camlight, mjx.tendon, mjx.crb, mjx.tendon_armature, mjx.factor_m, mjx.collision,
-                  mjx.make_constraint, mjx.transmission, mjx.sensor_pos, mjx.fwd_velocity, mjx.sensor_vel,
-                  mjx.fwd_actuation, mjx.fwd_acceleration, mjx.sensor_acc):
+    for stage in FORWARD_STAGES:
         d = stage(m, d)
-    # like MJX's forward: no constraint rows, no solver (MJX offers no public count of them)
-    d = d.replace(qacc=d.qacc_smooth) if d._impl.efc_J.size == 0 else mjx.solve(m, d)
+    return solve_and_integrate(m, d)
+
+
+def solve(m: mjx.Model, d: mjx.Data) -> mjx.Data:
+    """MJX's constraint solver as its ``forward`` runs it: with no constraint rows, no solver
+    (``qacc = qacc_smooth``; MJX offers no public count of the rows)."""
+    return d.replace(qacc=d.qacc_smooth) if d._impl.efc_J.size == 0 else mjx.solve(m, d)
+
+
+def integrate(m: mjx.Model, d: mjx.Data) -> mjx.Data:
+    """The model's integrator, one step (``mjx.euler``, ``mjx.implicit`` or ``mjx.rungekutta4``)."""
     integrator = m.opt.integrator
     if integrator == mjx.IntegratorType.EULER:
         return mjx.euler(m, d)
@@ -134,3 +148,8 @@ def step_on_kinematics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
     if integrator == mjx.IntegratorType.RK4:
         return mjx.rungekutta4(m, d)  # its later stages run MJX's full forward
     raise NotImplementedError(f"integrator {integrator!r}: not supported by MJX")
+
+
+def solve_and_integrate(m: mjx.Model, d: mjx.Data) -> mjx.Data:
+    """:func:`solve`, then :func:`integrate`: the end of ``mjx.step``."""
+    return integrate(m, solve(m, d))
