@@ -130,3 +130,25 @@ def test_the_managers_wait_for_the_four_workers_and_nothing_else_waits():
     assert all(t.args[0].progress for t in pipeline.tasks(pipeline.PipelineConfig(jobs=1)))
     with pytest.raises(ValueError, match="jobs=0"):
         pipeline.PipelineConfig(jobs=0)
+
+
+def test_env_set_reaches_the_full_task_stages_and_rows_but_not_the_workers(monkeypatch):
+    """``--env-set`` overrides the full task's env (managers, flat baselines, rule, random), never
+    the workers' envs; without it every stage trains on the defaults."""
+    seen = []
+    monkeypatch.setattr(pipeline.stages_lib, "run_stage", lambda runs, env, algo, *a, env_overrides=(), **k:
+                        seen.append((env, algo, env_overrides)))
+    cfg = pipeline.PipelineConfig(runs_dir="runs", env_set=("touch_penalty=3", "observe_humans=true"))
+    for env, algo, seeds, agent_config in pipeline.stages(cfg):
+        pipeline.run_stage(cfg, env, algo, seeds, agent_config)
+    for env, algo, overrides in seen:
+        assert overrides == (cfg.env_set if env == "orchard" else ()), (env, algo)
+    assert sum(env == "orchard" for env, _, _ in seen) == 4
+    made = []
+    monkeypatch.setattr(pipeline, "evaluate_policy", lambda env, *a: made.append(env.unwrapped.config))
+    pipeline._evaluate(cfg, "random", None)
+    assert made[0].touch_penalty == 3.0 and made[0].observe_humans is True
+    seen.clear()
+    plain = pipeline.PipelineConfig(runs_dir="runs")
+    pipeline.run_stage(plain, "orchard", "hddpg", 1, None)
+    assert seen == [("orchard", "hddpg", ())]

@@ -72,6 +72,11 @@ class PipelineConfig:
     """Retrain every stage even when a finished run exists."""
     progress: bool = True
     """Progress bars."""
+    env_set: tuple[str, ...] = ()
+    """Overrides of the full task's env config (``touch_penalty=3 observe_humans=true``,
+    :class:`~hrljax.envs.orchard.OrchardConfig` fields) for the managers, the flat baselines and the
+    rule and random rows; the workers' envs keep their defaults. Give a separate ``--out`` and
+    ``--runs-dir``: the committed table is the defaults'."""
     jobs: int = 2
     """Stages (trainings, evaluations) run side by side, each in a process of its own, as their
     inputs allow (:func:`hrljax.pipelines.stages.run_tasks`); 1 runs them one after another in
@@ -123,7 +128,8 @@ def stages(cfg: PipelineConfig) -> list[tuple[str, str, int, object]]:
 def run_stage(cfg: PipelineConfig, env: str, algo: str, seeds: int, agent_config, log=print) -> pathlib.Path:
     """Trains one stage, or resumes / skips it (:func:`hrljax.pipelines.stages.run_stage`)."""
     return stages_lib.run_stage(cfg.runs_dir, env, algo, seeds, agent_config, fresh=cfg.fresh,
-                                progress=cfg.progress, log=log, tag="orchard")
+                                progress=cfg.progress, log=log, tag="orchard",
+                                env_overrides=tuple(cfg.env_set) if env == "orchard" else ())
 
 
 def evaluate_run(run_dir: pathlib.Path, episodes: int, key: jax.Array) -> dict:
@@ -210,6 +216,9 @@ def markdown(results: dict, meta: dict) -> str:
         lines += [f"Budgets, env steps: each worker {c['worker_steps']:,} on its own env; HDDPG and HPPO "
                   f"{c['manager_steps']:,} per seed on the full task, with the four trained workers behind them; "
                   f"flat DDPG and PPO {c['flat_steps']:,} per seed (fewer, to fit the 30-minute budget).", ""]
+        if c.get("env_set"):
+            lines += [f"The full task's env config differs from its defaults: `{' '.join(c['env_set'])}` "
+                      "(the workers' envs keep theirs).", ""]
     lines += ["| agent | " + " | ".join(COLUMNS) + " |", "|---|" + "---|" * len(COLUMNS)]
     for name, row in results.items():
         cells = ["–" if not math.isfinite(row[c]["mean"]) else
@@ -295,8 +304,9 @@ def _evaluate(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
     if run_dir is not None:
         return evaluate_run(pathlib.Path(run_dir), cfg.eval_episodes, key)
     import hrljax
+    from hrljax.train import parse_overrides
 
-    full = hrljax.make("orchard")
+    full = hrljax.make("orchard", **parse_overrides(cfg.env_set))
     policy = rule_policy(full, cfg.runs_dir) if name == "rule" else random_policy(full)
     return evaluate_policy(full, policy, cfg.seeds, cfg.eval_episodes, key)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import math
 
 import jax
 import jax.numpy as jnp
@@ -143,6 +144,10 @@ def test_touching_a_trunk_costs_one_and_counts_a_collision_once():
     assert float(first.reward) < -0.5  # −1 for touching, small other terms
     second = step(first, jnp.zeros(8))
     assert float(second.metrics["touching"]) == 1.0 and float(second.metrics["collision"]) == 0.0
+    # touch_penalty scales what touching costs the full task, and nothing else
+    heavy = jax.jit(hrljax.make("orchard", touch_penalty=3.0).step)(state, jnp.zeros(8))
+    np.testing.assert_allclose(float(heavy.reward), float(first.reward) - 2.0, rtol=1e-5)
+    np.testing.assert_array_equal(np.asarray(heavy.obs), np.asarray(first.obs))
     # the arm-avoid worker's reward: Σ link distances − 1
     env_a, reset_a, step_a = _env("orchard_arm_avoid")
     sa = reset_a(jax.random.PRNGKey(2))
@@ -230,3 +235,36 @@ def test_an_idle_arm_is_stowed_at_home_and_a_commanded_one_is_not():
     assert dq[0] > 0.05 and np.abs(dq[1:]).max() < 0.02
     with pytest.raises(ValueError, match="idle_arm='fold'"):
         hrljax.make("orchard", idle_arm="fold")
+
+
+def test_observe_humans_appends_the_nearest_humans_relative_position_and_velocity():
+    """``observe_humans``: the full task's observation gains 4 variables (not SPEC's state); the
+    first 49, the dynamics and the workers' blocks are unchanged."""
+    from hrljax.envs.orchard.orchard import HUMAN_SPEED_NORM, OBS_SIZE, SENSE_BASE
+
+    env, reset, step = _env("orchard")
+    seen = hrljax.make("orchard", observe_humans=True)
+    assert seen.observation_size == OBS_SIZE + 4 and env.observation_size == OBS_SIZE
+    assert [w.obs_index for w in seen.workers] == [w.obs_index for w in env.workers]
+    assert hrljax.make("orchard_base_avoid", observe_humans=True).observation_size == 4
+    action = jnp.zeros(8).at[6].set(0.8).at[7].set(0.3)  # driving and turning: the platform has a velocity
+    def near(state):  # human 0 walks 1.5 m ahead of the platform and 0.6 m to its left
+        xy = state.data.qpos[env._q_base[:2]]
+        return _with_info(state, human_x=state.info["human_x"].at[0].set(xy[0] + 1.5),
+                          human_y=state.info["human_y"].at[0].set(xy[1] + 0.6))
+
+    plain = step(step(near(reset(jax.random.PRNGKey(6))), action), action)
+    s = near(jax.jit(seen.reset)(jax.random.PRNGKey(6)))
+    s = jax.jit(seen.step)(jax.jit(seen.step)(s, action), action)
+    np.testing.assert_allclose(np.asarray(s.obs[:OBS_SIZE]), np.asarray(plain.obs), atol=1e-6)
+    q, v = np.asarray(s.data.qpos), np.asarray(s.data.qvel)
+    xy, yaw = q[env._q_base[:2]], q[env._q_base[2]]
+    humans = np.stack([np.asarray(s.info["human_x"]), np.asarray(s.info["human_y"])], -1)
+    j = int(np.argmin(np.linalg.norm(humans - xy, axis=-1)))
+    c, n = math.cos(yaw), math.sin(yaw)
+    to_frame = np.array([[c, n], [-n, c]])  # world -> platform frame
+    v_human = np.array([float(s.info["human_dir"][j] * s.info["human_speed"][j]), 0.0])
+    assert np.linalg.norm(v[:2]) > 0.1  # jnt_dofadr of base_x, base_y are 0 and 1
+    want = np.concatenate([to_frame @ (humans[j] - xy) / SENSE_BASE, to_frame @ (v_human - v[:2]) / HUMAN_SPEED_NORM])
+    assert j == 0 and np.all(np.abs(want) < 1.0)  # nothing clipped: every component is checked
+    np.testing.assert_allclose(np.asarray(s.obs[OBS_SIZE:]), want, atol=1e-5)

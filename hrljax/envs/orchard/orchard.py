@@ -5,7 +5,7 @@ One class, five tasks (the registry names ``orchard`` and ``orchard_<task>``):
 
 * ``orchard`` — the full harvesting task: drive to the target apple, touch it with the
   end-effector (it is picked and the next one becomes the target) until all
-  :data:`~.build_xml.N_APPLES` are picked or time runs out. Observation: all 49 state variables;
+  :data:`~.build_xml.N_APPLES` are picked or time runs out. Observation: all 49 state variables (53 with ``observe_humans``);
   action: all 8 (arm then base).
 * ``arm_reach`` (worker W1), ``arm_avoid`` (W2), ``base_reach`` (W3), ``base_avoid`` (W4) — the
   workers' training environments: each sees only its block of the state and drives only its
@@ -36,6 +36,10 @@ clipped to the declared bounds):
 * base avoid [45:49] — 1: platform distance to its nearest obstacle, norm. :data:`SENSE_BASE`;
   1: touching flag; 2: that obstacle's centre minus the platform in the platform frame, norm.
   :data:`SENSE_BASE`.
+* only with ``OrchardConfig.observe_humans`` (not SPEC §5's state; off by default), the full
+  task's observation gains [49:53] — the walking human nearest to the platform: its position
+  minus the platform's (2, platform frame, norm. :data:`SENSE_BASE`) and its velocity minus the
+  platform's (2, platform frame, norm. :data:`HUMAN_SPEED_NORM`). The workers' blocks stay as above.
 
 **Rewards** (SPEC §5, distances normalised as in the observation):
 
@@ -45,8 +49,8 @@ clipped to the declared bounds):
 * ``base_avoid``: ``d_nearest − 1`` if the platform touches;
 * ``orchard`` (the task reward of the managers and the flat baselines, the seed's "combined
   reward"): +``apple_bonus`` (10) per apple picked, +1 the first time the platform arrives near each target apple
-  (once per apple: a first pipeline run's flat DDPG learned to drive in and out for it), −1 per step
-  in which anything touches, the reach terms as progress ``Φ(s′) − Φ(s)`` with
+  (once per apple: a first pipeline run's flat DDPG learned to drive in and out for it),
+  −``touch_penalty`` (1) per step in which anything touches, the reach terms as progress ``Φ(s′) − Φ(s)`` with
   ``Φ = −(d_ee + d_base)`` measured to the same apple on both sides, and ``avoid_weight`` ×
   the avoid terms shifted to be ≤ 0 (``mean_links d_link − 1 + d_nearest − 1``). Progress instead
   of raw ``−d`` because a raw distance would punish every pick (the next apple is farther); it is
@@ -96,7 +100,9 @@ TASKS = ("orchard", "arm_reach", "arm_avoid", "base_reach", "base_avoid")
 OBS_BLOCKS = {"arm_reach": (0, 17), "arm_avoid": (17, 39), "base_reach": (39, 45), "base_avoid": (45, 49)}
 """Each worker's slice ``[start, stop)`` of the 49 state variables (module docstring)."""
 OBS_SIZE = 49
-"""Length of the full task's observation."""
+"""Length of the full task's observation (SPEC §5's state; ``observe_humans`` adds :data:`HUMAN_OBS`)."""
+HUMAN_OBS = 4
+"""Variables ``observe_humans`` appends to the full task's observation (module docstring)."""
 ARM_ACTIONS = tuple(range(6))
 """Indices of the arm's joint-velocity commands in the full action."""
 BASE_ACTIONS = (6, 7)
@@ -113,6 +119,9 @@ SENSE_OBSTACLES = 3.0
 """Obstacle positions in the arm-avoid block are divided by this [m] and clipped to ±1."""
 SENSE_BASE = 2.0
 """Range of the platform's proximity sensing [m]."""
+HUMAN_SPEED_NORM = 2.0
+"""Relative velocities in the ``observe_humans`` variables are divided by this [m/s] (platform
+plus human at full speed) and clipped to ±1."""
 ORCHARD_NORM = 10.0
 """Platform-to-apple distances and differences are divided by this [m] (the orchard's size)."""
 ROW_Y = 2.0
@@ -164,6 +173,17 @@ class OrchardConfig:
     """Signed distance [m] at or below which a link or the platform counts as touching."""
     avoid_weight: float = 0.02
     """Weight of the (non-positive) avoidance terms in the full task's reward."""
+    touch_penalty: float = 1.0
+    """What the full task's reward loses per step in which anything touches (the workers' own
+    rewards keep SPEC §5's −1). Measured in session 20, HDDPG alone retrained over the committed
+    workers (5 seeds × 20 episodes): 3 instead of 1 gave 0.79 ± 0.45 collisions per episode but
+    3.72 ± 1.70 apples, one seed no longer harvesting (README, the orchard)."""
+    observe_humans: bool = False
+    """Append the nearest walking human's position and velocity relative to the platform to the
+    full task's observation (:data:`HUMAN_OBS` variables, module docstring). Not SPEC §5's state;
+    the workers' observations do not change. Measured in session 20 (HDDPG alone retrained): with
+    ``touch_penalty`` 1, 4.92 apples and 1.62 ± 0.71 collisions; with 3, 4.03 ± 0.59 apples and
+    0.84 ± 0.27 collisions (random: 1.39)."""
     apple_bonus: float = 10.0
     """Reward of the full task for each apple picked (seed 000's worker reward is +1; the
     module docstring says why the full task pays 10)."""
@@ -192,7 +212,7 @@ class OrchardConfig:
         for name in ("arm_speed", "base_speed", "base_turn", "base_reach", "stow_gain"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected > 0")
-        for name in ("touch_margin", "avoid_weight", "apple_bonus", "human_speed_min"):
+        for name in ("touch_margin", "avoid_weight", "apple_bonus", "human_speed_min", "touch_penalty"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected >= 0")
         if self.human_speed_max < self.human_speed_min:
@@ -276,6 +296,7 @@ class OrchardEnv(MjxEnv):
             if any(bid(f"{name}{i}") < 0 for i in range(n)):
                 raise ValueError(f"{self.xml_path}: expected bodies {name}0…{name}{n - 1}; run `make xml`")
         self._q_base = np.array([m.jnt_qposadr[jid(j)] for j in ("base_x", "base_y", "base_yaw")], np.int32)
+        self._dof_base = np.array([m.jnt_dofadr[jid(j)] for j in ("base_x", "base_y")], np.int32)
         self._q_arm = np.array([m.jnt_qposadr[jid(j)] for j, *_ in X.LINKS], np.int32)
         self._links = np.array([bid(f"link{i + 1}") for i in range(len(X.LINKS))], np.int32)
         self._link_radius = np.array([r for *_, r, _ in X.LINKS], np.float32)
@@ -290,9 +311,9 @@ class OrchardEnv(MjxEnv):
 
     # -- declared spaces ---------------------------------------------------------------------
 
-    @staticmethod
-    def full_observation_bounds() -> Bounds:
-        """Bounds of the 49 state variables (module docstring)."""
+    def full_observation_bounds(self) -> Bounds:
+        """Bounds of the full task's observation: the 49 state variables (and the
+        ``observe_humans`` ones; module docstring)."""
         lo, hi = [], []
 
         def add(n, low, high):
@@ -312,11 +333,13 @@ class OrchardEnv(MjxEnv):
         add(1, 0.0, 1.0)
         add(1, 0.0, 1.0)
         add(2, -1.0, 1.0)
+        if self.config.observe_humans:
+            add(HUMAN_OBS, -1.0, 1.0)
         return Bounds(low=lo, high=hi)
 
     @property
     def observation_bounds(self) -> Bounds:
-        """The full 49 for ``orchard``, the worker's block (``OBS_BLOCKS``) otherwise."""
+        """The full observation for ``orchard``, the worker's block (``OBS_BLOCKS``) otherwise."""
         full = self.full_observation_bounds()
         if self.task == "orchard":
             return full
@@ -446,6 +469,10 @@ class OrchardEnv(MjxEnv):
                  d_base_all=d_base_all, d_base=jnp.min(d_base_all),
                  base_touch=(jnp.min(d_base_all) <= margin).astype(jnp.float32),
                  nearest=obs_xy[jnp.argmin(d_base_all)], obs_xy=obs_xy)
+        if self.config.observe_humans:
+            j = jnp.argmin(jnp.linalg.norm(humans - base_xy, axis=-1))
+            v_human = jnp.stack([info["human_dir"][j] * info["human_speed"][j], jnp.zeros(())])
+            s.update(human_rel=humans[j] - base_xy, human_vel=v_human - data.qvel[self._dof_base])
         return self._aim(s, info["target"], info)
 
     @staticmethod
@@ -456,7 +483,8 @@ class OrchardEnv(MjxEnv):
                     d_goal=jnp.linalg.norm(apple[:2] - s["base_xy"]))
 
     def _observe(self, s: dict, q: jax.Array) -> jax.Array:
-        """The 49 state variables (module docstring), clipped to their declared bounds."""
+        """The full task's observation or the worker's block of it (module docstring), clipped to
+        the declared bounds."""
         yaw = s["yaw"]
         mount_w = s["base_xy"] + _rot(-yaw, jnp.asarray(X.ARM_MOUNT))
         mount = jnp.concatenate([mount_w, jnp.array([X.BASE_TOP])])
@@ -481,7 +509,10 @@ class OrchardEnv(MjxEnv):
                                       _rot(yaw, goal_w) / ORCHARD_NORM])
         base_avoid = jnp.concatenate([s["d_base"][None] / SENSE_BASE, s["base_touch"][None],
                                       _rot(yaw, s["nearest"] - s["base_xy"]) / SENSE_BASE])
-        full = jnp.concatenate([arm_reach, arm_avoid, base_reach, base_avoid])
+        blocks = [arm_reach, arm_avoid, base_reach, base_avoid]
+        if self.config.observe_humans:
+            blocks += [_rot(yaw, s["human_rel"]) / SENSE_BASE, _rot(yaw, s["human_vel"]) / HUMAN_SPEED_NORM]
+        full = jnp.concatenate(blocks)
         bounds = self.full_observation_bounds()
         full = jnp.clip(full, bounds.low, bounds.high).astype(jnp.float32)
         if self.task == "orchard":
@@ -555,7 +586,7 @@ class OrchardEnv(MjxEnv):
             # (info["arrived"]: paid for the current target; reset when it is picked)
             bonus = cfg.apple_bonus * touch_goal + arrived * (1.0 - state.info["arrived"])
             avoid = jnp.mean(d_links) - 1.0 + d_base - 1.0
-            reward = bonus - touching + (phi_new - phi_old) + cfg.avoid_weight * avoid
+            reward = bonus - cfg.touch_penalty * touching + (phi_new - phi_old) + cfg.avoid_weight * avoid
             info["picked"] = info["picked"].at[k].max(touch_goal)
             done = (jnp.sum(info["picked"]) >= X.N_APPLES).astype(jnp.float32)
             info["target"] = jnp.minimum(k + touch_goal.astype(jnp.int32), X.N_APPLES - 1)
