@@ -61,6 +61,14 @@ def test_a_stage_is_reused_by_its_resolved_env_config(tmp_path):
     same = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append,
                      env_overrides=("reward_scale=1.0",))
     assert same == first and "skipping" in lines[0]
+    # a field the run predates (its env config gained it since) counts as that field's default
+    older = json.loads(json.dumps(saved))
+    newer_field = next(k for k in older["env"] if k != "reward_scale")
+    del older["env"][newer_field]
+    (first / "config.json").write_text(json.dumps(older))
+    lines.clear()
+    assert run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False,
+                     log=lines.append) == first and "skipping" in lines[0]
     saved["env"]["reward_scale"] = 2.0  # as if the registry's default had been 2 when it trained
     (first / "config.json").write_text(json.dumps(saved))
     assert run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False,

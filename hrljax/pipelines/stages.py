@@ -38,13 +38,20 @@ def _same_agent(saved: dict, agent_config) -> bool:
 def _same_env(saved: dict, env: str, env_overrides: tuple[str, ...]) -> bool:
     """Whether a saved run trained on the env config ``env`` with ``env_overrides`` resolves to
     now. A run that saved its env config (``config.json``'s ``env``) is compared field by field, so
-    a changed registered default retrains it; an older one by its overrides alone."""
+    a changed registered default retrains it, while a field the saved run predates counts as that
+    field's default (as in :func:`_same_agent`); an older run by its overrides alone."""
     from hrljax.io.logging import jsonable
     from hrljax.train import resolved_env_config
 
     if "env" not in saved:
         return tuple(saved["run"].get("env_overrides", ())) == tuple(env_overrides)
-    return saved["env"] == jsonable(resolved_env_config(env, env_overrides))
+    config = resolved_env_config(env, env_overrides)
+    now, was = jsonable(config), saved["env"]
+    if not (dataclasses.is_dataclass(config) and isinstance(now, dict) and isinstance(was, dict)):
+        return was == now
+    defaults = jsonable({f.name: f.default for f in dataclasses.fields(config) if f.default is not dataclasses.MISSING})
+    missing = object()
+    return all(was.get(k, defaults.get(k, missing)) == v for k, v in now.items())
 
 
 def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fresh: bool = False,
