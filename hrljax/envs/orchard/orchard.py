@@ -183,7 +183,7 @@ class OrchardConfig:
     full task's observation (:data:`HUMAN_OBS` variables, module docstring). Not SPEC §5's state;
     the workers' observations do not change. Measured in session 20 (HDDPG alone retrained): with
     ``touch_penalty`` 1, 4.92 apples and 1.62 ± 0.71 collisions; with 3, 4.03 ± 0.59 apples and
-    0.84 ± 0.27 collisions (random: 1.39)."""
+    0.84 ± 0.27 collisions (random: 1.39; ``benchmarks/orchard_observe_humans.md``)."""
     apple_bonus: float = 10.0
     """Reward of the full task for each apple picked (seed 000's worker reward is +1; the
     module docstring says why the full task pays 10)."""
