@@ -132,7 +132,7 @@ def test_the_managers_wait_for_the_four_workers_and_nothing_else_waits():
         pipeline.PipelineConfig(jobs=0)
 
 
-def test_env_set_reaches_the_full_task_stages_and_rows_but_not_the_workers(monkeypatch):
+def test_env_set_and_episode_length_reach_the_full_task_stages_and_rows_but_not_the_workers(monkeypatch):
     """``--env-set`` overrides the full task's env (managers, flat baselines, rule, random), never
     the workers' envs; without it every stage trains on the defaults."""
     seen = []
@@ -152,3 +152,12 @@ def test_env_set_reaches_the_full_task_stages_and_rows_but_not_the_workers(monke
     plain = pipeline.PipelineConfig(runs_dir="runs")
     pipeline.run_stage(plain, "orchard", "hddpg", 1, None)
     assert seen == [("orchard", "hddpg", ())]
+    # a shorter time limit reaches the full task's stages and rows too, not the workers'
+    short = pipeline.PipelineConfig(runs_dir="runs", episode_length=300)
+    pipeline.run_stage(short, "orchard", "ppo", 1, None)
+    pipeline.run_stage(short, "orchard_base_avoid", "ddpg", 1, None)
+    assert seen[1:] == [("orchard", "ppo", ("episode_length=300",)), ("orchard_base_avoid", "ddpg", ())]
+    pipeline._evaluate(short, "random", None)
+    assert made[1].episode_length == 300
+    with pytest.raises(ValueError, match="episode_length"):
+        pipeline.PipelineConfig(env_set=("episode_length=300",))

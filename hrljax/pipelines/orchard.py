@@ -65,7 +65,7 @@ class PipelineConfig:
     eval_episodes: int = 20
     """Greedy evaluation episodes per seed."""
     episode_length: int = 600
-    """Time limit of the full task [steps] (the env's default)."""
+    """Time limit of the full task [steps] (the env's default), for every stage and row on it."""
     video: bool = True
     """Render one HDDPG episode."""
     fresh: bool = False
@@ -86,6 +86,17 @@ class PipelineConfig:
         for name in ("seeds", "worker_steps", "manager_steps", "flat_steps", "eval_episodes", "episode_length", "jobs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected an integer >= 1")
+        if any(str(item).startswith("episode_length=") for item in self.env_set):
+            raise ValueError(f"env_set={self.env_set!r}: set the time limit with episode_length, not env_set")
+
+
+def full_task_overrides(cfg: PipelineConfig) -> tuple[str, ...]:
+    """The env overrides of every stage and row on the full task: ``episode_length`` when it is
+    not the env's default, then ``env_set``."""
+    from hrljax.envs.orchard import OrchardConfig
+
+    length = () if cfg.episode_length == OrchardConfig().episode_length else (f"episode_length={cfg.episode_length}",)
+    return length + tuple(cfg.env_set)
 
 
 def _off_policy(steps: int, chunk: int, starts: int, **over):
@@ -129,7 +140,7 @@ def run_stage(cfg: PipelineConfig, env: str, algo: str, seeds: int, agent_config
     """Trains one stage, or resumes / skips it (:func:`hrljax.pipelines.stages.run_stage`)."""
     return stages_lib.run_stage(cfg.runs_dir, env, algo, seeds, agent_config, fresh=cfg.fresh,
                                 progress=cfg.progress, log=log, tag="orchard",
-                                env_overrides=tuple(cfg.env_set) if env == "orchard" else ())
+                                env_overrides=full_task_overrides(cfg) if env == "orchard" else ())
 
 
 def evaluate_run(run_dir: pathlib.Path, episodes: int, key: jax.Array) -> dict:
@@ -306,7 +317,7 @@ def _evaluate(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
     import hrljax
     from hrljax.train import parse_overrides
 
-    full = hrljax.make("orchard", **parse_overrides(cfg.env_set))
+    full = hrljax.make("orchard", **parse_overrides(full_task_overrides(cfg)))
     policy = rule_policy(full, cfg.runs_dir) if name == "rule" else random_policy(full)
     return evaluate_policy(full, policy, cfg.seeds, cfg.eval_episodes, key)
 
