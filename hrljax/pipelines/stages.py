@@ -25,33 +25,30 @@ def _finished(run_dir: pathlib.Path, num_chunks: int) -> bool:
         ckpt.close()
 
 
-def _same_agent(saved: dict, agent_config) -> bool:
-    """Whether a run's saved agent config (``config.json``'s ``agent``) is ``agent_config``; a
-    field the saved run predates counts as that field's default."""
+def _same_config(saved, config) -> bool:
+    """Whether a saved config (a dict from ``config.json``) is the dataclass ``config``, field by
+    field; a field the saved run predates counts as that field's default. Anything else (not a
+    dataclass, or saved as something other than a dict) is compared whole."""
     from hrljax.io.logging import jsonable
 
-    now = jsonable(agent_config)
-    defaults = jsonable({f.name: f.default for f in dataclasses.fields(agent_config)})
-    return all(saved.get(k, defaults[k]) == v for k, v in now.items())
+    now = jsonable(config)
+    if not (dataclasses.is_dataclass(config) and isinstance(now, dict) and isinstance(saved, dict)):
+        return saved == now
+    defaults = jsonable({f.name: f.default for f in dataclasses.fields(config) if f.default is not dataclasses.MISSING})
+    missing = object()
+    return all(saved.get(k, defaults.get(k, missing)) == v for k, v in now.items())
 
 
 def _same_env(saved: dict, env: str, env_overrides: tuple[str, ...]) -> bool:
     """Whether a saved run trained on the env config ``env`` with ``env_overrides`` resolves to
-    now. A run that saved its env config (``config.json``'s ``env``) is compared field by field, so
-    a changed registered default retrains it, while a field the saved run predates counts as that
-    field's default (as in :func:`_same_agent`); an older run by its overrides alone."""
-    from hrljax.io.logging import jsonable
+    now. A run that saved its env config (``config.json``'s ``env``) is compared field by field
+    (:func:`_same_config`), so a changed registered default retrains it; an older run by its
+    overrides alone."""
     from hrljax.train import resolved_env_config
 
     if "env" not in saved:
         return tuple(saved["run"].get("env_overrides", ())) == tuple(env_overrides)
-    config = resolved_env_config(env, env_overrides)
-    now, was = jsonable(config), saved["env"]
-    if not (dataclasses.is_dataclass(config) and isinstance(now, dict) and isinstance(was, dict)):
-        return was == now
-    defaults = jsonable({f.name: f.default for f in dataclasses.fields(config) if f.default is not dataclasses.MISSING})
-    missing = object()
-    return all(was.get(k, defaults.get(k, missing)) == v for k, v in now.items())
+    return _same_config(saved["env"], resolved_env_config(env, env_overrides))
 
 
 def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fresh: bool = False,
@@ -74,7 +71,7 @@ def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fres
     if runs and not fresh:
         saved = json.loads((runs[-1] / "config.json").read_text())
         num_chunks = math.ceil(saved["agent"]["total_steps"] / saved["agent"]["chunk_steps"])
-        same = (_same_agent(saved["agent"], agent_config) and saved["run"]["num_seeds"] == seeds
+        same = (_same_config(saved["agent"], agent_config) and saved["run"]["num_seeds"] == seeds
                 and _same_env(saved, env, env_overrides))
         if same and _finished(runs[-1], num_chunks):
             log(f"[{tag}] {env}/{algo}: finished run {runs[-1]} (skipping)")
