@@ -1,5 +1,5 @@
 """HIRO, its manager variants and TD3 on the Point envs, 5 vmapped seeds per run →
-``benchmarks/hrl_point.json`` and ``benchmarks/plots/hrl_point_curves.png``.
+``benchmarks/hrl_point.json`` (its summary table ``hrl_point.md``) and ``benchmarks/plots/hrl_point_curves.png``.
 
 ``python -m experiments.hrl_point --algos hiro hiro_random --envs point_maze [--seeds 5]
 [--total-steps 1000000] [--set critic_lr=1e-3 ...] [--env-set observe_block=true ...] [--runs-dir runs]
@@ -128,7 +128,43 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
             "env_overrides": list(env_overrides),
             "run_dir": saved,
             "seeds_solved": int(sum(a >= SOLVED for a in final if np.isfinite(a))), "final_avg100": final,
-            "wall_s": wall, "curve": curve}
+            "first_solved_steps": first_solved(curve), "wall_s": wall, "curve": curve}
+
+
+def first_solved(curve: list[dict]) -> list[int | None]:
+    """Per seed, the env steps at which its 100-episode average first reached :data:`SOLVED`
+    (None: never). The dissertation trains each model "until a set solution threshold" (seed 001
+    §4.1), so this is when its protocol would have stopped that seed; ``seeds_solved`` counts the
+    seeds still at or above it at the end (or when every seed was at once)."""
+    out: list[int | None] = [None] * len(curve[0]["avg100"])
+    for point in curve:
+        for s, a in enumerate(point["avg100"]):
+            if out[s] is None and np.isfinite(a) and a >= SOLVED:
+                out[s] = point["steps"]
+    return out
+
+
+def summary(rows: list[dict]) -> str:
+    """A markdown table of every row: seeds at or above 90 at the end, seeds that ever reached it,
+    each seed's peak and final 100-episode average, wall-clock."""
+    lines = ["# HIRO, its managers and TD3 on the Point envs (`python -m experiments.hrl_point`)", "",
+             f"5 vmapped seeds per row on 2 cores; \"solved at end\": seeds whose 100-episode average is ≥ {SOLVED:g} "
+             "when the run stopped (at its step budget, or once every seed was at once); \"ever ≥ 90\": seeds whose "
+             "average reached it at some point (where the dissertation's train-until-threshold protocol would have "
+             "stopped them). Overrides are `--set` (agent) and `--env-set` (env) fields; rows without are the "
+             "defaults.", "",
+             "| env | label | overrides | steps/seed | solved at end | ever ≥ 90 | peak avg100 per seed | "
+             "final avg100 per seed | wall s |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["env"], r.get("label", r["algo"]) != r["algo"], r.get("label", r["algo"]))):
+        ever = [s for s in first_solved(r["curve"]) if s is not None]
+        peak = np.nanmax(np.array([c["avg100"] for c in r["curve"]], float), axis=0)
+        sets = [f"{k}={v}" for k, v in r.get("overrides", {}).items()] + list(r.get("env_overrides", []))
+        steps = r["curve"][-1]["steps"]
+        lines.append(f"| {r['env']} | {r.get('label', r['algo'])} | {' '.join(sets) or '–'} | {steps:,} | "
+                     f"{r['seeds_solved']}/{r['seeds']} | {len(ever)}/{r['seeds']} | "
+                     f"{' '.join(f'{a:.0f}' for a in peak)} | {' '.join(f'{a:.0f}' for a in r['final_avg100'])} | "
+                     f"{r['wall_s']:.0f} |")
+    return "\n".join(lines) + "\n"
 
 
 def plot(rows: list[dict], path: pathlib.Path) -> None:
@@ -175,7 +211,7 @@ def main(argv=None) -> int:
     p.add_argument("--runs-dir", default=str(ROOT / "runs"), help="where the trained seeds are saved")
     p.add_argument("--out", default=str(OUT))
     p.add_argument("--plot", default=str(PLOT))
-    p.add_argument("--plot-only", action="store_true", help="redraw the PNG from the JSON")
+    p.add_argument("--plot-only", action="store_true", help="redraw the PNG and the table from the JSON")
     args = p.parse_args(argv)
     out = pathlib.Path(args.out)
     rows = _read_rows(out)
@@ -191,11 +227,14 @@ def main(argv=None) -> int:
                 rows = _read_rows(out)
                 rows = [r for r in rows if (r.get("label", r["algo"]), r["env"]) != (row["label"], env)] + [row]
                 out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")
-                print(f"{algo} on {env}: {row['seeds_solved']}/{row['seeds']} seeds solved, "
+                ever = sum(s is not None for s in row["first_solved_steps"])
+                print(f"{algo} on {env}: {row['seeds_solved']}/{row['seeds']} seeds solved at the end, "
+                      f"{ever}/{row['seeds']} ever ≥ {SOLVED:g}, "
                       f"final avg100 {np.round(row['final_avg100'], 1).tolist()}, {row['wall_s']:.0f} s")
+    out.with_suffix(".md").write_text(summary(rows))
     main_rows = [r for r in rows if r.get("label", r["algo"]) == r["algo"]]
     variants = pathlib.Path(args.plot).with_name(pathlib.Path(args.plot).stem + "_variants.png")
-    wrote = [str(out)]
+    wrote = [str(out), str(out.with_suffix(".md"))]
     if main_rows:  # a JSON of labelled variants only has no current-defaults figure
         plot(main_rows, pathlib.Path(args.plot))
         wrote.append(f"{args.plot} (current defaults)")

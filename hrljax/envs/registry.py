@@ -62,6 +62,13 @@ def registered(mjx_only: bool = False, bench_only: bool = False) -> list[str]:
 def _check_type(env: str, field: dataclasses.Field, value: Any, hints: dict[str, Any]) -> Any:
     """Returns ``value`` converted to the field's type, or raises ``ValueError`` naming it."""
     kind = hints[field.name]
+    if typing.get_origin(kind) is tuple:  # tuple[int, ...] (a JSON list from the command line)
+        item = typing.get_args(kind)[0]
+        if not isinstance(value, (list, tuple)) or not all(
+                isinstance(v, item) and not isinstance(v, bool) for v in value):
+            raise ValueError(f"override {field.name}={value!r} for env {env!r}: expected a list of "
+                             f"{item.__name__}")
+        return tuple(value)
     ok = {
         bool: lambda v: isinstance(v, bool),
         int: lambda v: isinstance(v, int) and not isinstance(v, bool),
@@ -101,5 +108,5 @@ def make(name: str, **overrides: Any) -> Env:
     """
     config = make_config(name, **overrides)
     env = _REGISTRY[name].factory(config)
-    env.name = name
+    env.unwrapped.name = name  # a factory may return a wrapper (e.g. ObservationHistory)
     return env

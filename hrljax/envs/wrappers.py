@@ -6,6 +6,7 @@ wrapper is itself an :class:`~hrljax.envs.base.Env` and forwards the declared sp
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from typing import Any
 
@@ -116,6 +117,66 @@ class TimeLimit(Wrapper):
         truncation = jnp.where(out_of_time, 1.0 - state.done, 0.0)
         done = jnp.where(out_of_time, 1.0, state.done)
         return state.replace(done=done, info={**state.info, "steps": steps, "truncation": truncation})
+
+
+class ObservationHistory(Wrapper):
+    """Appends the wrapped env's observations of ``lags`` steps ago to every observation: memory
+    for a policy whose env leaves some of its state out of the observation (frame stacking).
+
+    ``obs`` becomes ``[o_t, o_{t−lags[0]}, o_{t−lags[1]}, …]``, each ``o`` the wrapped env's
+    float32 [n], so float32 [n · (1 + len(lags))]; before the episode's start the first
+    observation stands in (``o_{t−L} = o_0`` for ``t < L``). The ring of the last ``max(lags)``
+    observations is ``info["obs_history"]`` float32 [max(lags), n] (row ``k`` is ``o_{t−1−k}``).
+    Goal dimensions keep their indices (the current observation comes first); a level's declared
+    view of some dimensions also sees their past copies. It must sit inside
+    :class:`TimeLimit`/:class:`AutoReset`, so a new episode starts a new history
+    (:func:`hrljax.make` puts it there when an env's config asks for it).
+    """
+
+    def __init__(self, env: Env, lags: tuple[int, ...]):
+        super().__init__(env)
+        lags = tuple(int(lag) for lag in lags)
+        if not lags or min(lags) < 1:
+            raise ValueError(f"ObservationHistory: lags must be one or more steps >= 1, got {lags!r}")
+        self.lags = lags
+        self._rows = np.array([lag - 1 for lag in lags], np.int32)
+
+    @property
+    def observation_bounds(self) -> Bounds:
+        """The wrapped env's box, repeated once per lag."""
+        inner = self.env.observation_bounds
+        copies = 1 + len(self.lags)
+        return Bounds(low=np.tile(inner.low, copies), high=np.tile(inner.high, copies))
+
+    @property
+    def hierarchy(self):
+        """The wrapped env's, with each declared view extended by its dimensions' past copies."""
+        h = self.env.hierarchy
+        if h is None:
+            return None
+        n = self.env.observation_bounds.size
+
+        def extend(view):
+            if view is None:
+                return None
+            return tuple(view) + tuple(k * n + i for k in range(1, 1 + len(self.lags)) for i in view)
+
+        return dataclasses.replace(h, manager_obs=extend(h.manager_obs), worker_obs=extend(h.worker_obs))
+
+    def _stack(self, obs: jax.Array, history: jax.Array) -> jax.Array:
+        return jnp.concatenate([obs, history[self._rows].reshape(-1)])
+
+    def reset(self, key: jax.Array, params: Any = None) -> State:
+        state = self.env.reset(key, params)
+        history = jnp.broadcast_to(state.obs, (max(self.lags),) + state.obs.shape)
+        return state.replace(obs=self._stack(state.obs, history), info={**state.info, "obs_history": history})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        n = self.env.observation_bounds.size
+        history = jnp.concatenate([state.obs[None, :n], state.info["obs_history"][:-1]])
+        stepped = self.env.step(state.replace(obs=state.obs[:n]), action)
+        return stepped.replace(obs=self._stack(stepped.obs, history),
+                               info={**stepped.info, "obs_history": history})
 
 
 BATCH_AXIS = ENV_AXIS

@@ -5,7 +5,9 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
+import hrljax
 from hrljax.envs import wrap
 
 
@@ -74,3 +76,53 @@ def test_batched_autoreset_skips_the_reset_as_a_branch_and_matches_per_env_reset
     assert 0 < float(got[1].sum()) < got[1].size  # some steps end some of the episodes
     for g, w in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
         np.testing.assert_array_equal(np.asarray(g), np.asarray(w))
+
+
+def test_observation_history_repeats_past_observations_and_restarts_with_each_episode(make_env):
+    """``obs_lags=(2, 3)`` on PointPush: the stacked observation is the bare env's observation now
+    and 2 and 3 steps back (its first one before that), over an auto-reset."""
+    bare = make_env("point_push")
+    lagged = make_env("point_push", obs_lags=(2, 3))
+    assert lagged.name == "point_push" and lagged.observation_size == 12
+    np.testing.assert_array_equal(lagged.observation_bounds.high, np.tile(bare.observation_bounds.high, 3))
+    assert lagged.hierarchy.goal_dims == (0, 1) and lagged.hierarchy.manager_obs is None
+    actions = jnp.array([[1.0, 0.0], [0.5, 1.0], [1.0, -0.5], [0.3, 0.2], [1.0, 0.0], [-1.0, 0.7]])
+
+    def rollout(env):
+        stack = wrap(env, episode_length=4)
+
+        def body(s, a):
+            s = stack.step(s, a)
+            return s, s.obs
+
+        return jax.lax.scan(body, stack.reset(jax.random.PRNGKey(3)), actions)[1]
+
+    plain = np.asarray(jax.jit(lambda: rollout(bare))())
+    stacked = np.asarray(jax.jit(lambda: rollout(lagged))())
+    first = np.asarray(wrap(bare).reset(jax.random.PRNGKey(3)).obs)
+    # the same key and actions give the same episodes; index -1 is the first episode's start
+    seq = np.concatenate([first[None], plain])  # seq[i] is the obs after i steps (steps 4+ are episode 2)
+    np.testing.assert_allclose(stacked[:, :4], plain, atol=1e-6)
+    for i in range(1, 7):
+        t = i if i < 4 else i - 4  # step within the episode (the 4th step's obs is episode 2's start)
+        start = 0 if i < 4 else 4
+        want = [seq[start + max(t - lag, 0)] for lag in (2, 3)]
+        np.testing.assert_allclose(stacked[i - 1, 4:], np.concatenate(want), atol=1e-6, err_msg=f"step {i}")
+
+
+def test_observation_history_extends_declared_views_and_rejects_bad_lags(make_env):
+    from hrljax.envs.base import Hierarchy
+    from hrljax.envs.wrappers import ObservationHistory, Wrapper
+
+    class Views(Wrapper):
+        @property
+        def hierarchy(self):
+            return Hierarchy(goal_dims=(0, 1), goal_bounds=self.env.hierarchy.goal_bounds,
+                             manager_obs=(0, 1, 3), worker_obs=(2,))
+
+    h = ObservationHistory(Views(make_env("point_maze")), (10,)).hierarchy
+    assert h.manager_obs == (0, 1, 3, 4, 5, 7) and h.worker_obs == (2, 6)
+    with pytest.raises(ValueError, match="lags"):
+        ObservationHistory(make_env("point_maze"), (0,))
+    with pytest.raises(ValueError, match="obs_lags"):
+        hrljax.make("point_maze", obs_lags=[1.5])

@@ -71,7 +71,16 @@ class PointConfig:
     solves PointPush 5/5 with it (all ≥ 90 at 496k steps) and 0/5 without, so that aliasing is
     what made its seeds learn and collapse. Goals stay on (x, y)."""
 
+    obs_lags: tuple[int, ...] = ()
+    """Steps [control steps] back at which SPEC §1's observation is repeated after the current one
+    (:class:`~hrljax.envs.wrappers.ObservationHistory`; e.g. ``(10, 20)``: the observations at
+    the manager's last two decisions for c = 10), so a policy can tell apart, from what it saw,
+    states the 4 variables alias (where PointPush's block went). Empty: no history (SPEC)."""
+
     def __post_init__(self):
+        object.__setattr__(self, "obs_lags", tuple(self.obs_lags))
+        if any(int(lag) < 1 for lag in self.obs_lags):
+            raise ValueError(f"obs_lags must be steps >= 1, got {self.obs_lags!r}")
         if not self.scale > 0:
             raise ValueError(f"scale must be > 0, got {self.scale!r}")
         if not self.start_range >= 0:

@@ -1,0 +1,158 @@
+"""Apples against collisions on the orchard: how far can avoiding go before harvesting stops?
+→ ``benchmarks/orchard_tradeoff.{json,md}`` and ``benchmarks/plots/orchard_tradeoff.png``.
+
+Issue 6 asks HDDPG to pick more apples *with fewer collisions* than a random policy by a wide
+margin. Most of the robot's collisions are walking humans meeting it in the lane it harvests, so
+fewer collisions cost harvesting time. This measures that trade-off with policies that need no
+training, over the same frozen workers the managers choose among:
+
+* ``rule c`` — :func:`~hrljax.envs.orchard.harvest_rule` with ``base_clearance = c`` [m]: the
+  base-avoid worker W4 drives whenever the nearest obstacle is closer than ``c`` to a platform
+  that has not arrived (``c = 0.3`` is the pipeline's ``rule`` row; ``c = 0`` never avoids with
+  the base);
+* ``still`` — every command 0; ``only base_avoid`` — W4 drives all the time.
+
+Every policy is evaluated exactly as the pipeline evaluates its rows
+(:func:`hrljax.pipelines.orchard.evaluate_policy`: ``--seeds`` groups of ``--episodes`` episodes
+from :data:`~hrljax.pipelines.orchard.EVAL_KEY`, the default full task), so the trained agents'
+rows of ``--tables`` (``benchmarks/orchard.json`` and its variants) are drawn into the same
+figure as points with ±1 std over seeds.
+
+    python -m experiments.orchard_tradeoff --runs-dir RUNS [--clearances 0 0.3 0.6 1.0] [--seeds 5]
+        [--episodes 20] [--tables benchmarks/orchard.json benchmarks/orchard_observe_humans.json]
+
+``RUNS`` holds the trained workers (``make train ENV=orchard ARGS="--runs-dir RUNS"``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+OUT = ROOT / "benchmarks" / "orchard_tradeoff.json"
+PLOT = ROOT / "benchmarks" / "plots" / "orchard_tradeoff.png"
+TABLES = (ROOT / "benchmarks" / "orchard.json", ROOT / "benchmarks" / "orchard_observe_humans.json")
+COLUMNS = ("apples", "collisions", "human_collisions", "base_travel_m", "steps_per_apple")
+
+
+def evaluate(runs_dir: str, clearances: list[float], seeds: int, episodes: int, progress: bool = True) -> dict:
+    """``{policy name: the pipeline's row}`` for the rule at each clearance, ``still`` and
+    ``only base_avoid``."""
+    import functools
+
+    import jax
+    import jax.numpy as jnp
+    from tqdm import tqdm
+
+    import hrljax
+    from hrljax.envs.orchard import WORKER_ORDER, harvest_rule
+    from hrljax.pipelines.orchard import EVAL_KEY, evaluate_policy, rule_policy
+
+    full = hrljax.make("orchard")
+    avoid = WORKER_ORDER.index("base_avoid")
+    policies = {f"rule {c:g}": lambda c=c: rule_policy(full, runs_dir, functools.partial(harvest_rule, base_clearance=c))
+                for c in clearances}
+    policies["still"] = lambda: (lambda obs, key: jnp.zeros(full.action_size))
+    policies["only base_avoid"] = lambda: rule_policy(full, runs_dir, lambda obs: jnp.full(obs.shape[:-1], avoid, jnp.int32))
+    rows = {}
+    for name, build in tqdm(policies.items(), desc="orchard trade-off", unit="policy", disable=not progress):
+        rows[name] = evaluate_policy(full, build(), seeds, episodes, jax.random.PRNGKey(EVAL_KEY))
+        rows[name]["base_clearance_m"] = float(name.split()[1]) if name.startswith("rule ") else None
+    return rows
+
+
+def markdown(rows: dict, tables: dict, meta: dict) -> str:
+    """The measured policies, then the agents of ``tables``, one line each (mean ± std over seeds)."""
+    lines = ["# Orchard: apples against collisions (`python -m experiments.orchard_tradeoff`)", "",
+             f"{meta['seeds']} seeds × {meta['episodes']} episodes per row from the pipeline's evaluation key; "
+             "rows below the rule are read from the pipeline tables named (the same protocol).", "",
+             "| policy | apples | collisions | with humans | base travel m | steps/apple |", "|---|---|---|---|---|---|"]
+
+    def line(name, r):
+        cells = [f"{r[c]['mean']:.2f} ± {r[c]['std']:.2f}" if c in ("apples", "collisions") else f"{r[c]['mean']:.2f}"
+                 for c in COLUMNS]
+        return f"| {name} | " + " | ".join(cells) + " |"
+
+    lines += [line(name, r) for name, r in rows.items()]
+    for table, results in tables.items():
+        lines += [line(f"{name} ({table})", r) for name, r in results.items() if name not in ("rule",)]
+    return "\n".join(lines) + "\n"
+
+
+def plot(rows: dict, tables: dict, path: pathlib.Path) -> None:
+    """Apples (y) against collisions (x) per episode: the rule's clearance sweep as a line, the
+    other policies and the tables' agents as points with ±1 std bars."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 5))
+    sweep = [(r["collisions"]["mean"], r["apples"]["mean"], r["base_clearance_m"]) for r in rows.values()
+             if r["base_clearance_m"] is not None]
+    ax.plot([s[0] for s in sweep], [s[1] for s in sweep], "o-", color="grey", mfc="white",
+            label="rule, base clearance c [m]")
+    for x, y, c in sweep:
+        ax.annotate(f"{c:g}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, color="grey")
+    fixed = iter("x+13")
+    for name, r in rows.items():
+        if r["base_clearance_m"] is None:  # still, only base_avoid: both at (0, 0)
+            ax.plot(r["collisions"]["mean"], r["apples"]["mean"], next(fixed), color="black", ms=10, label=name)
+    markers = iter("sD^v<>p*")
+    colors = {}
+    drawn = set()
+    for table, results in tables.items():
+        marker = next(markers)
+        for name, r in results.items():
+            if name == "rule" or (name == "random" and name in drawn):  # random moves alike under any reward
+                continue
+            drawn.add(name)
+            color = colors.setdefault(name, f"C{len(colors)}")
+            ax.errorbar(r["collisions"]["mean"], r["apples"]["mean"], xerr=r["collisions"]["std"],
+                        yerr=r["apples"]["std"], fmt=marker, color=color, ms=6, capsize=2, label=f"{name} ({table})")
+    ax.set(xlabel="collisions per episode", ylabel="apples picked per episode",
+           title="Orchard: harvesting against collisions (same episodes for every policy)")
+    ax.legend(fontsize=6, loc="best")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--runs-dir", default="runs", help="where the trained workers are")
+    p.add_argument("--clearances", nargs="+", type=float, default=[0.0, 0.15, 0.3, 0.45, 0.6, 0.8, 1.0, 1.5])
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--episodes", type=int, default=20)
+    p.add_argument("--tables", nargs="*", default=[str(t) for t in TABLES], help="pipeline JSONs to draw beside")
+    p.add_argument("--out", default=str(OUT))
+    p.add_argument("--plot", default=str(PLOT))
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--plot-only", action="store_true", help="redraw the PNG and the table from --out")
+    args = p.parse_args(argv)
+    if any(c < 0 for c in args.clearances):
+        p.error(f"--clearances must be >= 0 m, got {args.clearances}")
+
+    out = pathlib.Path(args.out)
+    tables = {pathlib.Path(t).stem: json.loads(pathlib.Path(t).read_text())["results"] for t in args.tables}
+    if args.plot_only:
+        saved = json.loads(out.read_text())
+        meta, rows = saved["meta"], saved["results"]
+    else:
+        from hrljax.io.cache import enable_compilation_cache
+
+        enable_compilation_cache()
+        rows = evaluate(args.runs_dir, args.clearances, args.seeds, args.episodes, progress=not args.no_progress)
+        meta = {"runs_dir": args.runs_dir, "seeds": args.seeds, "episodes": args.episodes, "tables": args.tables}
+        out.write_text(json.dumps({"meta": meta, "results": rows}, indent=1) + "\n")
+    out.with_suffix(".md").write_text(markdown(rows, tables, meta))
+    plot(rows, tables, pathlib.Path(args.plot))
+    print(f"wrote {out}, {out.with_suffix('.md')}, {args.plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
