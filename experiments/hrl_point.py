@@ -3,7 +3,7 @@
 
 ``python -m experiments.hrl_point --algos hiro hiro_random --envs point_maze [--seeds 5]
 [--total-steps 1000000] [--set critic_lr=1e-3 ...] [--env-set observe_block=true ...] [--runs-dir runs]
-[--plot-only]``
+[--plot-only] [--seed-lines point_push:hiro point_push:hiro_obs_lags10_20 ...]``
 
 Each (algo, env) is one program: ``vmap`` over the seeds of the registered algorithm's default
 config (the dissertation's Point settings, SPEC §2; TD3 uses those of
@@ -192,6 +192,33 @@ def plot(rows: list[dict], path: pathlib.Path) -> None:
     plt.close(fig)
 
 
+def plot_seeds(rows: list[dict], path: pathlib.Path) -> None:
+    """One panel per row, one line per seed: where the mean ± std of :func:`plot` hides whether
+    seeds learn and stay, or learn and collapse."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(rows), figsize=(4.2 * len(rows), 3.4), squeeze=False, sharey=True)
+    for ax, r in zip(axes[0], rows):
+        steps = np.array([p["steps"] for p in r["curve"]])
+        avg = np.array([p["avg100"] for p in r["curve"]], dtype=float)
+        for s in range(avg.shape[1]):
+            ax.plot(steps, avg[:, s], lw=1, label=f"seed {s}")
+        ax.axhline(SOLVED, color="grey", lw=0.8, ls="--")
+        ever = sum(x is not None for x in first_solved(r["curve"]))
+        ax.set(title=f"{r['env']}: {r.get('label', r['algo'])}\n{r['seeds_solved']}/{r['seeds']} at the end, "
+                     f"{ever}/{r['seeds']} ever ≥ {SOLVED:g}", xlabel="env steps per seed")
+        ax.title.set_fontsize(8)
+    axes[0][0].set_ylabel("100-episode average return")
+    axes[0][-1].legend(fontsize=6)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def _read_rows(out: pathlib.Path) -> list[dict]:
     """The rows of ``out`` (``hrl_point.json``), or none when it does not exist yet."""
     return json.loads(out.read_text())["runs"] if out.exists() else []
@@ -212,6 +239,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=str(OUT))
     p.add_argument("--plot", default=str(PLOT))
     p.add_argument("--plot-only", action="store_true", help="redraw the PNG and the table from the JSON")
+    p.add_argument("--seed-lines", nargs="*", default=[], metavar="ENV:LABEL",
+                   help="rows drawn seed by seed, one panel each, into <plot stem>_seeds.png")
     args = p.parse_args(argv)
     out = pathlib.Path(args.out)
     rows = _read_rows(out)
@@ -241,6 +270,14 @@ def main(argv=None) -> int:
     if len(main_rows) < len(rows):
         plot([r for r in rows if r not in main_rows], variants)
         wrote.append(f"{variants} (labelled variants)")
+    if args.seed_lines:
+        by_key = {f"{r['env']}:{r.get('label', r['algo'])}": r for r in rows}
+        missing = [k for k in args.seed_lines if k not in by_key]
+        if missing:
+            raise SystemExit(f"--seed-lines: no row {', '.join(missing)} in {out}")
+        seeds_png = pathlib.Path(args.plot).with_name(pathlib.Path(args.plot).stem + "_seeds.png")
+        plot_seeds([by_key[k] for k in args.seed_lines], seeds_png)
+        wrote.append(f"{seeds_png} (seed by seed)")
     print("wrote " + ", ".join(wrote))
     return 0
 
