@@ -130,7 +130,7 @@ class ObservationHistory(Wrapper):
     Goal dimensions keep their indices (the current observation comes first); a level's declared
     view of some dimensions also sees their past copies. It must sit inside
     :class:`TimeLimit`/:class:`AutoReset`, so a new episode starts a new history
-    (:func:`hrljax.make` puts it there when an env's config asks for it).
+    (:func:`hrljax.make` puts it there for a Point env whose ``PointConfig.obs_lags`` is set).
     """
 
     def __init__(self, env: Env, lags: tuple[int, ...]):
