@@ -52,14 +52,16 @@ def evaluate(runs_dir: str, clearances: list[float], seeds: int, episodes: int, 
 
     full = hrljax.make("orchard")
     avoid = WORKER_ORDER.index("base_avoid")
-    policies = {f"rule {c:g}": lambda c=c: rule_policy(full, runs_dir, functools.partial(harvest_rule, base_clearance=c))
-                for c in clearances}
-    policies["still"] = lambda: (lambda obs, key: jnp.zeros(full.action_size))
-    policies["only base_avoid"] = lambda: rule_policy(full, runs_dir, lambda obs: jnp.full(obs.shape[:-1], avoid, jnp.int32))
+    # (name, the rule's base clearance [m] or None, a builder of the policy)
+    policies = [(f"rule {c:g}", c, lambda c=c: rule_policy(full, runs_dir, functools.partial(harvest_rule, base_clearance=c)))
+                for c in clearances]
+    policies.append(("still", None, lambda: (lambda obs, key: jnp.zeros(full.action_size))))
+    policies.append(("only base_avoid", None,
+                     lambda: rule_policy(full, runs_dir, lambda obs: jnp.full(obs.shape[:-1], avoid, jnp.int32))))
     rows = {}
-    for name, build in tqdm(policies.items(), desc="orchard trade-off", unit="policy", disable=not progress):
+    for name, clearance, build in tqdm(policies, desc="orchard trade-off", unit="policy", disable=not progress):
         rows[name] = evaluate_policy(full, build(), seeds, episodes, jax.random.PRNGKey(EVAL_KEY))
-        rows[name]["base_clearance_m"] = float(name.split()[1]) if name.startswith("rule ") else None
+        rows[name]["base_clearance_m"] = clearance
     return rows
 
 

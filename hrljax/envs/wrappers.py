@@ -140,6 +140,8 @@ class ObservationHistory(Wrapper):
             raise ValueError(f"ObservationHistory: lags must be one or more steps >= 1, got {lags!r}")
         self.lags = lags
         self._rows = np.array([lag - 1 for lag in lags], np.int32)
+        self._n = env.observation_bounds.size
+        """Size of the wrapped env's observation."""
 
     @property
     def observation_bounds(self) -> Bounds:
@@ -154,12 +156,11 @@ class ObservationHistory(Wrapper):
         h = self.env.hierarchy
         if h is None:
             return None
-        n = self.env.observation_bounds.size
 
         def extend(view):
             if view is None:
                 return None
-            return tuple(view) + tuple(k * n + i for k in range(1, 1 + len(self.lags)) for i in view)
+            return tuple(view) + tuple(k * self._n + i for k in range(1, 1 + len(self.lags)) for i in view)
 
         return dataclasses.replace(h, manager_obs=extend(h.manager_obs), worker_obs=extend(h.worker_obs))
 
@@ -172,9 +173,8 @@ class ObservationHistory(Wrapper):
         return state.replace(obs=self._stack(state.obs, history), info={**state.info, "obs_history": history})
 
     def step(self, state: State, action: jax.Array) -> State:
-        n = self.env.observation_bounds.size
-        history = jnp.concatenate([state.obs[None, :n], state.info["obs_history"][:-1]])
-        stepped = self.env.step(state.replace(obs=state.obs[:n]), action)
+        history = jnp.concatenate([state.obs[None, :self._n], state.info["obs_history"][:-1]])
+        stepped = self.env.step(state.replace(obs=state.obs[:self._n]), action)
         return stepped.replace(obs=self._stack(stepped.obs, history),
                                info={**stepped.info, "obs_history": history})
 
