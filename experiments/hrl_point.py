@@ -3,22 +3,31 @@
 
 ``python -m experiments.hrl_point --algos hiro hiro_random --envs point_maze [--seeds 5]
 [--total-steps 1000000] [--set critic_lr=1e-3 ...] [--env-set observe_block=true ...] [--runs-dir runs]
-[--plot-only] [--seed-lines point_push:hiro point_push:hiro_obs_lags10_20 ...]``
+[--plot-only] [--seed-lines point_push:hiro point_push:hiro_obs_lags10_20 ...] [--windows OUT_JSON]``
 
 Each (algo, env) is one program: ``vmap`` over the seeds of the registered algorithm's default
 config (the dissertation's Point settings, SPEC §2; TD3 uses those of
 ``experiments/point_maze_td3.py``) with ``total_steps`` per seed. After every chunk the
-100-episode average return of every seed is updated — each chunk's mean return stands for its
-finished episodes, as in ``point_maze_td3.py`` — and a run stops early once every seed's
-average is ≥ 90 (SPEC §1's "solved"). Rows are merged into the JSON by (label, env), the label
-being the algo unless ``--label`` names a variant, so runs can be made one at a time; the PNG
-(one panel per env, one line per algo at its current defaults, mean ± std over seeds, as seed
-001's Figure 4.1) is redrawn from all rows, and the labelled variants go to
-``hrl_point_curves_variants.png``.
+100-episode average return of every seed is updated, and a run stops early once every seed's
+average is ≥ 90 (SPEC §1's "solved"). For HIRO and its managers the average is exact: the
+worker keeps the returns of its last 100 finished episodes in its state (the frozen-worker
+test reads the same ring). For TD3 it counts each chunk's mean return once per episode the chunk
+finished, as in ``point_maze_td3.py``; so did every row before session 22 (``"window": "chunk
+means"``); ``--windows`` compares the two counts on the older rows whose runs are still on disk
+(``benchmarks/hrl_point_windows.json``). Rows are merged into the
+JSON by (label, env), the label being the algo unless ``--label`` names a variant, so runs can be
+made one at a time; the PNG (one panel per env, one line per algo at its current defaults, mean ±
+std over seeds, as seed 001's Figure 4.1) is redrawn from all rows, and the labelled variants go
+to ``hrl_point_curves_variants.png``.
 
 The trained seeds are kept as a run directory, ``<runs-dir>/<env>/<algo>/<time>-hrl_point/``
-(``config.json`` and a checkpoint of the final state, the layout of ``make train``), so
-``make sweep`` (:mod:`hrljax.eval.sweep`) finds them as five instances.
+(``config.json``, a checkpoint of the final state, the layout of ``make train``, and
+``returns.json``, the window), so ``make sweep`` (:mod:`hrljax.eval.sweep`) finds them as five
+instances. ``--resume RUN_DIR --extend LABEL --total-steps N --label NEW`` continues such a run
+from its checkpoint to ``N`` steps per seed (its algo, env, env overrides, seeds and config are
+read from the run directory) and writes row ``NEW``: row ``LABEL``'s curve followed by the new
+chunks. A chunk does not depend on the step budget, so the result is bit for bit the run that
+the longer budget would have made, without training its first part again.
 """
 
 from __future__ import annotations
@@ -36,6 +45,7 @@ import numpy as np
 from hrljax.agents.registry import agent
 from hrljax.agents.td3 import TD3Config
 from hrljax.batching import SEED_AXIS
+from hrljax.eval.runs import load_run
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer
 from hrljax.io.logging import write_config
@@ -45,6 +55,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "hrl_point.json"
 PLOT = ROOT / "benchmarks" / "plots" / "hrl_point_curves.png"
 SOLVED = 90.0
+RING = 100
+"""Length of HIRO's own ring of finished episodes' returns (``HIROWorkerState.recent``)."""
 
 
 def config_for(algo: str, total_steps: int, overrides: dict | None = None):
@@ -76,8 +88,10 @@ def parse_overrides(items: list[str], algo: str) -> dict:
 
 
 def save_run(runs_dir: pathlib.Path, algo: str, env_name: str, seeds: int, config, state, num_chunks: int,
-             env_overrides: tuple[str, ...] = ()) -> pathlib.Path:
-    """The trained seeds as a ``make train``-style run directory (config + final checkpoint)."""
+             env_overrides: tuple[str, ...] = (), returns: list[list[float]] | None = None) -> pathlib.Path:
+    """The trained seeds as a ``make train``-style run directory (config + final checkpoint), with
+    ``returns.json``: per seed, the episode returns of the last window, as :func:`run` counts them
+    (what ``--resume`` carries on from)."""
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = runs_dir / env_name / algo / f"{stamp}-hrl_point"
     write_config(run_dir, run=RunConfig(env=env_name, algo=algo, num_seeds=seeds, runs_dir=str(runs_dir),
@@ -86,30 +100,100 @@ def save_run(runs_dir: pathlib.Path, algo: str, env_name: str, seeds: int, confi
     ckpt = Checkpointer(run_dir / "checkpoints", max_to_keep=1)
     ckpt.save(num_chunks, state)
     ckpt.close()
+    if returns is not None:
+        (run_dir / "returns.json").write_text(json.dumps({"chunk": num_chunks, "returns": returns}) + "\n")
     return run_dir
 
 
+def window_from_ring(state, window: int) -> list[list[float]] | None:
+    """Per seed, the returns in the trainer's own ring of finished episodes (HIRO's worker keeps
+    the last 100, ``recent`` [seeds, 100] and ``recent_count`` [seeds]), oldest first; None for
+    a trainer without one."""
+    ws = getattr(state, "worker", None)
+    if ws is None or not hasattr(ws, "recent"):
+        return None
+    out = []
+    for ring, count in zip(np.asarray(ws.recent), np.asarray(ws.recent_count)):
+        n, size = int(count), ring.shape[0]
+        ordered = np.roll(ring, -(n % size)) if n >= size else ring[:n]  # slot n % size is the oldest
+        out.append([float(x) for x in ordered][-window:])
+    return out
+
+
+def _overrides_of(algo: str, config) -> dict:
+    """The fields of ``config`` that differ from :func:`config_for`'s (``total_steps`` aside)."""
+    base = config_for(algo, config.total_steps)
+    return {f.name: getattr(config, f.name) for f in dataclasses.fields(config)
+            if getattr(config, f.name) != getattr(base, f.name)}
+
+
 def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 100, overrides: dict | None = None,
-        runs_dir: pathlib.Path | None = None, env_overrides: tuple[str, ...] = ()) -> dict:
+        runs_dir: pathlib.Path | None = None, env_overrides: tuple[str, ...] = (),
+        resume: pathlib.Path | None = None, previous: dict | None = None) -> dict:
     """Trains ``seeds`` seeds of ``algo`` on ``env_name`` (its config changed by ``env_overrides``,
     ``"field=value"`` strings as ``make train``'s) in one vmapped program (saved under
-    ``runs_dir`` when given)."""
-    run_config = RunConfig(env=env_name, algo=algo, num_seeds=seeds, env_overrides=tuple(env_overrides))
-    env = run_config.make_env()
-    config = config_for(algo, total_steps, overrides)
+    ``runs_dir`` when given).
+
+    With ``resume`` (a run directory of this script), the run's own algo, env, env overrides,
+    seeds and config are used instead (``total_steps`` replaced), training continues from its
+    checkpoint, and ``previous`` (its row) supplies the curve and wall-clock so far.
+    """
+    resumed_from = None
+    if resume is not None:
+        loaded = load_run(resume)
+        algo, env_name, env = loaded.algo, loaded.env_name, loaded.env
+        seeds = loaded.instances
+        env_overrides = tuple(json.loads((resume / "config.json").read_text())["run"].get("env_overrides", ()))
+        config = dataclasses.replace(loaded.config, total_steps=total_steps)
+        overrides = _overrides_of(algo, config)
+    else:
+        env = RunConfig(env=env_name, algo=algo, num_seeds=seeds, env_overrides=tuple(env_overrides)).make_env()
+        config = config_for(algo, total_steps, overrides)
     trainer = agent(algo)[1](config, env)
     chunk = jax.jit(jax.vmap(trainer.chunk, axis_name=SEED_AXIS))  # hrljax.batching
     t0 = time.perf_counter()
-    state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(0), seeds))
-    returns = [[] for _ in range(seeds)]
-    curve, solved_at = [], None
-    for i in range(trainer.num_chunks):
+    if resume is None:
+        state, start = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(0), seeds)), 0
+    else:
+        state, start = loaded.state, loaded.step
+    # HIRO keeps the exact last 100 returns; other trainers' windows count each chunk's mean return
+    # once per episode it finished
+    exact = window == RING and window_from_ring(state, window) is not None
+    returns, curve = [[] for _ in range(seeds)], []
+    if resume is not None:
+        steps_done = int(np.asarray(state.steps)[0]) if hasattr(state, "steps") else None
+        curve = list(previous["curve"]) if previous else []
+        if curve and steps_done is not None and curve[-1]["steps"] != steps_done:
+            raise ValueError(f"--resume {resume}: its checkpoint is at {steps_done:,} steps per seed, but the row "
+                             f"it extends ends at {curve[-1]['steps']:,}")
+        if start >= trainer.num_chunks:
+            raise ValueError(f"--resume {resume}: already at chunk {start}; --total-steps {total_steps:,} "
+                             f"adds no chunk of {config.chunk_steps:,} steps")
+        t0 -= previous["wall_s"] if previous else 0.0
+        saved = resume / "returns.json"
+        if exact:
+            source = "the trainer's ring of the last 100 returns"
+        elif saved.exists():
+            returns, source = json.loads(saved.read_text())["returns"], "returns.json"
+        else:
+            source = "nothing (an empty window)"
+        resumed_from = {"run_dir": str(resume), "chunk": start, "steps": steps_done,
+                        "extends": previous.get("label") if previous else None,
+                        "extends_window": previous.get("window", "chunk means") if previous else None,
+                        "window_from": source}
+        print(f"resumed {resume} at chunk {start}/{trainer.num_chunks}; the 100-episode window from {source}",
+              flush=True)
+    solved_at = None
+    for i in range(start, trainer.num_chunks):
         state, m = chunk(state)
         jax.block_until_ready(state)
-        ended, ret = np.asarray(m["episodes"]), np.asarray(m["episode_return"])
-        for s in range(seeds):
-            if ended[s] > 0 and np.isfinite(ret[s]):
-                returns[s].extend([float(ret[s])] * int(ended[s]))
+        if exact:
+            returns = window_from_ring(state, window)
+        else:
+            ended, ret = np.asarray(m["episodes"]), np.asarray(m["episode_return"])
+            for s in range(seeds):
+                if ended[s] > 0 and np.isfinite(ret[s]):
+                    returns[s].extend([float(ret[s])] * int(ended[s]))
         avg = [float(np.mean(r[-window:])) if r else float("nan") for r in returns]
         steps = int(np.asarray(m["steps"])[0])
         wall = time.perf_counter() - t0
@@ -122,8 +206,9 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
     final = curve[-1]["avg100"]
     wall = time.perf_counter() - t0
     saved = None if runs_dir is None else str(save_run(runs_dir, algo, env_name, seeds, config, state, i + 1,
-                                                       env_overrides))
+                                                       env_overrides, [r[-window:] for r in returns]))
     return {"algo": algo, "env": env_name, "seeds": seeds, "total_steps": total_steps, "solved_at": solved_at,
+            "resumed_from": resumed_from, "window": "exact" if exact else "chunk means",
             "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in (overrides or {}).items()},
             "env_overrides": list(env_overrides),
             "run_dir": saved,
@@ -144,6 +229,39 @@ def first_solved(curve: list[dict]) -> list[int | None]:
     return out
 
 
+def exact_finals(rows: list[dict]) -> list[dict]:
+    """For every row counted by chunk means whose run directory still exists and whose trainer
+    keeps a ring (HIRO's), its final averages both ways: how far the old count was from the exact
+    one (``--windows``)."""
+    out = []
+    for r in rows:
+        d = r.get("run_dir")
+        if r.get("window") == "exact" or not d or not pathlib.Path(d).is_dir():
+            continue
+        ring = window_from_ring(load_run(d).state, RING)
+        if ring is None:
+            continue
+        exact = [float(np.mean(x)) if x else float("nan") for x in ring]
+        out.append({"env": r["env"], "label": r.get("label", r["algo"]), "steps": r["curve"][-1]["steps"],
+                    "final_chunk_means": r["final_avg100"], "final_exact": exact,
+                    "solved_chunk_means": int(sum(a >= SOLVED for a in r["final_avg100"])),
+                    "solved_exact": int(sum(a >= SOLVED for a in exact))})
+        print(f"{out[-1]['env']} {out[-1]['label']}: chunk means {np.round(r['final_avg100'], 1).tolist()} "
+              f"({out[-1]['solved_chunk_means']} ≥ {SOLVED:g}), exact {np.round(exact, 1).tolist()} "
+              f"({out[-1]['solved_exact']})", flush=True)
+    return out
+
+
+def window_of(row: dict) -> str:
+    """How ``row``'s 100-episode averages were counted (:func:`summary`'s "window" column)."""
+    if row.get("window") != "exact":
+        return "chunks"
+    resumed = row.get("resumed_from")
+    if resumed and resumed.get("extends_window") == "chunk means":
+        return f"exact from {resumed['steps']:,}"
+    return "exact"
+
+
 def summary(rows: list[dict]) -> str:
     """A markdown table of every row: seeds at or above 90 at the end, seeds that ever reached it,
     each seed's peak and final 100-episode average, wall-clock."""
@@ -152,9 +270,11 @@ def summary(rows: list[dict]) -> str:
              "when the run stopped (at its step budget, or once every seed was at once); \"ever ≥ 90\": seeds whose "
              "average reached it at some point (where the dissertation's train-until-threshold protocol would have "
              "stopped them). Overrides are `--set` (agent) and `--env-set` (env) fields; rows without are the "
-             "defaults.", "",
+             "defaults. \"window\": `exact` averages each seed's last 100 episodes (HIRO's own ring, rows since "
+             "session 22), `chunks` counts each chunk's mean return once per episode it finished (earlier rows, TD3); "
+             "`exact from N` is a resumed row whose curve is exact from N steps on.", "",
              "| env | label | overrides | steps/seed | solved at end | ever ≥ 90 | peak avg100 per seed | "
-             "final avg100 per seed | wall s |", "|---|---|---|---|---|---|---|---|---|"]
+             "final avg100 per seed | window | wall s |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: (r["env"], r.get("label", r["algo"]) != r["algo"], r.get("label", r["algo"]))):
         ever = [s for s in first_solved(r["curve"]) if s is not None]
         peak = np.nanmax(np.array([c["avg100"] for c in r["curve"]], float), axis=0)
@@ -163,7 +283,7 @@ def summary(rows: list[dict]) -> str:
         lines.append(f"| {r['env']} | {r.get('label', r['algo'])} | {' '.join(sets) or '–'} | {steps:,} | "
                      f"{r['seeds_solved']}/{r['seeds']} | {len(ever)}/{r['seeds']} | "
                      f"{' '.join(f'{a:.0f}' for a in peak)} | {' '.join(f'{a:.0f}' for a in r['final_avg100'])} | "
-                     f"{r['wall_s']:.0f} |")
+                     f"{window_of(r)} | {r['wall_s']:.0f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -239,27 +359,53 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=str(OUT))
     p.add_argument("--plot", default=str(PLOT))
     p.add_argument("--plot-only", action="store_true", help="redraw the PNG and the table from the JSON")
+    p.add_argument("--windows", default=None, metavar="OUT_JSON",
+                   help="write the exact final averages of the older rows whose run directories still exist")
+    p.add_argument("--resume", default=None, metavar="RUN_DIR",
+                   help="continue this run directory of the script to --total-steps (its algo, env and config)")
+    p.add_argument("--extend", default=None, metavar="LABEL",
+                   help="with --resume: the row of that run, whose curve the new row continues")
     p.add_argument("--seed-lines", nargs="*", default=[], metavar="ENV:LABEL",
                    help="rows drawn seed by seed, one panel each, into <plot stem>_seeds.png")
     args = p.parse_args(argv)
     out = pathlib.Path(args.out)
     rows = _read_rows(out)
+    if args.resume is not None:
+        if args.set or args.env_set:
+            raise SystemExit("--resume: the run's own config is used; --set and --env-set do not apply")
+        if args.label is None:
+            raise SystemExit("--resume needs --label (the new row's name)")
+        resume = pathlib.Path(args.resume)
+        if not (resume / "config.json").exists():
+            raise SystemExit(f"--resume {resume}: not a run directory (no config.json)")
+        saved = json.loads((resume / "config.json").read_text())["run"]
+        previous = None
+        if args.extend is not None:
+            found = [r for r in rows if (r.get("label", r["algo"]), r["env"]) == (args.extend, saved["env"])]
+            if not found:
+                raise SystemExit(f"--extend {args.extend}: no row of that label for {saved['env']} in {out}")
+            previous = found[0]
+        jobs = [(saved["algo"], saved["env"], dict(resume=resume, previous=previous))]
+    else:
+        jobs = [(algo, env, {}) for env in args.envs for algo in args.algos]
     if not args.plot_only:
         enable_compilation_cache()
-        for env in args.envs:
-            for algo in args.algos:
-                row = run(algo, env, args.seeds, args.total_steps, overrides=parse_overrides(args.set, algo),
-                          runs_dir=pathlib.Path(args.runs_dir), env_overrides=tuple(args.env_set))
-                row["label"] = args.label or algo
-                # re-read: another run may have written its row since this one started (two runs at
-                # once lost one row in session 17)
-                rows = _read_rows(out)
-                rows = [r for r in rows if (r.get("label", r["algo"]), r["env"]) != (row["label"], env)] + [row]
-                out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")
-                ever = sum(s is not None for s in row["first_solved_steps"])
-                print(f"{algo} on {env}: {row['seeds_solved']}/{row['seeds']} seeds solved at the end, "
-                      f"{ever}/{row['seeds']} ever ≥ {SOLVED:g}, "
-                      f"final avg100 {np.round(row['final_avg100'], 1).tolist()}, {row['wall_s']:.0f} s")
+        for algo, env, resuming in jobs:
+            row = run(algo, env, args.seeds, args.total_steps,
+                      overrides=None if resuming else parse_overrides(args.set, algo),
+                      runs_dir=pathlib.Path(args.runs_dir), env_overrides=tuple(args.env_set), **resuming)
+            row["label"] = args.label or algo
+            # re-read: another run may have written its row since this one started (two runs at
+            # once lost one row in session 17)
+            rows = _read_rows(out)
+            rows = [r for r in rows if (r.get("label", r["algo"]), r["env"]) != (row["label"], env)] + [row]
+            out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")
+            ever = sum(s is not None for s in row["first_solved_steps"])
+            print(f"{algo} on {env}: {row['seeds_solved']}/{row['seeds']} seeds solved at the end, "
+                  f"{ever}/{row['seeds']} ever ≥ {SOLVED:g}, "
+                  f"final avg100 {np.round(row['final_avg100'], 1).tolist()}, {row['wall_s']:.0f} s")
+    if args.windows is not None:
+        pathlib.Path(args.windows).write_text(json.dumps({"rows": exact_finals(rows)}, indent=1) + "\n")
     out.with_suffix(".md").write_text(summary(rows))
     main_rows = [r for r in rows if r.get("label", r["algo"]) == r["algo"]]
     variants = pathlib.Path(args.plot).with_name(pathlib.Path(args.plot).stem + "_variants.png")

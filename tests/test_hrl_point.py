@@ -1,0 +1,59 @@
+"""``experiments/hrl_point.py``'s bookkeeping: the exact 100-episode window read from HIRO's ring,
+and ``--resume``, which must continue a run bit for bit and extend its row."""
+
+from __future__ import annotations
+
+import types
+
+import jax
+import numpy as np
+import pytest
+
+from experiments import hrl_point
+from hrljax.eval.runs import load_run
+
+# probe_goal's episodes last 30 steps, so 800-step chunks of 8 envs finish episodes every chunk
+TINY = dict(num_envs=8, segment_steps=5, chunk_steps=800, learning_starts=400, batch_size=16, updates_per_step=1,
+            manager_updates=1, buffer_size=2_000, actor_hidden=(16,), critic_hidden=(16,))
+
+
+def _ring_after(returns: list[float], size: int = 100) -> types.SimpleNamespace:
+    """A state whose worker ring holds ``returns`` written in order, as HIROWorkerState's update does."""
+    ring = np.zeros(size, np.float32)
+    for n, r in enumerate(returns):
+        ring[n % size] = r
+    worker = types.SimpleNamespace(recent=ring[None], recent_count=np.array([len(returns)]))
+    return types.SimpleNamespace(worker=worker)
+
+
+def test_window_from_ring_lists_the_last_returns_oldest_first():
+    few = [1.0, 2.0, 3.0]
+    assert hrl_point.window_from_ring(_ring_after(few), 100) == [few]
+    many = [float(i) for i in range(250)]  # wrapped twice and a half
+    assert hrl_point.window_from_ring(_ring_after(many), 100) == [many[-100:]]
+    assert hrl_point.window_from_ring(_ring_after(many), 10) == [many[-10:]]
+    assert hrl_point.window_from_ring(types.SimpleNamespace(actor=None), 100) is None  # TD3: no ring
+
+
+def test_resume_continues_the_run_bit_for_bit_and_extends_its_row(tmp_path):
+    straight = hrl_point.run("hiro", "probe_goal", 2, 1_600, overrides=TINY, runs_dir=tmp_path / "straight")
+    first = hrl_point.run("hiro", "probe_goal", 2, 800, overrides=TINY, runs_dir=tmp_path / "first")
+    first["label"] = "first"
+    resumed = hrl_point.run("hiro", "probe_goal", 2, 1_600, resume=tmp_path / first["run_dir"], previous=first,
+                            runs_dir=tmp_path / "resumed")
+
+    assert straight["window"] == resumed["window"] == "exact"
+    assert [c["steps"] for c in resumed["curve"]] == [800, 1_600]
+    np.testing.assert_array_equal([c["avg100"] for c in resumed["curve"]], [c["avg100"] for c in straight["curve"]])
+    assert np.all(np.isfinite(resumed["final_avg100"]))  # episodes ended: the comparison is not NaN = NaN
+    a, b = load_run(straight["run_dir"]).state, load_run(resumed["run_dir"]).state
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        np.testing.assert_array_equal(x, y)
+    assert resumed["overrides"] == straight["overrides"]  # read back from the run's config.json
+    assert resumed["resumed_from"]["chunk"] == 1 and resumed["resumed_from"]["extends"] == "first"
+    assert hrl_point.window_of(resumed) == "exact"
+
+    with pytest.raises(ValueError, match="ends at 1,600"):  # a row that is not the run's
+        hrl_point.run("hiro", "probe_goal", 2, 2_400, resume=tmp_path / first["run_dir"], previous=straight)
+    with pytest.raises(ValueError, match="adds no chunk"):
+        hrl_point.run("hiro", "probe_goal", 2, 800, resume=tmp_path / first["run_dir"], previous=first)
