@@ -33,6 +33,29 @@ def test_hddpg_without_trained_workers_says_which_and_how(tmp_path):
         load_workers(hrljax.make("point_maze"), str(tmp_path))
 
 
+def _fake_run(base, env: str, algo: str, name: str, chunks: list[int], total_steps: int = 300, chunk_steps: int = 100):
+    """A run directory with a config and empty checkpoint folders: all that picking a run reads."""
+    run_dir = base / env / algo / name
+    for c in chunks:
+        (run_dir / "checkpoints" / str(c)).mkdir(parents=True)
+    (run_dir / "config.json").write_text(json.dumps(
+        {"run": {"env": env, "algo": algo}, "agent": {"total_steps": total_steps, "chunk_steps": chunk_steps}}))
+    return run_dir
+
+
+def test_workers_come_from_finished_runs_only(tmp_path):
+    from hrljax.eval.runs import find_runs, run_progress
+
+    old = _fake_run(tmp_path, "orchard_arm_reach", "ddpg", "20260101-000000", [2, 3])
+    new = _fake_run(tmp_path, "orchard_arm_reach", "ddpg", "20260102-000000", [1])  # stopped at 1 of 3
+    assert run_progress(old) == (3, 3) and run_progress(new) == (1, 3)
+    assert find_runs(tmp_path, "orchard_arm_reach", ["ddpg"]) == [new]
+    assert find_runs(tmp_path, "orchard_arm_reach", ["ddpg"], finished=True) == [old]
+    with pytest.raises(ValueError, match=r"arm_reach.*stopped at chunk 1/3.*--resume .*20260102"):
+        _fake_run(tmp_path / "only", "orchard_arm_reach", "ddpg", "20260102-000000", [1])
+        load_workers(hrljax.make("orchard"), str(tmp_path / "only"))
+
+
 def test_claims_and_table_handle_agents_that_picked_nothing():
     row = lambda ret, travel, spa: {  # noqa: E731
         "return": {"mean": ret, "std": 0.0}, "base_travel_m": {"mean": travel, "std": 0.0},

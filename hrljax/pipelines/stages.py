@@ -15,16 +15,6 @@ import jax
 import numpy as np
 
 
-def _finished(run_dir: pathlib.Path, num_chunks: int) -> bool:
-    from hrljax.io.checkpoint import Checkpointer
-
-    ckpt = Checkpointer(run_dir / "checkpoints")
-    try:
-        return bool(ckpt.steps()) and max(ckpt.steps()) >= num_chunks
-    finally:
-        ckpt.close()
-
-
 def _same_config(saved, config) -> bool:
     """Whether a saved config (a dict from ``config.json``) is the dataclass ``config``, field by
     field; a field the saved run predates counts as that field's default. Anything else (not a
@@ -63,6 +53,7 @@ def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fres
     stages would otherwise each run one chunk and stop). ``tag`` prefixes the log lines.
     """
     from hrljax.agents.registry import agent
+    from hrljax.eval.runs import run_progress
     from hrljax.train import RunConfig, stop_requested, train
 
     base = pathlib.Path(runs_dir) / env / algo
@@ -70,10 +61,10 @@ def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fres
     resume = None
     if runs and not fresh:
         saved = json.loads((runs[-1] / "config.json").read_text())
-        num_chunks = math.ceil(saved["agent"]["total_steps"] / saved["agent"]["chunk_steps"])
         same = (_same_config(saved["agent"], agent_config) and saved["run"]["num_seeds"] == seeds
                 and _same_env(saved, env, env_overrides))
-        if same and _finished(runs[-1], num_chunks):
+        done, num_chunks = run_progress(runs[-1])
+        if same and done >= num_chunks:
             log(f"[{tag}] {env}/{algo}: finished run {runs[-1]} (skipping)")
             return runs[-1]
         if same:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import pathlib
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -41,24 +42,37 @@ class HPPOConfig(HDDPGConfig):
 
 
 def load_workers(env: Env, workers_dir: str) -> tuple[FrozenWorker, ...]:
-    """The env's declared workers as frozen greedy policies, from their newest trained runs.
+    """The env's declared workers as frozen greedy policies, from their newest finished runs (a
+    run whose newest checkpoint is its last chunk; a newer run stopped half way is named on
+    stderr and passed over).
 
     Raises:
-      ValueError: the env declares no workers, or a worker has no trained run (the message
-        names the worker env and the command that trains it).
+      ValueError: the env declares no workers, or a worker has no finished run (the message
+        names the worker env and the command that trains it, or resumes its unfinished run).
     """
-    from hrljax.eval.runs import find_runs
+    from hrljax.eval.runs import find_runs, run_progress
 
     specs = env.unwrapped.workers
     if not specs:
         raise ValueError(f"env {env.name!r} declares no pre-trained workers (Env.workers); HDDPG/HPPO need them")
     workers = []
     for spec in specs:
+        newest = {d.parent.name: d for d in find_runs(workers_dir, spec.env)}.get(spec.algo)
         try:
-            run_dir = find_runs(workers_dir, spec.env, [spec.algo])[0]
+            run_dir = find_runs(workers_dir, spec.env, [spec.algo], finished=True)[0]
         except ValueError as err:
-            raise ValueError(f"worker {spec.name!r} of {env.name!r}: {err}; train it first with "
-                             f"`make train ENV={spec.env} ALGO={spec.algo}`") from None
+            if newest is None:
+                raise ValueError(f"worker {spec.name!r} of {env.name!r}: {err}; train it first with "
+                                 f"`make train ENV={spec.env} ALGO={spec.algo}`") from None
+            done, total = run_progress(newest)
+            raise ValueError(f"worker {spec.name!r} of {env.name!r}: {err}; its run {newest} stopped at chunk "
+                             f"{done}/{total}: finish it with `python -m hrljax.train --env {spec.env} --algo {spec.algo} "
+                             f"--resume {newest}` and the options in its config.json (the orchard pipeline "
+                             f"resumes its own stages when run again)") from None
+        if newest != run_dir:
+            done, total = run_progress(newest)
+            print(f"worker {spec.name!r}: passing over {newest}, stopped at chunk {done}/{total}; using {run_dir}",
+                  file=sys.stderr)
         sizes, act, params = _frozen_policy(str(run_dir.resolve()), _newest_checkpoint(run_dir))
         if sizes != (len(spec.obs_index), len(spec.action_index)):
             raise ValueError(f"worker {spec.name!r}: {spec.env} has observation/action sizes "
@@ -72,7 +86,7 @@ def load_workers(env: Env, workers_dir: str) -> tuple[FrozenWorker, ...]:
 def _newest_checkpoint(run_dir: pathlib.Path) -> tuple[str, int]:
     """Name and modification time [ns] of the run's newest checkpoint: a new one (a resumed or
     retrained run) makes :func:`_frozen_policy` load again."""
-    newest = max((run_dir / "checkpoints").glob("[0-9]*"), key=lambda p: int(p.name))
+    newest = max((p for p in (run_dir / "checkpoints").glob("[0-9]*") if p.name.isdigit()), key=lambda p: int(p.name))
     return newest.name, newest.stat().st_mtime_ns
 
 
