@@ -3,7 +3,8 @@
 
 ``python -m experiments.hrl_point --algos hiro hiro_random --envs point_maze [--seeds 5]
 [--total-steps 1000000] [--set critic_lr=1e-3 ...] [--env-set observe_block=true ...] [--runs-dir runs]
-[--plot-only] [--seed-lines point_push:hiro point_push:hiro_obs_lags10_20 ...] [--windows OUT_JSON]``
+[--plot-only] [--seed-lines point_push:hiro point_push:hiro_obs_lags10_20 ...] [--windows OUT_JSON]
+[--greedy point_push:hiro ... --episodes 100]``
 
 Each (algo, env) is one program: ``vmap`` over the seeds of the registered algorithm's default
 config (the dissertation's Point settings, SPEC §2; TD3 uses those of
@@ -42,10 +43,11 @@ import time
 import jax
 import numpy as np
 
+from hrljax.agents.common.acting import evaluate
 from hrljax.agents.registry import agent
 from hrljax.agents.td3 import TD3Config
 from hrljax.batching import SEED_AXIS
-from hrljax.eval.runs import load_run
+from hrljax.eval.runs import load_run, without_buffers
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer
 from hrljax.io.logging import write_config
@@ -252,6 +254,26 @@ def exact_finals(rows: list[dict]) -> list[dict]:
     return out
 
 
+def greedy(run_dir: str | pathlib.Path, episodes: int, seed: int = 0) -> dict:
+    """Per trained seed of ``run_dir``, the greedy policy (no exploration noise, no learning) on
+    ``episodes`` fresh episodes: its success rate (the task ended the episode) and mean return.
+    The training average mixes in exploration and a policy that changes as it learns; this is
+    what the policy that training stopped with does."""
+    loaded = load_run(run_dir)
+    trainer, env = loaded.trainer, loaded.env
+    state = without_buffers(loaded.state, batch_dims=1)
+
+    def one(s, key):
+        if trainer.evaluate is not None:
+            return trainer.evaluate(s, key, episodes)
+        return evaluate(env, trainer.act, s, key, episodes)
+
+    keys = jax.random.split(jax.random.PRNGKey(seed), loaded.instances)
+    result = jax.jit(jax.vmap(one))(state, keys)
+    return {"episodes": episodes, "seed": seed, "success_rate": np.asarray(result.success).mean(axis=1).tolist(),
+            "mean_return": np.asarray(result.returns).mean(axis=1).tolist()}
+
+
 def window_of(row: dict) -> str:
     """How ``row``'s 100-episode averages were counted (:func:`summary`'s "window" column)."""
     if row.get("window") != "exact":
@@ -284,6 +306,17 @@ def summary(rows: list[dict]) -> str:
                      f"{r['seeds_solved']}/{r['seeds']} | {len(ever)}/{r['seeds']} | "
                      f"{' '.join(f'{a:.0f}' for a in peak)} | {' '.join(f'{a:.0f}' for a in r['final_avg100'])} | "
                      f"{window_of(r)} | {r['wall_s']:.0f} |")
+    evaluated = [r for r in rows if "greedy" in r]
+    if evaluated:
+        lines += ["", "Greedy evaluation (`--greedy ENV:LABEL`): each seed's final policy without exploration noise "
+                  "or learning, on fresh episodes.", "",
+                  "| env | label | episodes per seed | success rate per seed | mean return per seed |",
+                  "|---|---|---|---|---|"]
+        for r in sorted(evaluated, key=lambda r: (r["env"], r.get("label", r["algo"]))):
+            g = r["greedy"]
+            lines.append(f"| {r['env']} | {r.get('label', r['algo'])} | {g['episodes']} | "
+                         f"{' '.join(f'{x:.2f}' for x in g['success_rate'])} | "
+                         f"{' '.join(f'{x:.1f}' for x in g['mean_return'])} |")
     return "\n".join(lines) + "\n"
 
 
@@ -359,6 +392,9 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=str(OUT))
     p.add_argument("--plot", default=str(PLOT))
     p.add_argument("--plot-only", action="store_true", help="redraw the PNG and the table from the JSON")
+    p.add_argument("--greedy", nargs="*", default=[], metavar="ENV:LABEL",
+                   help="evaluate these rows' final policies greedily (their run directories must exist)")
+    p.add_argument("--episodes", type=int, default=100, help="episodes per seed for --greedy")
     p.add_argument("--windows", default=None, metavar="OUT_JSON",
                    help="write the exact final averages of the older rows whose run directories still exist")
     p.add_argument("--resume", default=None, metavar="RUN_DIR",
@@ -404,6 +440,17 @@ def main(argv=None) -> int:
             print(f"{algo} on {env}: {row['seeds_solved']}/{row['seeds']} seeds solved at the end, "
                   f"{ever}/{row['seeds']} ever ≥ {SOLVED:g}, "
                   f"final avg100 {np.round(row['final_avg100'], 1).tolist()}, {row['wall_s']:.0f} s")
+    if args.greedy:
+        rows = _read_rows(out)
+        by_key = {f"{r['env']}:{r.get('label', r['algo'])}": r for r in rows}
+        for key in args.greedy:
+            r = by_key.get(key)
+            if r is None or not r.get("run_dir") or not pathlib.Path(r["run_dir"]).is_dir():
+                raise SystemExit(f"--greedy {key}: no row with a run directory on disk in {out}")
+            r["greedy"] = greedy(r["run_dir"], args.episodes)
+            print(f"{key}: greedy success {np.round(r['greedy']['success_rate'], 2).tolist()}, "
+                  f"mean return {np.round(r['greedy']['mean_return'], 1).tolist()}", flush=True)
+        out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")
     if args.windows is not None:
         pathlib.Path(args.windows).write_text(json.dumps({"rows": exact_finals(rows)}, indent=1) + "\n")
     out.with_suffix(".md").write_text(summary(rows))

@@ -52,6 +52,9 @@ def test_resume_continues_the_run_bit_for_bit_and_extends_its_row(tmp_path):
     assert resumed["overrides"] == straight["overrides"]  # read back from the run's config.json
     assert resumed["resumed_from"]["chunk"] == 1 and resumed["resumed_from"]["extends"] == "first"
     assert hrl_point.window_of(resumed) == "exact"
+    g = hrl_point.greedy(resumed["run_dir"], episodes=4)
+    assert len(g["success_rate"]) == len(g["mean_return"]) == 2 and all(0 <= x <= 1 for x in g["success_rate"])
+    assert g == hrl_point.greedy(straight["run_dir"], episodes=4)  # the same final state, the same episodes
 
     with pytest.raises(ValueError, match="ends at 1,600"):  # a row that is not the run's
         hrl_point.run("hiro", "probe_goal", 2, 2_400, resume=tmp_path / first["run_dir"], previous=straight)
