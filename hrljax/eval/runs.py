@@ -16,6 +16,7 @@ import typing
 from typing import Any, NamedTuple
 
 import jax
+import numpy as np
 
 import hrljax
 from hrljax.agents.common.replay import ReplayBuffer
@@ -130,6 +131,9 @@ def load_run(run_dir: str | pathlib.Path) -> LoadedRun:
         step, state = ckpt.restore(like, strict=False, initial=lambda: jax.jit(jax.vmap(trainer.init))(keys))
     finally:
         ckpt.close()
+    # orbax hands back arrays committed to one device, which a program that splits the env batch
+    # over several devices (`make sweep` on 2 cores) refuses; host arrays let each program place them
+    state = jax.tree.map(np.asarray, state)
     return LoadedRun(run_dir, run["env"], run["algo"], config, env, trainer, state, step)
 
 

@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import pathlib
+import subprocess
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -189,6 +192,20 @@ def test_make_sweep_cli_reads_runs_and_writes_rows_and_figures(tmp_path, capsys)
                             "mean_return", "success_rate", "episodes"}
     for name in ("noise.png", "fgsm_untargeted.png", "fgsm_targeted.png"):
         assert (out.parent / name).stat().st_size > 0
+
+    # the CLI's default splits each point's episodes over the cores: a child process with two host
+    # devices (restored states used to be committed to one device, and every program refused them)
+    split = tmp_path / "split" / "rows.json"
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    done = subprocess.run([sys.executable, "-m", "hrljax.eval.sweep", "--env", "probe_obs_action", "--runs-dir",
+                           str(tmp_path), "--episodes", "4", "--families", "noise", "--out", str(split),
+                           "--devices", "2"], env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    split_rows = json.loads(split.read_text())["rows"]
+    same = [r for r in rows if r["attack"] == "noise"]
+    assert [(r["agent"], r["instance"], r["value"]) for r in split_rows] == [(r["agent"], r["instance"], r["value"])
+                                                                             for r in same]
+    np.testing.assert_allclose([r["mean_return"] for r in split_rows], [r["mean_return"] for r in same], atol=1e-4)
 
     assert sw.main(["--env", "probe_obs_action", "--runs-dir", str(tmp_path), "--agents", "hiro", "--devices", "0"]) == 2
     assert "no trained run of hiro" in capsys.readouterr().err
