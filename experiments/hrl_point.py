@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime
+import functools
 import json
 import pathlib
 import time
@@ -43,7 +44,7 @@ import time
 import jax
 import numpy as np
 
-from hrljax.agents.common.acting import evaluate
+from hrljax.agents.common.acting import evaluate_trainer
 from hrljax.agents.registry import agent
 from hrljax.agents.td3 import TD3Config
 from hrljax.batching import SEED_AXIS
@@ -260,16 +261,9 @@ def greedy(run_dir: str | pathlib.Path, episodes: int, seed: int = 0) -> dict:
     The training average mixes in exploration and a policy that changes as it learns; this is
     what the policy that training stopped with does."""
     loaded = load_run(run_dir)
-    trainer, env = loaded.trainer, loaded.env
-    state = without_buffers(loaded.state, batch_dims=1)
-
-    def one(s, key):
-        if trainer.evaluate is not None:
-            return trainer.evaluate(s, key, episodes)
-        return evaluate(env, trainer.act, s, key, episodes)
-
     keys = jax.random.split(jax.random.PRNGKey(seed), loaded.instances)
-    result = jax.jit(jax.vmap(one))(state, keys)
+    one = functools.partial(evaluate_trainer, loaded.trainer, loaded.env, num_episodes=episodes)
+    result = jax.jit(jax.vmap(one))(without_buffers(loaded.state, batch_dims=1), keys)
     return {"episodes": episodes, "seed": seed, "success_rate": np.asarray(result.success).mean(axis=1).tolist(),
             "mean_return": np.asarray(result.returns).mean(axis=1).tolist()}
 
@@ -377,6 +371,11 @@ def _read_rows(out: pathlib.Path) -> list[dict]:
     return json.loads(out.read_text())["runs"] if out.exists() else []
 
 
+def _by_key(rows: list[dict]) -> dict[str, dict]:
+    """Rows by ``ENV:LABEL``, as ``--greedy`` and ``--seed-lines`` name them."""
+    return {f"{r['env']}:{r.get('label', r['algo'])}": r for r in rows}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--algos", nargs="+", default=["hiro"])
@@ -442,7 +441,7 @@ def main(argv=None) -> int:
                   f"final avg100 {np.round(row['final_avg100'], 1).tolist()}, {row['wall_s']:.0f} s")
     if args.greedy:
         rows = _read_rows(out)
-        by_key = {f"{r['env']}:{r.get('label', r['algo'])}": r for r in rows}
+        by_key = _by_key(rows)
         for key in args.greedy:
             r = by_key.get(key)
             if r is None or not r.get("run_dir") or not pathlib.Path(r["run_dir"]).is_dir():
@@ -464,7 +463,7 @@ def main(argv=None) -> int:
         plot([r for r in rows if r not in main_rows], variants)
         wrote.append(f"{variants} (labelled variants)")
     if args.seed_lines:
-        by_key = {f"{r['env']}:{r.get('label', r['algo'])}": r for r in rows}
+        by_key = _by_key(rows)
         missing = [k for k in args.seed_lines if k not in by_key]
         if missing:
             raise SystemExit(f"--seed-lines: no row {', '.join(missing)} in {out}")

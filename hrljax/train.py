@@ -45,7 +45,7 @@ import numpy as np
 import tyro
 
 import hrljax
-from hrljax.agents.common.acting import evaluate
+from hrljax.agents.common.acting import evaluate_trainer
 from hrljax.agents.registry import agent, algorithms
 from hrljax.batching import SEED_AXIS
 from hrljax.envs import make_config, train_defaults
@@ -189,13 +189,8 @@ def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
     keys = jax.random.split(jax.random.PRNGKey(run.seed), run.num_seeds)
     init = jax.jit(jax.vmap(trainer.init))
 
-    def policy(state, obs):
-        return trainer.act(state, obs)
-
     def eval_returns(state, key):
-        if trainer.evaluate is not None:
-            return trainer.evaluate(state, key, run.eval_episodes).returns.mean()
-        return evaluate(env, policy, state, key, run.eval_episodes).returns.mean()
+        return evaluate_trainer(trainer, env, state, key, run.eval_episodes).returns.mean()
 
     evaluate_all = jax.jit(jax.vmap(eval_returns))
 

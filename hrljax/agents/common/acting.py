@@ -134,6 +134,15 @@ def evaluate(env: Env, policy: Callable[[Any, jax.Array], jax.Array], params: An
     return EvalResult(ret, length, success)
 
 
+def evaluate_trainer(trainer: Any, env: Env, state: Any, key: jax.Array, num_episodes: int) -> EvalResult:
+    """``num_episodes`` greedy episodes of a trained ``state``: through the trainer's own
+    ``evaluate`` where it has one (hierarchies), else :func:`evaluate` of its ``act`` (``trainer``:
+    a :class:`~hrljax.agents.common.trainer.Trainer`)."""
+    if trainer.evaluate is not None:
+        return trainer.evaluate(state, key, num_episodes)
+    return evaluate(env, trainer.act, state, key, num_episodes)
+
+
 def linear_epsilon(steps: jax.Array, start: float, end: float, duration: float) -> jax.Array:
     """float32 [] ε after ``steps`` env steps: linear from ``start`` to ``end`` over ``duration``
     steps, then ``end`` (CleanRL's ``linear_schedule``; ``duration <= 0`` gives ``end`` at once)."""
