@@ -10,6 +10,11 @@ training, over the same frozen workers the managers choose among:
   base-avoid worker W4 drives whenever the nearest obstacle is closer than ``c`` to a platform
   that has not arrived (``c = 0.3`` is the pipeline's ``rule`` row; ``c = 0`` never avoids with
   the base);
+* ``human rule d`` — the same rule (``c = 0.3``), overridden by W4 whenever the nearest walking
+  human is closing on the platform and its clearance to it is below ``d`` [m]
+  (:func:`human_rule`). It reads the human's position and velocity, so it runs on the full task
+  with ``observe_humans`` (the same dynamics and episodes; the workers' blocks are unchanged).
+  It asks whether the frozen W4 keeps clear of humans when it is switched on early enough;
 * ``still`` — every command 0; ``only base_avoid`` — W4 drives all the time.
 
 Every policy is evaluated exactly as the pipeline evaluates its rows
@@ -18,7 +23,8 @@ from :data:`~hrljax.pipelines.orchard.EVAL_KEY`, the default full task), so the 
 rows of ``--tables`` (``benchmarks/orchard.json`` and its variants) are drawn into the same
 figure as points with ±1 std over seeds.
 
-    python -m experiments.orchard_tradeoff --runs-dir RUNS [--clearances 0 0.3 0.6 1.0] [--seeds 5]
+    python -m experiments.orchard_tradeoff --runs-dir RUNS [--clearances 0 0.3 0.6 1.0]
+        [--human-clearances 0.3 0.6 1.0 1.5] [--seeds 5]
         [--episodes 20] [--tables benchmarks/orchard.json benchmarks/orchard_observe_humans.json]
 
 ``RUNS`` holds the trained workers (``make train ENV=orchard ARGS="--runs-dir RUNS"``).
@@ -37,9 +43,34 @@ TABLES = (ROOT / "benchmarks" / "orchard.json", ROOT / "benchmarks" / "orchard_o
 COLUMNS = ("apples", "collisions", "human_collisions", "base_travel_m", "steps_per_apple")
 
 
-def evaluate(runs_dir: str, clearances: list[float], seeds: int, episodes: int, progress: bool = True) -> dict:
-    """``{policy name: the pipeline's row}`` for the rule at each clearance, ``still`` and
-    ``only base_avoid``."""
+def human_rule(obs, human_clearance: float, base_clearance: float = 0.3):
+    """:func:`~hrljax.envs.orchard.harvest_rule`, overridden by ``base_avoid`` while the nearest
+    walking human closes on the platform with less than ``human_clearance`` [m] between them.
+
+    Args:
+      obs: float32 [..., 53], the full task's observation with ``observe_humans``.
+
+    Returns:
+      int32 [...], an index into :data:`~hrljax.envs.orchard.WORKER_ORDER`.
+    """
+    import jax.numpy as jnp
+
+    from hrljax.envs.orchard import WORKER_ORDER, harvest_rule
+    from hrljax.envs.orchard import build_xml as X
+    from hrljax.envs.orchard.orchard import HUMAN_SPEED_NORM, OBS_SIZE, SENSE_BASE
+
+    rel = obs[..., OBS_SIZE:OBS_SIZE + 2] * SENSE_BASE               # human − platform [m], platform frame
+    vel = obs[..., OBS_SIZE + 2:OBS_SIZE + 4] * HUMAN_SPEED_NORM     # their relative velocity [m/s]
+    gap = jnp.linalg.norm(rel, axis=-1) - X.BASE_RADIUS - X.HUMAN_RADIUS
+    closing = jnp.sum(rel * vel, axis=-1) < 0.0
+    choice = harvest_rule(obs[..., :OBS_SIZE], base_clearance=base_clearance)
+    return jnp.where((gap < human_clearance) & closing, WORKER_ORDER.index("base_avoid"), choice).astype(jnp.int32)
+
+
+def evaluate(runs_dir: str, clearances: list[float], seeds: int, episodes: int, progress: bool = True,
+             human_clearances: list[float] = ()) -> dict:
+    """``{policy name: the pipeline's row}`` for the rule at each clearance, the human rule at
+    each human clearance, ``still`` and ``only base_avoid``."""
     import functools
 
     import jax
@@ -55,13 +86,20 @@ def evaluate(runs_dir: str, clearances: list[float], seeds: int, episodes: int, 
     # (name, the rule's base clearance [m] or None, a builder of the policy)
     policies = [(f"rule {c:g}", c, lambda c=c: rule_policy(full, runs_dir, functools.partial(harvest_rule, base_clearance=c)))
                 for c in clearances]
+    seen = hrljax.make("orchard", observe_humans=True)
+    humans = [(f"human rule {d:g}", d, lambda d=d: rule_policy(seen, runs_dir, functools.partial(human_rule, human_clearance=d)))
+              for d in human_clearances]
     policies.append(("still", None, lambda: (lambda obs, key: jnp.zeros(full.action_size))))
     policies.append(("only base_avoid", None,
                      lambda: rule_policy(full, runs_dir, lambda obs: jnp.full(obs.shape[:-1], avoid, jnp.int32))))
     rows = {}
-    for name, clearance, build in tqdm(policies, desc="orchard trade-off", unit="policy", disable=not progress):
-        rows[name] = evaluate_policy(full, build(), seeds, episodes, jax.random.PRNGKey(EVAL_KEY))
-        rows[name]["base_clearance_m"] = clearance
+    todo = [(full, p, False) for p in policies] + [(seen, p, True) for p in humans]
+    for env, (name, clearance, build), human in tqdm(todo, desc="orchard trade-off", unit="policy",
+                                                     disable=not progress):
+        rows[name] = evaluate_policy(env, build(), seeds, episodes, jax.random.PRNGKey(EVAL_KEY))
+        rows[name]["base_clearance_m"] = 0.3 if human else clearance
+        if human:
+            rows[name]["human_clearance_m"] = clearance
     return rows
 
 
@@ -69,7 +107,8 @@ def markdown(rows: dict, tables: dict, meta: dict) -> str:
     """The measured policies, then the agents of ``tables``, one line each (mean ± std over seeds)."""
     lines = ["# Orchard: apples against collisions (`python -m experiments.orchard_tradeoff`)", "",
              f"{meta['seeds']} seeds × {meta['episodes']} episodes per row from the pipeline's evaluation key; "
-             "rows below the rule are read from the pipeline tables named (the same protocol).", "",
+             "the rows `agent (table)` are read from the pipeline tables named (the same protocol). "
+             "`human rule` rows run on the full task with `observe_humans` (the same dynamics and episodes).", "",
              "| policy | apples | collisions | with humans | base travel m | steps/apple |", "|---|---|---|---|---|---|"]
 
     def line(name, r):
@@ -92,12 +131,14 @@ def plot(rows: dict, tables: dict, path: pathlib.Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 5))
-    sweep = [(r["collisions"]["mean"], r["apples"]["mean"], r["base_clearance_m"]) for r in rows.values()
-             if r["base_clearance_m"] is not None]
-    ax.plot([s[0] for s in sweep], [s[1] for s in sweep], "o-", color="grey", mfc="white",
-            label="rule, base clearance c [m]")
-    for x, y, c in sweep:
-        ax.annotate(f"{c:g}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, color="grey")
+    for key, color, label in (("base_clearance_m", "grey", "rule, base clearance c [m]"),
+                              ("human_clearance_m", "tab:brown", "human rule, human clearance d [m]")):
+        sweep = [(r["collisions"]["mean"], r["apples"]["mean"], r[key]) for r in rows.values()
+                 if r.get(key) is not None and (key == "human_clearance_m" or "human_clearance_m" not in r)]
+        if sweep:
+            ax.plot([s[0] for s in sweep], [s[1] for s in sweep], "o-", color=color, mfc="white", label=label)
+        for x, y, c in sweep:
+            ax.annotate(f"{c:g}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, color=color)
     fixed = iter("x+13")
     for name, r in rows.items():
         if r["base_clearance_m"] is None:  # still, only base_avoid: both at (0, 0)
@@ -127,6 +168,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs-dir", default="runs", help="where the trained workers are")
     p.add_argument("--clearances", nargs="+", type=float, default=[0.0, 0.15, 0.3, 0.45, 0.6, 0.8, 1.0, 1.5])
+    p.add_argument("--human-clearances", nargs="*", type=float, default=[0.3, 0.6, 1.0, 1.5])
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--tables", nargs="*", default=[str(t) for t in TABLES], help="pipeline JSONs to draw beside")
@@ -135,8 +177,8 @@ def main(argv=None) -> int:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--plot-only", action="store_true", help="redraw the PNG and the table from --out")
     args = p.parse_args(argv)
-    if any(c < 0 for c in args.clearances):
-        p.error(f"--clearances must be >= 0 m, got {args.clearances}")
+    if any(c < 0 for c in args.clearances + args.human_clearances):
+        p.error(f"--clearances and --human-clearances must be >= 0 m, got {args.clearances} {args.human_clearances}")
 
     out = pathlib.Path(args.out)
     tables = {pathlib.Path(t).stem: json.loads(pathlib.Path(t).read_text())["results"] for t in args.tables}
@@ -147,7 +189,8 @@ def main(argv=None) -> int:
         from hrljax.io.cache import enable_compilation_cache
 
         enable_compilation_cache()
-        rows = evaluate(args.runs_dir, args.clearances, args.seeds, args.episodes, progress=not args.no_progress)
+        rows = evaluate(args.runs_dir, args.clearances, args.seeds, args.episodes, progress=not args.no_progress,
+                        human_clearances=args.human_clearances)
         meta = {"runs_dir": args.runs_dir, "seeds": args.seeds, "episodes": args.episodes, "tables": args.tables}
         out.write_text(json.dumps({"meta": meta, "results": rows}, indent=1) + "\n")
     out.with_suffix(".md").write_text(markdown(rows, tables, meta))

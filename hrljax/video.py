@@ -47,8 +47,8 @@ def record_episode(env, policy: Callable, key: jax.Array, params=None, on_state:
     and ``on_state`` as in :func:`hrljax.eval.episodes.episode_metrics`."""
     from hrljax.eval.episodes import episode_metrics
 
-    def record(state):
-        return {"qpos": state.data.qpos, "mocap_pos": state.data.mocap_pos, "mocap_quat": state.data.mocap_quat}
+    def record(state, action, nxt):  # the state each step reaches
+        return {"qpos": nxt.data.qpos, "mocap_pos": nxt.data.mocap_pos, "mocap_quat": nxt.data.mocap_quat}
 
     out = jax.jit(lambda k: episode_metrics(env, policy, k, 1, record=record, params=params, on_state=on_state))(key)
     out = jax.tree.map(lambda x: np.asarray(x[0]), out)

@@ -40,6 +40,7 @@ def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable 
     state = _over(lambda k: env.reset(k, params), depth)(k_reset)
     step = _over(env.step, depth)
     fold = _over(jax.random.fold_in, depth, in_axes=(0, None))
+    record = _over(record, depth) if record is not None else None
     lead = keys.shape[:-1]
 
     def body(carry, t):
@@ -49,7 +50,7 @@ def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable 
         per_step = {"return": nxt.reward, "length": jnp.ones(lead), **nxt.metrics}
         sums = {name: sums[name] + alive * v for name, v in per_step.items()}
         alive = alive * (1.0 - nxt.done)
-        out = record(nxt) if record is not None else None
+        out = record(state, action, nxt) if record is not None else None
 
         def keep(a, b):  # a finished episode keeps its last state
             mask = (alive > 0).reshape(lead + (1,) * (a.ndim - len(lead)))
@@ -74,21 +75,25 @@ def episode_metrics(env: Env, policy: Callable[[jax.Array, jax.Array], jax.Array
     Episode i resets with, and draws its action keys from, ``split(key, n)[i]``.
 
     Returns a dict of float32 [n]: ``return``, ``length`` [steps] and, for every key of the env's
-    ``metrics``, its sum over the episode. With ``record(state) -> pytree`` the dict also holds
-    ``"trace"``: that pytree per step, [n, episode_length, ...] (for rendering).
+    ``metrics``, its sum over the episode. With ``record(state, action, next_state) -> pytree``
+    (one episode's transition, unbatched) the dict also holds ``"trace"``: that pytree per step,
+    [n, episode_length, ...] (for rendering and per-step analyses). The trace runs the whole time
+    limit: steps after an episode's end step on from its last state, so mask them with the
+    recorded ``done``.
     """
     return _rollout(env, jax.vmap(policy), jax.random.split(key, n), params, record, on_state)
 
 
 def seeds_episode_metrics(env: Env, policy: Callable[[Any, jax.Array, jax.Array], jax.Array], policy_params: Any,
-                          key: jax.Array, n: int, params=None, on_state: bool = False) -> dict:
+                          key: jax.Array, n: int, params=None, on_state: bool = False,
+                          record: Callable | None = None) -> dict:
     """``n`` episodes of each trained seed: ``policy(policy_params[s], obs, key) -> action`` with
     ``policy_params`` stacked on a leading [seeds] axis (a vmapped training run's state).
 
     Seed s runs the episodes :func:`episode_metrics` runs with ``split(key, seeds)[s]``; the
-    dict's arrays are [seeds, n].
+    dict's arrays are [seeds, n] (a ``record`` trace [seeds, n, episode_length, ...]).
     """
     seeds = int(jax.tree.leaves(policy_params)[0].shape[0])
     keys = jax.vmap(lambda k: jax.random.split(k, n))(jax.random.split(key, seeds))
     act = jax.vmap(lambda p, obs, k: jax.vmap(lambda o, kk: policy(p, o, kk))(obs, k))
-    return _rollout(env, lambda obs, k: act(policy_params, obs, k), keys, params, None, on_state)
+    return _rollout(env, lambda obs, k: act(policy_params, obs, k), keys, params, record, on_state)

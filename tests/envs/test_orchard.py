@@ -268,3 +268,41 @@ def test_observe_humans_appends_the_nearest_humans_relative_position_and_velocit
     want = np.concatenate([to_frame @ (humans[j] - xy) / SENSE_BASE, to_frame @ (v_human - v[:2]) / HUMAN_SPEED_NORM])
     assert j == 0 and np.all(np.abs(want) < 1.0)  # nothing clipped: every component is checked
     np.testing.assert_allclose(np.asarray(s.obs[OBS_SIZE:]), want, atol=1e-5)
+
+
+def test_yielding_humans_stop_short_of_a_still_robot_and_blind_ones_walk_into_it():
+    """``humans_yield``: a human walking at the still robot stops at ``human_yield_gap`` from it
+    and never touches it, one walking away is not held, and without the option (the default)
+    the same human walks into the robot."""
+    env, reset, step = _env("orchard")
+    yielding = hrljax.make("orchard", humans_yield=True)
+    y_reset, y_step = jax.jit(yielding.reset), jax.jit(yielding.step)
+
+    def scene(state):  # both walk towards −x on the platform's line: human 0 at it, human 1 away
+        xy = state.data.qpos[env._q_base[:2]]
+        return _with_info(state, human_x=jnp.stack([xy[0] + 1.5, xy[0] - 0.9]), human_y=jnp.stack([xy[1], xy[1]]),
+                          human_speed=jnp.array([0.8, 0.5]), human_dir=jnp.array([-1.0, -1.0]),
+                          human_lane=jnp.array([[-5.0, 8.0], [-5.0, 8.0]]))
+
+    def walk(state, step_fn, n=30):
+        touching, hits = [], 0.0
+        for _ in range(n):
+            state = step_fn(state, jnp.zeros(8))
+            touching.append(float(state.metrics["touching"]))
+            hits += float(state.metrics["human_collision"])
+        return state, touching, hits
+
+    start = scene(reset(jax.random.PRNGKey(7)))
+    _, _, blind_hits = walk(start, step)
+    assert blind_hits >= 1.0
+    s0 = scene(y_reset(jax.random.PRNGKey(7)))
+    s, touching, hits = walk(s0, y_step)
+    assert hits == 0.0 and max(touching) == 0.0
+    xy = jnp.stack([s.info["human_x"], s.info["human_y"]], -1)
+    clearance = np.asarray(yielding.human_clearance(s.data, xy))
+    gap = yielding.config.human_yield_gap
+    assert gap <= clearance[0] < gap + 0.8 * env.dt  # stopped at the gap (one step short of it), and stays
+    moved = float(s0.info["human_x"][1] - s.info["human_x"][1])
+    np.testing.assert_allclose(moved, 30 * 0.5 * env.dt, rtol=1e-4)  # walking away: never held
+    with pytest.raises(ValueError, match="human_yield_gap"):
+        hrljax.make("orchard", human_yield_gap=-0.1)

@@ -69,8 +69,9 @@ by MuJoCo contacts (it cannot pass through a trunk); the arm is sensed exactly b
 
 **Layout**, drawn from the reset key: two rows of trunks at y = ±:data:`ROW_Y` with jitter;
 crates beside the rows; human workers walking along the lane (x) at speeds drawn from
-``params.human_speed_{min,max}`` [m/s], turning at the lane's ends; apples on the lane's ground,
-picked in order of x. Obstacles a task does not use are parked far away.
+``params.human_speed_{min,max}`` [m/s], turning at the lane's ends, blind to the robot unless
+``OrchardConfig.humans_yield`` (then they stop short of it); apples on the lane's ground, picked
+in order of x. Obstacles a task does not use are parked far away.
 
 **Metrics** per step: ``picked`` (apple picked this step), ``apples`` (picked so far),
 ``touching`` (any contact), ``collision`` (a contact that was not there the step before),
@@ -187,6 +188,17 @@ class OrchardConfig:
     apple_bonus: float = 10.0
     """Reward of the full task for each apple picked (seed 000's worker reward is +1; the
     module docstring says why the full task pays 10)."""
+    humans_yield: bool = False
+    """Human workers stop for the robot: a human stays put for a step when walking on would bring
+    them within ``human_yield_gap`` of the platform or the arm (as the robot stood at the start of
+    the step) and closer than they are. Off (the default, and every table before session 23), the
+    humans keep to their paths blind and walk into a robot in their way: that is most of every
+    agent's human collisions (``python -m experiments.orchard_collisions``, README). Not seed
+    000's statement, which says nothing of how the humans move; the robot can still drive into a
+    human, standing or walking."""
+    human_yield_gap: float = 0.2
+    """Clearance [m] below which a yielding human does not step closer (``humans_yield``): 2.5
+    steps of the fastest walk, so a human walking at the robot stops short of it."""
     human_speed_min: float = 0.2
     """Slowest walking speed of a human worker [m/s] (default of ``params``)."""
     human_speed_max: float = 0.8
@@ -212,7 +224,8 @@ class OrchardConfig:
         for name in ("arm_speed", "base_speed", "base_turn", "base_reach", "stow_gain"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected > 0")
-        for name in ("touch_margin", "avoid_weight", "apple_bonus", "human_speed_min", "touch_penalty"):
+        for name in ("touch_margin", "avoid_weight", "apple_bonus", "human_speed_min", "touch_penalty",
+                     "human_yield_gap"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected >= 0")
         if self.human_speed_max < self.human_speed_min:
@@ -440,6 +453,19 @@ class OrchardEnv(MjxEnv):
 
     # -- sensing -----------------------------------------------------------------------------
 
+    def human_clearance(self, data, human_xy: jax.Array) -> jax.Array:
+        """float32 [humans]: each human's clearance [m] to the robot (platform collider and arm
+        links, the robot as in ``data``) were they standing at ``human_xy`` [humans, 2]."""
+        base_xy = data.qpos[self._q_base[:2]]
+        platform = jnp.linalg.norm(human_xy - base_xy, axis=-1) - X.BASE_RADIUS - X.HUMAN_RADIUS
+        origins = jnp.concatenate([data.xpos[self._links], data.site_xpos[self._ee][None]], 0)  # [7, 3]
+        z = jnp.asarray(self._cap_z[X.N_TREES:])                                                # [humans, 2]
+        bottom = jnp.concatenate([human_xy, z[:, :1]], -1)[None]
+        top = jnp.concatenate([human_xy, z[:, 1:]], -1)[None]
+        arm = G.segment_segment_distance(origins[:-1, None], origins[1:, None], bottom, top) \
+            - self._link_radius[:, None] - X.HUMAN_RADIUS                                      # [6, humans]
+        return jnp.minimum(platform, jnp.min(arm, 0))
+
     def _sense(self, data, info) -> dict:
         """Every geometric quantity the observation, reward and metrics need."""
         q = data.qpos
@@ -551,8 +577,12 @@ class OrchardEnv(MjxEnv):
             stow = jnp.clip(cfg.stow_gain * (jnp.asarray(HOME) - data.qpos[self._q_arm]), -cfg.arm_speed, cfg.arm_speed)
             arm = jnp.where(jnp.all(full[:6] == 0.0), stow, arm)
         ctrl = jnp.concatenate([jnp.stack([v * jnp.cos(yaw), v * jnp.sin(yaw), full[7] * cfg.base_turn]), arm])
-        # the humans walk, turning at their lane's ends
+        # the humans walk (stopping short of the robot if they yield), turning at their lane's ends
         x = info["human_x"] + info["human_dir"] * info["human_speed"] * self.dt
+        if cfg.humans_yield:
+            now = self.human_clearance(data, jnp.stack([info["human_x"], info["human_y"]], -1))
+            ahead = self.human_clearance(data, jnp.stack([x, info["human_y"]], -1))
+            x = jnp.where((ahead < cfg.human_yield_gap) & (ahead < now), info["human_x"], x)
         lo, hi = info["human_lane"][:, 0], info["human_lane"][:, 1]
         turn = (x > hi) | (x < lo)
         info["human_x"] = jnp.clip(x, lo, hi)
