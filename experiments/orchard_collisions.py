@@ -149,7 +149,7 @@ def attribute(sums: dict, trace: dict, worker_names: tuple[str, ...]) -> dict:
     at_apple = trace["at_apple"] > 0
     per_seed = lambda m: (m.sum((1, 2)) / done.shape[1]).tolist()  # noqa: E731
     row = {
-        "episodes": n_episodes,
+        "episodes": n_episodes, "apples": float(sums["picked"].mean()),
         "collisions": float(onset.sum() / n_episodes), "collisions_per_seed": per_seed(onset),
         "human": float(human.sum() / n_episodes), "static": float(static.sum() / n_episodes),
         "static_platform_share": share(trace["platform_touch"] > 0, static),
@@ -187,11 +187,11 @@ def markdown(rows: dict, meta: dict) -> str:
              "The shares describe the human collisions at the step each began: the human closed more of the gap "
              f"than the platform (`walked in`), the platform was still (< {STILL} m/s), both, the platform's own "
              "collider touched the human (else the arm), the platform had arrived at its apple.", "",
-             "| agent | collisions | with humans | static | walked in | platform still | walked into a still platform "
-             "| platform (not arm) | at the apple | steps at the apple |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| agent | apples | collisions | with humans | static | walked in | platform still "
+             "| walked into a still platform | platform (not arm) | at the apple | steps at the apple |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in rows.items():
-        lines.append(f"| {name} | {r['collisions']:.2f} | {r['human']:.2f} | {r['static']:.2f} | "
+        lines.append(f"| {name} | {r['apples']:.2f} | {r['collisions']:.2f} | {r['human']:.2f} | {r['static']:.2f} | "
                      f"{pct(r['human_walked_in_share'])} | {pct(r['human_platform_still_share'])} | "
                      f"{pct(r['human_walked_into_still_share'])} | {pct(r['human_on_platform_share'])} | "
                      f"{pct(r['human_at_apple_share'])} | {pct(r['steps_at_apple_share'])} |")

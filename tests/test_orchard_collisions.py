@@ -36,10 +36,10 @@ def test_collisions_are_attributed_and_steps_after_the_end_are_masked():
     tr["collision"][0, 1, 0], tr["platform_touch"][0, 1, 0], tr["worker"][0, 1, 0] = 1, 1, 2
     tr["done"][0, 1, 2] = 1
     tr["collision"][0, 1, 4] = tr["human"][0, 1, 4] = 1
-    sums = {"collision": np.array([[2.0, 1.0]]), "human_collision": np.array([[2.0, 0.0]])}
+    sums = {"collision": np.array([[2.0, 1.0]]), "human_collision": np.array([[2.0, 0.0]]), "picked": np.array([[3.0, 0.0]])}
     r = attribute(sums, tr, ("a", "b", "c", "d"))
     assert (r["collisions"], r["human"], r["static"]) == (1.5, 1.0, 0.5)
-    assert r["collisions_per_seed"] == [1.5]
+    assert r["collisions_per_seed"] == [1.5] and r["apples"] == 1.5
     assert r["human_walked_in_share"] == 0.5 and r["human_platform_still_share"] == 0.5
     assert r["human_walked_into_still_share"] == 0.5 and r["human_on_platform_share"] == 0.5
     assert r["human_at_apple_share"] == 0.5 and r["static_platform_share"] == 1.0
@@ -55,6 +55,8 @@ def test_a_trace_that_disagrees_with_the_table_is_refused_and_no_collision_gives
     tr = _trace()
     tr["collision"][0, 0, 2] = 1
     with pytest.raises(AssertionError):
-        attribute({"collision": np.array([[0.0, 0.0]]), "human_collision": np.array([[0.0, 0.0]])}, tr, ())
-    r = attribute({"collision": np.array([[1.0, 0.0]]), "human_collision": np.array([[0.0, 0.0]])}, tr, ())
+        attribute({"collision": np.array([[0.0, 0.0]]), "human_collision": np.array([[0.0, 0.0]]),
+                   "picked": np.zeros((1, 2))}, tr, ())
+    r = attribute({"collision": np.array([[1.0, 0.0]]), "human_collision": np.array([[0.0, 0.0]]),
+                   "picked": np.zeros((1, 2))}, tr, ())
     assert r["human"] == 0.0 and math.isnan(r["human_walked_in_share"]) and "worker_share_of_steps" not in r

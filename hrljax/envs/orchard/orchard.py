@@ -191,11 +191,13 @@ class OrchardConfig:
     humans_yield: bool = False
     """Human workers stop for the robot: a human stays put for a step when walking on would bring
     them within ``human_yield_gap`` of the platform or the arm (as the robot stood at the start of
-    the step) and closer than they are. Off (the default, and every table before session 23), the
-    humans keep to their paths blind and walk into a robot in their way: that is most of every
-    agent's human collisions (``python -m experiments.orchard_collisions``, README). Not seed
-    000's statement, which says nothing of how the humans move; the robot can still drive into a
-    human, standing or walking."""
+    the step) and closer than they are. Off (the default, and every table), the humans keep to
+    their paths blind and walk into a robot in their way: the human's step closed the last gap in
+    47–67 % of each agent's human collisions (``python -m experiments.orchard_collisions``). Seed
+    000 says nothing of how the humans move. The robot can still run into a human, standing or
+    walking: measured in session 23 with the pipeline's agents, not retrained, HDDPG collided 0.96
+    times per episode instead of 1.13, mostly with its arm, and random 2.71 instead of 1.39 (the
+    humans wait beside its jittering platform), so the default stays blind."""
     human_yield_gap: float = 0.2
     """Clearance [m] below which a yielding human does not step closer (``humans_yield``): 2.5
     steps of the fastest walk, so a human walking at the robot stops short of it."""
