@@ -146,7 +146,7 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
         loaded = load_run(resume)
         algo, env_name, env = loaded.algo, loaded.env_name, loaded.env
         seeds = loaded.instances
-        env_overrides = tuple(json.loads((resume / "config.json").read_text())["run"].get("env_overrides", ()))
+        env_overrides = loaded.env_overrides
         config = dataclasses.replace(loaded.config, total_steps=total_steps)
         overrides = _overrides_of(algo, config)
     else:

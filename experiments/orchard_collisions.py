@@ -51,6 +51,7 @@ def transition_record(env, workers):
     the per-step quantities the module docstring lists, as float32 scalars (``xy`` [2])."""
     import jax.numpy as jnp
 
+    from hrljax.agents.hrl.select import worker_action
     from hrljax.envs.orchard import OBS_BLOCKS
     from hrljax.envs.orchard import build_xml as X
 
@@ -62,8 +63,7 @@ def transition_record(env, workers):
     def worker_index(obs, action):
         index = jnp.int32(-1)
         for k, w in enumerate(workers):
-            out = jnp.clip(jnp.asarray(w.policy(obs[np.asarray(w.obs_index)]), jnp.float32), -1.0, 1.0)
-            mine = jnp.zeros_like(action).at[np.asarray(w.action_index)].set(out)
+            mine = worker_action(w, obs, action.shape[-1])
             index = jnp.where((index < 0) & jnp.all(jnp.abs(mine - action) <= 1e-6), k, index)
         return index
 
@@ -112,10 +112,8 @@ def replay(name: str, runs_dir: str, seeds: int, episodes: int,
         run = jax.jit(jax.vmap(lambda k: episode_metrics(env, policy, k, episodes, record=record)))
         out = run(jax.random.split(key, seeds))
     else:
-        run_dir = find_runs(runs_dir, "orchard", [name], finished=True)[0]
-        loaded = load_run(run_dir)
-        own = json.loads((run_dir / "config.json").read_text())["run"].get("env_overrides", [])
-        env = hrljax.make("orchard", **{**parse_overrides(tuple(own)), **parse_overrides(env_set)})
+        loaded = load_run(find_runs(runs_dir, "orchard", [name], finished=True)[0])
+        env = hrljax.make("orchard", **{**parse_overrides(loaded.env_overrides), **parse_overrides(env_set)})
         workers = load_workers(env, runs_dir) if name in ("hddpg", "hppo") else ()
         state = without_buffers(loaded.state, batch_dims=1)
         record = transition_record(env, workers)
@@ -185,7 +183,7 @@ def markdown(rows: dict, meta: dict) -> str:
                 if meta.get("env_set") else "") + ". Per episode: "
              "collisions (contacts that begin), of them with a walking human or a static obstacle (trunk, crate). "
              "The shares describe the human collisions at the step each began: the human closed more of the gap "
-             f"than the platform (`walked in`), the platform was still (< {STILL} m/s), both, the platform's own "
+             f"than the robot's motion (`walked in`), the platform was still (< {STILL} m/s), both, the platform's own "
              "collider touched the human (else the arm), the platform had arrived at its apple.", "",
              "| agent | apples | collisions | with humans | static | walked in | platform still "
              "| walked into a still platform | platform (not arm) | at the apple | steps at the apple |",

@@ -45,6 +45,8 @@ class LoadedRun(NamedTuple):
     """The final training state with a leading [num_seeds] axis (one instance per seed)."""
     step: int
     """The checkpoint's chunk index."""
+    env_overrides: tuple[str, ...] = ()
+    """The run's env overrides (``KEY=VALUE``, as ``RunConfig.env_overrides``) that made ``env``."""
 
     @property
     def instances(self) -> int:
@@ -118,7 +120,8 @@ def load_run(run_dir: str | pathlib.Path) -> LoadedRun:
     config = _typed(config_cls, agent_values)
     from hrljax.train import parse_overrides
 
-    env = hrljax.make(run["env"], **parse_overrides(run.get("env_overrides", ())))
+    env_overrides = tuple(run.get("env_overrides", ()))
+    env = hrljax.make(run["env"], **parse_overrides(env_overrides))
     trainer = make_train(config, env)
     keys = jax.random.split(jax.random.PRNGKey(run.get("seed", 0)), run.get("num_seeds", 1))
     # the structure only, from one instance's trace (vmap stacks every leaf on a leading axis):
@@ -134,7 +137,7 @@ def load_run(run_dir: str | pathlib.Path) -> LoadedRun:
     # orbax hands back arrays committed to one device, which a program that splits the env batch
     # over several devices (`make sweep` on 2 cores) refuses; host arrays let each program place them
     state = jax.tree.map(np.asarray, state)
-    return LoadedRun(run_dir, run["env"], run["algo"], config, env, trainer, state, step)
+    return LoadedRun(run_dir, run["env"], run["algo"], config, env, trainer, state, step, env_overrides)
 
 
 def without_buffers(state: Any, batch_dims: int = 0) -> Any:

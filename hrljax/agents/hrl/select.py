@@ -108,6 +108,18 @@ def _check_workers(workers: Sequence[FrozenWorker], obs_dim: int | None = None,
     return workers
 
 
+def worker_action(worker: FrozenWorker, obs: jax.Array, act_dim: int) -> jax.Array:
+    """The normalised env action [..., act_dim] that ``worker`` alone produces from the env
+    observation ``obs`` [..., obs_dim]: its clipped policy output in its ``action_index`` slots,
+    0 elsewhere (what :func:`ensemble_worker` executes when it is selected)."""
+    out = jnp.asarray(worker.policy(obs[..., np.asarray(worker.obs_index, np.int32)]), jnp.float32)
+    if out.shape[-1:] != (len(worker.action_index),):
+        raise ValueError(f"worker {worker.name!r}: policy must return [..., {len(worker.action_index)}] "
+                         f"(len(action_index)), got shape {out.shape}")
+    full = jnp.zeros(obs.shape[:-1] + (act_dim,), jnp.float32)
+    return full.at[..., np.asarray(worker.action_index)].set(jnp.clip(out, -1.0, 1.0))
+
+
 def ensemble_worker(workers: Sequence[FrozenWorker], env: Env) -> Worker:
     """The rollout :class:`~hrljax.agents.hrl.rollout.Worker` that executes the selected worker.
 
@@ -129,12 +141,7 @@ def ensemble_worker(workers: Sequence[FrozenWorker], env: Env) -> Worker:
         index = jnp.clip(selected(goal), 0, len(workers) - 1)                    # [...]
         action = jnp.zeros(obs.shape[:-1] + (act_dim,), jnp.float32)
         for k, w in enumerate(workers):
-            out = jnp.asarray(w.policy(obs[..., np.asarray(w.obs_index, np.int32)]), jnp.float32)
-            if out.shape[-1:] != (len(w.action_index),):
-                raise ValueError(f"worker {w.name!r}: policy must return [..., {len(w.action_index)}] "
-                                 f"(len(action_index)), got shape {out.shape}")
-            full = jnp.zeros_like(action).at[..., np.asarray(w.action_index)].set(jnp.clip(out, -1.0, 1.0))
-            action = jnp.where((index == k)[..., None], full, action)
+            action = jnp.where((index == k)[..., None], worker_action(w, obs, act_dim), action)
         return action
 
     def explore(wstate: Any, obs: jax.Array, goal: jax.Array, key: jax.Array, steps: jax.Array) -> jax.Array:
