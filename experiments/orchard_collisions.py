@@ -21,6 +21,15 @@ transition (:func:`hrljax.eval.episodes.seeds_episode_metrics` with ``record``).
 * ``worker`` — for HDDPG, HPPO and the rule, which frozen worker's action was executed (the
   executed action equals exactly one worker's: :func:`~hrljax.agents.hrl.select.ensemble_worker`).
 
+It also counts **encounters**: collisions merged when the robot did not get clear in between. A
+contact begins whenever the robot's clearance drops to ``touch_margin`` (1 cm) after a step above
+it, so one long meeting can count many times: a walking human pushes the platform through the soft
+contact, it is pushed a few centimetres clear for a step, and the human touches it again. An
+onset begins a new encounter only if it is the episode's first or if, since the last step that
+touched anything, the robot's clearance from every obstacle
+(:meth:`~hrljax.envs.orchard.orchard.OrchardEnv.clearance`) exceeded :data:`RELEASE`; the
+JSON gives the counts for each of :data:`RELEASES` as well.
+
     python -m experiments.orchard_collisions --runs-dir RUNS [--agents hddpg hppo ddpg ppo rule random]
         [--seeds 5] [--episodes 20] [--out benchmarks/orchard_collisions.json]
 
@@ -44,6 +53,12 @@ PLOT = ROOT / "benchmarks" / "plots" / "orchard_collisions.png"
 AGENTS = ("hddpg", "hppo", "ddpg", "ppo", "rule", "random")
 STILL = 0.05
 """Platform speed [m/s] below which it counts as standing still (the humans walk at 0.2–0.8)."""
+RELEASE = 0.1
+"""Clearance [m] the robot must reach from every obstacle before its next contact counts as a new
+encounter (module docstring): ten times ``touch_margin``, more than a fastest human's step (8 cm)."""
+RELEASES = (0.05, 0.1, 0.2)
+"""The release clearances [m] whose encounter counts the JSON reports, to show how much the
+count depends on :data:`RELEASE`."""
 
 
 def transition_record(env, workers):
@@ -82,7 +97,8 @@ def transition_record(env, workers):
                                       - X.HUMAN_RADIUS <= margin).astype(jnp.float32),
                 "platform_touch": nxt.obs[base_touch_at], "at_apple": state.info["arrived"],
                 "worker": worker_index(state.obs, action) if workers else jnp.int32(-1),
-                "xy": nxt.data.qpos[q_base]}
+                "xy": nxt.data.qpos[q_base], "touching": nxt.metrics["touching"],
+                "clear": full.clearance(nxt.data, nxt.info)}
 
     return record
 
@@ -125,6 +141,19 @@ def replay(name: str, runs_dir: str, seeds: int, episodes: int,
     return out, trace, tuple(WORKER_ORDER) if workers else ()
 
 
+def encounters(onset: np.ndarray, touching: np.ndarray, clear: np.ndarray, release: float) -> np.ndarray:
+    """bool, ``onset``'s shape [..., T]: the onsets that begin an encounter — the episode's first
+    contact, or one before which, since the last touching step, the robot's clearance ``clear``
+    [..., T] [m] exceeded ``release`` at some step. ``touching`` [..., T]: a contact at step t
+    (after its action)."""
+    free = np.ones(onset.shape[:-1], bool)  # clear by more than `release` since the last contact
+    out = np.zeros(onset.shape, bool)
+    for t in range(onset.shape[-1]):
+        out[..., t] = onset[..., t] & free
+        free = np.where(touching[..., t] > 0, False, free | (clear[..., t] > release))
+    return out
+
+
 def attribute(sums: dict, trace: dict, worker_names: tuple[str, ...]) -> dict:
     """The collisions of one agent's trace, counted and described (module docstring)."""
     done = trace["done"]
@@ -146,9 +175,13 @@ def attribute(sums: dict, trace: dict, worker_names: tuple[str, ...]) -> dict:
     platform = trace["platform_on_human"] > 0
     at_apple = trace["at_apple"] > 0
     per_seed = lambda m: (m.sum((1, 2)) / done.shape[1]).tolist()  # noqa: E731
+    meets = {r: encounters(onset, trace["touching"], trace["clear"], r) for r in sorted({RELEASE, *RELEASES})}
     row = {
         "episodes": n_episodes, "apples": float(sums["picked"].mean()),
         "collisions": float(onset.sum() / n_episodes), "collisions_per_seed": per_seed(onset),
+        "encounters": float(meets[RELEASE].sum() / n_episodes), "encounters_per_seed": per_seed(meets[RELEASE]),
+        "encounters_human": float((meets[RELEASE] & human).sum() / n_episodes),
+        "encounters_by_release": {str(r): float(m.sum() / n_episodes) for r, m in meets.items()},
         "human": float(human.sum() / n_episodes), "static": float(static.sum() / n_episodes),
         "static_platform_share": share(trace["platform_touch"] > 0, static),
         "human_walked_in_share": share(walked_in, human),
@@ -184,12 +217,15 @@ def markdown(rows: dict, meta: dict) -> str:
              "collisions (contacts that begin), of them with a walking human or a static obstacle (trunk, crate). "
              "The shares describe the human collisions at the step each began: the human closed more of the gap "
              f"than the robot's motion (`walked in`), the platform was still (< {STILL} m/s), both, the platform's own "
-             "collider touched the human (else the arm), the platform had arrived at its apple.", "",
-             "| agent | apples | collisions | with humans | static | walked in | platform still "
+             "collider touched the human (else the arm), the platform had arrived at its apple. "
+             f"`encounters`: collisions merged unless the robot got more than {RELEASE} m clear of every obstacle "
+             "in between (one meeting, however often the contact flickers; with humans in brackets).", "",
+             "| agent | apples | collisions | encounters | with humans | static | walked in | platform still "
              "| walked into a still platform | platform (not arm) | at the apple | steps at the apple |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in rows.items():
-        lines.append(f"| {name} | {r['apples']:.2f} | {r['collisions']:.2f} | {r['human']:.2f} | {r['static']:.2f} | "
+        lines.append(f"| {name} | {r['apples']:.2f} | {r['collisions']:.2f} | "
+                     f"{r['encounters']:.2f} ({r['encounters_human']:.2f}) | {r['human']:.2f} | {r['static']:.2f} | "
                      f"{pct(r['human_walked_in_share'])} | {pct(r['human_platform_still_share'])} | "
                      f"{pct(r['human_walked_into_still_share'])} | {pct(r['human_on_platform_share'])} | "
                      f"{pct(r['human_at_apple_share'])} | {pct(r['steps_at_apple_share'])} |")
@@ -269,6 +305,7 @@ def main(argv=None) -> int:
         sums, trace, workers = replay(name, args.runs_dir, args.seeds, args.episodes, tuple(args.env_set))
         rows[name] = attribute(sums, trace, workers)
     meta = {"seeds": args.seeds, "episodes": args.episodes, "runs_dir": args.runs_dir, "still_mps": STILL,
+            "release_m": RELEASE,
             "env_set": list(args.env_set),
             "wall_s": time.time() - t0,
             "command": "python -m experiments.orchard_collisions " + " ".join(sys.argv[1:] if argv is None else argv)}

@@ -8,14 +8,15 @@ import math
 import numpy as np
 import pytest
 
-from experiments.orchard_collisions import STILL, attribute
+from experiments.orchard_collisions import RELEASE, STILL, attribute, encounters
 
 
 def _trace(T=6):
     """Two episodes (1 seed) of T steps, every field zero."""
     z = lambda: np.zeros((1, 2, T), np.float32)  # noqa: E731
     trace = {k: z() for k in ("collision", "human", "done", "speed", "human_closing", "robot_closing",
-                              "platform_on_human", "platform_touch", "at_apple")}
+                              "platform_on_human", "platform_touch", "at_apple", "touching")}
+    trace["clear"] = np.ones((1, 2, T), np.float32)  # 1 m from everything
     trace["worker"] = np.full((1, 2, T), -1, np.int32)
     trace["xy"] = np.zeros((1, 2, T, 2), np.float32)
     return trace
@@ -36,6 +37,8 @@ def test_collisions_are_attributed_and_steps_after_the_end_are_masked():
     tr["collision"][0, 1, 0], tr["platform_touch"][0, 1, 0], tr["worker"][0, 1, 0] = 1, 1, 2
     tr["done"][0, 1, 2] = 1
     tr["collision"][0, 1, 4] = tr["human"][0, 1, 4] = 1
+    tr["touching"] = tr["collision"].copy()
+    tr["clear"][tr["touching"] > 0] = 0.0
     sums = {"collision": np.array([[2.0, 1.0]]), "human_collision": np.array([[2.0, 0.0]]), "picked": np.array([[3.0, 0.0]])}
     r = attribute(sums, tr, ("a", "b", "c", "d"))
     assert (r["collisions"], r["human"], r["static"]) == (1.5, 1.0, 0.5)
@@ -49,6 +52,24 @@ def test_collisions_are_attributed_and_steps_after_the_end_are_masked():
     assert r["worker_share_of_steps"]["c"] == pytest.approx(2 / 9)
     assert r["steps_at_apple_share"] == pytest.approx(1 / 9)
     assert len(r["onsets"]["human_walked_in"]) == 1 and len(r["onsets"]["robot_drove_in"]) == 1
+    # the robot was 1 m clear between its contacts: every collision is its own encounter
+    assert r["encounters"] == 1.5 and r["encounters_human"] == 1.0
+
+
+def test_contacts_merge_into_one_encounter_until_the_robot_gets_clear():
+    # one episode: a human pushes the platform along (touching at 1, 3 and 4, pushed 5 cm clear at
+    # 2), then the robot gets 0.5 m clear at 6 and is touched again at 8
+    touching = np.zeros((1, 10), np.float32)
+    touching[0, [1, 3, 4, 8]] = 1
+    onset = (touching > 0) & (np.concatenate([np.zeros((1, 1)), touching[:, :-1]], -1) == 0)
+    clear = np.where(touching > 0, 0.0, 0.05).astype(np.float32)
+    clear[0, 6] = 0.5
+    assert onset.sum() == 3
+    meets = encounters(onset, touching, clear, RELEASE)
+    assert np.flatnonzero(meets[0]).tolist() == [1, 8]
+    # a release below the rebound's 5 cm counts every onset, one above the 0.5 m only the first
+    assert encounters(onset, touching, clear, 0.01).sum() == 3
+    assert encounters(onset, touching, clear, 1.0).sum() == 1
 
 
 def test_a_trace_that_disagrees_with_the_table_is_refused_and_no_collision_gives_nan_shares():

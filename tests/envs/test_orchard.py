@@ -144,6 +144,11 @@ def test_touching_a_trunk_costs_one_and_counts_a_collision_once():
     assert float(first.reward) < -0.5  # −1 for touching, small other terms
     second = step(first, jnp.zeros(8))
     assert float(second.metrics["touching"]) == 1.0 and float(second.metrics["collision"]) == 0.0
+    # the robot's clearance says the same: at most touch_margin when touching, more before the trunk moved
+    clearance = jax.jit(env.clearance)
+    start = reset(jax.random.PRNGKey(2))
+    assert float(start.info["touching"]) == 0.0 and float(clearance(start.data, start.info)) > env.config.touch_margin
+    assert float(clearance(first.data, first.info)) <= env.config.touch_margin
     # touch_penalty scales what touching costs the full task, and nothing else
     heavy = jax.jit(hrljax.make("orchard", touch_penalty=3.0).step)(state, jnp.zeros(8))
     np.testing.assert_allclose(float(heavy.reward), float(first.reward) - 2.0, rtol=1e-5)

@@ -468,6 +468,13 @@ class OrchardEnv(MjxEnv):
             - self._link_radius[:, None] - X.HUMAN_RADIUS                                      # [6, humans]
         return jnp.minimum(platform, jnp.min(arm, 0))
 
+    def clearance(self, data, info) -> jax.Array:
+        """float32 []: the robot's smallest signed distance [m] to any obstacle (trunks, humans,
+        crates; from the platform collider and every arm link), the robot as in ``data`` and the
+        obstacles as in ``info`` (a state's ``info``). At or below ``touch_margin`` it is touching."""
+        s = self._sense(data, info)
+        return jnp.minimum(jnp.min(s["d_links"]), s["d_base"])
+
     def _sense(self, data, info) -> dict:
         """Every geometric quantity the observation, reward and metrics need."""
         q = data.qpos
