@@ -83,14 +83,14 @@ class HIROConfig:
     manager_preact_penalty: float = 0.0
     """TD3 manager: weight of a penalty on its actor's pre-tanh goal output (mean square; 0: off,
     as in HIRO and the dissertation). A goal deep in the tanh's saturation gets no gradient back.
-    Measured on PointPush (5 seeds, 320k steps, README): 0.1 keeps the goals inside the maze but
-    solves no seed."""
+    Measured on PointPush (5 seeds, 320k steps, experiments/README.md): 0.1 keeps the goals inside
+    the maze but solves no seed."""
     scale_inputs: bool = False
     """Feed every network (both levels) its view of the observation mapped affinely from the
     env's declared observation box to [−1, 1] (``Env.observation_bounds``); goals stay in metres.
     Off (the dissertation and HIRO feed raw observations), the Point envs' time input t/10
     spans [0, 50] while the positions span a few metres. Measured on PointPush (5 seeds, 600k
-    steps, README): no seed solved; the best peaked at 59."""
+    steps, experiments/README.md): no seed solved; the best peaked at 59."""
     correction: bool = True
     """HIRO's off-policy correction of sampled manager goals (TD3 manager only)."""
     correction_samples: int = 8
@@ -99,7 +99,8 @@ class HIROConfig:
     """Transitions per gradient update, both levels."""
     buffer_size: int = 100_000
     """Replay capacity of each level [transitions]. Measured on PointPush with 1M and the noise
-    decay of 300k steps (5 seeds, 600k steps, README): worse than 100k, best peak 59 against 91.5."""
+    decay of 300k steps (5 seeds, 600k steps, experiments/README.md): worse than 100k, best peak 59
+    against 91.5."""
     gamma: float = 0.99
     """Discount of both levels."""
     tau: float = 0.005
@@ -128,7 +129,7 @@ class HIROConfig:
     """Env steps, from the level's first update, over which that std falls linearly from
     ``exploration_noise`` to ``exploration_noise_final`` (0: constant, as HIRO's code; the
     dissertation's ε of SPEC §2 decays to 0). Measured on PointPush with 300k (5 seeds, 600k
-    steps, README): two seeds passed 90 and fell back; none ended solved."""
+    steps, experiments/README.md): two seeds passed 90 and fell back; none ended solved."""
     exploration_noise_final: float = 0.0
     """The std once ``exploration_decay_steps`` have passed."""
     updates_per_step: int = 4

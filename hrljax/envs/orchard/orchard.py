@@ -178,7 +178,7 @@ class OrchardConfig:
     """What the full task's reward loses per step in which anything touches (the workers' own
     rewards keep SPEC §5's −1). Measured in session 20, HDDPG alone retrained over the committed
     workers (5 seeds × 20 episodes): 3 instead of 1 gave 0.79 ± 0.45 collisions per episode but
-    3.72 ± 1.70 apples, one seed no longer harvesting (README, the orchard)."""
+    3.72 ± 1.70 apples, one seed no longer harvesting (experiments/README.md, the orchard)."""
     observe_humans: bool = False
     """Append the nearest walking human's position and velocity relative to the platform to the
     full task's observation (:data:`HUMAN_OBS` variables, module docstring). Not SPEC §5's state;

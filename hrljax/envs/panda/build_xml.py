@@ -93,7 +93,7 @@ Franka's own collision capsules of the hand (``franka_description``, ``franka_ha
 centres z = 0.04 and 0.10 m in the hand frame, along its y, cylinder length 0.1 m, radii 0.04
 and 0.02 m). Until session 13 the hand was one capsule of radius 0.035 m spanning ±0.085 m at
 z = 0.06 m, plus one along the fingers: 3 cm wider on either side than Franka's, and the part of
-the arm most Panda collisions were measured on (README)."""
+the arm most Panda collisions were measured on (experiments/README.md)."""
 ARMATURE = 0.1
 """Joint armature [kg·m²] (dominates the light links' inertia)."""
 LINK_MASS = 0.05

@@ -134,7 +134,7 @@ class PandaConfig:
     pose's end-effector passes closest to the obstacle's centre. 0 (the default, seed 002's
     scenes): every target is the first clear candidate. A training-distribution knob (more
     episodes that need avoiding); evaluation uses 0. Measured (monolithic DDPG, 5 seeds, 400k
-    steps, README): training with 1.0 made the controller worse on the default scenes, 54 %
+    steps, experiments/README.md): training with 1.0 made the controller worse on the default scenes, 54 %
     success and 22 % collisions against 97 % and 10 %."""
     beside_share: float = 0.0
     """Random scenes: the share of episodes whose target is drawn *beside* the obstacle — of the
@@ -146,8 +146,8 @@ class PandaConfig:
     74 % happen with the end-effector already at the target, 63 % of them with the hand capsule
     (the hand model before Franka's capsules, :data:`~.build_xml.CAPSULES`),
     the box 20–28 cm from the target (``experiments/panda_collisions.py``). Measured (monolithic
-    DDPG, 5 seeds, 400k steps, README): 0.5 gave 97.8 % success and 8.0 % collisions against 96.8 %
-    and 10.6 % by default (seed 002's test), a gap inside the seeds' spread."""
+    DDPG, 5 seeds, 400k steps, experiments/README.md): 0.5 gave 97.8 % success and 8.0 % collisions
+    against 96.8 % and 10.6 % by default (seed 002's test), a gap inside the seeds' spread."""
 
     reward_margin: float = 0.0
     """Extra clearance [m] the *reward* asks for: ``R_o`` applies, and ``R_s`` is withheld, while
@@ -155,7 +155,7 @@ class PandaConfig:
     at τ_o, so a controller trained with a margin is tested like every other. 0 (the default):
     the seed's reward. A training knob, like training at the seed's larger τ_o = 100 mm while
     testing at 50 mm; evaluation uses 0. Measured (monolithic DDPG, 5 seeds, 400k steps, the hand
-    model before Franka's capsules, README): trained at τ_o = 100 mm (the reward of a 50 mm
+    model before Franka's capsules, experiments/README.md): trained at τ_o = 100 mm (the reward of a 50 mm
     margin), tested at 50 mm, obstacle collisions fell to 4.0 % of episodes and none at the
     target, but table dips rose to 9 % and success fell to 76 %; with ``normalise_obs`` too,
     81 % success and 8.4 % collisions (6.2 % table dips)."""

@@ -67,8 +67,8 @@ class PointConfig:
     observe_block: bool = False
     """Append the block's displacement from its start [m] on each of its slide axes (PointPush:
     x, y; PointFall: y) to the observation. Not SPEC §1's observation, whose 4 variables leave
-    a pushed block's place to be inferred from t. Measured (5 seeds, README): HIRO at its defaults
-    solves PointPush 5/5 with it (all ≥ 90 at 496k steps) and 0/5 without, so that aliasing is
+    a pushed block's place to be inferred from t. Measured (5 seeds, experiments/README.md): HIRO at
+    its defaults solves PointPush 5/5 with it (all ≥ 90 at 496k steps) and 0/5 without, so that aliasing is
     what made its seeds learn and collapse. Goals stay on (x, y)."""
 
     obs_lags: tuple[int, ...] = ()
@@ -76,8 +76,8 @@ class PointConfig:
     (:class:`~hrljax.envs.wrappers.ObservationHistory`; e.g. ``(10, 20)``: the observations at
     the manager's last two decisions for c = 10), so a policy can tell apart, from what it saw,
     states the 4 variables alias (where PointPush's block went). Empty: no history (SPEC).
-    Measured on PointPush (5 seeds, README): HIRO with ``(5, 10, 20, 40)`` and a worker frozen at
-    70 holds ≥ 90 on 4/5 seeds at 1M steps; ``(10, 20)`` alone lets 4/5 reach 90 but 1/5 keep it."""
+    Measured on PointPush (5 seeds, experiments/README.md): HIRO with ``(5, 10, 20, 40)`` and a
+    worker frozen at 70 holds ≥ 90 on 4/5 seeds at 1M steps; ``(10, 20)`` alone lets 4/5 reach 90 but 1/5 keep it."""
 
     def __post_init__(self):
         object.__setattr__(self, "obs_lags", tuple(self.obs_lags))
