@@ -21,11 +21,12 @@ Every policy is evaluated exactly as the pipeline evaluates its rows
 (:func:`hrljax.pipelines.orchard.evaluate_policy`: ``--seeds`` groups of ``--episodes`` episodes
 from :data:`~hrljax.pipelines.orchard.EVAL_KEY`, the default full task), so the trained agents'
 rows of ``--tables`` (``benchmarks/orchard.json`` and its variants) are drawn into the same
-figure as points with ±1 std over seeds.
+figure as points with ±1 std over seeds (:func:`table_rows`: not the rule, random once, and not
+the flat baselines of a table that trained them only as placeholders).
 
     python -m experiments.orchard_tradeoff --runs-dir RUNS [--clearances 0 0.3 0.6 1.0]
         [--human-clearances 0.3 0.6 1.0 1.5] [--seeds 5]
-        [--episodes 20] [--tables benchmarks/orchard.json benchmarks/orchard_observe_humans.json]
+        [--episodes 20] [--tables benchmarks/orchard.json benchmarks/orchard_observe_humans.json …]
 
 ``RUNS`` holds the trained workers (``make train ENV=orchard ARGS="--runs-dir RUNS"``).
 """
@@ -39,7 +40,12 @@ import pathlib
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "orchard_tradeoff.json"
 PLOT = ROOT / "benchmarks" / "plots" / "orchard_tradeoff.png"
-TABLES = (ROOT / "benchmarks" / "orchard.json", ROOT / "benchmarks" / "orchard_observe_humans.json")
+TABLES = tuple(ROOT / "benchmarks" / f"orchard{v}.json" for v in (
+    "", "_observe_humans", "_observe_humans_600k", "_touch_penalty2", "_touch_penalty3_600k"))
+"""The pipeline tables drawn by default: the default task and the variants of README's orchard section."""
+PLACEHOLDER_STEPS = 10_000
+"""A table whose flat DDPG and PPO trained fewer env steps per seed than this (``--flat-steps 2048``,
+to save the time of a variant run) has untrained flat rows; they are not drawn."""
 COLUMNS = ("apples", "collisions", "human_collisions", "base_travel_m", "steps_per_apple")
 
 
@@ -103,11 +109,31 @@ def evaluate(runs_dir: str, clearances: list[float], seeds: int, episodes: int, 
     return rows
 
 
+def table_rows(tables: dict) -> list[tuple[str, str, dict]]:
+    """``(agent, table, row)`` of every pipeline-table row worth drawing, in order: not ``rule``
+    (measured here, as ``rule 0.3``), ``random`` only from the first table (it moves alike under
+    any task reward), and no flat baseline trained for fewer than :data:`PLACEHOLDER_STEPS`.
+
+    ``tables`` maps a name to a pipeline JSON (``{"meta": …, "results": {agent: row}}``)."""
+    out, seen_random = [], False
+    for table, saved in tables.items():
+        flat_steps = saved.get("meta", {}).get("config", {}).get("flat_steps", PLACEHOLDER_STEPS)
+        for name, r in saved["results"].items():
+            if name == "rule" or (name == "random" and seen_random):
+                continue
+            if name in ("ddpg", "ppo") and flat_steps < PLACEHOLDER_STEPS:
+                continue
+            seen_random |= name == "random"
+            out.append((name, table, r))
+    return out
+
+
 def markdown(rows: dict, tables: dict, meta: dict) -> str:
     """The measured policies, then the agents of ``tables``, one line each (mean ± std over seeds)."""
     lines = ["# Orchard: apples against collisions (`python -m experiments.orchard_tradeoff`)", "",
              f"{meta['seeds']} seeds × {meta['episodes']} episodes per row from the pipeline's evaluation key; "
-             "the rows `agent (table)` are read from the pipeline tables named (the same protocol). "
+             "the rows `agent (table)` are read from the pipeline tables named (the same protocol; "
+             f"random once, and no flat baseline trained for fewer than {PLACEHOLDER_STEPS:,} steps). "
              "`human rule` rows run on the full task with `observe_humans` (the same dynamics and episodes).", "",
              "| policy | apples | collisions | with humans | base travel m | steps/apple |", "|---|---|---|---|---|---|"]
 
@@ -117,8 +143,7 @@ def markdown(rows: dict, tables: dict, meta: dict) -> str:
         return f"| {name} | " + " | ".join(cells) + " |"
 
     lines += [line(name, r) for name, r in rows.items()]
-    for table, results in tables.items():
-        lines += [line(f"{name} ({table})", r) for name, r in results.items() if name not in ("rule",)]
+    lines += [line(f"{name} ({table})", r) for name, table, r in table_rows(tables)]
     return "\n".join(lines) + "\n"
 
 
@@ -130,7 +155,7 @@ def plot(rows: dict, tables: dict, path: pathlib.Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = plt.subplots(figsize=(10, 5.5))
     for key, color, label in (("base_clearance_m", "grey", "rule, base clearance c [m]"),
                               ("human_clearance_m", "tab:brown", "human rule, human clearance d [m]")):
         sweep = [(r["collisions"]["mean"], r["apples"]["mean"], r[key]) for r in rows.values()
@@ -143,21 +168,16 @@ def plot(rows: dict, tables: dict, path: pathlib.Path) -> None:
     for name, r in rows.items():
         if r["base_clearance_m"] is None:  # still, only base_avoid: both at (0, 0)
             ax.plot(r["collisions"]["mean"], r["apples"]["mean"], next(fixed), color="black", ms=10, label=name)
-    markers = iter("sD^v<>p*")
+    markers = dict(zip(tables, "sD^v<>p*h"))
     colors = {}
-    drawn = set()
-    for table, results in tables.items():
-        marker = next(markers)
-        for name, r in results.items():
-            if name == "rule" or (name == "random" and name in drawn):  # random moves alike under any reward
-                continue
-            drawn.add(name)
-            color = colors.setdefault(name, f"C{len(colors)}")
-            ax.errorbar(r["collisions"]["mean"], r["apples"]["mean"], xerr=r["collisions"]["std"],
-                        yerr=r["apples"]["std"], fmt=marker, color=color, ms=6, capsize=2, label=f"{name} ({table})")
+    for name, table, r in table_rows(tables):
+        marker = markers[table]
+        color = colors.setdefault(name, f"C{len(colors)}")
+        ax.errorbar(r["collisions"]["mean"], r["apples"]["mean"], xerr=r["collisions"]["std"],
+                    yerr=r["apples"]["std"], fmt=marker, color=color, ms=6, capsize=2, label=f"{name} ({table})")
     ax.set(xlabel="collisions per episode", ylabel="apples picked per episode",
            title="Orchard: harvesting against collisions (same episodes for every policy)")
-    ax.legend(fontsize=6, loc="best")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: the points fill the axes
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=130)
@@ -181,7 +201,7 @@ def main(argv=None) -> int:
         p.error(f"--clearances and --human-clearances must be >= 0 m, got {args.clearances} {args.human_clearances}")
 
     out = pathlib.Path(args.out)
-    tables = {pathlib.Path(t).stem: json.loads(pathlib.Path(t).read_text())["results"] for t in args.tables}
+    tables = {pathlib.Path(t).stem: json.loads(pathlib.Path(t).read_text()) for t in args.tables}
     if args.plot_only:
         saved = json.loads(out.read_text())
         meta, rows = saved["meta"], saved["results"]

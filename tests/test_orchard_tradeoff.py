@@ -1,5 +1,6 @@
-"""``experiments.orchard_tradeoff.human_rule``: W4 overrides the harvest rule exactly while the
-nearest human closes in within the clearance (hand-built observations, no env)."""
+"""``experiments.orchard_tradeoff``: ``human_rule`` — W4 overrides the harvest rule exactly while the
+nearest human closes in within the clearance (hand-built observations, no env); ``table_rows`` —
+which pipeline-table rows the figure and table draw."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import hrljax  # noqa: F401  (first: its XLA flags)
-from experiments.orchard_tradeoff import human_rule
+from experiments.orchard_tradeoff import PLACEHOLDER_STEPS, human_rule, table_rows
 from hrljax.envs.orchard import OBS_BLOCKS, WORKER_ORDER
 from hrljax.envs.orchard import build_xml as X
 from hrljax.envs.orchard.orchard import HUMAN_SPEED_NORM, OBS_SIZE, SENSE_BASE
@@ -34,3 +35,15 @@ def test_the_human_rule_switches_to_base_avoid_only_for_a_human_closing_within_t
     batch = jnp.stack([_obs(0.8, 0.5), _obs(1.9, 0.5)])
     np.testing.assert_array_equal(np.asarray(human_rule(batch, human_clearance=1.0)),
                                   [k("base_avoid"), k("base_reach")])
+
+
+def test_table_rows_skip_the_rule_repeated_random_and_placeholder_flat_baselines():
+    row = {"apples": {"mean": 1.0, "std": 0.0}}
+    agents = ("hddpg", "hppo", "ddpg", "ppo", "rule", "random")
+    tables = {
+        "orchard": {"meta": {"config": {"flat_steps": 120_000}}, "results": {a: row for a in agents}},
+        "variant": {"meta": {"config": {"flat_steps": PLACEHOLDER_STEPS - 1}}, "results": {a: row for a in agents}},
+    }
+    drawn = [(name, table) for name, table, _ in table_rows(tables)]
+    assert drawn == [("hddpg", "orchard"), ("hppo", "orchard"), ("ddpg", "orchard"), ("ppo", "orchard"),
+                     ("random", "orchard"), ("hddpg", "variant"), ("hppo", "variant")]
