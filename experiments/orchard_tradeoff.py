@@ -41,8 +41,9 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "orchard_tradeoff.json"
 PLOT = ROOT / "benchmarks" / "plots" / "orchard_tradeoff.png"
 TABLES = tuple(ROOT / "benchmarks" / f"orchard{v}.json" for v in (
-    "", "_observe_humans", "_observe_humans_600k", "_touch_penalty2", "_touch_penalty3_600k"))
-"""The pipeline tables drawn by default: the default task and the variants of README's orchard section."""
+    "", "_observe_humans", "_observe_humans_600k", "_touch_penalty2", "_touch_penalty3_600k", "_evade"))
+"""The tables drawn by default: the pipeline's on the default task and on the variants of
+``experiments/README.md``'s orchard section, and ``experiments.orchard_evade``'s rows."""
 PLACEHOLDER_STEPS = 10_000
 """A table whose flat DDPG and PPO trained fewer env steps per seed than this (``--flat-steps 2048``,
 to save the time of a variant run) has untrained flat rows; they are not drawn."""
