@@ -74,8 +74,7 @@ def evade_policy(env, runs_dir: str, human_clearance: float, base_clearance: flo
     import jax.numpy as jnp
 
     from hrljax.envs.orchard import ARM_ACTIONS, harvest_rule
-    from hrljax.envs.orchard import build_xml as X
-    from hrljax.envs.orchard.orchard import HUMAN_SPEED_NORM, OBS_SIZE, SENSE_BASE
+    from hrljax.envs.orchard.orchard import OBS_SIZE, nearest_human
     from hrljax.pipelines.orchard import rule_policy
 
     if not env.config.observe_humans:
@@ -84,10 +83,8 @@ def evade_policy(env, runs_dir: str, human_clearance: float, base_clearance: flo
 
     def policy(obs, key):
         action = rule(obs, key)                                          # [..., 8]: arm, then base
-        rel = obs[..., OBS_SIZE:OBS_SIZE + 2] * SENSE_BASE
-        vel = obs[..., OBS_SIZE + 2:OBS_SIZE + 4] * HUMAN_SPEED_NORM
-        gap = jnp.linalg.norm(rel, axis=-1) - X.BASE_RADIUS - X.HUMAN_RADIUS
-        evade = ((gap < human_clearance) & (jnp.sum(rel * vel, axis=-1) < 0.0))[..., None]
+        rel, vel, gap, closing = nearest_human(obs)
+        evade = ((gap < human_clearance) & closing)[..., None]
         arm = jnp.where(evade, 0.0, action[..., : len(ARM_ACTIONS)])
         base = jnp.where(evade, evasive_command(rel, vel), action[..., len(ARM_ACTIONS):])
         return jnp.concatenate([arm, base], -1)

@@ -34,6 +34,7 @@ the flat baselines of a table that trained them only as placeholders).
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import pathlib
 
@@ -63,13 +64,9 @@ def human_rule(obs, human_clearance: float, base_clearance: float = 0.3):
     import jax.numpy as jnp
 
     from hrljax.envs.orchard import WORKER_ORDER, harvest_rule
-    from hrljax.envs.orchard import build_xml as X
-    from hrljax.envs.orchard.orchard import HUMAN_SPEED_NORM, OBS_SIZE, SENSE_BASE
+    from hrljax.envs.orchard.orchard import OBS_SIZE, nearest_human
 
-    rel = obs[..., OBS_SIZE:OBS_SIZE + 2] * SENSE_BASE               # human − platform [m], platform frame
-    vel = obs[..., OBS_SIZE + 2:OBS_SIZE + 4] * HUMAN_SPEED_NORM     # their relative velocity [m/s]
-    gap = jnp.linalg.norm(rel, axis=-1) - X.BASE_RADIUS - X.HUMAN_RADIUS
-    closing = jnp.sum(rel * vel, axis=-1) < 0.0
+    _, _, gap, closing = nearest_human(obs)
     choice = harvest_rule(obs[..., :OBS_SIZE], base_clearance=base_clearance)
     return jnp.where((gap < human_clearance) & closing, WORKER_ORDER.index("base_avoid"), choice).astype(jnp.int32)
 
@@ -169,7 +166,7 @@ def plot(rows: dict, tables: dict, path: pathlib.Path) -> None:
     for name, r in rows.items():
         if r["base_clearance_m"] is None:  # still, only base_avoid: both at (0, 0)
             ax.plot(r["collisions"]["mean"], r["apples"]["mean"], next(fixed), color="black", ms=10, label=name)
-    markers = dict(zip(tables, "sD^v<>p*h"))
+    markers = dict(zip(tables, itertools.cycle("sD^v<>p*h")))
     colors = {}
     for name, table, r in table_rows(tables):
         marker = markers[table]

@@ -64,8 +64,8 @@ class DDPGConfig:
     """Std of the exploration noise at the end of training: it decays linearly from
     ``exploration_noise`` over the steps after ``learning_starts`` (seed 002 §3.2: "we gradually
     decrease the randomness in the noise"). ``None``: constant. Measured on ``panda_reach_avoid``
-    (5 seeds, 400k steps, experiments/README.md): 0.1 → 0 gave 96.2 % success and 10.2 % collisions against
-    96.8 % and 10.6 % with a constant 0.1."""
+    (5 seeds, 400k steps, experiments/README.md): 0.1 → 0 gave 96.2 % success and 10.2 %
+    collisions against 96.8 % and 10.6 % with a constant 0.1."""
     noise: str = "gaussian"
     """Exploration noise process: ``"gaussian"`` or ``"ou"`` (Ornstein–Uhlenbeck, θ 0.15, dt 0.01)."""
     updates_per_step: int = 1
@@ -77,8 +77,8 @@ class DDPGConfig:
     2017). The buffer keeps raw observations; batches are normalised when sampled, with the
     statistics of the moment. False: raw observations (Spinning Up). Measured on
     ``panda_reach_avoid`` (5 seeds, 400k steps, session 13, the hand model before Franka's
-    capsules; experiments/README.md): 94.8 % success and 7.8 % collisions against 96.8 % and 10.6 % without,
-    and faster early learning (41 % training success at 120k steps against 14 %)."""
+    capsules; experiments/README.md): 94.8 % success and 7.8 % collisions against 96.8 % and
+    10.6 % without, and faster early learning (41 % training success at 120k steps against 14 %)."""
     twin_critics: bool = False
     """TD3's clipped double Q."""
     policy_delay: int = 1

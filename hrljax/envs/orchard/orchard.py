@@ -278,6 +278,25 @@ def harvest_rule(obs: jax.Array, base_clearance: float = 0.3, arm_clearance: flo
     return choice.astype(jnp.int32)
 
 
+def nearest_human(obs: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+    """The ``observe_humans`` variables of the full task's observation, decoded.
+
+    Args:
+      obs: float32 [..., 53], the ``orchard`` observation with ``observe_humans``.
+
+    Returns:
+      ``(rel, vel, gap, closing)``: the nearest walking human's position minus the platform's
+      [m] and its velocity minus the platform's [m/s], both float32 [..., 2] in the platform frame
+      (clipped as observed: ±:data:`SENSE_BASE` and ±:data:`HUMAN_SPEED_NORM` per axis); the
+      clearance between the two bodies' circles [m], float32 [...]; and whether that gap is
+      shrinking, bool [...].
+    """
+    rel = obs[..., OBS_SIZE:OBS_SIZE + 2] * SENSE_BASE
+    vel = obs[..., OBS_SIZE + 2:OBS_SIZE + HUMAN_OBS] * HUMAN_SPEED_NORM
+    gap = jnp.linalg.norm(rel, axis=-1) - X.BASE_RADIUS - X.HUMAN_RADIUS
+    return rel, vel, gap, jnp.sum(rel * vel, axis=-1) < 0.0
+
+
 def _rot(yaw: jax.Array, v: jax.Array) -> jax.Array:
     """The 2-D vectors ``v`` [..., 2] rotated by ``−yaw`` (world → platform frame)."""
     c, s = jnp.cos(yaw), jnp.sin(yaw)

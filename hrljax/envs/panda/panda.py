@@ -134,8 +134,8 @@ class PandaConfig:
     pose's end-effector passes closest to the obstacle's centre. 0 (the default, seed 002's
     scenes): every target is the first clear candidate. A training-distribution knob (more
     episodes that need avoiding); evaluation uses 0. Measured (monolithic DDPG, 5 seeds, 400k
-    steps, experiments/README.md): training with 1.0 made the controller worse on the default scenes, 54 %
-    success and 22 % collisions against 97 % and 10 %."""
+    steps, experiments/README.md): training with 1.0 made the controller worse on the default
+    scenes, 54 % success and 22 % collisions against 97 % and 10 %."""
     beside_share: float = 0.0
     """Random scenes: the share of episodes whose target is drawn *beside* the obstacle — of the
     :data:`N_TARGET_DRAWS` candidates clear of it, the nearest one, so that the hand held at the
@@ -155,8 +155,8 @@ class PandaConfig:
     at τ_o, so a controller trained with a margin is tested like every other. 0 (the default):
     the seed's reward. A training knob, like training at the seed's larger τ_o = 100 mm while
     testing at 50 mm; evaluation uses 0. Measured (monolithic DDPG, 5 seeds, 400k steps, the hand
-    model before Franka's capsules, experiments/README.md): trained at τ_o = 100 mm (the reward of a 50 mm
-    margin), tested at 50 mm, obstacle collisions fell to 4.0 % of episodes and none at the
+    model before Franka's capsules, experiments/README.md): trained at τ_o = 100 mm (the reward
+    of a 50 mm margin), tested at 50 mm, obstacle collisions fell to 4.0 % of episodes and none at the
     target, but table dips rose to 9 % and success fell to 76 %; with ``normalise_obs`` too,
     81 % success and 8.4 % collisions (6.2 % table dips)."""
     end_on_success: bool = False

@@ -77,7 +77,8 @@ class PointConfig:
     the manager's last two decisions for c = 10), so a policy can tell apart, from what it saw,
     states the 4 variables alias (where PointPush's block went). Empty: no history (SPEC).
     Measured on PointPush (5 seeds, experiments/README.md): HIRO with ``(5, 10, 20, 40)`` and a
-    worker frozen at 70 holds ≥ 90 on 4/5 seeds at 1M steps; ``(10, 20)`` alone lets 4/5 reach 90 but 1/5 keep it."""
+    worker frozen at 70 holds ≥ 90 on 4/5 seeds at 1M steps; ``(10, 20)`` alone lets 4/5 reach 90
+    but 1/5 keep it."""
 
     def __post_init__(self):
         object.__setattr__(self, "obs_lags", tuple(self.obs_lags))
