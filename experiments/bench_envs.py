@@ -2,9 +2,13 @@
 
 For each env, on the same compiled model:
 
-(a) the C library: ``mujoco.rollout`` over ``--c-batch`` initial states with 1 and 2 threads,
-    replaying controls recorded from a random-action MJX rollout of the env (so both sides drive
-    the same actuators with the same kind of signal);
+(a) the C library: ``mujoco.rollout`` of ``--c-batch`` trajectories with 1 and 2 threads, each
+    replaying one env of a random-action MJX rollout of ``--c-steps`` env steps: it starts from
+    that env's reset state and replays its controls and, where the model has mocap bodies, their
+    poses (``control_spec`` CTRL | MOCAP_POS | MOCAP_QUAT), each held over the env step's
+    ``n_frames`` physics steps. So both sides simulate the same scene: the orchard's trunks and
+    crates stand where its reset put them and its humans walk (until session 26 the C side ran
+    every mocap body at its XML default, metres from the robot, and 9 % faster on the orchard);
 (b) MJX: ``jit(vmap(step))`` of the full env stack (time limit + auto-reset, random actions drawn
     inside the program) at B ∈ {64, 256, 1024, 4096}, the batch sharded over all local devices
     (the Makefile sets one XLA host device per core), as a ``lax.scan`` of ``--chunk`` steps;
@@ -13,9 +17,9 @@ For each env, on the same compiled model:
 
 Throughput is in env (control) steps per second; one env step is ``n_frames`` physics steps on
 both sides. The ratio MJX / C-2-threads (``ratio_vs_c_2thread``) is the median of ``--pairs``
-paired rounds — MJX at its best batch, then one C rollout, back to back — because this machine's
-throughput drifts by ±20 % over minutes: measured minutes apart, the same model's C figure moved
-between 190,000 and 262,000 env steps/s. ``ratio_sequential`` keeps the unpaired quotient.
+paired rounds — MJX at its best batch, then two C rollouts (the better counts), back to back —
+because this machine's throughput drifts by ±20 % over minutes: measured minutes apart, the same
+model's C figure moved between 190,000 and 262,000 env steps/s. ``ratio_sequential`` keeps the unpaired quotient.
 Prints a table and writes ``benchmarks/envs.json``.
 """
 
@@ -83,9 +87,10 @@ def main(argv=None) -> int:
                 key, sub = jax.random.split(key)
                 action = jax.random.uniform(sub, (batch, env.action_size), minval=low, maxval=high)
                 state = stack.step(state, action)
-                return (state, key), state.data.ctrl
-            (state, key), ctrl = jax.lax.scan(body, (state, key), None, length=args.chunk)
-            return state, ctrl
+                # what the physics of this step ran with (the env sets the mocap poses before it)
+                return (state, key), (state.data.ctrl, state.data.mocap_pos, state.data.mocap_quat)
+            (state, key), scene = jax.lax.scan(body, (state, key), None, length=args.chunk)
+            return state, scene
 
         return stack, chunk
 
@@ -104,8 +109,15 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         compiled = step.lower(state, key).compile()
         compile_s = time.perf_counter() - t0
-        state, ctrl = compiled(state, key)
+        start = {"qpos": np.asarray(state.data.qpos), "qvel": np.asarray(state.data.qvel)}
+        scenes = []  # the first --c-steps env steps after the reset, for the C side to replay
+        for _ in range(-(-args.c_steps // args.chunk)):
+            key, sub = jax.random.split(key)
+            state, scene = compiled(state, sub)
+            scenes.append(jax.tree.map(np.asarray, scene))
         jax.block_until_ready(state)
+        recorded = dict(start, **{k: np.concatenate([sc[i] for sc in scenes])[: args.c_steps]
+                                  for i, k in enumerate(("ctrl", "mocap_pos", "mocap_quat"))})
         held = {"state": state, "key": key}
 
         def run(seconds: float) -> float:
@@ -118,35 +130,22 @@ def main(argv=None) -> int:
                 calls += 1
             return calls * args.chunk * batch / (time.perf_counter() - t0)
 
-        return {"steps_per_s": run(args.seconds), "compile_s": compile_s, "devices": n_dev}, np.asarray(ctrl), run
+        return {"steps_per_s": run(args.seconds), "compile_s": compile_s, "devices": n_dev}, recorded, run
 
-    def bench_c(env, ctrl_per_env_step):
+    def bench_c(env, recorded):
+        """C rollouts replaying ``recorded``, the scene of :func:`bench_mjx` (:func:`replay_inputs`)."""
         m = env.mj_model
-        d = mujoco.MjData(m)
-        # start from the env's own reset (its layout: obstacles, mocap bodies), not the XML defaults
-        first = jax.jit(env.reset)(jax.random.PRNGKey(0)).data
-        d.qpos[:], d.qvel[:] = np.asarray(first.qpos), np.asarray(first.qvel)
-        if m.nmocap:
-            d.mocap_pos[:], d.mocap_quat[:] = np.asarray(first.mocap_pos), np.asarray(first.mocap_quat)
-        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        state0 = np.zeros(mujoco.mj_stateSize(m, spec))
-        mujoco.mj_getState(m, d, state0, spec)
         nb, T = args.c_batch, args.c_steps
-        # ctrl_per_env_step: [chunk, B, nu] recorded from MJX; tile to [nb, T * n_frames, nu].
-        src = np.swapaxes(ctrl_per_env_step, 0, 1).reshape(-1, m.nu)
-        reps = int(np.ceil(nb * T / len(src)))
-        ctrl = np.tile(src, (reps, 1))[: nb * T].reshape(nb, T, m.nu)
-        ctrl = np.repeat(ctrl, env.n_frames, axis=1)
+        start, ctrl, control_spec = replay_inputs(m, recorded, env.n_frames, nb)
         out, runners = {}, {}
         for nthread in (1, 2):
             datas = [mujoco.MjData(m) for _ in range(nthread)]
             r = rollout.Rollout(nthread=nthread)
-            start = np.tile(state0, (nb, 1))
 
-            def once(r=r, datas=datas, start=start) -> float:
+            def once(r=r, datas=datas) -> float:
                 """Env steps/s of one C rollout of ``nb`` × ``T`` env steps."""
                 t0 = time.perf_counter()
-                r.rollout([m] * nb, datas, start, ctrl)
+                r.rollout([m] * nb, datas, start, ctrl, control_spec=control_spec)
                 return nb * T / (time.perf_counter() - t0)
 
             once()  # warm-up
@@ -164,22 +163,25 @@ def main(argv=None) -> int:
     bar = tqdm(total=len(names) * len(args.batches), desc="bench", unit="point")
     for name in names:
         env = hrljax.make(name)
-        row, ctrl = {"n_frames": env.n_frames, "mjx": {}}, None
+        row, recorded = {"n_frames": env.n_frames, "mjx": {}}, None
         runs = {}
         for batch in args.batches:
             bar.set_postfix_str(f"{name} B={batch}")
-            row["mjx"][str(batch)], ctrl_b, runs[batch] = bench_mjx(env, batch)
-            ctrl = ctrl_b if ctrl is None else ctrl
+            row["mjx"][str(batch)], recorded_b, runs[batch] = bench_mjx(env, batch)
+            recorded = recorded_b if recorded is None else recorded  # the smallest batch's scene
             bar.update()
-        c_rates, c_runners = bench_c(env, ctrl)
+        c_rates, c_runners = bench_c(env, recorded)
         row.update(c_rates)
         best_b = max(row["mjx"], key=lambda b: row["mjx"][b]["steps_per_s"])
         row["best_batch"] = int(best_b)
         row["mjx_best_steps_per_s"] = row["mjx"][best_b]["steps_per_s"]
         row["ratio_sequential"] = row["mjx_best_steps_per_s"] / row["c_2thread_steps_per_s"]
         # paired rounds: MJX at its best batch, then C on 2 threads, back to back, so that the
-        # machine's drift (this VM's throughput moves by ±20 % over minutes) hits both alike
-        pairs = [(runs[int(best_b)](args.pair_seconds), c_runners[2][1]()) for _ in range(args.pairs)]
+        # machine's drift (this VM's throughput moves by ±20 % over minutes) hits both alike. C's
+        # figure is the better of two rollouts: the first one after an MJX round ran up to 25 %
+        # slower with the orchard's 233 MB scene replay (never the second; session 26)
+        c_once = c_runners[2][1]
+        pairs = [(runs[int(best_b)](args.pair_seconds), max(c_once(), c_once())) for _ in range(args.pairs)]
         ratios = [a / c for a, c in pairs]
         row["paired"] = {"mjx_steps_per_s": [a for a, _ in pairs], "c_2thread_steps_per_s": [c for _, c in pairs],
                          "ratios": ratios}
@@ -207,6 +209,44 @@ def main(argv=None) -> int:
               f"{row['max_compile_s']:>8.1f}s")
     print(f"wrote {out}")
     return 0
+
+
+def replay_inputs(m, recorded: dict, n_frames: int, nb: int):
+    """What ``mujoco.rollout`` needs to replay an MJX rollout's scene on the C library.
+
+    Args:
+      m: the env's ``mujoco.MjModel``.
+      recorded: ``qpos`` ``[B, nq]`` and ``qvel`` ``[B, nv]`` at the reset; ``ctrl`` ``[T, B, nu]``,
+        ``mocap_pos`` ``[T, B, nmocap, 3]`` and ``mocap_quat`` ``[T, B, nmocap, 4]`` that each env step's
+        physics ran with.
+      n_frames: physics steps per env step; each recorded row is held over them.
+      nb: rollouts; rollout ``i`` replays env ``i mod B``.
+
+    Returns:
+      ``(initial_state [nb, nstate], control [nb, T * n_frames, ncontrol], control_spec)``, the state
+      in ``mjSTATE_FULLPHYSICS`` and the control in ``control_spec`` (CTRL, plus MOCAP_POS and
+      MOCAP_QUAT where ``m.nmocap > 0``: rollout sets the mocap poses like the controls, every step).
+    """
+    import mujoco
+    import numpy as np
+
+    S = mujoco.mjtState
+    B, T = len(recorded["qpos"]), len(recorded["ctrl"])
+    spec = S.mjSTATE_FULLPHYSICS
+    d = mujoco.MjData(m)
+    state0 = np.zeros((B, mujoco.mj_stateSize(m, spec)))
+    for i in range(B):
+        d.qpos[:], d.qvel[:] = recorded["qpos"][i], recorded["qvel"][i]
+        mujoco.mj_getState(m, d, state0[i], spec)
+    control_spec = int(S.mjSTATE_CTRL | (S.mjSTATE_MOCAP_POS | S.mjSTATE_MOCAP_QUAT if m.nmocap else 0))
+    pieces = [recorded["ctrl"]] + ([recorded["mocap_pos"], recorded["mocap_quat"]] if m.nmocap else [])
+    # mj_getState's order: ctrl, mocap_pos, mocap_quat; [T, B, ·] -> [B, T * n_frames, ncontrol]
+    control = np.concatenate([np.asarray(x).reshape(T, B, -1) for x in pieces], -1).swapaxes(0, 1)
+    if control.shape[-1] != mujoco.mj_stateSize(m, control_spec):
+        raise ValueError(f"recorded scene has {control.shape[-1]} values per step; control_spec needs "
+                         f"{mujoco.mj_stateSize(m, control_spec)}")
+    rows = np.arange(nb) % B
+    return state0[rows], np.repeat(control, n_frames, axis=1)[rows].astype(np.float64), control_spec
 
 
 if __name__ == "__main__":
