@@ -246,7 +246,7 @@ def replay_inputs(m, recorded: dict, n_frames: int, nb: int):
         raise ValueError(f"recorded scene has {control.shape[-1]} values per step; control_spec needs "
                          f"{mujoco.mj_stateSize(m, control_spec)}")
     rows = np.arange(nb) % B
-    return state0[rows], np.repeat(control, n_frames, axis=1)[rows].astype(np.float64), control_spec
+    return state0[rows], np.repeat(control[rows], n_frames, axis=1).astype(np.float64), control_spec
 
 
 if __name__ == "__main__":
