@@ -99,7 +99,9 @@ def test_the_harvest_rule_drives_reaches_and_avoids_from_the_observation():
 
 @pytest.mark.slow
 def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
-    """Cold on 2 cores this compiles 13 programs (~8 min), hence slow."""
+    """Cold on 2 cores this compiles 13 programs: 425 s alone, 12.4 CPU-minutes (session 26,
+    ``benchmarks/test_times/session26_slow_orchard_pipeline.txt``). ``make test`` uses 15 of its own,
+    so with this test it would come to about 14 minutes on 2 cores, at the 15-minute limit: hence slow."""
     code = pipeline.main(["--runs-dir", str(tmp_path / "runs"), "--out", str(tmp_path / "out"), "--seeds", "2",
                           "--worker-steps", "512", "--manager-steps", "512", "--flat-steps", "2048",
                           "--eval-episodes", "1", "--no-progress"])
