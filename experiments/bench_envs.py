@@ -8,7 +8,7 @@ For each env, on the same compiled model:
     poses (``control_spec`` CTRL | MOCAP_POS | MOCAP_QUAT), each held over the env step's
     ``n_frames`` physics steps. So both sides simulate the same scene: the orchard's trunks and
     crates stand where its reset put them and its humans walk (until session 26 the C side ran
-    every mocap body at its XML default, metres from the robot, and 9 % faster on the orchard);
+    every mocap body at its XML default, metres from the robot, and 5–9 % faster on the orchard);
 (b) MJX: ``jit(vmap(step))`` of the full env stack (time limit + auto-reset, random actions drawn
     inside the program) at B ∈ {64, 256, 1024, 4096}, the batch sharded over all local devices
     (the Makefile sets one XLA host device per core), as a ``lax.scan`` of ``--chunk`` steps;
@@ -19,7 +19,8 @@ Throughput is in env (control) steps per second; one env step is ``n_frames`` ph
 both sides. The ratio MJX / C-2-threads (``ratio_vs_c_2thread``) is the median of ``--pairs``
 paired rounds — MJX at its best batch, then two C rollouts (the better counts), back to back —
 because this machine's throughput drifts by ±20 % over minutes: measured minutes apart, the same
-model's C figure moved between 190,000 and 262,000 env steps/s. ``ratio_sequential`` keeps the unpaired quotient.
+model's C figure moved between 190,000 and 262,000 env steps/s. ``ratio_sequential`` keeps the
+unpaired quotient.
 Prints a table and writes ``benchmarks/envs.json``.
 """
 
