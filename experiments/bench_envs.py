@@ -69,6 +69,7 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     import hrljax
+    from experiments import paired_rounds
     from hrljax.envs import wrap
     from hrljax.io.cache import enable_compilation_cache
 
@@ -95,7 +96,7 @@ def main(argv=None) -> int:
 
         return stack, chunk
 
-    def bench_mjx(env, batch):
+    def bench_mjx(env, batch, record: bool):
         stack, chunk = mjx_program(env, batch)
         n_dev = len(devices) if batch % len(devices) == 0 else 1
         sharding = shard if n_dev > 1 else None
@@ -110,15 +111,19 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         compiled = step.lower(state, key).compile()
         compile_s = time.perf_counter() - t0
-        start = {"qpos": np.asarray(state.data.qpos), "qvel": np.asarray(state.data.qvel)}
-        scenes = []  # the first --c-steps env steps after the reset, for the C side to replay
-        for _ in range(-(-args.c_steps // args.chunk)):
-            key, sub = jax.random.split(key)
-            state, scene = compiled(state, sub)
-            scenes.append(jax.tree.map(np.asarray, scene))
+        recorded = None
+        if record:  # the first --c-steps env steps after the reset, for the C side to replay
+            start = {"qpos": np.asarray(state.data.qpos), "qvel": np.asarray(state.data.qvel)}
+            scenes = []
+            for _ in range(-(-args.c_steps // args.chunk)):
+                key, sub = jax.random.split(key)
+                state, scene = compiled(state, sub)
+                scenes.append(jax.tree.map(np.asarray, scene))
+            recorded = dict(start, **{k: np.concatenate([sc[i] for sc in scenes])[: args.c_steps]
+                                      for i, k in enumerate(("ctrl", "mocap_pos", "mocap_quat"))})
+        else:
+            state, _ = compiled(state, key)
         jax.block_until_ready(state)
-        recorded = dict(start, **{k: np.concatenate([sc[i] for sc in scenes])[: args.c_steps]
-                                  for i, k in enumerate(("ctrl", "mocap_pos", "mocap_quat"))})
         held = {"state": state, "key": key}
 
         def run(seconds: float) -> float:
@@ -168,8 +173,9 @@ def main(argv=None) -> int:
         runs = {}
         for batch in args.batches:
             bar.set_postfix_str(f"{name} B={batch}")
-            row["mjx"][str(batch)], recorded_b, runs[batch] = bench_mjx(env, batch)
-            recorded = recorded_b if recorded is None else recorded  # the smallest batch's scene
+            # the C side replays the first batch's scene
+            row["mjx"][str(batch)], scene, runs[batch] = bench_mjx(env, batch, record=recorded is None)
+            recorded = scene if recorded is None else recorded
             bar.update()
         c_rates, c_runners = bench_c(env, recorded)
         row.update(c_rates)
@@ -177,12 +183,8 @@ def main(argv=None) -> int:
         row["best_batch"] = int(best_b)
         row["mjx_best_steps_per_s"] = row["mjx"][best_b]["steps_per_s"]
         row["ratio_sequential"] = row["mjx_best_steps_per_s"] / row["c_2thread_steps_per_s"]
-        # paired rounds: MJX at its best batch, then C on 2 threads, back to back, so that the
-        # machine's drift (this VM's throughput moves by ±20 % over minutes) hits both alike. C's
-        # figure is the better of two rollouts: the first one after an MJX round ran up to 25 %
-        # slower with the orchard's 233 MB scene replay (never the second; session 26)
-        c_once = c_runners[2][1]
-        pairs = [(runs[int(best_b)](args.pair_seconds), max(c_once(), c_once())) for _ in range(args.pairs)]
+        # MJX at its best batch against C on 2 threads
+        pairs = paired_rounds(lambda: runs[int(best_b)](args.pair_seconds), c_runners[2][1], args.pairs)
         ratios = [a / c for a, c in pairs]
         row["paired"] = {"mjx_steps_per_s": [a for a, _ in pairs], "c_2thread_steps_per_s": [c for _, c in pairs],
                          "ratios": ratios}
@@ -225,8 +227,9 @@ def replay_inputs(m, recorded: dict, n_frames: int, nb: int):
 
     Returns:
       ``(initial_state [nb, nstate], control [nb, T * n_frames, ncontrol], control_spec)``, the state
-      in ``mjSTATE_FULLPHYSICS`` and the control in ``control_spec`` (CTRL, plus MOCAP_POS and
-      MOCAP_QUAT where ``m.nmocap > 0``: rollout sets the mocap poses like the controls, every step).
+      in ``mjSTATE_FULLPHYSICS`` and the control in ``control_spec``: CTRL, MOCAP_POS and MOCAP_QUAT
+      (rollout sets the mocap poses like the controls, every step; a model without mocap bodies
+      has none to set).
     """
     import mujoco
     import numpy as np
@@ -239,9 +242,9 @@ def replay_inputs(m, recorded: dict, n_frames: int, nb: int):
     for i in range(B):
         d.qpos[:], d.qvel[:] = recorded["qpos"][i], recorded["qvel"][i]
         mujoco.mj_getState(m, d, state0[i], spec)
-    control_spec = int(S.mjSTATE_CTRL | (S.mjSTATE_MOCAP_POS | S.mjSTATE_MOCAP_QUAT if m.nmocap else 0))
-    pieces = [recorded["ctrl"]] + ([recorded["mocap_pos"], recorded["mocap_quat"]] if m.nmocap else [])
-    # mj_getState's order: ctrl, mocap_pos, mocap_quat; [T, B, ·] -> [B, T * n_frames, ncontrol]
+    control_spec = int(S.mjSTATE_CTRL | S.mjSTATE_MOCAP_POS | S.mjSTATE_MOCAP_QUAT)  # 0 values without mocap
+    pieces = [recorded[k] for k in ("ctrl", "mocap_pos", "mocap_quat")]  # mj_getState's order
+    # [T, B, ·] -> [B, T * n_frames, ncontrol]
     control = np.concatenate([np.asarray(x).reshape(T, B, -1) for x in pieces], -1).swapaxes(0, 1)
     if control.shape[-1] != mujoco.mj_stateSize(m, control_spec):
         raise ValueError(f"recorded scene has {control.shape[-1]} values per step; control_spec needs "

@@ -87,7 +87,7 @@ def main(argv=None) -> int:
     from mujoco import mjx, rollout
     from tqdm import tqdm
 
-    from experiments import batch_shardings
+    from experiments import batch_shardings, paired_rounds
     from hrljax.io.cache import enable_compilation_cache
 
     enable_compilation_cache()
@@ -150,7 +150,7 @@ def main(argv=None) -> int:
         first = {B: r() for B, r in mjx_rates.items()}
         best = max(first, key=first.get)
         c_once, runner = c_rate(m)
-        pairs = [(mjx_rates[best](), max(c_once(), c_once())) for _ in range(args.pairs)]
+        pairs = paired_rounds(mjx_rates[best], c_once, args.pairs)
         runner.close()
         ratios = [a / c for a, c in pairs]
         results["variants"][name] = {
