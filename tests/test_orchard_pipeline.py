@@ -1,9 +1,11 @@
-"""The orchard pipeline's pieces (fast) and a tiny-budget run of the whole of it (slow)."""
+"""The orchard pipeline's pieces, and a tiny-budget run of the whole of it."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
+import pathlib
 
 import jax
 import jax.numpy as jnp
@@ -97,23 +99,43 @@ def test_the_harvest_rule_drives_reaches_and_avoids_from_the_observation():
     assert got == list(cases.values())
 
 
-@pytest.mark.slow
+def test_a_row_depends_on_its_run_checkpoint_and_for_the_managers_and_rule_on_the_workers(tmp_path):
+    """What decides whether a kept evaluation is read back (``_row_inputs``)."""
+    workers = [_fake_run(tmp_path, spec.env, "ddpg", "20260101-000000", [1, 2, 3])
+               for spec in hrljax.make("orchard").unwrapped.workers]
+    hddpg = _fake_run(tmp_path, "orchard", "hddpg", "20260102-000000", [1])
+    cfg = pipeline.PipelineConfig(runs_dir=str(tmp_path), eval_episodes=3)
+    row = pipeline._row_inputs(cfg, "hddpg", str(hddpg))
+    assert row["run"]["dir"] == str(hddpg.resolve()) and row["run"]["checkpoint"][0] == "1"
+    assert [w["dir"] for w in row["workers"]] == [str(w.resolve()) for w in workers]
+    (hddpg / "checkpoints" / "2").mkdir()
+    assert pipeline._row_inputs(cfg, "hddpg", str(hddpg))["run"]["checkpoint"][0] == "2"
+    random = pipeline._row_inputs(cfg, "random", None)
+    assert "workers" not in random and random["seeds"] == cfg.seeds and random["eval_episodes"] == 3
+    assert "workers" in pipeline._row_inputs(cfg, "rule", None)
+    assert pipeline._row_inputs(dataclasses.replace(cfg, eval_episodes=4), "random", None) != random
+    with pytest.raises(RuntimeError, match="orchard/ddpg: no finished run of this stage"):
+        pipeline._trained_run(cfg, "orchard", "ddpg")
+
+
 def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
-    """Cold on 2 cores this compiles 13 programs: 425 s alone, 12.4 CPU-minutes (session 26,
-    ``benchmarks/test_times/session26_slow_orchard_pipeline.txt``). ``make test`` uses 15 of its own,
-    so with this test it would come to about 14 minutes on 2 cores, at the 15-minute limit: hence slow."""
-    code = pipeline.main(["--runs-dir", str(tmp_path / "runs"), "--out", str(tmp_path / "out"), "--seeds", "2",
-                          "--worker-steps", "512", "--manager-steps", "512", "--flat-steps", "2048",
-                          "--eval-episodes", "1", "--no-progress"])
-    assert code == 0
+    """Every stage at a tiny budget (50-step episodes on the full task), then the same command
+    again: it trains and evaluates nothing and writes the same table. The costliest test of
+    ``make test``: 15 programs traced and compiled, each tracing an orchard env (session 27, cold
+    and alone on 2 cores: 304 s, 9.8 CPU-minutes)."""
+    args = ["--runs-dir", str(tmp_path / "runs"), "--seeds", "2", "--worker-steps", "512", "--manager-steps", "512",
+            "--flat-steps", "2048", "--episode-length", "50", "--eval-episodes", "1", "--no-progress"]
+    assert pipeline.main([*args, "--out", str(tmp_path / "out")]) == 0
     saved = json.loads((tmp_path / "out" / "orchard.json").read_text())
     assert set(saved["results"]) == {"hddpg", "hppo", "ddpg", "ppo", "rule", "random"}
     assert len(saved["results"]["hddpg"]["return"]["per_seed"]) == 2
+    assert all(row["steps"]["mean"] <= 50 for row in saved["results"].values())
     assert (tmp_path / "out" / "orchard.md").read_text().startswith("# Orchard harvesting")
-    # a second call skips every finished stage
-    assert pipeline.main(["--runs-dir", str(tmp_path / "runs"), "--out", str(tmp_path / "out2"), "--seeds", "2",
-                          "--worker-steps", "512", "--manager-steps", "512", "--flat-steps", "2048",
-                          "--eval-episodes", "1", "--no-progress", "--no-video"]) == 0
+    assert saved["meta"]["video"] is None or pathlib.Path(saved["meta"]["video"]).stat().st_size > 0
+    # a second call skips every finished stage and reads every row back (its timing included)
+    assert pipeline.main([*args, "--out", str(tmp_path / "out2"), "--no-video"]) == 0
+    again = json.loads((tmp_path / "out2" / "orchard.json").read_text())
+    assert json.dumps(again["results"]) == json.dumps(saved["results"])
 
 
 def test_video_renders_a_recorded_episode_to_gif(tmp_path):
@@ -132,7 +154,6 @@ def test_video_renders_a_recorded_episode_to_gif(tmp_path):
 
 
 def test_make_train_env_orchard_runs_the_pipeline():
-    import pathlib
     import subprocess
 
     root = pathlib.Path(__file__).resolve().parents[1]
@@ -143,13 +164,19 @@ def test_make_train_env_orchard_runs_the_pipeline():
     assert "--algo td3" in dry("ENV=point_maze")
 
 
-def test_the_managers_wait_for_the_four_workers_and_nothing_else_waits():
+def test_the_managers_wait_for_the_four_workers_and_each_evaluation_for_its_training():
     cfg = pipeline.PipelineConfig(runs_dir="runs", jobs=2)
     tasks = {t.name: t for t in pipeline.tasks(cfg)}
     workers = tuple(f"train {spec.env}/ddpg" for spec in hrljax.make("orchard").unwrapped.workers)
     assert len(workers) == 4 and all(w in tasks for w in workers)
     assert tasks["train orchard/hddpg"].after == tasks["train orchard/hppo"].after == workers
-    assert all(not t.after for name, t in tasks.items() if name not in ("train orchard/hddpg", "train orchard/hppo"))
+    trainings = [name for name in tasks if name.startswith("train ")]
+    assert all(not tasks[name].after for name in trainings if name not in ("train orchard/hddpg", "train orchard/hppo"))
+    for algo in ("hddpg", "hppo", "ddpg", "ppo"):
+        assert tasks[f"evaluate {algo}"].after == (f"train orchard/{algo}",)
+    assert tasks["evaluate rule"].after == workers and tasks["evaluate random"].after == ()
+    assert tasks["video"].after == ("train orchard/hddpg",)
+    assert "video" not in {t.name for t in pipeline.tasks(dataclasses.replace(cfg, video=False))}
     # the children train without progress bars (they would overwrite each other); one job keeps them
     assert all(not t.args[0].progress for t in tasks.values())
     assert all(t.args[0].progress for t in pipeline.tasks(pipeline.PipelineConfig(jobs=1)))

@@ -99,3 +99,28 @@ def test_tasks_run_after_their_dependencies_in_this_or_child_processes(tmp_path,
     if jobs == 2:  # a failing child names its task
         with pytest.raises(RuntimeError, match="task 'x' failed: RuntimeError: x started before"):
             run_tasks([Task("x", _mark, (folder, "x", ("nothing",)))], 2, log=lambda _: None, progress=False)
+
+
+def test_a_kept_result_is_read_back_only_for_the_same_inputs(tmp_path):
+    import math
+
+    from hrljax.pipelines.stages import kept_result
+
+    path, calls, lines = tmp_path / "rows" / "hddpg.json", [], []
+
+    def compute():
+        calls.append(1)
+        return {"apples": 4.5, "steps_per_apple": math.nan, "per_seed": [1.0, 2.0]}
+
+    inputs = {"run": {"dir": "/r", "checkpoint": ["3", 17]}, "episodes": 2, "overrides": ("a=1",)}
+    first = kept_result(path, inputs, compute, log=lines.append)
+    again = kept_result(path, {**inputs, "overrides": ["a=1"]}, compute, log=lines.append)  # a tuple reads back as a list
+    assert len(calls) == 1 and "skipping" in lines[-1]
+    assert again["apples"] == first["apples"] == 4.5 and math.isnan(again["steps_per_apple"])
+    kept_result(path, {**inputs, "run": {"dir": "/r", "checkpoint": ["4", 18]}}, compute)  # a newer checkpoint
+    assert len(calls) == 2
+    kept_result(path, {**inputs, "run": {"dir": "/r", "checkpoint": ["4", 18]}}, compute, fresh=True)
+    assert len(calls) == 3
+    path.write_text('{"inputs": ')  # a file cut short is computed again, not an error
+    kept_result(path, inputs, compute)
+    assert len(calls) == 4 and not path.with_name(path.name + ".tmp").exists()

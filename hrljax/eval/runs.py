@@ -68,6 +68,17 @@ def run_progress(run_dir: str | pathlib.Path) -> tuple[int, int]:
     return newest, -(-agent_values["total_steps"] // agent_values["chunk_steps"])
 
 
+def newest_checkpoint(run_dir: str | pathlib.Path) -> tuple[str, int]:
+    """Name (its chunk) and modification time [ns] of a run's newest checkpoint: what tells a
+    resumed or retrained run from the one a cached result was made from (ValueError if none)."""
+    run_dir = pathlib.Path(run_dir)
+    found = [p for p in (run_dir / "checkpoints").glob("[0-9]*") if p.name.isdigit()]
+    if not found:
+        raise ValueError(f"{run_dir}: no checkpoint under checkpoints/")
+    newest = max(found, key=lambda p: int(p.name))
+    return newest.name, newest.stat().st_mtime_ns
+
+
 def find_runs(runs_dir: str | pathlib.Path, env_name: str, algos: typing.Sequence[str] | None = None,
               finished: bool = False) -> list[pathlib.Path]:
     """Run directories with a checkpoint under ``<runs_dir>/<env_name>/*/``, newest per algo only

@@ -17,11 +17,14 @@ Stages, each an ordinary training run (:func:`hrljax.train.train`: progress bar,
    the training curves (``<out>/plots/orchard_curves.png``).
 
 Stages run two at a time (``--jobs``), each in a process of its own, as their inputs allow: the
-four workers, then the two managers and the flat baselines, then the evaluations and the video
-(:func:`hrljax.pipelines.stages.run_tasks`). Nothing is lost on a crash: a stage whose run
+four workers, then the two managers and the flat baselines; each evaluation once its training
+has finished, and the video once HDDPG's has (:func:`tasks`,
+:func:`hrljax.pipelines.stages.run_tasks`). Nothing is lost on a crash: a stage whose run
 finished is skipped, one that stopped part-way is resumed from its newest checkpoint (``--fresh``
-retrains everything). The default budget is sized to finish on 2 CPU cores in about 30 minutes
-(``benchmarks/orchard.json`` records the time).
+retrains everything). A finished evaluation is not repeated either: its row is kept under
+``<runs_dir>/orchard/_evaluations/`` with the runs and settings it came from, and read back while
+they are unchanged (``--reevaluate`` evaluates again). The default budget is sized to finish on
+2 CPU cores in about 30 minutes (``benchmarks/orchard.json`` records the time).
 """
 
 from __future__ import annotations
@@ -69,7 +72,10 @@ class PipelineConfig:
     video: bool = True
     """Render one HDDPG episode."""
     fresh: bool = False
-    """Retrain every stage even when a finished run exists."""
+    """Retrain every stage even when a finished run exists (and so evaluate every row again)."""
+    reevaluate: bool = False
+    """Evaluate every row again even when ``<runs_dir>/orchard/_evaluations/`` holds its result
+    for the same runs and settings (after changing how a metric is computed)."""
     progress: bool = True
     """Progress bars."""
     env_set: tuple[str, ...] = ()
@@ -309,28 +315,76 @@ def _train(cfg: PipelineConfig, env: str, algo: str, seeds: int, agent_config) -
     return str(run_stage(cfg, env, algo, seeds, agent_config, log=_log))
 
 
-def _evaluate(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
-    """The table row of ``name``: a trained run's, or the rule's or random policy's."""
-    key = jax.random.PRNGKey(EVAL_KEY)
-    if run_dir is not None:
-        return evaluate_run(pathlib.Path(run_dir), cfg.eval_episodes, key)
+def _row_inputs(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
+    """Everything the table row ``name`` depends on (:func:`~hrljax.pipelines.stages.kept_result`):
+    the settings, the trained run by its newest checkpoint, and, for the rows that act through
+    the frozen workers (HDDPG, HPPO, the rule), the four worker runs."""
     import hrljax
-    from hrljax.train import parse_overrides
+    from hrljax.eval.runs import find_runs, newest_checkpoint
 
-    full = hrljax.make("orchard", **parse_overrides(full_task_overrides(cfg)))
-    policy = rule_policy(full, cfg.runs_dir) if name == "rule" else random_policy(full)
-    return evaluate_policy(full, policy, cfg.seeds, cfg.eval_episodes, key)
+    def run_id(path) -> dict:
+        path = pathlib.Path(path).resolve()
+        return {"dir": str(path), "checkpoint": list(newest_checkpoint(path))}
+
+    inputs = {"row": name, "eval_episodes": cfg.eval_episodes, "eval_key": EVAL_KEY,
+              "env_overrides": list(full_task_overrides(cfg)),
+              "seeds": cfg.seeds if run_dir is None else None,  # a run evaluates the seeds it trained
+              "run": None if run_dir is None else run_id(run_dir)}
+    if name in ("hddpg", "hppo", "rule"):
+        inputs["workers"] = [run_id(find_runs(cfg.runs_dir, spec.env, [spec.algo], finished=True)[0])
+                             for spec in hrljax.make("orchard").unwrapped.workers]
+    return inputs
 
 
-def _video(run_dir: str, out: str) -> str | None:
+def _evaluate(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
+    """The table row of ``name``: a trained run's, or the rule's or random policy's; read back from
+    ``<runs_dir>/orchard/_evaluations/<name>.json`` when nothing it depends on changed
+    (:func:`_row_inputs`), so running the pipeline again costs no evaluation."""
+
+    def compute() -> dict:
+        key = jax.random.PRNGKey(EVAL_KEY)
+        if run_dir is not None:
+            return evaluate_run(pathlib.Path(run_dir), cfg.eval_episodes, key)
+        import hrljax
+        from hrljax.train import parse_overrides
+
+        full = hrljax.make("orchard", **parse_overrides(full_task_overrides(cfg)))
+        policy = rule_policy(full, cfg.runs_dir) if name == "rule" else random_policy(full)
+        return evaluate_policy(full, policy, cfg.seeds, cfg.eval_episodes, key)
+
+    path = pathlib.Path(cfg.runs_dir) / "orchard" / "_evaluations" / f"{name}.json"
+    return stages_lib.kept_result(path, _row_inputs(cfg, name, run_dir), compute, fresh=cfg.fresh or cfg.reevaluate,
+                                  log=_log, tag="orchard")
+
+
+def _trained_run(cfg: PipelineConfig, env: str, algo: str) -> str:
+    """The finished run of the training stage ``(env, algo)`` (:func:`stages`), for the tasks that
+    come after it."""
+    for stage_env, stage_algo, seeds, agent_config in stages(cfg):
+        if (stage_env, stage_algo) == (env, algo):
+            found = stages_lib.stage_run(cfg.runs_dir, env, algo, seeds, agent_config,
+                                         full_task_overrides(cfg) if env == "orchard" else ())
+            if found is None or not found[1]:
+                raise RuntimeError(f"{env}/{algo}: no finished run of this stage under {cfg.runs_dir} "
+                                   f"(found {found})")
+            return str(found[0])
+    raise ValueError(f"{env}/{algo}: not a training stage of the pipeline")
+
+
+def _evaluate_row(cfg: PipelineConfig, name: str) -> dict:
+    """:func:`_evaluate` of a trained agent (its stage's finished run) or of ``rule``/``random``."""
+    return _evaluate(cfg, name, None if name in ("rule", "random") else _trained_run(cfg, "orchard", name))
+
+
+def _video(cfg: PipelineConfig) -> str | None:
     """One HDDPG episode rendered under ``<out>/plots`` (None, with the reason logged, without GL)."""
     from hrljax.eval.runs import load_run
     from hrljax.video import NoGL, default_suffix, policy_of, record_episode, render
 
-    loaded = load_run(run_dir)
+    loaded = load_run(_trained_run(cfg, "orchard", "hddpg"))
     episode = record_episode(loaded.env, policy_of(loaded), jax.random.PRNGKey(EVAL_KEY))
     try:
-        video = str(render(loaded.env, episode, pathlib.Path(out) / "plots" / f"orchard_hddpg{default_suffix()}",
+        video = str(render(loaded.env, episode, pathlib.Path(cfg.out) / "plots" / f"orchard_hddpg{default_suffix()}",
                            camera="overview"))
         _log(f"[orchard] video: {video}")
         return video
@@ -339,9 +393,14 @@ def _video(run_dir: str, out: str) -> str | None:
         return None
 
 
+ROWS = ("hddpg", "hppo", "ddpg", "ppo", "rule", "random")
+"""The rows of the comparison table, in its order."""
+
+
 def tasks(cfg: PipelineConfig) -> list:
     """Every training, evaluation and the video as :class:`~hrljax.pipelines.stages.Task` s: the
-    managers after the four workers, each evaluation after its training."""
+    managers after the four workers; each evaluation after its training (the rule's after the
+    workers', the random policy's at once); the video after HDDPG's training."""
     from hrljax.pipelines.stages import Task
 
     child = dataclasses.replace(cfg, progress=False) if cfg.jobs > 1 else cfg
@@ -352,6 +411,11 @@ def tasks(cfg: PipelineConfig) -> list:
                         tuple(workers) if env == "orchard" and algo in ("hddpg", "hppo") else ()))
         if env != "orchard":
             workers.append(name)
+    after = {"rule": tuple(workers), "random": ()}
+    out += [Task(f"evaluate {row}", _evaluate_row, (child, row), after.get(row, (f"train orchard/{row}",)))
+            for row in ROWS]
+    if cfg.video:
+        out.append(Task("video", _video, (child,), ("train orchard/hddpg",)))
     return out
 
 
@@ -359,30 +423,21 @@ def main(argv=None) -> int:
     import os
 
     from hrljax.io.cache import enable_compilation_cache
-    from hrljax.pipelines.stages import Task, run_tasks
+    from hrljax.pipelines.stages import run_tasks
 
     cfg = tyro.cli(PipelineConfig, args=argv, description=__doc__.splitlines()[0])
     enable_compilation_cache()
     t0 = time.perf_counter()
-    trained, phase_s = run_tasks(tasks(cfg), cfg.jobs, log=_log, progress=cfg.progress and cfg.jobs > 1)
-    dirs = {tuple(name.removeprefix("train ").split("/")): pathlib.Path(d) for name, d in trained.items()}
-    train_s = time.perf_counter() - t0
-    evals = [Task(f"evaluate {algo}", _evaluate, (cfg, algo, str(dirs[("orchard", algo)])))
-             for algo in ("hddpg", "hppo", "ddpg", "ppo")]
-    evals += [Task(f"evaluate {name}", _evaluate, (cfg, name, None)) for name in ("rule", "random")]
-    if cfg.video:
-        evals.append(Task("video", _video, (str(dirs[("orchard", "hddpg")]), cfg.out)))
-    _log("[orchard] evaluating " + ", ".join(t.name.removeprefix("evaluate ") for t in evals))
-    done, eval_s = run_tasks(evals, cfg.jobs, log=_log, progress=cfg.progress)
-    phase_s.update(eval_s)
-    results = {name.removeprefix("evaluate "): row for name, row in done.items() if name != "video"}
-    results = {name: results[name] for name in ("hddpg", "hppo", "ddpg", "ppo", "rule", "random")}
+    done, phase_s = run_tasks(tasks(cfg), cfg.jobs, log=_log, progress=cfg.progress and cfg.jobs > 1)
+    dirs = {tuple(name.removeprefix("train ").split("/")): pathlib.Path(d) for name, d in done.items()
+            if name.startswith("train ")}
+    results = {row: done[f"evaluate {row}"] for row in ROWS}
     video = done.get("video")
     out = pathlib.Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     curves = str(plot_curves(dirs, out / "plots" / "orchard_curves.png"))
     meta = {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": cfg.episode_length,
-            "train_s": train_s, "wall_s": time.perf_counter() - t0, "phase_s": phase_s, "cpus": os.cpu_count(),
+            "wall_s": time.perf_counter() - t0, "phase_s": phase_s, "cpus": os.cpu_count(),
             "config": dataclasses.asdict(cfg), "runs": {f"{e}/{a}": str(d) for (e, a), d in dirs.items()},
             "video": video, "curves": curves}
     meta["claims"] = check_claims(results)

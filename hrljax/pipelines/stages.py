@@ -1,6 +1,7 @@
 """What every pipeline (``make train ENV=orchard``, ``make train ENV=panda ALGO=hybrid``) shares:
-a training stage that is skipped when finished and resumed when cut short, and timing a
-compiled evaluation."""
+a training stage that is skipped when finished and resumed when cut short, a result kept on disk
+with the inputs it came from (so a rerun skips what did not change), timing a compiled
+evaluation, and running stages side by side."""
 
 from __future__ import annotations
 
@@ -41,6 +42,25 @@ def _same_env(saved: dict, env: str, env_overrides: tuple[str, ...]) -> bool:
     return _same_config(saved["env"], resolved_env_config(env, env_overrides))
 
 
+def stage_run(runs_dir: str, env: str, algo: str, seeds: int, agent_config,
+              env_overrides: tuple[str, ...] = ()) -> tuple[pathlib.Path, bool] | None:
+    """``(run directory, finished)`` of the stage's run: the newest run under
+    ``<runs_dir>/<env>/<algo>/`` if it has a checkpoint and the same agent config, seeds and env
+    config; None if there is none (:func:`run_stage` trains it afresh)."""
+    from hrljax.eval.runs import run_progress
+
+    base = pathlib.Path(runs_dir) / env / algo
+    runs = sorted(p for p in base.glob("*") if (p / "checkpoints").is_dir() and any((p / "checkpoints").glob("[0-9]*")))
+    if not runs:
+        return None
+    saved = json.loads((runs[-1] / "config.json").read_text())
+    if not (_same_config(saved["agent"], agent_config) and saved["run"]["num_seeds"] == seeds
+            and _same_env(saved, env, env_overrides)):
+        return None
+    done, num_chunks = run_progress(runs[-1])
+    return runs[-1], done >= num_chunks
+
+
 def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fresh: bool = False,
               progress: bool = True, log=print, tag: str = "pipeline",
               env_overrides: tuple[str, ...] = ()) -> pathlib.Path:
@@ -53,23 +73,15 @@ def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fres
     stages would otherwise each run one chunk and stop). ``tag`` prefixes the log lines.
     """
     from hrljax.agents.registry import agent
-    from hrljax.eval.runs import run_progress
     from hrljax.train import RunConfig, stop_requested, train
 
-    base = pathlib.Path(runs_dir) / env / algo
-    runs = sorted(p for p in base.glob("*") if (p / "checkpoints").is_dir() and any((p / "checkpoints").glob("[0-9]*")))
-    resume = None
-    if runs and not fresh:
-        saved = json.loads((runs[-1] / "config.json").read_text())
-        same = (_same_config(saved["agent"], agent_config) and saved["run"]["num_seeds"] == seeds
-                and _same_env(saved, env, env_overrides))
-        done, num_chunks = run_progress(runs[-1])
-        if same and done >= num_chunks:
-            log(f"[{tag}] {env}/{algo}: finished run {runs[-1]} (skipping)")
-            return runs[-1]
-        if same:
-            resume = str(runs[-1])
-            log(f"[{tag}] {env}/{algo}: resuming {resume}")
+    found = None if fresh else stage_run(runs_dir, env, algo, seeds, agent_config, env_overrides)
+    if found is not None and found[1]:
+        log(f"[{tag}] {env}/{algo}: finished run {found[0]} (skipping)")
+        return found[0]
+    resume = None if found is None else str(found[0])
+    if resume is not None:
+        log(f"[{tag}] {env}/{algo}: resuming {resume}")
     agent(algo)  # fails early, naming the algo, if unknown
     extra = f" ({' '.join(env_overrides)})" if env_overrides else ""
     log(f"[{tag}] {env}/{algo}{extra}: training {seeds} seed(s), {agent_config.total_steps:,} steps each")
@@ -80,6 +92,38 @@ def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fres
         log(f"[{tag}] stopped by SIGTERM after saving {run_dir}; run the same command again to resume")
         raise SystemExit(0)
     return run_dir
+
+
+def kept_result(path: str | pathlib.Path, inputs: dict, compute: typing.Callable[[], typing.Any],
+                fresh: bool = False, log=print, tag: str = "pipeline") -> typing.Any:
+    """``compute()``, saved to ``path`` (JSON) together with ``inputs``; when ``path`` already
+    holds a result saved with equal ``inputs`` (and not ``fresh``), that result is returned
+    instead and ``compute`` is not called.
+
+    This is how a pipeline run again (after a crash, or after it finished) skips the
+    evaluations whose inputs did not change. ``inputs`` must be JSON and name everything the
+    result depends on: each run it reads by :func:`~hrljax.eval.runs.newest_checkpoint` (so a
+    resumed or retrained run counts as new), and every setting. Code is not an input: after
+    changing how a result is computed, pass ``fresh``. The result must be JSON too (NaN
+    allowed). The file is written to a temporary name and renamed, so a crash while writing
+    leaves the previous file or none.
+    """
+    path = pathlib.Path(path)
+    plain = json.loads(json.dumps(inputs))  # tuples → lists, as they come back from the file
+    if path.exists() and not fresh:
+        try:
+            saved = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            saved = {}
+        if saved.get("inputs") == plain:
+            log(f"[{tag}] {path.stem}: saved result {path} (skipping)")
+            return saved["result"]
+    result = compute()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps({"inputs": plain, "result": result}, indent=1) + "\n")
+    tmp.replace(path)
+    return result
 
 
 def timed(fn, *args):
@@ -148,6 +192,7 @@ def run_tasks(tasks: typing.Sequence[Task], jobs: int = 1, log=print, progress: 
                 t = _ready(pending, results, running=0)[0]
                 pending.remove(t)
                 results[t.name], seconds[t.name] = _call(t.fn, t.args)
+                log(f"[tasks] finished {t.name} in {seconds[t.name]:.0f} s")
                 bar.update(1)
             return results, seconds
         import concurrent.futures as cf

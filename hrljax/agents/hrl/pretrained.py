@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import pathlib
 import sys
 from collections.abc import Callable
 from typing import Any
@@ -50,7 +49,7 @@ def load_workers(env: Env, workers_dir: str) -> tuple[FrozenWorker, ...]:
       ValueError: the env declares no workers, or a worker has no finished run (the message
         names the worker env and the command that trains it, or resumes its unfinished run).
     """
-    from hrljax.eval.runs import find_runs, run_progress
+    from hrljax.eval.runs import find_runs, newest_checkpoint, run_progress
 
     specs = env.unwrapped.workers
     if not specs:
@@ -73,7 +72,7 @@ def load_workers(env: Env, workers_dir: str) -> tuple[FrozenWorker, ...]:
             done, total = run_progress(newest)
             print(f"worker {spec.name!r}: passing over {newest}, stopped at chunk {done}/{total}; using {run_dir}",
                   file=sys.stderr)
-        sizes, act, params = _frozen_policy(str(run_dir.resolve()), _newest_checkpoint(run_dir))
+        sizes, act, params = _frozen_policy(str(run_dir.resolve()), newest_checkpoint(run_dir))
         if sizes != (len(spec.obs_index), len(spec.action_index)):
             raise ValueError(f"worker {spec.name!r}: {spec.env} has observation/action sizes "
                              f"{sizes[0]}/{sizes[1]}, but {env.name!r} maps "
@@ -83,18 +82,13 @@ def load_workers(env: Env, workers_dir: str) -> tuple[FrozenWorker, ...]:
     return tuple(workers)
 
 
-def _newest_checkpoint(run_dir: pathlib.Path) -> tuple[str, int]:
-    """Name and modification time [ns] of the run's newest checkpoint: a new one (a resumed or
-    retrained run) makes :func:`_frozen_policy` load again."""
-    newest = max((p for p in (run_dir / "checkpoints").glob("[0-9]*") if p.name.isdigit()), key=lambda p: int(p.name))
-    return newest.name, newest.stat().st_mtime_ns
-
-
 @functools.lru_cache(maxsize=16)
 def _frozen_policy(run_dir: str, checkpoint: tuple[str, int]) -> tuple[tuple[int, int], Callable, Any]:
     """``((obs size, action size), act, first seed's params)`` of a trained worker run, loaded
     once per process and checkpoint: the orchard pipeline needs the same four workers six times
-    (two trainings, three evaluations, the video), and each load traces the worker's init (~6 s)."""
+    (two trainings, three evaluations, the video), and each load traces the worker's init (~6 s). ``checkpoint``
+    (:func:`~hrljax.eval.runs.newest_checkpoint`) is in the cache key: a resumed or retrained run
+    loads again."""
     from hrljax.eval.runs import first_instance, load_run
 
     loaded = load_run(run_dir)
