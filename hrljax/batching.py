@@ -51,24 +51,3 @@ def seed_schedule(pred: jax.Array) -> jax.Array:
     :data:`SEED_AXIS` when that axis is bound, so the seed ``vmap`` keeps the branch instead of
     computing both sides every step. Not for per-seed conditions (a seed's own freeze)."""
     return any_over(pred, (SEED_AXIS,))
-
-
-def over_seeds(fn, num_seeds: int):
-    """``fn`` over a leading [num_seeds] axis of every argument and result:
-    ``jax.vmap(fn, axis_name=SEED_AXIS)``, or, for one seed, ``fn`` on the arguments without that
-    axis, its results given it back. Both compute the same run (a lone seed's :func:`any_over`
-    and :func:`seed_schedule` simply find :data:`SEED_AXIS` unbound).
-
-    Why the special case: tracing is a large part of what a training run costs on CPU before
-    its first step, and a ``vmap`` re-batches every ``scan``, ``while`` and ``cond`` body inside it.
-    Measured on 2 cores (session 27): the orchard worker's DDPG chunk traces in 11.0 s without
-    the seed ``vmap`` against 17.0 s with it; ``make train`` defaults to one seed.
-    """
-    if num_seeds != 1:
-        return jax.vmap(fn, axis_name=SEED_AXIS)
-
-    def one(*args):
-        out = fn(*jax.tree.map(lambda x: x[0], args))
-        return jax.tree.map(lambda x: jnp.expand_dims(x, 0), out)
-
-    return one

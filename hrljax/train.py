@@ -47,7 +47,7 @@ import tyro
 import hrljax
 from hrljax.agents.common.acting import evaluate_trainer
 from hrljax.agents.registry import agent, algorithms
-from hrljax.batching import over_seeds
+from hrljax.batching import SEED_AXIS
 from hrljax.envs import make_config, train_defaults
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer, NoReadableCheckpoint
@@ -187,18 +187,18 @@ def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
     _, make_train = agent(run.algo)
     trainer = make_train(agent_config, env)
     keys = jax.random.split(jax.random.PRNGKey(run.seed), run.num_seeds)
-    init = jax.jit(over_seeds(trainer.init, run.num_seeds))
+    init = jax.jit(jax.vmap(trainer.init))
 
     def eval_returns(state, key):
         return evaluate_trainer(trainer, env, state, key, run.eval_episodes).returns.mean()
 
-    evaluate_all = jax.jit(over_seeds(eval_returns, run.num_seeds))
+    evaluate_all = jax.jit(jax.vmap(eval_returns))
 
     run_dir = _run_dir(run)
     ckpt = Checkpointer(run_dir / "checkpoints", run.max_checkpoints)
     state = init(keys)
     # the named seed axis lets rare branches (resets, PPO updates) stay branches: hrljax.batching
-    chunk = _stable_jit(over_seeds(trainer.chunk, run.num_seeds), state)
+    chunk = _stable_jit(jax.vmap(trainer.chunk, axis_name=SEED_AXIS), state)
     start = 0
     if run.resume is not None:
         start, state = ckpt.restore(state, log=log)

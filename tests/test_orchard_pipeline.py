@@ -1,4 +1,4 @@
-"""The orchard pipeline's pieces, and a tiny-budget run of the whole of it."""
+"""The orchard pipeline's pieces (fast) and a tiny-budget run of the whole of it (slow)."""
 
 from __future__ import annotations
 
@@ -118,11 +118,15 @@ def test_a_row_depends_on_its_run_checkpoint_and_for_the_managers_and_rule_on_th
         pipeline._trained_run(cfg, "orchard", "ddpg")
 
 
+@pytest.mark.slow
 def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
     """Every stage at a tiny budget (50-step episodes on the full task), then the same command
-    again: it trains and evaluates nothing and writes the same table. The costliest test of
-    ``make test``: 15 programs traced and compiled, each tracing an orchard env (session 27, cold
-    and alone on 2 cores: 304 s, 9.8 CPU-minutes)."""
+    again: it trains and evaluates nothing and writes the same table.
+
+    Slow, so ``make test-slow``: it traces and compiles 15 orchard programs. Cold and alone on 2
+    cores it takes 304 s and 9.8 CPU-minutes (session 27). Inside ``make test`` it took 443–517 s
+    beside the other tests, and the suite 814–874 s: at the 15-minute limit
+    (``benchmarks/test_times/session27_*``)."""
     args = ["--runs-dir", str(tmp_path / "runs"), "--seeds", "2", "--worker-steps", "512", "--manager-steps", "512",
             "--flat-steps", "2048", "--episode-length", "50", "--eval-episodes", "1", "--no-progress"]
     assert pipeline.main([*args, "--out", str(tmp_path / "out")]) == 0
