@@ -124,9 +124,9 @@ def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
     again: it trains and evaluates nothing and writes the same table.
 
     Slow, so ``make test-slow``: it traces and compiles 15 orchard programs. Cold and alone on 2
-    cores it takes 341 s and 10.1 CPU-minutes (session 27). Inside ``make test``, even with two
-    trace savings since dropped (``experiments/trace_reuse.py``), it took 443–517 s
-    beside the other tests, and the suite 814–874 s: at the 15-minute limit
+    cores it takes 341 s and 10.1 CPU-minutes (session 27). Inside ``make test`` it took 517 s
+    beside the other tests, and the suite 874 s, at the 15-minute limit; with two trace savings
+    since dropped (``experiments/trace_reuse.py``), 443 s and 814 s
     (``benchmarks/test_times/session27_*``)."""
     args = ["--runs-dir", str(tmp_path / "runs"), "--seeds", "2", "--worker-steps", "512", "--manager-steps", "512",
             "--flat-steps", "2048", "--episode-length", "50", "--eval-episodes", "1", "--no-progress"]
