@@ -3,6 +3,7 @@ on SIGTERM instead of running every later stage for one chunk."""
 
 from __future__ import annotations
 
+import json
 import pathlib
 
 import pytest
@@ -101,9 +102,10 @@ def test_tasks_run_after_their_dependencies_in_this_or_child_processes(tmp_path,
             run_tasks([Task("x", _mark, (folder, "x", ("nothing",)))], 2, log=lambda _: None, progress=False)
 
 
-def test_a_kept_result_is_read_back_only_for_the_same_inputs(tmp_path):
+def test_a_kept_result_is_read_back_only_for_the_same_inputs_and_code(tmp_path, monkeypatch):
     import math
 
+    from hrljax.pipelines import stages
     from hrljax.pipelines.stages import kept_result
 
     path, calls, lines = tmp_path / "rows" / "hddpg.json", [], []
@@ -124,3 +126,31 @@ def test_a_kept_result_is_read_back_only_for_the_same_inputs(tmp_path):
     path.write_text('{"inputs": ')  # a file cut short is computed again, not an error
     kept_result(path, inputs, compute)
     assert len(calls) == 4 and not path.with_name(path.name + ".tmp").exists()
+    kept_result(path, inputs, compute)
+    assert len(calls) == 4
+    saved = json.loads(path.read_text())["inputs"]["code"]
+    assert saved == stages.code_fingerprint() and {"source", "jax", "mujoco", "xla_flags"} <= set(saved)
+    # a result computed by other code is computed again
+    monkeypatch.setattr(stages, "code_fingerprint", lambda: {**saved, "source": "0" * 16})
+    kept_result(path, inputs, compute)
+    assert len(calls) == 5
+
+
+def test_the_source_digest_changes_with_every_py_and_xml_file_and_nothing_else(tmp_path):
+    from hrljax.pipelines.stages import source_digest
+
+    (tmp_path / "pkg" / "sub").mkdir(parents=True)
+    (tmp_path / "models").mkdir()
+    (tmp_path / "pkg" / "sub" / "a.py").write_text("x = 1\n")
+    (tmp_path / "models" / "m.xml").write_text("<mujoco/>\n")
+    digest = lambda: source_digest(tmp_path, ("pkg", "models"))  # noqa: E731
+    first = digest()
+    (tmp_path / "pkg" / "sub" / "a.cpython-311.pyc").write_bytes(b"\0")
+    (tmp_path / "models" / "notes.txt").write_text("not code")
+    assert digest() == first
+    (tmp_path / "pkg" / "sub" / "a.py").write_text("x = 2\n")
+    second = digest()
+    (tmp_path / "models" / "m.xml").write_text("<mujoco model='m'/>\n")
+    assert len({first, second, digest()}) == 3
+    (tmp_path / "pkg" / "sub" / "a.py").rename(tmp_path / "pkg" / "b.py")  # same bytes, another file
+    assert digest() not in {first, second}

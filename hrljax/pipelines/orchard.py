@@ -22,8 +22,8 @@ has finished, and the video once HDDPG's has (:func:`tasks`,
 :func:`hrljax.pipelines.stages.run_tasks`). Nothing is lost on a crash: a stage whose run
 finished is skipped, one that stopped part-way is resumed from its newest checkpoint (``--fresh``
 retrains everything). A finished evaluation is not repeated either: its row is kept under
-``<runs_dir>/orchard/_evaluations/`` with the runs and settings it came from, and read back while
-they are unchanged (``--reevaluate`` evaluates again). The default budget is sized to finish on
+``<runs_dir>/orchard/_evaluations/`` with the runs, settings and code it came from, and read back
+while they are unchanged (``--reevaluate`` evaluates again). The default budget is sized to finish on
 2 CPU cores in about 30 minutes (``benchmarks/orchard.json`` records the time).
 """
 
@@ -75,7 +75,8 @@ class PipelineConfig:
     """Retrain every stage even when a finished run exists (and so evaluate every row again)."""
     reevaluate: bool = False
     """Evaluate every row again even when ``<runs_dir>/orchard/_evaluations/`` holds its result
-    for the same runs and settings (after changing how a metric is computed)."""
+    for the same runs, settings and code (an edited file of hrljax or envs_xml already makes
+    every row count as new: :func:`hrljax.pipelines.stages.code_fingerprint`)."""
     progress: bool = True
     """Progress bars."""
     env_set: tuple[str, ...] = ()

@@ -6,8 +6,11 @@ evaluation, and running stages side by side."""
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
 import json
 import math
+import os
 import pathlib
 import time
 import typing
@@ -94,6 +97,36 @@ def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fres
     return run_dir
 
 
+SOURCE_DIRS = ("hrljax", "envs_xml")
+"""Folders of the repository (beside ``pyproject.toml``) whose files decide what a result is: the
+package's Python source and the committed MJCF models."""
+
+
+def source_digest(root: str | pathlib.Path, folders: tuple[str, ...] = SOURCE_DIRS) -> str:
+    """SHA-256 (16 hex digits) over the relative path and bytes of every ``*.py`` and ``*.xml``
+    file under ``root/<folder>`` for each of ``folders``: any edit to one changes it (a
+    docstring's too); other files (``__pycache__``, logs) do not count."""
+    root = pathlib.Path(root)
+    digest = hashlib.sha256()
+    for folder in folders:
+        for path in sorted(p for p in (root / folder).rglob("*") if p.suffix in (".py", ".xml") and p.is_file()):
+            digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
+@functools.cache
+def code_fingerprint() -> dict:
+    """What a result computed in this process depends on besides its inputs (JSON):
+    ``source``, :func:`source_digest` of this repository's :data:`SOURCE_DIRS`; the versions of
+    jax, jaxlib, mujoco and mujoco-mjx; and ``XLA_FLAGS`` as :mod:`hrljax.runtime` set it (the
+    fast-compile setting of ``make test`` gives other floats). Computed once per process."""
+    from importlib.metadata import version
+
+    return {"source": source_digest(pathlib.Path(__file__).resolve().parents[2]),
+            **{name: version(name) for name in ("jax", "jaxlib", "mujoco", "mujoco-mjx")},
+            "xla_flags": os.environ.get("XLA_FLAGS", "")}
+
+
 def kept_result(path: str | pathlib.Path, inputs: dict, compute: typing.Callable[[], typing.Any],
                 fresh: bool = False, log=print, tag: str = "pipeline") -> typing.Any:
     """``compute()``, saved to ``path`` (JSON) together with ``inputs``; when ``path`` already
@@ -103,13 +136,15 @@ def kept_result(path: str | pathlib.Path, inputs: dict, compute: typing.Callable
     This is how a pipeline run again (after a crash, or after it finished) skips the
     evaluations whose inputs did not change. ``inputs`` must be JSON and name everything the
     result depends on: each run it reads by :func:`~hrljax.eval.runs.newest_checkpoint` (so a
-    resumed or retrained run counts as new), and every setting. Code is not an input: after
-    changing how a result is computed, pass ``fresh``. The result must be JSON too (NaN
-    allowed). The file is written to a temporary name and renamed, so a crash while writing
-    leaves the previous file or none.
+    resumed or retrained run counts as new), and every setting. The code is added to them here
+    (:func:`code_fingerprint`), so a result computed by other code (an edited hrljax or MJCF
+    file, another physics stack, other XLA flags) is computed again, never read back. The
+    result must be JSON too (NaN allowed). The file is written to a temporary name and renamed,
+    so a crash while writing leaves the previous file or none.
     """
     path = pathlib.Path(path)
-    plain = json.loads(json.dumps(inputs))  # tuples → lists, as they come back from the file
+    # tuples → lists, as they come back from the file
+    plain = json.loads(json.dumps({**inputs, "code": code_fingerprint()}))
     if path.exists() and not fresh:
         try:
             saved = json.loads(path.read_text())
