@@ -51,7 +51,7 @@ from hrljax.batching import SEED_AXIS
 from hrljax.envs import make_config, train_defaults
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer, NoReadableCheckpoint
-from hrljax.io.logging import RunLogger
+from hrljax.io.logging import RunLogger, code_history
 
 
 @dataclasses.dataclass(frozen=True)
@@ -205,7 +205,7 @@ def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
         log(f"resumed {run_dir} at chunk {start}/{trainer.num_chunks}")
     chunk_steps = agent_config.chunk_steps
     logger = RunLogger(run_dir, trainer.num_chunks * chunk_steps, start * chunk_steps, run.progress)
-    logger.write_config(run=run, agent=agent_config, env=run.env_config())
+    logger.write_config(run=run, agent=agent_config, env=run.env_config(), code=code_history(run_dir, start))
     previous = signal.signal(signal.SIGTERM, _Stop.handler)
     previous_updates = float(np.mean(np.asarray(getattr(state, "updates", 0))))
     try:

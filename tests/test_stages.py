@@ -16,11 +16,37 @@ TINY = DDPGConfig(num_envs=2, total_steps=64, chunk_steps=32, learning_starts=16
                   actor_hidden=(8,), critic_hidden=(8,), buffer_size=128)
 
 
-def test_a_finished_stage_is_skipped(tmp_path):
+def test_a_finished_stage_is_skipped_with_a_note_when_other_code_trained_it(tmp_path):
+    from hrljax.io.logging import code_fingerprint
+
     first = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lambda m: None)
     lines = []
     again = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append)
-    assert again == first and "skipping" in lines[0]
+    assert again == first and "skipping" in lines[0] and len(lines) == 1
+    saved = json.loads((first / "config.json").read_text())
+    assert [entry["source"] for entry in saved["code"]] == [code_fingerprint()["source"]]
+    saved["code"][-1]["source"] = "0" * 16  # as if trained before an edit
+    (first / "config.json").write_text(json.dumps(saved))
+    lines.clear()
+    assert run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append) == first
+    assert "skipping" in lines[0] and "trained by other code (source 0000000000000000" in lines[1]
+    del saved["code"]  # a run saved before runs recorded their code: no note
+    (first / "config.json").write_text(json.dumps(saved))
+    lines.clear()
+    run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append)
+    assert len(lines) == 1
+
+
+def test_a_resume_under_other_code_appends_it_to_the_runs_code_history(tmp_path, monkeypatch):
+    from hrljax.io import logging as records
+
+    now = records.code_fingerprint()
+    assert records.code_history(tmp_path, 0) == [{"from_chunk": 0, **now}]  # a new run
+    (tmp_path / "config.json").write_text(json.dumps({"code": [{"from_chunk": 0, **now}]}))
+    assert records.code_history(tmp_path, 3) == [{"from_chunk": 0, **now}]  # resumed by the same code
+    edited = {**now, "source": "f" * 16}
+    monkeypatch.setattr(records, "code_fingerprint", lambda: edited)
+    assert records.code_history(tmp_path, 3) == [{"from_chunk": 0, **now}, {"from_chunk": 3, **edited}]
 
 
 def test_a_stage_with_other_settings_is_trained_afresh(tmp_path):
@@ -137,7 +163,7 @@ def test_a_kept_result_is_read_back_only_for_the_same_inputs_and_code(tmp_path, 
 
 
 def test_the_source_digest_changes_with_every_py_and_xml_file_and_nothing_else(tmp_path):
-    from hrljax.pipelines.stages import source_digest
+    from hrljax.io.logging import source_digest
 
     (tmp_path / "pkg" / "sub").mkdir(parents=True)
     (tmp_path / "models").mkdir()

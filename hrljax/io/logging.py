@@ -1,11 +1,14 @@
-"""A run directory's records: the resolved config, ``metrics.jsonl``, TensorBoard events, and a
-console progress bar (steps/s, ETA, last eval return)."""
+"""A run directory's records: the resolved config and the code that trained it, ``metrics.jsonl``,
+TensorBoard events, and a console progress bar (steps/s, ETA, last eval return)."""
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
 import json
 import math
+import os
 import pathlib
 from typing import Any
 
@@ -25,6 +28,53 @@ def jsonable(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
+
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+"""The repository (``pyproject.toml``'s folder; hrljax is installed editable)."""
+
+SOURCE_DIRS = ("hrljax", "envs_xml")
+"""Folders of the repository (beside ``pyproject.toml``) whose files decide what a result is: the
+package's Python source and the committed MJCF models."""
+
+
+def source_digest(root: str | pathlib.Path, folders: tuple[str, ...] = SOURCE_DIRS) -> str:
+    """SHA-256 (16 hex digits) over the relative path and bytes of every ``*.py`` and ``*.xml``
+    file under ``root/<folder>`` for each of ``folders``: any edit to one changes it (a
+    docstring's too); other files (``__pycache__``, logs) do not count."""
+    root = pathlib.Path(root)
+    digest = hashlib.sha256()
+    for folder in folders:
+        for path in sorted(p for p in (root / folder).rglob("*") if p.suffix in (".py", ".xml") and p.is_file()):
+            digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
+@functools.cache
+def code_fingerprint() -> dict:
+    """What a run trained or a result computed in this process depends on besides its settings (JSON):
+    ``source``, :func:`source_digest` of this repository's :data:`SOURCE_DIRS`; the versions of
+    jax, jaxlib, mujoco and mujoco-mjx; and ``XLA_FLAGS`` as :mod:`hrljax.runtime` set it (the
+    fast-compile setting of ``make test`` gives other floats). Computed once per process."""
+    from importlib.metadata import version
+
+    return {"source": source_digest(REPO),
+            **{name: version(name) for name in ("jax", "jaxlib", "mujoco", "mujoco-mjx")},
+            "xla_flags": os.environ.get("XLA_FLAGS", "")}
+
+
+def code_history(run_dir: pathlib.Path, from_chunk: int) -> list[dict]:
+    """The ``code`` entry of a run's ``config.json``: the one already saved there (a list), and
+    :func:`code_fingerprint` with ``from_chunk`` (the chunk this process starts or resumes at)
+    appended when it differs from the newest entry. So a run resumed under edited code says
+    from which chunk on that code trained it."""
+    path = pathlib.Path(run_dir) / "config.json"
+    saved = json.loads(path.read_text()).get("code") if path.exists() else None
+    history = list(saved) if isinstance(saved, list) else []
+    now = code_fingerprint()
+    if not history or {k: v for k, v in history[-1].items() if k != "from_chunk"} != now:
+        history.append({"from_chunk": int(from_chunk), **now})
+    return history
 
 
 def write_config(run_dir: pathlib.Path, **configs: Any) -> pathlib.Path:

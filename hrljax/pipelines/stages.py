@@ -6,17 +6,16 @@ evaluation, and running stages side by side."""
 from __future__ import annotations
 
 import dataclasses
-import functools
-import hashlib
 import json
 import math
-import os
 import pathlib
 import time
 import typing
 
 import jax
 import numpy as np
+
+from hrljax.io.logging import code_fingerprint
 
 
 def _same_config(saved, config) -> bool:
@@ -64,6 +63,13 @@ def stage_run(runs_dir: str, env: str, algo: str, seeds: int, agent_config,
     return runs[-1], done >= num_chunks
 
 
+def trained_source(run_dir) -> str | None:
+    """The :func:`~hrljax.io.logging.source_digest` of the code that last trained ``run_dir`` (the
+    newest entry of its ``config.json``'s ``code``), or None for a run saved before runs recorded it."""
+    history = json.loads((pathlib.Path(run_dir) / "config.json").read_text()).get("code")
+    return history[-1].get("source") if isinstance(history, list) and history else None
+
+
 def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fresh: bool = False,
               progress: bool = True, log=print, tag: str = "pipeline",
               env_overrides: tuple[str, ...] = ()) -> pathlib.Path:
@@ -81,6 +87,10 @@ def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fres
     found = None if fresh else stage_run(runs_dir, env, algo, seeds, agent_config, env_overrides)
     if found is not None and found[1]:
         log(f"[{tag}] {env}/{algo}: finished run {found[0]} (skipping)")
+        trained_by = trained_source(found[0])
+        if trained_by is not None and trained_by != code_fingerprint()["source"]:
+            log(f"[{tag}] {env}/{algo}: note: that run was trained by other code (source {trained_by}, "
+                f"now {code_fingerprint()['source']}); --fresh retrains it")
         return found[0]
     resume = None if found is None else str(found[0])
     if resume is not None:
@@ -97,36 +107,6 @@ def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fres
     return run_dir
 
 
-SOURCE_DIRS = ("hrljax", "envs_xml")
-"""Folders of the repository (beside ``pyproject.toml``) whose files decide what a result is: the
-package's Python source and the committed MJCF models."""
-
-
-def source_digest(root: str | pathlib.Path, folders: tuple[str, ...] = SOURCE_DIRS) -> str:
-    """SHA-256 (16 hex digits) over the relative path and bytes of every ``*.py`` and ``*.xml``
-    file under ``root/<folder>`` for each of ``folders``: any edit to one changes it (a
-    docstring's too); other files (``__pycache__``, logs) do not count."""
-    root = pathlib.Path(root)
-    digest = hashlib.sha256()
-    for folder in folders:
-        for path in sorted(p for p in (root / folder).rglob("*") if p.suffix in (".py", ".xml") and p.is_file()):
-            digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
-    return digest.hexdigest()[:16]
-
-
-@functools.cache
-def code_fingerprint() -> dict:
-    """What a result computed in this process depends on besides its inputs (JSON):
-    ``source``, :func:`source_digest` of this repository's :data:`SOURCE_DIRS`; the versions of
-    jax, jaxlib, mujoco and mujoco-mjx; and ``XLA_FLAGS`` as :mod:`hrljax.runtime` set it (the
-    fast-compile setting of ``make test`` gives other floats). Computed once per process."""
-    from importlib.metadata import version
-
-    return {"source": source_digest(pathlib.Path(__file__).resolve().parents[2]),
-            **{name: version(name) for name in ("jax", "jaxlib", "mujoco", "mujoco-mjx")},
-            "xla_flags": os.environ.get("XLA_FLAGS", "")}
-
-
 def kept_result(path: str | pathlib.Path, inputs: dict, compute: typing.Callable[[], typing.Any],
                 fresh: bool = False, log=print, tag: str = "pipeline") -> typing.Any:
     """``compute()``, saved to ``path`` (JSON) together with ``inputs``; when ``path`` already
@@ -137,8 +117,8 @@ def kept_result(path: str | pathlib.Path, inputs: dict, compute: typing.Callable
     evaluations whose inputs did not change. ``inputs`` must be JSON and name everything the
     result depends on: each run it reads by :func:`~hrljax.eval.runs.newest_checkpoint` (so a
     resumed or retrained run counts as new), and every setting. The code is added to them here
-    (:func:`code_fingerprint`), so a result computed by other code (an edited hrljax or MJCF
-    file, another physics stack, other XLA flags) is computed again, never read back. The
+    (:func:`~hrljax.io.logging.code_fingerprint`), so a result computed by other code (an edited
+    hrljax or MJCF file, another physics stack, other XLA flags) is computed again, never read back. The
     result must be JSON too (NaN allowed). The file is written to a temporary name and renamed,
     so a crash while writing leaves the previous file or none.
     """
