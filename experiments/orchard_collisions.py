@@ -115,7 +115,7 @@ def replay(name: str, runs_dir: str, seeds: int, episodes: int,
     from hrljax.agents.hrl.pretrained import load_workers
     from hrljax.envs.orchard import WORKER_ORDER
     from hrljax.eval.episodes import episode_metrics, seeds_episode_metrics
-    from hrljax.eval.runs import find_runs, load_run, without_buffers
+    from hrljax.eval.runs import find_runs, load_run, seed_policy, without_buffers
     from hrljax.pipelines.orchard import EVAL_KEY, random_policy, rule_policy
     from hrljax.train import parse_overrides
 
@@ -133,8 +133,8 @@ def replay(name: str, runs_dir: str, seeds: int, episodes: int,
         workers = load_workers(env, runs_dir) if name in ("hddpg", "hppo") else ()
         state = without_buffers(loaded.state, batch_dims=1)
         record = transition_record(env, workers)
-        run = jax.jit(lambda st, k: seeds_episode_metrics(env, lambda p, obs, _: loaded.trainer.act(p, obs),
-                                                          st, k, episodes, record=record))
+        policy = seed_policy(loaded)
+        run = jax.jit(lambda st, k: seeds_episode_metrics(env, policy, st, k, episodes, record=record))
         out = run(state, key)
     out = jax.tree.map(np.asarray, out)
     trace = out.pop("trace")

@@ -97,11 +97,16 @@ def default_suffix() -> str:
 
 
 def policy_of(loaded) -> Callable:
-    """The greedy ``policy(obs, key)`` of a loaded run's first seed (:func:`hrljax.eval.runs.load_run`)."""
-    from hrljax.eval.runs import first_instance
+    """The greedy ``policy(obs, key)`` of a loaded run's first seed (:func:`hrljax.eval.runs.load_run`),
+    or for a hierarchy that carries its goal (HIRO) a :class:`~hrljax.eval.episodes.WithMemory`
+    (:func:`hrljax.eval.runs.seed_policy`)."""
+    from hrljax.eval.episodes import WithMemory
+    from hrljax.eval.runs import first_instance, seed_policy
 
-    params = first_instance(loaded)
-    return lambda obs, key: loaded.trainer.act(params, obs)
+    params, policy = first_instance(loaded), seed_policy(loaded)
+    if isinstance(policy, WithMemory):
+        return WithMemory(init=policy.init, step=lambda obs, key, memory: policy.step(params, obs, key, memory))
+    return lambda obs, key: policy(params, obs, key)
 
 
 def main(argv=None) -> int:

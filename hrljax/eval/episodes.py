@@ -6,6 +6,10 @@ metrics summed over each episode. :func:`episode_metrics` runs ``n`` episodes of
 :func:`seeds_episode_metrics` ``n`` episodes of each of a stack of trained seeds, in one jitted
 ``lax.scan`` over the env's full time limit, masking steps after each episode's end.
 
+A policy is a function of the observation (and a key), or a :class:`WithMemory` that carries a
+memory from step to step of an episode: a hierarchy's current goal and the steps since its
+manager's last decision (:func:`hrljax.agents.hrl.rollout.greedy_policy`).
+
 The scan is outermost and the episodes (and seeds) are vmapped inside its body, never the other
 way round: ``vmap`` of a ``scan`` re-batches the scan body until its carry's batching settles
 (twice per vmapped axis). Measured on HDDPG's orchard evaluation (5 seeds × 20 episodes, 2 cores,
@@ -15,12 +19,24 @@ session 19), with the same sums: lowering 55 s → 22 s, compiling 34 s → 25 s
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from hrljax.envs.base import Env
+
+
+class WithMemory(NamedTuple):
+    """A policy with a memory: ``step(obs, key, memory) -> (action, memory)``, every episode
+    starting from ``init`` (a pytree of arrays for one episode, unbatched). For
+    :func:`seeds_episode_metrics` ``step`` takes the seed's parameters first:
+    ``step(params, obs, key, memory)``. ``obs`` is the whole State with ``on_state``."""
+
+    init: Any
+    """The memory at an episode's first step."""
+    step: Callable
+    """One step: the action and the memory for the next step."""
 
 
 def _over(fn: Callable, depth: int, in_axes=0) -> Callable:
@@ -30,9 +46,12 @@ def _over(fn: Callable, depth: int, in_axes=0) -> Callable:
     return fn
 
 
-def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable | None, on_state: bool) -> dict:
+def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable | None, on_state: bool,
+             memory: Any = None) -> dict:
     """Episodes for the keys ``keys`` [*lead, 2]: ``act(obs or state [*lead, ...], keys [*lead, 2])
-    -> actions [*lead, action_size]``. Returns the sums of :func:`episode_metrics`, [*lead]."""
+    -> actions [*lead, action_size]``, or with a ``memory`` (one episode's, unbatched)
+    ``act(obs or state, keys, memory [*lead, ...]) -> (actions, memory)``. Returns the sums of
+    :func:`episode_metrics`, [*lead]."""
     depth = keys.ndim - 1
     T = env.episode_length
     split = _over(jax.random.split, depth)(keys)
@@ -42,10 +61,16 @@ def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable 
     fold = _over(jax.random.fold_in, depth, in_axes=(0, None))
     record = _over(record, depth) if record is not None else None
     lead = keys.shape[:-1]
+    if memory is not None:
+        memory = jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x), lead + jnp.shape(x)), memory)
 
     def body(carry, t):
-        state, alive, sums = carry
-        action = act(state if on_state else state.obs, fold(k_act, t))
+        state, alive, sums, mem = carry
+        seen = state if on_state else state.obs
+        if mem is None:
+            action = act(seen, fold(k_act, t))
+        else:
+            action, mem = act(seen, fold(k_act, t), mem)
         nxt = step(state, action)
         per_step = {"return": nxt.reward, "length": jnp.ones(lead), **nxt.metrics}
         sums = {name: sums[name] + alive * v for name, v in per_step.items()}
@@ -56,18 +81,19 @@ def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable 
             mask = (alive > 0).reshape(lead + (1,) * (a.ndim - len(lead)))
             return jnp.where(mask, a, b)
 
-        return (jax.tree.map(keep, nxt, state), alive, sums), out
+        return (jax.tree.map(keep, nxt, state), alive, sums, mem), out
 
     zero = {name: jnp.zeros(lead) for name in ("return", "length", *state.metrics)}
-    (_, _, sums), trace = jax.lax.scan(body, (state, jnp.ones(lead), zero), jnp.arange(T))
+    (_, _, sums, _), trace = jax.lax.scan(body, (state, jnp.ones(lead), zero, memory), jnp.arange(T))
     if record is not None:  # [T, *lead, ...] -> [*lead, T, ...]
         sums["trace"] = jax.tree.map(lambda x: jnp.moveaxis(x, 0, depth), trace)
     return sums
 
 
-def episode_metrics(env: Env, policy: Callable[[jax.Array, jax.Array], jax.Array], key: jax.Array, n: int,
-                    record: Callable | None = None, params=None, on_state: bool = False) -> dict:
-    """``n`` episodes of ``policy(obs [obs_dim], key) -> action`` on the bare ``env``.
+def episode_metrics(env: Env, policy: Callable[[jax.Array, jax.Array], jax.Array] | WithMemory, key: jax.Array,
+                    n: int, record: Callable | None = None, params=None, on_state: bool = False) -> dict:
+    """``n`` episodes of ``policy(obs [obs_dim], key) -> action`` (or a :class:`WithMemory`) on
+    the bare ``env``.
 
     With ``on_state`` the policy gets the whole :class:`~hrljax.envs.base.State` instead of its
     ``obs`` (a rule-based controller reading the env's sensed ``info``, e.g. the Panda's hybrid).
@@ -81,19 +107,27 @@ def episode_metrics(env: Env, policy: Callable[[jax.Array, jax.Array], jax.Array
     limit: steps after an episode's end step on from its last state, so mask them with the
     recorded ``done``.
     """
-    return _rollout(env, jax.vmap(policy), jax.random.split(key, n), params, record, on_state)
+    keys = jax.random.split(key, n)
+    if isinstance(policy, WithMemory):
+        return _rollout(env, jax.vmap(policy.step), keys, params, record, on_state, policy.init)
+    return _rollout(env, jax.vmap(policy), keys, params, record, on_state)
 
 
-def seeds_episode_metrics(env: Env, policy: Callable[[Any, jax.Array, jax.Array], jax.Array], policy_params: Any,
-                          key: jax.Array, n: int, params=None, on_state: bool = False,
+def seeds_episode_metrics(env: Env, policy: Callable[[Any, jax.Array, jax.Array], jax.Array] | WithMemory,
+                          policy_params: Any, key: jax.Array, n: int, params=None, on_state: bool = False,
                           record: Callable | None = None) -> dict:
-    """``n`` episodes of each trained seed: ``policy(policy_params[s], obs, key) -> action`` with
-    ``policy_params`` stacked on a leading [seeds] axis (a vmapped training run's state).
+    """``n`` episodes of each trained seed: ``policy(policy_params[s], obs, key) -> action`` (or a
+    :class:`WithMemory` whose ``step`` takes the seed's parameters first) with ``policy_params``
+    stacked on a leading [seeds] axis (a vmapped training run's state).
 
     Seed s runs the episodes :func:`episode_metrics` runs with ``split(key, seeds)[s]``; the
     dict's arrays are [seeds, n] (a ``record`` trace [seeds, n, episode_length, ...]).
     """
     seeds = int(jax.tree.leaves(policy_params)[0].shape[0])
     keys = jax.vmap(lambda k: jax.random.split(k, n))(jax.random.split(key, seeds))
+    if isinstance(policy, WithMemory):
+        act = jax.vmap(lambda p, obs, k, m: jax.vmap(lambda o, kk, mm: policy.step(p, o, kk, mm))(obs, k, m))
+        return _rollout(env, lambda obs, k, m: act(policy_params, obs, k, m), keys, params, record, on_state,
+                        policy.init)
     act = jax.vmap(lambda p, obs, k: jax.vmap(lambda o, kk: policy(p, o, kk))(obs, k))
     return _rollout(env, lambda obs, k: act(policy_params, obs, k), keys, params, record, on_state)

@@ -16,6 +16,7 @@ import typing
 from typing import Any, NamedTuple
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 import hrljax
@@ -165,7 +166,22 @@ def without_buffers(state: Any, batch_dims: int = 0) -> Any:
     return jax.tree.map(cut, state, is_leaf=lambda n: isinstance(n, ReplayBuffer))
 
 
+def seed_policy(loaded: LoadedRun):
+    """The greedy policy of a loaded run's seeds, as
+    :func:`~hrljax.eval.episodes.seeds_episode_metrics` takes it: ``trainer.act`` on the
+    observation (flat agents, selectors deciding every step), else the hierarchy's
+    :func:`~hrljax.agents.hrl.rollout.greedy_policy`, which carries its goal from step to step
+    (HIRO, selectors with ``segment_steps > 1``)."""
+    from hrljax.agents.hrl.rollout import acts_on_observation, greedy_policy
+
+    trainer = loaded.trainer
+    if acts_on_observation(trainer):
+        return lambda params, obs, key: trainer.act(params, obs)
+    return greedy_policy(trainer.levels, loaded.env.observation_size, int(loaded.state.goal.shape[-1]))
+
+
 def first_instance(loaded: LoadedRun) -> Any:
     """The first seed's state of a loaded run, without replay buffers: what a frozen greedy
-    policy needs (``loaded.trainer.act(first_instance(loaded), obs)``)."""
-    return jax.tree.map(lambda x: x[0], without_buffers(loaded.state, batch_dims=1))
+    policy needs (``loaded.trainer.act(first_instance(loaded), obs)``), as JAX arrays (a host
+    array closed over by a traced policy cannot be indexed with a tracer)."""
+    return jax.tree.map(lambda x: jnp.asarray(x[0]), without_buffers(loaded.state, batch_dims=1))

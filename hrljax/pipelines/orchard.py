@@ -153,12 +153,12 @@ def run_stage(cfg: PipelineConfig, env: str, algo: str, seeds: int, agent_config
 def evaluate_run(run_dir: pathlib.Path, episodes: int, key: jax.Array) -> dict:
     """Per-seed means of the episode metrics of a trained run (greedy policy)."""
     from hrljax.eval.episodes import seeds_episode_metrics
-    from hrljax.eval.runs import load_run, without_buffers
+    from hrljax.eval.runs import load_run, seed_policy, without_buffers
 
     loaded = load_run(run_dir)
     state = without_buffers(loaded.state, batch_dims=1)
-    run = jax.jit(lambda st, k: seeds_episode_metrics(loaded.env, lambda p, obs, _: loaded.trainer.act(p, obs),
-                                                      st, k, episodes))
+    policy = seed_policy(loaded)
+    run = jax.jit(lambda st, k: seeds_episode_metrics(loaded.env, policy, st, k, episodes))
     out, wall = stages_lib.timed(run, state, key)
     return _summarise(out, wall / (loaded.instances * episodes))
 

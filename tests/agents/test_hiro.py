@@ -196,14 +196,31 @@ def test_scan_rollout_equals_python_loop():
     np.testing.assert_allclose(seg.next_obs, end_obs, atol=1e-5)  # the true last obs of the episode
 
 
+def _greedy_on_one(levels, hs, env):
+    """:func:`greedy_policy` of the single-seed state ``hs``, as episode_metrics takes it."""
+    from hrljax.agents.hrl.rollout import greedy_policy
+    from hrljax.eval.episodes import WithMemory
+
+    policy = greedy_policy(levels, env.observation_size, int(hs.goal.shape[-1]))
+    return WithMemory(init=policy.init, step=lambda obs, key, memory: policy.step(hs, obs, key, memory))
+
+
 @pytest.fixture(scope="module")
 def trained():
+    """Mean returns of HIRO's TD3 and random managers after 80k steps on ``probe_goal``, by the
+    hierarchy's own evaluation and (TD3) by per-step episodes of :func:`greedy_policy`."""
+    from hrljax.eval.episodes import episode_metrics
+
     env = hrljax.make("probe_goal")
     out = {}
     for manager in ("td3", "random"):
         trainer = make_train(HIROConfig(manager=manager, total_steps=80_000, **SMALL), env)
         hs, _ = jax.jit(trainer.train)(jax.random.PRNGKey(0))
         out[manager] = float(jnp.mean(jax.jit(trainer.evaluate, static_argnums=2)(hs, jax.random.PRNGKey(7), 64).returns))
+        if manager == "td3":
+            policy = _greedy_on_one(trainer.levels, hs, env)
+            sums = jax.jit(lambda k: episode_metrics(env, policy, k, 64))(jax.random.PRNGKey(8))
+            out["td3 per step"] = float(jnp.mean(sums["return"]))
     return out
 
 
@@ -213,6 +230,38 @@ def test_hiro_learns_to_use_its_goals(trained):
     # goals towards the target and follows them scores above -8 (its optimum is about -3).
     assert trained["random"] < -20.0
     assert trained["td3"] > -8.0, trained
+    # the per-step greedy policy is the same hierarchy (other episodes: other targets)
+    assert trained["td3 per step"] > -8.0 and abs(trained["td3 per step"] - trained["td3"]) < 1.5, trained
+
+
+def test_the_per_step_greedy_policy_decides_every_c_steps_and_carries_the_goal_by_h():
+    """:func:`greedy_policy` through ``episode_metrics`` against a Python loop of the same
+    rule: the manager at steps 0, c, 2c, …, h in between (12 steps, c = 5: a last short segment)."""
+    from hrljax.eval.episodes import episode_metrics
+
+    env = hrljax.make("probe_goal", episode_length=12)
+    trainer = make_train(HIROConfig(manager="td3", total_steps=4_000, **SMALL), env)  # untrained: any goals
+    hs = jax.jit(trainer.init)(jax.random.PRNGKey(0))
+    manager, worker, c = trainer.levels
+    assert c == 5
+    record = lambda state, action, nxt: {"obs": state.obs, "action": action}  # noqa: E731
+    key = jax.random.PRNGKey(4)
+    out = jax.jit(lambda k: episode_metrics(env, _greedy_on_one(trainer.levels, hs, env), k, 1, record=record))(key)
+    k_reset, k_act = jax.random.split(jax.random.split(key, 1)[0])
+    state = env.reset(k_reset)
+    obs_seen, actions, goal = [], [], None
+    for t in range(12):
+        obs = state.obs
+        if t % c == 0:
+            goal = manager.act(hs.manager, obs[None], jax.random.fold_in(k_act, t))[0]
+        action = worker.env_action(worker.act(hs.worker, obs[None], goal[None]))[0]
+        obs_seen.append(obs)
+        actions.append(action)
+        state = env.step(state, action)
+        goal = goal_transition(obs, goal, state.obs, env.hierarchy.goal_dims)
+    np.testing.assert_allclose(out["trace"]["obs"][0], np.stack(obs_seen), atol=1e-5)
+    np.testing.assert_allclose(out["trace"]["action"][0], np.stack(actions), atol=1e-5)
+    assert len({tuple(np.round(a, 4)) for a in np.asarray(actions)}) > 2  # the goals (and so the actions) moved
 
 
 @pytest.mark.parametrize("manager", ["td3", "dqn", "pheromone", "blend"])

@@ -28,6 +28,16 @@ def test_every_hierarchy_trains_through_the_cli(algo, tmp_path):
     assert np.isfinite(rows[-1]["eval_return"]) and np.isfinite(rows[-1]["episode_return"])
     config = json.loads((run_dir / "config.json").read_text())
     assert config["agent"]["manager"] == agent(algo)[0]().manager
+    # what `make video` and per-step metrics act with: the first seed's greedy hierarchy, goal carried
+    from hrljax.eval.episodes import WithMemory, episode_metrics
+    from hrljax.eval.runs import load_run
+    from hrljax.video import policy_of
+
+    loaded = load_run(run_dir)
+    policy = policy_of(loaded)
+    assert isinstance(policy, WithMemory)
+    out = jax.jit(lambda k: episode_metrics(loaded.env, policy, k, 2))(jax.random.PRNGKey(0))
+    assert np.all(np.asarray(out["length"]) == loaded.env.episode_length) and np.all(np.isfinite(out["return"]))
 
 
 def test_make_train_point_push_hiro_runs(tmp_path):

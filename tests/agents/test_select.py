@@ -316,3 +316,30 @@ def test_config_checks_name_the_field():
                                 manager=rule_manager(threshold_rule(0, 0.0, 0, 1)))
     with pytest.raises(NotImplementedError, match="evaluate"):
         trainer.act(None, jnp.zeros((1, 1)))
+
+
+def test_a_selector_deciding_every_second_step_holds_its_choice_in_per_step_episodes():
+    """:func:`greedy_policy` (what the orchard's metrics and videos use when ``trainer.act`` is
+    not the whole policy): the rule picks right at steps 0 and 2, and its choice is held at the
+    fresh signs of steps 1 and 3."""
+    from hrljax.agents.hrl.rollout import acts_on_observation, greedy_policy
+    from hrljax.eval.episodes import WithMemory, episode_metrics
+
+    follow = rule_manager(threshold_rule(0, 0.0, below=0, above=1))
+    config = SelectConfig(num_envs=4, total_steps=64, chunk_steps=32, segment_steps=2, actor_hidden=(4,),
+                          critic_hidden=(4,))
+    trainer = make_select_train(config, SignProbe(), WORKERS, manager=follow)
+    every_step = make_select_train(dataclasses.replace(config, segment_steps=1), SignProbe(), WORKERS, manager=follow)
+    assert not acts_on_observation(trainer) and acts_on_observation(every_step)
+    hs = jax.jit(trainer.init)(jax.random.PRNGKey(0))
+    greedy = greedy_policy(trainer.levels, 1, int(hs.goal.shape[-1]))
+    policy = WithMemory(init=greedy.init, step=lambda obs, key, memory: greedy.step(hs, obs, key, memory))
+    record = lambda state, action, nxt: {"sign": state.obs[0], "action": action[0], "reward": nxt.reward}  # noqa: E731
+    out = jax.jit(lambda k: episode_metrics(SignProbe(), policy, k, 200, record=record))(jax.random.PRNGKey(3))
+    sign, action, reward = (np.asarray(out["trace"][k]) for k in ("sign", "action", "reward"))
+    np.testing.assert_array_equal(reward[:, [0, 2]], 1.0)  # decided on the sign it sees
+    np.testing.assert_array_equal(action[:, 1], action[:, 0])  # held for the second step
+    np.testing.assert_array_equal(action[:, 3], action[:, 2])
+    np.testing.assert_array_equal(reward[:, [1, 3]], (sign[:, [1, 3]] * action[:, [1, 3]] > 0))
+    assert 0.35 < reward[:, [1, 3]].mean() < 0.65  # a fresh sign, so right about half the time
+    np.testing.assert_allclose(np.asarray(out["return"]), reward.sum(1))

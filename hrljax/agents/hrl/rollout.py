@@ -199,6 +199,45 @@ def make_segment(manager: Manager, worker: Worker, stack: Env, c: int, learn: bo
     return segment
 
 
+def _no_act(hs, obs):
+    """A hierarchy's ``Trainer.act`` unless it gives one: its action depends on its current goal."""
+    raise NotImplementedError("a hierarchy acts with internal goals: use greedy_policy(trainer.levels, ...) "
+                              "or Trainer.evaluate")
+
+
+def acts_on_observation(trainer: Trainer) -> bool:
+    """Whether ``trainer.act(state, obs)`` is the whole greedy policy: a flat agent, or a
+    selector that decides every step. Otherwise act through :func:`greedy_policy`."""
+    levels = trainer.levels
+    return levels is None or (levels.segment_steps == 1 and trainer.act is not _no_act)
+
+
+def greedy_policy(levels: Levels, obs_size: int, goal_size: int):
+    """A hierarchy's greedy policy one env step at a time, as a
+    :class:`~hrljax.eval.episodes.WithMemory` for :func:`~hrljax.eval.episodes.seeds_episode_metrics`
+    (``step(hs, obs [obs_dim], key, memory)``, ``hs`` one seed's :class:`HierarchyState`).
+
+    It acts as :func:`make_evaluate` does: the manager decides (``manager.act``, given the step's
+    key) at an episode's steps 0, c, 2c, …; in between the goal moves on by the worker's
+    ``next_goal`` (HIRO's h; the identity for selectors); the worker acts greedily on
+    ``(obs, goal)``. The memory is ``(goal [goal_size], t, previous obs [obs_size])``, so per-step
+    evaluations (the orchard's metrics, videos) take HIRO and selectors with ``c > 1``."""
+    from hrljax.eval.episodes import WithMemory
+
+    manager, worker, c = levels
+
+    def step(hs, obs, key, memory):
+        goal, t, previous = memory
+        carried = worker.next_goal(previous[None], goal[None], obs[None])[0]
+        decided = manager.act(hs.manager, obs[None], key)[0]
+        goal = jnp.where(t % c == 0, decided, carried)
+        action = worker.env_action(worker.act(hs.worker, obs[None], goal[None]))[0]
+        return action, (goal, t + 1, obs)
+
+    init = (jnp.zeros(goal_size, jnp.float32), jnp.zeros((), jnp.int32), jnp.zeros(obs_size, jnp.float32))
+    return WithMemory(init=init, step=step)
+
+
 def make_trainer(manager: Manager, worker: Worker, env: Env, num_envs: int, c: int, goal_size: int,
                  chunk_steps: int, total_steps: int, act: Callable | None = None,
                  segment_metrics: Callable[[Segment], dict] | None = None) -> Trainer:
@@ -209,7 +248,7 @@ def make_trainer(manager: Manager, worker: Worker, env: Env, num_envs: int, c: i
     averaged over the chunk, NaN-skipping; ``episode_return``, ``episode_length``, ``episodes``,
     ``steps``; plus ``segment_metrics(segments [S, B])`` if given), ``evaluate`` is
     :func:`make_evaluate`. ``act(hs, obs)`` defaults to raising: a hierarchy's action depends on
-    its current goal, so evaluate through ``Trainer.evaluate``.
+    its current goal, so evaluate through ``Trainer.evaluate`` or :func:`greedy_policy`.
     """
     stack = wrap(env, batch_size=num_envs)
     segment = make_segment(manager, worker, stack, c)
@@ -234,10 +273,7 @@ def make_trainer(manager: Manager, worker: Worker, env: Env, num_envs: int, c: i
     def train(key: jax.Array):
         return jax.lax.scan(lambda hs, _: chunk(hs), init(key), None, length=num_chunks)
 
-    def no_act(hs, obs):
-        raise NotImplementedError("a hierarchy acts with internal goals; use Trainer.evaluate")
-
-    return Trainer(init=init, chunk=chunk, train=train, act=act or no_act, num_chunks=num_chunks,
+    return Trainer(init=init, chunk=chunk, train=train, act=act or _no_act, num_chunks=num_chunks,
                    evaluate=make_evaluate(manager, worker, env, c), levels=Levels(manager, worker, c))
 
 
