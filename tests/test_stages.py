@@ -180,3 +180,24 @@ def test_the_source_digest_changes_with_every_py_and_xml_file_and_nothing_else(t
     assert len({first, second, digest()}) == 3
     (tmp_path / "pkg" / "sub" / "a.py").rename(tmp_path / "pkg" / "b.py")  # same bytes, another file
     assert digest() not in {first, second}
+
+
+def test_a_workers_folder_is_the_same_however_it_is_spelt(tmp_path, monkeypatch):
+    """A manager trained with ``workers_dir="runs"`` from the repository root is the stage of a
+    pipeline given that folder's absolute path (and the orchard's stages save it absolute)."""
+    import dataclasses
+
+    from hrljax.agents.hrl.pretrained import HDDPGConfig
+    from hrljax.io.logging import jsonable
+    from hrljax.pipelines import orchard
+    from hrljax.pipelines.stages import _same_config
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "runs").mkdir()
+    saved = jsonable(HDDPGConfig(workers_dir="runs"))
+    assert _same_config(saved, HDDPGConfig(workers_dir=str(tmp_path / "runs")))
+    assert _same_config(saved, HDDPGConfig(workers_dir="./runs/"))
+    assert not _same_config(saved, HDDPGConfig(workers_dir=str(tmp_path / "other")))
+    assert not _same_config(saved, dataclasses.replace(HDDPGConfig(workers_dir="runs"), gamma=0.5))
+    hddpg = next(c for env, algo, _, c in orchard.stages(orchard.PipelineConfig(runs_dir="runs")) if algo == "hddpg")
+    assert hddpg.workers_dir == str(tmp_path / "runs")

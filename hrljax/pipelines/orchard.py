@@ -129,7 +129,9 @@ def stages(cfg: PipelineConfig) -> list[tuple[str, str, int, object]]:
         out.append((spec.env, "ddpg", 1, DDPGConfig(**_off_policy(w, chunk_of(w, 16), min(4_000, w // 4),
                                                                   updates_per_step=4))))
     m = cfg.manager_steps
-    select = dict(num_envs=16, total_steps=m, chunk_steps=chunk_of(m, 16), workers_dir=cfg.runs_dir)
+    # the workers' folder saved absolute, so the run loads them from any working directory
+    select = dict(num_envs=16, total_steps=m, chunk_steps=chunk_of(m, 16),
+                  workers_dir=str(pathlib.Path(cfg.runs_dir).resolve()))
     out.append(("orchard", "hddpg", cfg.seeds, HDDPGConfig(
         **select, learning_starts=min(4_000, m // 4), batch_size=128, actor_hidden=(128, 128),
         critic_hidden=(128, 128), buffer_size=200_000, updates_per_segment=2)))

@@ -17,11 +17,17 @@ import numpy as np
 
 from hrljax.io.logging import code_fingerprint
 
+PATH_FIELDS = ("workers_dir",)
+"""Agent-config fields that name a folder: equal when they name the same folder, however spelt
+(``runs`` from the repository root and its absolute path; a relative one resolves against the
+working directory)."""
 
-def _same_config(saved, config) -> bool:
+
+def _same_config(saved, config, paths: tuple[str, ...] = PATH_FIELDS) -> bool:
     """Whether a saved config (a dict from ``config.json``) is the dataclass ``config``, field by
-    field; a field the saved run predates counts as that field's default. Anything else (not a
-    dataclass, or saved as something other than a dict) is compared whole."""
+    field; a field the saved run predates counts as that field's default; the fields in ``paths``
+    compare as folders (:data:`PATH_FIELDS`). Anything else (not a dataclass, or saved as
+    something other than a dict) is compared whole."""
     from hrljax.io.logging import jsonable
 
     now = jsonable(config)
@@ -29,7 +35,13 @@ def _same_config(saved, config) -> bool:
         return saved == now
     defaults = jsonable({f.name: f.default for f in dataclasses.fields(config) if f.default is not dataclasses.MISSING})
     missing = object()
-    return all(saved.get(k, defaults.get(k, missing)) == v for k, v in now.items())
+
+    def same(name, old, new) -> bool:
+        if name in paths and isinstance(old, str) and isinstance(new, str):
+            return pathlib.Path(old).resolve() == pathlib.Path(new).resolve()
+        return old == new
+
+    return all(same(k, saved.get(k, defaults.get(k, missing)), v) for k, v in now.items())
 
 
 def _same_env(saved: dict, env: str, env_overrides: tuple[str, ...]) -> bool:
