@@ -87,6 +87,25 @@ def render(env, episode: dict, path: str | pathlib.Path, camera: str | int = -1,
     return path
 
 
+def camera_of(mj_model, camera: str | None) -> str | int:
+    """The camera to draw from: ``camera`` (a name in the model, or an index; -1 is MuJoCo's free
+    camera), by default the model's first camera (the orchard's ``overview``, the Panda's ``side``,
+    the Point envs' ``top``), or the free camera when it has none. ValueError naming the
+    model's cameras for one it does not have."""
+    import mujoco
+
+    names = [mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(mj_model.ncam)]
+    if camera is None:
+        return names[0] if names else -1
+    if camera.lstrip("-").isdigit():
+        index = int(camera)
+        if -1 <= index < len(names):
+            return index
+    elif camera in names:
+        return camera
+    raise ValueError(f"camera {camera!r}: the model has {names or 'no cameras'} (or -1, the free camera)")
+
+
 def default_suffix() -> str:
     """``".mp4"`` when imageio-ffmpeg is installed (``make setup`` installs it), else ``".gif"``."""
     try:
@@ -113,7 +132,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--run", required=True, help="a run directory (runs/<env>/<algo>/<name>)")
     p.add_argument("--out", default=None, help="output file (default: <run>/video.mp4)")
-    p.add_argument("--camera", default="overview", help="camera name in the MJCF, or -1 for the free camera")
+    p.add_argument("--camera", default=None,
+                   help="camera name or index in the MJCF, -1 for the free camera (default: the model's first camera)")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
     from hrljax.eval.runs import load_run
@@ -126,8 +146,12 @@ def main(argv=None) -> int:
     if not hasattr(loaded.env, "mj_model"):
         print(f"error: env {loaded.env_name!r} is not an MJCF env; nothing to render", file=sys.stderr)
         return 2
+    try:
+        camera = camera_of(loaded.env.mj_model, args.camera)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     episode = record_episode(loaded.env, policy_of(loaded), jax.random.PRNGKey(args.seed))
-    camera = int(args.camera) if args.camera.lstrip("-").isdigit() else args.camera
     try:
         out = render(loaded.env, episode, args.out or pathlib.Path(args.run) / "video.mp4", camera=camera)
     except NoGL as err:

@@ -218,3 +218,15 @@ def test_env_set_and_episode_length_reach_the_full_task_stages_and_rows_but_not_
     assert made[1].episode_length == 300
     with pytest.raises(ValueError, match="episode_length"):
         pipeline.PipelineConfig(env_set=("episode_length=300",))
+
+
+def test_make_video_picks_the_models_first_camera_and_names_the_cameras_of_a_wrong_one():
+    from hrljax.video import camera_of
+
+    assert camera_of(hrljax.make("orchard").mj_model, None) == "overview"
+    assert camera_of(hrljax.make("point_push").mj_model, None) == "top"
+    assert camera_of(hrljax.make("point_push").mj_model, "-1") == -1 and camera_of(hrljax.make("point_push").mj_model, "0") == 0
+    with pytest.raises(ValueError, match=r"camera 'overview': the model has \['top'\] \(or -1"):
+        camera_of(hrljax.make("point_push").mj_model, "overview")
+    with pytest.raises(ValueError, match="camera '3'"):
+        camera_of(hrljax.make("point_push").mj_model, "3")
