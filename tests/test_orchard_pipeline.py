@@ -124,7 +124,7 @@ def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
     again: it trains and evaluates nothing and writes the same table.
 
     Slow, so ``make test-slow``: it traces and compiles 15 orchard programs. Cold and alone on 2
-    cores it takes 341 s and 10.1 CPU-minutes (session 27). Inside ``make test`` it took 517 s
+    cores it takes 341 s and 10.1 CPU-minutes (session 27; 313 s in session 28's ``make test-slow``). Inside ``make test`` it took 517 s
     beside the other tests, and the suite 874 s, at the 15-minute limit; with two trace savings
     since dropped (``experiments/trace_reuse.py``), 443 s and 814 s
     (``benchmarks/test_times/session27_*``)."""
