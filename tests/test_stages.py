@@ -47,6 +47,11 @@ def test_a_resume_under_other_code_appends_it_to_the_runs_code_history(tmp_path,
     edited = {**now, "source": "f" * 16}
     monkeypatch.setattr(records, "code_fingerprint", lambda: edited)
     assert records.code_history(tmp_path, 3) == [{"from_chunk": 0, **now}, {"from_chunk": 3, **edited}]
+    (tmp_path / "config.json").write_text('{"run": ')  # cut short: the history starts again
+    assert records.code_history(tmp_path, 3) == [{"from_chunk": 3, **edited}]
+    records.write_config(tmp_path, code=records.code_history(tmp_path, 3))
+    assert json.loads((tmp_path / "config.json").read_text())["code"][0]["source"] == "f" * 16
+    assert not (tmp_path / "config.json.tmp").exists()
 
 
 def test_a_stage_with_other_settings_is_trained_afresh(tmp_path):

@@ -69,7 +69,10 @@ def code_history(run_dir: pathlib.Path, from_chunk: int) -> list[dict]:
     appended when it differs from the newest entry. So a run resumed under edited code says
     from which chunk on that code trained it."""
     path = pathlib.Path(run_dir) / "config.json"
-    saved = json.loads(path.read_text()).get("code") if path.exists() else None
+    try:
+        saved = json.loads(path.read_text()).get("code")
+    except (FileNotFoundError, json.JSONDecodeError, AttributeError):  # none yet, or not a record
+        saved = None
     history = list(saved) if isinstance(saved, list) else []
     now = code_fingerprint()
     if not history or {k: v for k, v in history[-1].items() if k != "from_chunk"} != now:
@@ -82,7 +85,9 @@ def write_config(run_dir: pathlib.Path, **configs: Any) -> pathlib.Path:
     the file :func:`hrljax.eval.runs.load_run` rebuilds a run from; returns its path."""
     path = pathlib.Path(run_dir) / "config.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(jsonable(configs), indent=2) + "\n")
+    tmp = path.with_name(path.name + ".tmp")  # written whole, then renamed: a crash leaves the old file
+    tmp.write_text(json.dumps(jsonable(configs), indent=2) + "\n")
+    tmp.replace(path)
     return path
 
 
