@@ -79,7 +79,7 @@ def main(argv=None) -> int:
     results = {"1 (the table)": committed}
     t0 = time.perf_counter()
     for c in args.intervals:
-        config = interval_config(str(pathlib.Path(args.workers_dir).resolve()), c, args.manager_steps)
+        config = interval_config(args.workers_dir, c, args.manager_steps)  # the stages save it absolute
         run_dir = run_stage(args.runs_dir, "orchard", "hddpg", args.seeds, config, tag="interval")
         row = evaluate_run(run_dir, args.episodes, jax.random.PRNGKey(EVAL_KEY))
         results[str(c)] = {**row, "train_s": run_seconds(run_dir), "run": str(run_dir)}

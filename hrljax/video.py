@@ -124,7 +124,7 @@ def policy_of(loaded) -> Callable:
 
     params, policy = first_instance(loaded), seed_policy(loaded)
     if isinstance(policy, WithMemory):
-        return WithMemory(init=policy.init, step=lambda obs, key, memory: policy.step(params, obs, key, memory))
+        return policy.given(params)
     return lambda obs, key: policy(params, obs, key)
 
 

@@ -38,6 +38,10 @@ class WithMemory(NamedTuple):
     step: Callable
     """One step: the action and the memory for the next step."""
 
+    def given(self, params: Any) -> WithMemory:
+        """This policy with its parameters bound (one seed's): ``step(obs, key, memory)``."""
+        return WithMemory(init=self.init, step=lambda obs, key, memory: self.step(params, obs, key, memory))
+
 
 def _over(fn: Callable, depth: int, in_axes=0) -> Callable:
     """``fn`` vmapped over ``depth`` leading axes."""

@@ -80,14 +80,21 @@ def code_history(run_dir: pathlib.Path, from_chunk: int) -> list[dict]:
     return history
 
 
+def write_whole(path: str | pathlib.Path, text: str) -> None:
+    """Writes ``text`` to ``path`` (its folder created) through a temporary file renamed over it,
+    so a crash while writing leaves the previous file, or none, never a part."""
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
 def write_config(run_dir: pathlib.Path, **configs: Any) -> pathlib.Path:
     """Saves the resolved configs (dataclasses, dicts, scalars) as ``<run_dir>/config.json``,
     the file :func:`hrljax.eval.runs.load_run` rebuilds a run from; returns its path."""
     path = pathlib.Path(run_dir) / "config.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")  # written whole, then renamed: a crash leaves the old file
-    tmp.write_text(json.dumps(jsonable(configs), indent=2) + "\n")
-    tmp.replace(path)
+    write_whole(path, json.dumps(jsonable(configs), indent=2) + "\n")
     return path
 
 

@@ -15,7 +15,7 @@ import typing
 import jax
 import numpy as np
 
-from hrljax.io.logging import code_fingerprint
+from hrljax.io.logging import code_fingerprint, write_whole
 
 PATH_FIELDS = ("workers_dir",)
 """Agent-config fields that name a folder: equal when they name the same folder, however spelt
@@ -146,10 +146,7 @@ def kept_result(path: str | pathlib.Path, inputs: dict, compute: typing.Callable
             log(f"[{tag}] {path.stem}: saved result {path} (skipping)")
             return saved["result"]
     result = compute()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps({"inputs": plain, "result": result}, indent=1) + "\n")
-    tmp.replace(path)
+    write_whole(path, json.dumps({"inputs": plain, "result": result}, indent=1) + "\n")
     return result
 
 

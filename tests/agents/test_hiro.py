@@ -199,10 +199,8 @@ def test_scan_rollout_equals_python_loop():
 def _greedy_on_one(levels, hs, env):
     """:func:`greedy_policy` of the single-seed state ``hs``, as episode_metrics takes it."""
     from hrljax.agents.hrl.rollout import greedy_policy
-    from hrljax.eval.episodes import WithMemory
 
-    policy = greedy_policy(levels, env.observation_size, int(hs.goal.shape[-1]))
-    return WithMemory(init=policy.init, step=lambda obs, key, memory: policy.step(hs, obs, key, memory))
+    return greedy_policy(levels, env.observation_size, int(hs.goal.shape[-1])).given(hs)
 
 
 @pytest.fixture(scope="module")

@@ -323,7 +323,7 @@ def test_a_selector_deciding_every_second_step_holds_its_choice_in_per_step_epis
     not the whole policy): the rule picks right at steps 0 and 2, and its choice is held at the
     fresh signs of steps 1 and 3."""
     from hrljax.agents.hrl.rollout import acts_on_observation, greedy_policy
-    from hrljax.eval.episodes import WithMemory, episode_metrics
+    from hrljax.eval.episodes import episode_metrics
 
     follow = rule_manager(threshold_rule(0, 0.0, below=0, above=1))
     config = SelectConfig(num_envs=4, total_steps=64, chunk_steps=32, segment_steps=2, actor_hidden=(4,),
@@ -332,8 +332,7 @@ def test_a_selector_deciding_every_second_step_holds_its_choice_in_per_step_epis
     every_step = make_select_train(dataclasses.replace(config, segment_steps=1), SignProbe(), WORKERS, manager=follow)
     assert not acts_on_observation(trainer) and acts_on_observation(every_step)
     hs = jax.jit(trainer.init)(jax.random.PRNGKey(0))
-    greedy = greedy_policy(trainer.levels, 1, int(hs.goal.shape[-1]))
-    policy = WithMemory(init=greedy.init, step=lambda obs, key, memory: greedy.step(hs, obs, key, memory))
+    policy = greedy_policy(trainer.levels, 1, int(hs.goal.shape[-1])).given(hs)
     record = lambda state, action, nxt: {"sign": state.obs[0], "action": action[0], "reward": nxt.reward}  # noqa: E731
     out = jax.jit(lambda k: episode_metrics(SignProbe(), policy, k, 200, record=record))(jax.random.PRNGKey(3))
     sign, action, reward = (np.asarray(out["trace"][k]) for k in ("sign", "action", "reward"))
