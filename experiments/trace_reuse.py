@@ -1,5 +1,6 @@
-"""What tracing costs an orchard program, and two ways to trace less that were measured and left
-out because they change the orchard's floats → ``benchmarks/trace_reuse.json``.
+"""What tracing costs an orchard program: two ways to trace less that were measured and left out
+because they change the orchard's floats, and one that keeps them and was kept
+→ ``benchmarks/trace_reuse.json``.
 
 ``python -m experiments.trace_reuse [--rounds 2]``
 
@@ -21,6 +22,14 @@ compilation cache. Times are of ``jax.make_jaxpr`` (tracing only: no lowering, n
   a 2-seed × 8-env, 100-step rollout with auto-resets of ``orchard``, ``panda_avoid`` and
   ``point_push`` with and without the per-instance jit; one 256-step DDPG chunk on
   ``point_maze`` (no updates yet: env steps and exploration only) with and without the seed vmap.
+* ``batched_once`` (``--cases batched_once`` runs only this part and keeps the rest of ``--out``):
+  the saving that was kept, :func:`hrljax.batching.batched_once` around
+  :class:`~hrljax.envs.wrappers.AutoReset`'s reset branch. ``off`` puts the plain branch back.
+  The pipeline's DDPG chunk for ``--env`` under a 2-seed ``vmap``, traced in both modes
+  (``rounds`` alternating pairs), and the rollout above in both modes for the same three envs,
+  under ``make test``'s fast compiles and under the default code generation. The other parts'
+  ``plain`` mode is the code as it is, so since session 29 it includes this saving; their figures
+  in the JSON are session 27's, from before it.
 """
 
 from __future__ import annotations
@@ -60,6 +69,12 @@ def use_jitted_env():
     step, reset = jitted("step"), jitted("reset")
     MjxEnv.step = step
     MjxEnv.reset = lambda self, key, params=None: reset(self, key, params)
+
+def batched_once_mode(mode):
+    # "off": AutoReset's reset branch as a plain function again (how it was before batched_once)
+    if mode == "off":
+        import hrljax.envs.wrappers as wrappers
+        wrappers.batched_once = lambda branch: branch
 
 def seed_stack(env, B=16, S=2):
     stack = wrap(env, batch_size=B)
@@ -115,11 +130,24 @@ else:
 print("RESULT" + json.dumps({"mode": mode, "chunk_trace_s": seconds}))
 """
 
+BATCHED_ONCE = COMMON + r"""
+from hrljax.pipelines import orchard
+name, mode = sys.argv[1], sys.argv[2]
+batched_once_mode(mode)
+cfg = orchard.PipelineConfig(worker_steps=512)
+_, _, _, agent_config = next(s for s in orchard.stages(cfg) if s[0] == name)
+from hrljax.agents.ddpg import make_train
+trainer = make_train(agent_config, hrljax.make(name))
+states = jax.eval_shape(jax.vmap(trainer.init), jax.random.split(key, 2))
+print("RESULT" + json.dumps({"mode": mode, "chunk_trace_s": traced(jax.vmap(trainer.chunk, axis_name=SEED_AXIS), states)}))
+"""
+
 ROLLOUT = COMMON + r"""
 import numpy as np
 mode, name, path = sys.argv[1], sys.argv[2], sys.argv[3]
 if mode == "jitted":
     use_jitted_env()
+batched_once_mode(mode)
 env = hrljax.make(name)
 stack = wrap(env, batch_size=8, episode_length=40)
 low, high = env.action_bounds.low, env.action_bounds.high
@@ -151,10 +179,12 @@ np.save(path, np.concatenate([x.astype(np.float64).ravel() for x in leaves if x.
 print("RESULT{}")
 """
 
-def _child(code: str, *args: str) -> dict:
-    """Runs ``code`` in a fresh Python with an empty compilation cache; its RESULT line."""
+def _child(code: str, *args: str, fast: bool = True) -> dict:
+    """Runs ``code`` in a fresh Python with an empty compilation cache (``fast``: with
+    ``HRLJAX_FAST_COMPILE=1``, as ``make test``); its RESULT line."""
     with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "HRLJAX_FAST_COMPILE": "1", "HRLJAX_CACHE_DIR": cache, "PYTHONPATH": str(ROOT)}
+        env = {**os.environ, "HRLJAX_FAST_COMPILE": "1" if fast else "0", "HRLJAX_CACHE_DIR": cache,
+               "PYTHONPATH": str(ROOT)}
         proc = subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True, text=True)
     if proc.returncode:
         raise RuntimeError(f"child {args} failed:\n{proc.stderr[-3000:]}")
@@ -162,7 +192,7 @@ def _child(code: str, *args: str) -> dict:
     return json.loads(line.removeprefix("RESULT"))
 
 
-def _same_floats(code: str, modes: tuple[str, str], *args: str) -> dict:
+def _same_floats(code: str, modes: tuple[str, str], *args: str, fast: bool = True) -> dict:
     """Runs ``code`` once per mode, each saving its floats; whether they are equal bit for bit."""
     import numpy as np
 
@@ -170,7 +200,7 @@ def _same_floats(code: str, modes: tuple[str, str], *args: str) -> dict:
         arrays = []
         for mode in modes:
             path = str(pathlib.Path(tmp) / f"{mode}.npy")
-            _child(code, mode, *args, path)
+            _child(code, mode, *args, path, fast=fast)
             arrays.append(np.load(path))
     a, b = arrays
     diff = np.abs(a - b)
@@ -179,12 +209,37 @@ def _same_floats(code: str, modes: tuple[str, str], *args: str) -> dict:
             "first_differing_value": int(np.argmax(diff > 0)) if np.any(diff > 0) else None}
 
 
+def _batched_once(args) -> dict:
+    """The ``batched_once`` part (module docstring)."""
+    part = {"command": "python -m experiments.trace_reuse --cases batched_once --env "
+                       f"{args.env} --rounds {args.rounds}", "env": args.env, "chunk_trace": [], "same_floats": {}}
+    for r in range(args.rounds):
+        for mode in ("off", "on"):
+            part["chunk_trace"].append({"round": r, **_child(BATCHED_ONCE, args.env, mode)})
+            print(part["chunk_trace"][-1], flush=True)
+    for fast in (True, False):
+        for name in ("orchard", "panda_avoid", "point_push"):
+            label = f"{name}_{'fast_compile' if fast else 'default_compile'}"
+            part["same_floats"][label] = _same_floats(ROLLOUT, ("off", "on"), name, fast=fast)
+            print(label, part["same_floats"][label], flush=True)
+    return part
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="orchard_arm_reach", help="an orchard worker env (its pipeline stage)")
     parser.add_argument("--rounds", type=int, default=2, help="alternating pairs of each timing")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "trace_reuse.json"))
+    parser.add_argument("--cases", choices=("all", "batched_once"), default="all",
+                        help="batched_once: only that part, merged into --out")
     args = parser.parse_args(argv)
+    if args.cases == "batched_once":
+        path = pathlib.Path(args.out)
+        out = json.loads(path.read_text()) if path.exists() else {}
+        out["batched_once"] = _batched_once(args)
+        path.write_text(json.dumps(out, indent=1) + "\n")
+        print(f"wrote {args.out}")
+        return 0
     out = {"command": "python -m experiments.trace_reuse " + " ".join(argv if argv is not None else sys.argv[1:]),
            "env": args.env, "cpus": os.cpu_count(), "layers": _child(LAYERS, args.env), "repeats": [],
            "one_seed": [], "same_floats": {}}
@@ -201,6 +256,7 @@ def main(argv: list[str] | None = None) -> int:
         print(name, out["same_floats"][f"jitted_env_{name}"], flush=True)
     out["same_floats"]["no_seed_vmap_point_maze_chunk"] = _same_floats(CHUNK, ("seed_vmap", "no_vmap"))
     print(out["same_floats"]["no_seed_vmap_point_maze_chunk"], flush=True)
+    out["batched_once"] = _batched_once(args)
     pathlib.Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
     print(f"wrote {args.out}")
     return 0

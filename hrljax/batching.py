@@ -51,3 +51,21 @@ def seed_schedule(pred: jax.Array) -> jax.Array:
     :data:`SEED_AXIS` when that axis is bound, so the seed ``vmap`` keeps the branch instead of
     computing both sides every step. Not for per-seed conditions (a seed's own freeze)."""
     return any_over(pred, (SEED_AXIS,))
+
+
+def batched_once(branch):
+    """``branch`` (a ``lax.cond`` branch function) as one ``jax.jit`` call, so that each ``vmap``
+    around the cond batches its body once instead of twice.
+
+    Why: with an unbatched predicate (the point of :func:`any_over`), JAX's cond batching rule
+    (``jax/_src/lax/control_flow/conditionals.py``, jax 0.6.2) batches every branch twice: once to
+    learn which outputs come out batched, then again with those outputs instantiated. Each pass
+    goes through the whole branch, and under the two named axes a training run has, the work
+    repeats at each. A ``jax.jit`` call inside the branch is batched once per ``vmap`` and the
+    second pass reuses that result (the pjit batching rule caches it by which inputs are batched).
+    For an orchard DDPG chunk, whose auto-reset branch holds the env's whole reset (about 6,000
+    jaxpr equations), tracing fell from 34–35 s to 29–30 s (on a slow day); the compiled program computes the same
+    floats bit for bit (``python -m experiments.trace_reuse``, ``batched_once`` rows of
+    ``benchmarks/trace_reuse.json``). Worth it only for a large branch.
+    """
+    return jax.jit(branch)

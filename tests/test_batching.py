@@ -13,7 +13,8 @@ import hrljax
 from hrljax.agents.ddpg import make_train
 from hrljax.agents.hrl.select import make_select
 from hrljax.agents.td3 import TD3Config
-from hrljax.batching import ENV_AXIS, SEED_AXIS, any_over
+from hrljax.batching import ENV_AXIS, SEED_AXIS, any_over, batched_once
+from hrljax.envs import wrap
 from tests.agents.test_select import PPO, WORKERS, SignProbe
 
 
@@ -29,6 +30,44 @@ def test_any_over_ors_over_the_bound_axes_and_skips_the_others():
                          axis_name=SEED_AXIS)(grid)
     np.testing.assert_array_equal(both, [[True, True], [True, True]])
     np.testing.assert_array_equal(envs_only, [[False, False], [True, True]])
+
+
+def test_a_batched_once_branch_is_batched_once_per_vmap_and_computes_the_same():
+    """A ``custom_vmap`` inside the branch counts how often a ``vmap`` batches the branch's body:
+    twice per vmap for a plain branch (JAX's cond rule), once per vmap through ``batched_once``."""
+    passes = []
+
+    @jax.custom_batching.custom_vmap
+    def counted(x):
+        return x
+
+    @counted.def_vmap
+    def _rule(axis_size, in_batched, x):
+        passes.append(axis_size)
+        return x, in_batched[0]
+
+    def program(wrap_branch):
+        def per_env(x):
+            branch = wrap_branch(lambda: counted(x) * 2.0 + 1.0)
+            return jax.lax.cond(any_over(x > 2.5), branch, lambda: x)
+        return jax.vmap(jax.vmap(per_env, axis_name=ENV_AXIS), axis_name=SEED_AXIS)
+
+    grid = jnp.arange(6.0).reshape(2, 3)  # [seeds, envs]: an env of seed 1 is past 2.5
+    plain = program(lambda f: f)(grid)
+    assert len(passes) == 2  # the env vmap batches the plain branch twice
+    passes.clear()
+    once = program(batched_once)(grid)
+    assert len(passes) == 1
+    np.testing.assert_array_equal(once, plain)
+    np.testing.assert_array_equal(once, grid * 2.0 + 1.0)  # one seed's env ended: every member takes the branch
+
+
+def test_the_auto_reset_branch_is_one_jitted_call():
+    env = hrljax.make("probe_constant")
+    stack = wrap(env, batch_size=2)
+    state = stack.reset(jax.random.PRNGKey(0))
+    jaxpr = str(jax.make_jaxpr(stack.step)(state, jnp.zeros((2, env.action_size))))
+    assert "cond[" in jaxpr and "name=restart" in jaxpr
 
 
 def _named_and_unnamed(trainer, seeds=2):

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.experimental.shard_map import shard_map
 
-from hrljax.batching import ENV_AXIS, SEED_AXIS, any_over
+from hrljax.batching import ENV_AXIS, SEED_AXIS, any_over, batched_once
 from hrljax.envs.base import Bounds, Env, State
 
 
@@ -205,7 +205,9 @@ class AutoReset(Wrapper):
     of every step. Under a further, unnamed ``vmap``, or with ``batch_axis=None``, the predicate
     is batched: the reset then runs every step (a ``lax.cond`` would lower to a select of both
     branches; without ``batch_axis`` there is none). The result is the same either way: envs
-    that did not end keep their stepped state.
+    that did not end keep their stepped state. The reset branch is one jitted call
+    (:func:`~hrljax.batching.batched_once`), so each ``vmap`` batches it once: the same program,
+    traced faster.
     """
 
     def __init__(self, env: Env, batch_axis: str | None = None):
@@ -244,7 +246,7 @@ class AutoReset(Wrapper):
             data, obs, info = restart()
         else:  # skip the reset when no env of the batch ended (an unbatched predicate: a real branch)
             any_done = any_over(done, (self.batch_axis, SEED_AXIS))
-            data, obs, info = jax.lax.cond(any_done, restart, lambda: parts(stepped))
+            data, obs, info = jax.lax.cond(any_done, batched_once(restart), lambda: parts(stepped))
         info = {**stepped.info, **info, "rng": rng, "final_obs": stepped.obs}
         return stepped.replace(data=data, obs=obs, info=info)
 
