@@ -4,7 +4,11 @@ on SIGTERM instead of running every later stage for one chunk."""
 from __future__ import annotations
 
 import json
+import os
 import pathlib
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -131,6 +135,53 @@ def test_tasks_run_after_their_dependencies_in_this_or_child_processes(tmp_path,
     if jobs == 2:  # a failing child names its task
         with pytest.raises(RuntimeError, match="task 'x' failed: RuntimeError: x started before"):
             run_tasks([Task("x", _mark, (folder, "x", ("nothing",)))], 2, log=lambda _: None, progress=False)
+
+
+def _wait_for_stop(folder: str) -> None:
+    """A task: writes its pid, then waits for a ``stop`` file (at most 120 s) or, as a training
+    stage does, catches SIGTERM and returns normally."""
+    import signal
+
+    stopped = []
+    signal.signal(signal.SIGTERM, lambda *_: stopped.append(True))
+    (pathlib.Path(folder) / "pid").write_text(str(os.getpid()))
+    for _ in range(600):
+        if stopped or (pathlib.Path(folder) / "stop").exists():
+            return
+        time.sleep(0.2)
+
+
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (an orphan's zombie may wait unreaped)."""
+    try:
+        return pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_a_killed_pipeline_takes_its_child_processes_with_it(tmp_path):
+    code = ("import sys; from hrljax.pipelines.stages import Task, run_tasks; from tests.test_stages import _wait_for_stop; "
+            "run_tasks([Task('wait', _wait_for_stop, (sys.argv[1],))], 2, progress=False)")
+    root = pathlib.Path(__file__).resolve().parents[1]
+    parent = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], cwd=root)
+    try:
+        for _ in range(600):  # the child imports hrljax first
+            if (tmp_path / "pid").exists() or parent.poll() is not None:
+                break
+            time.sleep(0.2)
+        child = int((tmp_path / "pid").read_text())
+        assert _running(child)
+        parent.kill()  # SIGKILL: no handler of the pipeline's runs
+        parent.wait()
+        for _ in range(150):
+            if not _running(child):
+                break
+            time.sleep(0.2)
+        assert not _running(child), "the task's process outlived the pipeline"
+    finally:
+        (tmp_path / "stop").write_text("")
+        parent.kill()
 
 
 def test_a_kept_result_is_read_back_only_for_the_same_inputs_and_code(tmp_path, monkeypatch):

@@ -21,7 +21,9 @@ four workers, then the two managers and the flat baselines; each evaluation once
 has finished, and the video once HDDPG's has (:func:`tasks`,
 :func:`hrljax.pipelines.stages.run_tasks`). Nothing is lost on a crash: a stage whose run
 finished is skipped, one that stopped part-way is resumed from its newest checkpoint (``--fresh``
-retrains everything). A finished evaluation is not repeated either: its row is kept under
+retrains everything). A killed pipeline, even by SIGKILL, takes its child processes with it:
+each training child saves its chunk and exits (:func:`hrljax.pipelines.stages.run_tasks`), so
+none trains on beside the rerun. A finished evaluation is not repeated either: its row is kept under
 ``<runs_dir>/orchard/_evaluations/`` with the runs, settings and code it came from, and read back
 while they are unchanged (``--reevaluate`` evaluates again). The default budget is sized to finish on
 2 CPU cores in about 30 minutes (``benchmarks/orchard.json`` records the time).

@@ -8,7 +8,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import pathlib
+import signal
+import sys
 import time
 import typing
 
@@ -199,7 +202,8 @@ def run_tasks(tasks: typing.Sequence[Task], jobs: int = 1, log=print, progress: 
     most of its time compiling (one thread) and its small batches keep the second core idle;
     the orchard pipeline measured it (``benchmarks/orchard.md``). A progress bar counts
     finished tasks (the training bars of the children are off). A failing task stops the
-    pipeline with its name; finished tasks keep their results on disk, so a rerun resumes.
+    pipeline with its name; finished tasks keep their results on disk, so a rerun resumes. The
+    children end with this process, however it ends (:func:`_stop_with_parent`).
     """
     from tqdm import tqdm
 
@@ -223,7 +227,8 @@ def run_tasks(tasks: typing.Sequence[Task], jobs: int = 1, log=print, progress: 
         import multiprocessing
 
         running = {}
-        with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
+                                    initializer=_stop_with_parent, initargs=(os.getpid(),)) as pool:
             while pending or running:
                 for t in _ready(pending, results, len(running))[:jobs - len(running)]:
                     pending.remove(t)
@@ -243,6 +248,30 @@ def run_tasks(tasks: typing.Sequence[Task], jobs: int = 1, log=print, progress: 
         bar.close()
 
 
+def _stop_with_parent(parent: int) -> None:
+    """Initializer of :func:`run_tasks`' child processes: the kernel sends the child SIGTERM when
+    the pipeline's process dies, however it dies (Linux ``prctl(PR_SET_PDEATHSIG)``; elsewhere
+    nothing). Without it, a pipeline killed by ``kill`` or SIGKILL left its children training on,
+    orphaned, for the rest of their stages, and a rerun resumed those same run directories beside
+    them. With it, a training child saves its chunk and exits (:func:`hrljax.train.train`'s
+    SIGTERM handling) and any other task ends at once; either way its process then exits
+    (:func:`_timed_call`)."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    global _PARENT
+    _PARENT = parent
+    pr_set_pdeathsig = 1  # <linux/prctl.h>
+    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+    if os.getppid() != parent:  # the parent died before the prctl took effect
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+_PARENT: int | None = None
+"""In a child of :func:`run_tasks`: the pipeline's pid (:func:`_stop_with_parent`)."""
+
+
 def _ready(pending: list, results: dict, running: int) -> list:
     """The pending tasks whose dependencies have finished, in list order; refuses a set that can
     never start (nothing ready and nothing running that could unblock it)."""
@@ -259,8 +288,14 @@ def _call(fn, args) -> tuple[typing.Any, float]:
 
 
 def _timed_call(fn, args) -> tuple[typing.Any, float]:
-    """:func:`_call` in a child process, with the persistent compilation cache on."""
+    """:func:`_call` in a child process, with the persistent compilation cache on. A task that
+    ends after the pipeline died (a training stage saves on the SIGTERM of
+    :func:`_stop_with_parent`) ends its process too: the pool would wait for work forever."""
     from hrljax.io.cache import enable_compilation_cache
 
     enable_compilation_cache()
-    return _call(fn, args)
+    try:
+        return _call(fn, args)
+    finally:
+        if _PARENT is not None and os.getppid() != _PARENT:
+            os._exit(0)
