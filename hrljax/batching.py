@@ -64,8 +64,8 @@ def batched_once(branch):
     repeats at each. A ``jax.jit`` call inside the branch is batched once per ``vmap`` and the
     second pass reuses that result (the pjit batching rule caches it by which inputs are batched).
     For an orchard DDPG chunk, whose auto-reset branch holds the env's whole reset (about 6,000
-    jaxpr equations), tracing fell from 34–35 s to 29–30 s (on a slow day); the compiled program computes the same
-    floats bit for bit (``python -m experiments.trace_reuse``, ``batched_once`` rows of
+    jaxpr equations), tracing fell from 34–35 s to 29–30 s (on a slow day); the compiled program
+    computes the same floats bit for bit (``python -m experiments.trace_reuse``, ``batched_once`` rows of
     ``benchmarks/trace_reuse.json``). Worth it only for a large branch.
     """
     return jax.jit(branch)

@@ -248,6 +248,15 @@ def run_tasks(tasks: typing.Sequence[Task], jobs: int = 1, log=print, progress: 
         bar.close()
 
 
+_PARENT: int | None = None
+"""In a child of :func:`run_tasks`: the pipeline's pid (:func:`_stop_with_parent`)."""
+
+
+def _orphaned() -> bool:
+    """Whether this is a child of :func:`run_tasks` whose pipeline has died."""
+    return _PARENT is not None and os.getppid() != _PARENT
+
+
 def _stop_with_parent(parent: int) -> None:
     """Initializer of :func:`run_tasks`' child processes: the kernel sends the child SIGTERM when
     the pipeline's process dies, however it dies (Linux ``prctl(PR_SET_PDEATHSIG)``; elsewhere
@@ -256,20 +265,16 @@ def _stop_with_parent(parent: int) -> None:
     them. With it, a training child saves its chunk and exits (:func:`hrljax.train.train`'s
     SIGTERM handling) and any other task ends at once; either way its process then exits
     (:func:`_timed_call`)."""
+    global _PARENT
+    _PARENT = parent
     if not sys.platform.startswith("linux"):
         return
     import ctypes
 
-    global _PARENT
-    _PARENT = parent
     pr_set_pdeathsig = 1  # <linux/prctl.h>
     ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
-    if os.getppid() != parent:  # the parent died before the prctl took effect
+    if _orphaned():  # the parent died before the prctl took effect
         os.kill(os.getpid(), signal.SIGTERM)
-
-
-_PARENT: int | None = None
-"""In a child of :func:`run_tasks`: the pipeline's pid (:func:`_stop_with_parent`)."""
 
 
 def _ready(pending: list, results: dict, running: int) -> list:
@@ -297,5 +302,5 @@ def _timed_call(fn, args) -> tuple[typing.Any, float]:
     try:
         return _call(fn, args)
     finally:
-        if _PARENT is not None and os.getppid() != _PARENT:
+        if _orphaned():
             os._exit(0)
