@@ -159,7 +159,7 @@ def _running(pid: int) -> bool:
         return False
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_a_killed_pipeline_takes_its_child_processes_with_it(tmp_path):
     code = ("import sys; from hrljax.pipelines.stages import Task, run_tasks; from tests.test_stages import _wait_for_stop; "
             "run_tasks([Task('wait', _wait_for_stop, (sys.argv[1],))], 2, progress=False)")

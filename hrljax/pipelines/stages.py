@@ -11,7 +11,6 @@ import math
 import os
 import pathlib
 import signal
-import sys
 import time
 import typing
 
@@ -258,23 +257,31 @@ def _orphaned() -> bool:
 
 
 def _stop_with_parent(parent: int) -> None:
-    """Initializer of :func:`run_tasks`' child processes: the kernel sends the child SIGTERM when
-    the pipeline's process dies, however it dies (Linux ``prctl(PR_SET_PDEATHSIG)``; elsewhere
-    nothing). Without it, a pipeline killed by ``kill`` or SIGKILL left its children training on,
-    orphaned, for the rest of their stages, and a rerun resumed those same run directories beside
-    them. With it, a training child saves its chunk and exits (:func:`hrljax.train.train`'s
-    SIGTERM handling) and any other task ends at once; either way its process then exits
-    (:func:`_timed_call`)."""
+    """Initializer of :func:`run_tasks`' child processes: a daemon thread (:func:`_watch_parent`)
+    sends the child SIGTERM once the pipeline's process has died, however it died. Without it, a
+    pipeline killed by ``kill`` or SIGKILL left its children training on, orphaned, for the rest
+    of their stages, and a rerun resumed those same run directories beside them. With it, a
+    training child saves its chunk and exits (:func:`hrljax.train.train`'s SIGTERM handling) and
+    any other task ends at once; either way its process then exits (:func:`_timed_call`).
+
+    Why a thread that polls and not the kernel's ``prctl(PR_SET_PDEATHSIG)``: session 29 used the
+    prctl, and on the CI machine (and once in a dozen runs on the development machine) the child
+    outlived its SIGKILLed parent (``tests/test_stages.py``); the cause was not found. A child's
+    parent pid changes when its parent dies, on every POSIX system, so the poll needs nothing of
+    the kernel or sandbox beyond that; it costs a wake-up every half second."""
+    import threading
+
     global _PARENT
     _PARENT = parent
-    if not sys.platform.startswith("linux"):
-        return
-    import ctypes
+    threading.Thread(target=_watch_parent, name="watch-pipeline", daemon=True).start()
 
-    pr_set_pdeathsig = 1  # <linux/prctl.h>
-    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
-    if _orphaned():  # the parent died before the prctl took effect
-        os.kill(os.getpid(), signal.SIGTERM)
+
+def _watch_parent(period: float = 0.5) -> None:
+    """Checks every ``period`` seconds whether the pipeline has died (:func:`_orphaned`); then
+    sends this process SIGTERM once and returns."""
+    while not _orphaned():
+        time.sleep(period)
+    os.kill(os.getpid(), signal.SIGTERM)
 
 
 def _ready(pending: list, results: dict, running: int) -> list:
