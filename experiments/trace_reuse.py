@@ -1,5 +1,5 @@
 """What tracing costs an orchard program: two ways to trace less that were measured and left out
-because they change the orchard's floats, and one that keeps them and was kept
+because they change the orchard's floats, and two that keep them and were kept
 → ``benchmarks/trace_reuse.json``.
 
 ``python -m experiments.trace_reuse [--rounds 2]``
@@ -30,6 +30,14 @@ compilation cache. Times are of ``jax.make_jaxpr`` (tracing only: no lowering, n
   under ``make test``'s fast compiles and under the default code generation. The other parts'
   ``plain`` mode is the code as it is, so since session 29 it includes this saving; their figures
   in the JSON are session 27's, from before it.
+* ``physics_once`` (``--cases physics_once``): :func:`hrljax.envs.mjx_env.kinematics`, one jitted
+  call for every place an env computes MJX's kinematics (the Panda has four in a wrapped step:
+  each substep, after the step, the reset and the auto-reset's carry-over; the orchard two).
+  ``physics_off`` puts ``mjx.kinematics`` and ``mjx.step`` back. The seed-vmapped training stack's
+  step (2 seeds × 16 envs) of ``panda_avoid``, ``orchard`` and ``point_push``, traced, lowered and
+  compiled in both modes (``rounds`` alternating pairs), and the rollout above in both modes.
+  Jitting :func:`~hrljax.envs.mjx_env.step_on_kinematics` too was measured and left out: the
+  Panda's trace fell a little further, but the orchard's rollout changed (1e-6 after one step).
 """
 
 from __future__ import annotations
@@ -75,6 +83,17 @@ def batched_once_mode(mode):
     if mode == "off":
         import hrljax.envs.wrappers as wrappers
         wrappers.batched_once = lambda branch: branch
+
+def physics_once_mode(mode):
+    # "physics_off": the env physics as plain functions again (how it was before session 30)
+    if mode == "physics_off":
+        from mujoco import mjx
+        import hrljax.envs.mjx_env as mjx_env
+        import hrljax.envs.orchard.orchard as orchard_env
+        import hrljax.envs.panda.panda as panda_env
+        for module in (mjx_env, orchard_env, panda_env):
+            module.kinematics = mjx.kinematics
+        mjx_env.mjx_step = mjx.step
 
 def seed_stack(env, B=16, S=2):
     stack = wrap(env, batch_size=B)
@@ -142,12 +161,26 @@ states = jax.eval_shape(jax.vmap(trainer.init), jax.random.split(key, 2))
 print("RESULT" + json.dumps({"mode": mode, "chunk_trace_s": traced(jax.vmap(trainer.chunk, axis_name=SEED_AXIS), states)}))
 """
 
+PHYSICS_ONCE = COMMON + r"""
+name, mode = sys.argv[1], sys.argv[2]
+physics_once_mode(mode)
+step, states, actions = seed_stack(hrljax.make(name))
+t0 = time.perf_counter()
+lowered = jax.jit(step).trace(states, actions)
+t1 = time.perf_counter()
+lowered.lower().compile()
+t2 = time.perf_counter()
+print("RESULT" + json.dumps({"mode": mode, "env": name, "trace_s": round(t1 - t0, 2),
+                             "lower_and_compile_s": round(t2 - t1, 2)}))
+"""
+
 ROLLOUT = COMMON + r"""
 import numpy as np
 mode, name, path = sys.argv[1], sys.argv[2], sys.argv[3]
 if mode == "jitted":
     use_jitted_env()
 batched_once_mode(mode)
+physics_once_mode(mode)
 env = hrljax.make(name)
 stack = wrap(env, batch_size=8, episode_length=40)
 low, high = env.action_bounds.low, env.action_bounds.high
@@ -225,18 +258,39 @@ def _batched_once(args) -> dict:
     return part
 
 
+def _physics_once(args) -> dict:
+    """The ``physics_once`` part (module docstring)."""
+    part = {"command": f"python -m experiments.trace_reuse --cases physics_once --rounds {args.rounds}",
+            "seed_vmapped_stack_step": [], "same_floats": {}}
+    for r in range(args.rounds):
+        for name in ("panda_avoid", "orchard", "point_push"):
+            for mode in ("physics_off", "on"):
+                part["seed_vmapped_stack_step"].append({"round": r, **_child(PHYSICS_ONCE, name, mode)})
+                print(part["seed_vmapped_stack_step"][-1], flush=True)
+    for fast in (True, False):
+        for name in ("orchard", "panda_avoid", "point_push"):
+            label = f"{name}_{'fast_compile' if fast else 'default_compile'}"
+            part["same_floats"][label] = _same_floats(ROLLOUT, ("physics_off", "on"), name, fast=fast)
+            print(label, part["same_floats"][label], flush=True)
+    return part
+
+
+PARTS = {"batched_once": _batched_once, "physics_once": _physics_once}
+"""The parts ``--cases`` can run alone (each merged into ``--out``)."""
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="orchard_arm_reach", help="an orchard worker env (its pipeline stage)")
     parser.add_argument("--rounds", type=int, default=2, help="alternating pairs of each timing")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "trace_reuse.json"))
-    parser.add_argument("--cases", choices=("all", "batched_once"), default="all",
-                        help="batched_once: only that part, merged into --out")
+    parser.add_argument("--cases", choices=("all", *PARTS), default="all",
+                        help="batched_once or physics_once: only that part, merged into --out")
     args = parser.parse_args(argv)
-    if args.cases == "batched_once":
+    if args.cases in PARTS:
         path = pathlib.Path(args.out)
         out = json.loads(path.read_text()) if path.exists() else {}
-        out["batched_once"] = _batched_once(args)
+        out[args.cases] = PARTS[args.cases](args)
         path.write_text(json.dumps(out, indent=1) + "\n")
         print(f"wrote {args.out}")
         return 0
@@ -256,7 +310,8 @@ def main(argv: list[str] | None = None) -> int:
         print(name, out["same_floats"][f"jitted_env_{name}"], flush=True)
     out["same_floats"]["no_seed_vmap_point_maze_chunk"] = _same_floats(CHUNK, ("seed_vmap", "no_vmap"))
     print(out["same_floats"]["no_seed_vmap_point_maze_chunk"], flush=True)
-    out["batched_once"] = _batched_once(args)
+    for name, part in PARTS.items():
+        out[name] = part(args)
     pathlib.Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
     print(f"wrote {args.out}")
     return 0

@@ -77,13 +77,20 @@ class MjxEnv(Env):
         if kinematics_done:
             data, n = step_on_kinematics(self.mjx_model, data), n - 1
 
-        def substep(d: mjx.Data, _):
-            return mjx.step(self.mjx_model, d), None
-
         # Unrolled: XLA then fuses across substeps (+23 % env steps/s on PointMaze, 2 CPU cores);
         # a large model may turn it off (``unroll_substeps``) to compile in a fraction of the time.
+        unroll = n if self.unroll_substeps else 1
+        # A rolled substep's kinematics are the program's one jitted call (:func:`kinematics`). An
+        # unrolled one stays plain mjx.step: the envs that unroll (the points) compute kinematics
+        # nowhere else, so there is nothing to share, and n inlined copies of the call looked slower
+        # to compile (experiments/trace_reuse.py, physics_once)
+        step = mjx_step if unroll == 1 else mjx.step
+
+        def substep(d: mjx.Data, _):
+            return step(self.mjx_model, d), None
+
         if n:
-            data, _ = jax.lax.scan(substep, data, None, length=n, unroll=n if self.unroll_substeps else 1)
+            data, _ = jax.lax.scan(substep, data, None, length=n, unroll=unroll)
         return data
 
     def reset(self, key: jax.Array, params: Any = None) -> State:
@@ -120,16 +127,41 @@ FORWARD_STAGES = (mjx.com_pos, mjx.camlight, mjx.tendon, mjx.crb, mjx.tendon_arm
 it current; :func:`step_on_kinematics` runs them and ``make profile`` times each one."""
 
 
+@jax.jit
+def kinematics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
+    """``mjx.kinematics(m, d)``, traced once per program and batched once per ``vmap``.
+
+    Why a ``jax.jit`` call: an env computes the kinematics at several places in one program (the
+    Panda: each substep, after the step, in the reset and in the auto-reset's carry-over); as a
+    plain function each place traced MJX's body-tree scan again, several seconds each on 2 cores.
+    JAX keeps one jitted call's jaxpr per argument shapes and its batched form per ``vmap``
+    (:func:`hrljax.batching.batched_once` says where), so the later places cost nothing to
+    trace, and XLA inlines the call (``experiments/trace_reuse.py``, ``physics_once``).
+    """
+    return mjx.kinematics(m, d)
+
+
 def step_on_kinematics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
-    """``mjx.step(m, d)`` for a ``d`` whose kinematics (``mjx.kinematics``) are already done.
+    """``mjx.step(m, d)`` for a ``d`` whose kinematics (:func:`kinematics`) are already done.
 
     :data:`FORWARD_STAGES`, then the solver and the model's integrator (:func:`solve_and_integrate`).
     ``tests/envs/test_physics_step.py`` compares it with ``mjx.step`` (the Panda at a joint limit,
     PointMaze in contact), so a changed MJX fails there instead of drifting.
+
+    Not a ``jax.jit`` call, as :func:`kinematics` is: that would trace the Panda's physics once per
+    step instead of twice, but the orchard's rollouts then differ from the plain function's in
+    the sixth decimal after one step (XLA compiles the call into other code), and the committed
+    tables would no longer come back bit for bit (``experiments/trace_reuse.py``, ``physics_once``).
     """
     for stage in FORWARD_STAGES:
         d = stage(m, d)
     return solve_and_integrate(m, d)
+
+
+def mjx_step(m: mjx.Model, d: mjx.Data) -> mjx.Data:
+    """``mjx.step(m, d)`` as :func:`kinematics`, then :func:`step_on_kinematics`: the same stages
+    in the same order (the same floats), with the kinematics traced once for the whole program."""
+    return step_on_kinematics(m, kinematics(m, d))
 
 
 def solve(m: mjx.Model, d: mjx.Data) -> mjx.Data:

@@ -89,11 +89,10 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 from flax import struct
-from mujoco import mjx
 
 from hrljax.envs import geometry as G
 from hrljax.envs.base import Bounds, State, WorkerSpec
-from hrljax.envs.mjx_env import MjxEnv
+from hrljax.envs.mjx_env import MjxEnv, kinematics
 from hrljax.envs.orchard import build_xml as X
 
 TASKS = ("orchard", "arm_reach", "arm_avoid", "base_reach", "base_avoid")
@@ -584,7 +583,7 @@ class OrchardEnv(MjxEnv):
         qpos = jnp.zeros(self.mj_model.nq).at[self._q_base].set(base)
         arm = jnp.asarray(HOME) + jax.random.uniform(k_arm, (6,), minval=-0.1, maxval=0.1)
         qpos = qpos.at[self._q_arm].set(arm)
-        data = mjx.kinematics(self.mjx_model, self._mocap(self.make_data(qpos), info))
+        data = kinematics(self.mjx_model, self._mocap(self.make_data(qpos), info))
         s = self._sense(data, info)
         info["arrived"] = (s["d_goal"] <= self.config.base_reach).astype(jnp.float32)
         info["touching"] = jnp.maximum(jnp.max(s["link_touch"]), s["base_touch"])

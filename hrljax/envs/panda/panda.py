@@ -72,7 +72,7 @@ from mujoco import mjx
 
 from hrljax.envs import geometry as G
 from hrljax.envs.base import Bounds, State, WorkerSpec
-from hrljax.envs.mjx_env import MjxEnv
+from hrljax.envs.mjx_env import MjxEnv, kinematics
 from hrljax.envs.panda import build_xml as X
 
 TASKS = ("reach_avoid", "avoid", "reach")
@@ -388,7 +388,7 @@ class PandaEnv(MjxEnv):
             obstacle_speed=jnp.where(fixed, params.obstacle_speed, speed).astype(jnp.float32),
             obstacle_key=k_run, streak=jnp.zeros(()), succeeded=jnp.zeros(()), collided=jnp.zeros(()),
         )
-        data = mjx.kinematics(self.mjx_model, self._mocap(self.make_data(jnp.asarray(X.READY, jnp.float32)), info))
+        data = kinematics(self.mjx_model, self._mocap(self.make_data(jnp.asarray(X.READY, jnp.float32)), info))
         return self._finish_reset(data, info, params)
 
     def _finish_reset(self, data: mjx.Data, info: dict, params: PandaParams) -> State:
@@ -409,7 +409,7 @@ class PandaEnv(MjxEnv):
         info = dict(new.info, **{k: jnp.where(fixed, new.info[k], old.info[k]) for k in keep})
         info["target"] = self._pick_target(info["target_draws"], info["obstacle"], new.params, info["blocked"],
                                            info["beside"])
-        data = mjx.kinematics(self.mjx_model, self._mocap(new.data, info))  # the moved mocap bodies too
+        data = kinematics(self.mjx_model, self._mocap(new.data, info))  # the moved mocap bodies too
         state = self._finish_reset(data, info, new.params)
         return state.replace(metrics=new.metrics)
 
@@ -420,7 +420,7 @@ class PandaEnv(MjxEnv):
         ctrl = jnp.clip(jnp.clip(action, -1.0, 1.0) * self._vmax, (self._q_lo - q) / self.dt, (self._q_hi - q) / self.dt)
         # state.data's kinematics are those of its qpos (this step's last line, or the reset's): reused
         data = self.physics_step(self._mocap(state.data, info), ctrl, kinematics_done=True)
-        data = mjx.kinematics(self.mjx_model, data)  # sense at the new joint angles, not the substep's start
+        data = kinematics(self.mjx_model, data)  # sense at the new joint angles, not the substep's start
         s = self._sense(data, info)
         colliding = jnp.maximum((s["d_min"] < cfg.tau_o).astype(jnp.float32), s["table"])
         reached = (s["d_target"] < cfg.tau_s).astype(jnp.float32)
