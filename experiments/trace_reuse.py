@@ -242,36 +242,40 @@ def _same_floats(code: str, modes: tuple[str, str], *args: str, fast: bool = Tru
             "first_differing_value": int(np.argmax(diff > 0)) if np.any(diff > 0) else None}
 
 
+def _rollouts_alike(off: str) -> dict:
+    """:data:`ROLLOUT` in mode ``off`` against ``on`` for the orchard, ``panda_avoid`` and
+    ``point_push``, under ``make test``'s fast compiles and the default code generation."""
+    out = {}
+    for fast in (True, False):
+        for name in ("orchard", "panda_avoid", "point_push"):
+            label = f"{name}_{'fast_compile' if fast else 'default_compile'}"
+            out[label] = _same_floats(ROLLOUT, (off, "on"), name, fast=fast)
+            print(label, out[label], flush=True)
+    return out
+
+
 def _batched_once(args) -> dict:
     """The ``batched_once`` part (module docstring)."""
     part = {"command": "python -m experiments.trace_reuse --cases batched_once --env "
-                       f"{args.env} --rounds {args.rounds}", "env": args.env, "chunk_trace": [], "same_floats": {}}
+                       f"{args.env} --rounds {args.rounds}", "env": args.env, "chunk_trace": []}
     for r in range(args.rounds):
         for mode in ("off", "on"):
             part["chunk_trace"].append({"round": r, **_child(BATCHED_ONCE, args.env, mode)})
             print(part["chunk_trace"][-1], flush=True)
-    for fast in (True, False):
-        for name in ("orchard", "panda_avoid", "point_push"):
-            label = f"{name}_{'fast_compile' if fast else 'default_compile'}"
-            part["same_floats"][label] = _same_floats(ROLLOUT, ("off", "on"), name, fast=fast)
-            print(label, part["same_floats"][label], flush=True)
+    part["same_floats"] = _rollouts_alike("off")
     return part
 
 
 def _physics_once(args) -> dict:
     """The ``physics_once`` part (module docstring)."""
     part = {"command": f"python -m experiments.trace_reuse --cases physics_once --rounds {args.rounds}",
-            "seed_vmapped_stack_step": [], "same_floats": {}}
+            "seed_vmapped_stack_step": []}
     for r in range(args.rounds):
         for name in ("panda_avoid", "orchard", "point_push"):
             for mode in ("physics_off", "on"):
                 part["seed_vmapped_stack_step"].append({"round": r, **_child(PHYSICS_ONCE, name, mode)})
                 print(part["seed_vmapped_stack_step"][-1], flush=True)
-    for fast in (True, False):
-        for name in ("orchard", "panda_avoid", "point_push"):
-            label = f"{name}_{'fast_compile' if fast else 'default_compile'}"
-            part["same_floats"][label] = _same_floats(ROLLOUT, ("physics_off", "on"), name, fast=fast)
-            print(label, part["same_floats"][label], flush=True)
+    part["same_floats"] = _rollouts_alike("physics_off")
     return part
 
 
