@@ -145,8 +145,8 @@ def step_on_kinematics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
     """``mjx.step(m, d)`` for a ``d`` whose kinematics (:func:`kinematics`) are already done.
 
     :data:`FORWARD_STAGES`, then the solver and the model's integrator (:func:`solve_and_integrate`).
-    ``tests/envs/test_physics_step.py`` compares it with ``mjx.step`` (the Panda at a joint limit,
-    PointMaze in contact), so a changed MJX fails there instead of drifting.
+    ``tests/envs/test_physics_step.py`` compares it with ``mjx.step`` (an arm built like the Panda,
+    at a joint limit; PointMaze in contact), so a changed MJX fails there instead of drifting.
 
     Not a ``jax.jit`` call, as :func:`kinematics` is: that would trace the Panda's physics once per
     step instead of twice, but the orchard's rollouts then differ from the plain function's in
