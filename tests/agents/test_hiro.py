@@ -325,3 +325,19 @@ def test_point_envs_declare_the_dissertation_goal_ranges():
         assert h.goal_dims == (0, 1)
         np.testing.assert_allclose(h.goal_bounds.low, low)
         np.testing.assert_allclose(h.goal_bounds.high, high)
+
+
+@pytest.mark.parametrize("manager", ["td3", "dqn"])
+def test_the_manager_buffer_holds_manager_buffer_size_transitions_and_the_worker_buffer_size(manager):
+    env = hrljax.make("probe_goal")
+
+    def capacities(**over):
+        shapes = jax.eval_shape(make_train(HIROConfig(manager=manager, **{**SMALL, **over}), env).init,
+                                jax.random.PRNGKey(0))
+        return ({x.shape[0] for x in jax.tree.leaves(shapes.manager.buffer.data)},
+                {x.shape[0] for x in jax.tree.leaves(shapes.worker.buffer.data)})
+
+    assert capacities() == ({20_000}, {20_000})  # None: buffer_size, both levels
+    assert capacities(manager_buffer_size=300) == ({300}, {20_000})
+    with pytest.raises(ValueError, match="manager_buffer_size"):
+        HIROConfig(manager_buffer_size=0)

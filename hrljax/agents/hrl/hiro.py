@@ -101,6 +101,11 @@ class HIROConfig:
     """Replay capacity of each level [transitions]. Measured on PointPush with 1M and the noise
     decay of 300k steps (5 seeds, 600k steps, experiments/README.md): worse than 100k, best peak 59
     against 91.5."""
+    manager_buffer_size: int | None = None
+    """Replay capacity of a learned goal-setter (TD3, DQN) [its transitions, one per
+    ``segment_steps`` env steps]; None: ``buffer_size``. At ``buffer_size`` the manager keeps 10×
+    more env steps of history than the worker (1M against 100k at c = 10): every goal since the
+    start, from policies that left PointPush's unobserved block elsewhere."""
     gamma: float = 0.99
     """Discount of both levels."""
     tau: float = 0.005
@@ -166,6 +171,8 @@ class HIROConfig:
         if self.chunk_steps % per_chunk:
             raise ValueError(f"chunk_steps ({self.chunk_steps}) must be a multiple of num_envs * segment_steps "
                              f"({per_chunk})")
+        if self.manager_buffer_size is not None and self.manager_buffer_size < 1:
+            raise ValueError(f"manager_buffer_size={self.manager_buffer_size!r}: expected None or an integer >= 1")
         if self.dqn_grid < 2:
             raise ValueError(f"dqn_grid={self.dqn_grid!r}: expected an integer >= 2")
 
@@ -231,6 +238,12 @@ def _net_input(env: Env, index: tuple[int, ...] | None, scaled: bool) -> Callabl
     mid = _view(jnp.asarray((low + high) / 2, jnp.float32), index)
     half = _view(jnp.asarray((high - low) / 2, jnp.float32), index)
     return lambda obs: (_view(obs, index) - mid) / half
+
+
+def manager_capacity(config: HIROConfig) -> int:
+    """Replay capacity of a learned goal-setter [its transitions]: ``manager_buffer_size``, else
+    ``buffer_size``."""
+    return config.buffer_size if config.manager_buffer_size is None else config.manager_buffer_size
 
 
 def _exploration_std(config: HIROConfig, steps: jax.Array, starts: int) -> jax.Array:
@@ -411,7 +424,7 @@ def make_td3_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
 
     def init(key):
         one = _example_step(env, hier, c, jnp.zeros(hier.goal_size))
-        return TD3ManagerState(learner=learner.init(key), buffer=replay_init(one, config.buffer_size))
+        return TD3ManagerState(learner=learner.init(key), buffer=replay_init(one, manager_capacity(config)))
 
     def act(ms, obs, key):
         return to_goal(learner.act(ms.learner, seen(obs)), bounds)
@@ -492,7 +505,7 @@ def make_dqn_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
         params = dqn_init_params(nets, key, obs_dim)
         one = _example_step(env, hier, c, jnp.zeros((), jnp.int32))
         return DQNManagerState(params=params, target_params=params, opt_state=tx.init(params),
-                               buffer=replay_init(one, config.buffer_size), updates=jnp.zeros((), jnp.int32))
+                               buffer=replay_init(one, manager_capacity(config)), updates=jnp.zeros((), jnp.int32))
 
     def act(ms, obs, key):
         q = nets.q.apply(ms.params, seen(obs))
