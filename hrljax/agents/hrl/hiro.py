@@ -98,14 +98,16 @@ class HIROConfig:
     batch_size: int = 64
     """Transitions per gradient update, both levels."""
     buffer_size: int = 100_000
-    """Replay capacity of each level [transitions]. Measured on PointPush with 1M and the noise
-    decay of 300k steps (5 seeds, 600k steps, experiments/README.md): worse than 100k, best peak 59
-    against 91.5."""
+    """Replay capacity of each level [transitions]. Measured on PointPush with the noise decay of
+    300k steps (5 seeds, 600k steps, experiments/README.md): 1M (in effect the worker's only: the
+    manager stored 60k) did worse than 100k, best peak 59 against 92; so did the worker's at 20k
+    (best peak 42)."""
     manager_buffer_size: int | None = None
     """Replay capacity of a learned goal-setter (TD3, DQN) [its transitions, one per
     ``segment_steps`` env steps]; None: ``buffer_size``. At ``buffer_size`` the manager keeps 10×
     more env steps of history than the worker (1M against 100k at c = 10): every goal since the
-    start, from policies that left PointPush's unobserved block elsewhere."""
+    start, from policies that left PointPush's unobserved block elsewhere. At 10k (as much history
+    as the worker's) PointPush did no better: best peak 67 against 92 (experiments/README.md)."""
     gamma: float = 0.99
     """Discount of both levels."""
     tau: float = 0.005
