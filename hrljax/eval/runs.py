@@ -118,10 +118,11 @@ def _typed(cls: type, values: dict) -> Any:
     return cls(**kwargs)
 
 
-def load_run(run_dir: str | pathlib.Path) -> LoadedRun:
-    """Rebuilds the run in ``run_dir`` from its ``config.json`` and newest readable checkpoint
-    (matched by leaf path: a run still loads after its env's state gained a field, see
-    :meth:`hrljax.io.checkpoint.Checkpointer.restore`)."""
+def load_run(run_dir: str | pathlib.Path, step: int | None = None) -> LoadedRun:
+    """Rebuilds the run in ``run_dir`` from its ``config.json`` and newest readable checkpoint, or
+    checkpoint ``step`` (a chunk number under ``checkpoints/``; an error names the saved ones),
+    matched by leaf path: a run still loads after its env's state gained a field, see
+    :meth:`hrljax.io.checkpoint.Checkpointer.restore`."""
     run_dir = pathlib.Path(run_dir)
     path = run_dir / "config.json"
     if not path.exists():
@@ -143,7 +144,7 @@ def load_run(run_dir: str | pathlib.Path) -> LoadedRun:
     like = jax.tree.map(lambda s: jax.ShapeDtypeStruct((len(keys),) + s.shape, s.dtype), one)
     ckpt = Checkpointer(run_dir / "checkpoints")
     try:
-        step, state = ckpt.restore(like, strict=False, initial=lambda: jax.jit(jax.vmap(trainer.init))(keys))
+        step, state = ckpt.restore(like, strict=False, initial=lambda: jax.jit(jax.vmap(trainer.init))(keys), step=step)
     finally:
         ckpt.close()
     # orbax hands back arrays committed to one device, which a program that splits the env batch

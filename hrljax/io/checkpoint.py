@@ -60,8 +60,8 @@ class Checkpointer:
         self._manager.wait_until_finished()
 
     def restore(self, like: Any, log=None, strict: bool = True,
-                initial: Callable[[], Any] | None = None) -> tuple[int, Any]:
-        """Restores the newest readable checkpoint into the structure of ``like``.
+                initial: Callable[[], Any] | None = None, step: int | None = None) -> tuple[int, Any]:
+        """Restores the newest readable checkpoint (or checkpoint ``step``) into the structure of ``like``.
 
         Args:
           like: a pytree with the run's structure, shapes and dtypes: concrete (``trainer.init(key)``)
@@ -72,18 +72,26 @@ class Checkpointer:
             leaves are matched by path; those the checkpoint lacks keep ``like``'s values.
           initial: for an abstract ``like``, ``() -> the concrete pytree`` whose values the leaves
             the checkpoint lacks keep; called only when some are missing.
+          step: restore this checkpoint (a chunk number, a name under the directory) and no other:
+            no fallback when it is unreadable. None: the newest readable one.
 
         Returns:
           ``(step, state)``.
 
         Raises:
-          NoReadableCheckpoint: none exists, or none could be read (each failure is named).
+          NoReadableCheckpoint: none exists, or none could be read (each failure is named), or
+            ``step`` is not among the saved ones (they are named).
         """
         log = log or (lambda msg: print(msg, file=sys.stderr))
         paths, arrays = _flatten(like)
         abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, arrays)
         failures = []
-        for step in reversed(self.steps()):
+        candidates = list(reversed(self.steps()))
+        if step is not None:
+            if step not in candidates:
+                raise NoReadableCheckpoint(f"no checkpoint {step} in {self.directory} (saved: {sorted(candidates)})")
+            candidates = [step]
+        for step in candidates:
             try:
                 if strict:
                     saved_paths = self._saved_paths(step)

@@ -164,7 +164,7 @@ def evaluate_run(run_dir: pathlib.Path, episodes: int, key: jax.Array) -> dict:
     policy = seed_policy(loaded)
     run = jax.jit(lambda st, k: seeds_episode_metrics(loaded.env, policy, st, k, episodes))
     out, wall = stages_lib.timed(run, state, key)
-    return _summarise(out, wall / (loaded.instances * episodes))
+    return summarise(out, wall / (loaded.instances * episodes))
 
 
 def evaluate_policy(env, policy, seeds: int, episodes: int, key: jax.Array) -> dict:
@@ -173,7 +173,7 @@ def evaluate_policy(env, policy, seeds: int, episodes: int, key: jax.Array) -> d
 
     run = jax.jit(jax.vmap(lambda k: episode_metrics(env, policy, k, episodes)))
     out, wall = stages_lib.timed(run, jax.random.split(key, seeds))
-    return _summarise(out, wall / (seeds * episodes))
+    return summarise(out, wall / (seeds * episodes))
 
 
 def random_policy(env):
@@ -195,7 +195,7 @@ def rule_policy(env, workers_dir: str, rule=None):
     return lambda obs, k: worker.env_action(worker.act((), obs, manager.act((), obs, k)))
 
 
-def _summarise(out: dict, wall_per_episode: float) -> dict:
+def summarise(out: dict, wall_per_episode: float) -> dict:
     """Metrics [seeds, episodes] → per-seed means, then mean and std over seeds."""
     per_seed = {
         "return": out["return"].mean(1),

@@ -77,3 +77,14 @@ def test_hierarchy_checkpoint_holds_every_level_and_resumes_exactly(tmp_path):
     assert int(a.manager.buffer.size[0]) > 0 and int(a.worker.buffer.size[0]) > 0
     for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    # an older checkpoint by its chunk (what experiments/orchard_eval_spread evaluates): the same
+    # in both runs, not the newest, and a chunk that was never saved is named with those that were
+    from hrljax.eval.runs import load_run
+    from hrljax.io.checkpoint import NoReadableCheckpoint
+
+    old = [jax.tree.leaves(load_run(d, step=1).state) for d in (straight, resumed)]
+    for x, y in zip(*old):
+        np.testing.assert_array_equal(x, y)
+    assert any(not np.array_equal(x, np.asarray(y)) for x, y in zip(old[0], jax.tree.leaves(a)))
+    with pytest.raises(NoReadableCheckpoint, match=r"no checkpoint 3 in .*\(saved: \[1, 2\]\)"):
+        load_run(straight, step=3)

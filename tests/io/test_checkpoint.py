@@ -72,6 +72,23 @@ def test_corrupted_newest_falls_back_with_message(tmp_path):
     assert len(messages) == 1 and "ckpt/2" in messages[0] and "ckpt/1" in messages[0]
 
 
+def test_restore_of_a_named_step_gives_that_checkpoint_and_never_another(tmp_path):
+    trainer = _trainer()
+    s1 = trainer.init(jax.random.PRNGKey(0))
+    states = {n: s1.replace(steps=s1.steps + n) for n in (1, 2, 3)}
+    ckpt = Checkpointer(tmp_path / "ckpt")
+    for n, state in states.items():
+        ckpt.save(n, state)
+    for strict in (True, False):
+        step, restored = ckpt.restore(s1, strict=strict, step=2)
+        assert step == 2 and int(restored.steps) == int(states[2].steps)
+    with pytest.raises(NoReadableCheckpoint, match=r"no checkpoint 5 in .*ckpt \(saved: \[1, 2, 3\]\)"):
+        ckpt.restore(s1, step=5)
+    _corrupt(tmp_path / "ckpt" / "2")
+    with pytest.raises(NoReadableCheckpoint, match="no readable checkpoint; tried: .*ckpt/2"):
+        ckpt.restore(s1, step=2)
+
+
 def test_no_readable_checkpoint_raises(tmp_path):
     trainer = _trainer()
     state = trainer.init(jax.random.PRNGKey(0))

@@ -1,0 +1,172 @@
+"""How much the orchard table's HDDPG, HPPO and random rows move with the checkpoint and the episodes.
+
+The table (``make train ENV=orchard``) evaluates each manager's last checkpoint on one draw of
+episodes (``EVAL_KEY``: 5 seeds × 20 episodes). This script evaluates every checkpoint the
+pipeline kept of HDDPG and HPPO (chunks 60, 70, 75 of the default budget: 240k, 280k and 300k env
+steps per seed) and the random policy, each on ``--draws`` draws of episodes: the table's key
+first, then keys 1, 2, …. A manager's checkpoint at chunk n is exactly the run that a budget of
+n chunks would have ended with (nothing in HDDPG's or HPPO's training depends on ``total_steps``).
+
+``python -m experiments.orchard_eval_spread --runs-dir RUNS`` (RUNS: a finished pipeline's runs
+directory) → ``benchmarks/orchard_eval_spread.{json,md}``. One program is compiled per agent and
+reused for every checkpoint and draw.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+
+import jax
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+COLUMNS = ("return", "apples", "collisions", "human_collisions")
+"""Table columns reported per evaluation."""
+
+
+def draw_keys(draws: int) -> list[int]:
+    """The evaluation keys: the pipeline's own first, then 1, 2, …"""
+    from hrljax.pipelines.orchard import EVAL_KEY
+
+    return [EVAL_KEY] + list(range(1, draws))
+
+
+def manager_rows(run_dir: pathlib.Path, keys: list[int], episodes: int) -> list[dict]:
+    """One row per (kept checkpoint, key) of a trained run: the table's summaries."""
+    from hrljax.eval.episodes import seeds_episode_metrics
+    from hrljax.eval.runs import load_run, seed_policy, without_buffers
+    from hrljax.io.checkpoint import Checkpointer
+    from hrljax.pipelines.orchard import summarise
+
+    ckpt = Checkpointer(run_dir / "checkpoints")
+    steps = ckpt.steps()
+    ckpt.close()
+    rows, run = [], None
+    for step in steps:
+        loaded = load_run(run_dir, step=step)
+        state = without_buffers(loaded.state, batch_dims=1)
+        if run is None:  # the same structure at every step: one program
+            policy = seed_policy(loaded)
+            run = jax.jit(lambda st, k, env=loaded.env, policy=policy: seeds_episode_metrics(env, policy, st, k, episodes))
+        for key in keys:
+            out = jax.device_get(run(state, jax.random.PRNGKey(key)))
+            rows.append({"chunk": step, "key": key, **table_cells(summarise(out, float("nan")))})
+    return rows
+
+
+def random_rows(seeds: int, keys: list[int], episodes: int) -> list[dict]:
+    """The random row of the table, on each key."""
+    import hrljax
+    from hrljax.eval.episodes import episode_metrics
+    from hrljax.pipelines.orchard import random_policy, summarise
+
+    env = hrljax.make("orchard")
+    run = jax.jit(jax.vmap(lambda k: episode_metrics(env, random_policy(env), k, episodes)))
+    return [{"chunk": None, "key": key, **table_cells(summarise(
+        jax.device_get(run(jax.random.split(jax.random.PRNGKey(key), seeds))), float("nan")))} for key in keys]
+
+
+def table_cells(summary: dict) -> dict:
+    """The :data:`COLUMNS` of one ``summarise`` result: mean, std and per-seed values."""
+    return {c: {k: summary[c][k] for k in ("mean", "std", "per_seed")} for c in COLUMNS}
+
+
+def spread(rows: list[dict]) -> dict:
+    """Per column: the smallest, largest and mean of the rows' means."""
+    return {c: {"min": float(np.min([r[c]["mean"] for r in rows])), "max": float(np.max([r[c]["mean"] for r in rows])),
+                "mean": float(np.mean([r[c]["mean"] for r in rows]))} for c in COLUMNS}
+
+
+def paired(rows: dict) -> dict:
+    """Per manager and kept chunk, against the random policy on the same draws (the same key
+    gives every agent the same episodes): the mean over draws of each column, the mean, smallest
+    and largest per-draw difference (agent − random), and in how many draws the agent collided
+    less often than random."""
+    random = {r["key"]: r for r in rows["random"]}
+    out = {}
+    for agent, agent_rows in rows.items():
+        if agent == "random":
+            continue
+        for chunk in sorted({r["chunk"] for r in agent_rows}):
+            at = [r for r in agent_rows if r["chunk"] == chunk]
+            diff = {c: [r[c]["mean"] - random[r["key"]][c]["mean"] for r in at] for c in COLUMNS}
+            out[f"{agent}@{chunk}"] = {
+                "draws": len(at),
+                "mean": {c: float(np.mean([r[c]["mean"] for r in at])) for c in COLUMNS},
+                "random_mean": {c: float(np.mean([random[r["key"]][c]["mean"] for r in at])) for c in COLUMNS},
+                "minus_random": {c: {"mean": float(np.mean(d)), "min": float(np.min(d)), "max": float(np.max(d))}
+                                 for c, d in diff.items()},
+                "draws_fewer_collisions_than_random": int(sum(d < 0 for d in diff["collisions"])),
+            }
+    return out
+
+
+def markdown(result: dict) -> str:
+    """The rows and the spreads, as tables."""
+    lines = ["# The orchard table's rows across kept checkpoints and episode draws", "",
+             f"`{result['command']}`: {result['seeds']} seeds × {result['episodes']} greedy episodes per draw; "
+             f"key {result['keys'][0]} is the table's. A chunk is 4,000 env steps per seed.", "",
+             "| agent | chunk | key | " + " | ".join(COLUMNS) + " |", "|---|---|---|" + "---|" * len(COLUMNS)]
+    for agent, rows in result["rows"].items():
+        for r in rows:
+            cells = [f"{r[c]['mean']:.2f} ± {r[c]['std']:.2f}" for c in COLUMNS]
+            lines.append(f"| {agent} | {r['chunk'] if r['chunk'] is not None else '–'} | {r['key']} | "
+                         + " | ".join(cells) + " |")
+    lines += ["", "Spread of the rows' means (min – max, mean):", "",
+              "| agent | " + " | ".join(COLUMNS) + " |", "|---|" + "---|" * len(COLUMNS)]
+    for agent, s in result["spread"].items():
+        lines.append(f"| {agent} | " + " | ".join(f"{s[c]['min']:.2f} – {s[c]['max']:.2f} ({s[c]['mean']:.2f})"
+                                                  for c in COLUMNS) + " |")
+    lines += ["", "Against random on the same draws (mean over draws; agent − random: mean [min, max]; "
+              "draws in which the agent collided less often):", "",
+              "| agent@chunk | collisions | random's | − random | human_collisions − random | apples | "
+              "fewer collisions |", "|---|---|---|---|---|---|---|"]
+    for name, p in result["paired"].items():
+        d, h = p["minus_random"]["collisions"], p["minus_random"]["human_collisions"]
+        lines.append(f"| {name} | {p['mean']['collisions']:.2f} | {p['random_mean']['collisions']:.2f} | "
+                     f"{d['mean']:+.2f} [{d['min']:+.2f}, {d['max']:+.2f}] | {h['mean']:+.2f} [{h['min']:+.2f}, "
+                     f"{h['max']:+.2f}] | {p['mean']['apples']:.2f} | {p['draws_fewer_collisions_than_random']}/"
+                     f"{p['draws']} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs-dir", required=True, help="a finished orchard pipeline's runs directory")
+    parser.add_argument("--draws", type=int, default=3, help="episode draws (keys) per checkpoint; the first is the table's")
+    parser.add_argument("--episodes", type=int, default=20, help="greedy episodes per seed and draw (the pipeline's 20)")
+    parser.add_argument("--agents", nargs="*", default=["hddpg", "hppo"], help="trained rows to evaluate")
+    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "orchard_eval_spread"),
+                        help="output path without suffix (.json and .md are written)")
+    args = parser.parse_args(argv)
+    if args.draws < 1 or args.episodes < 1:
+        parser.error(f"--draws {args.draws} --episodes {args.episodes}: expected integers >= 1")
+    from hrljax.eval.runs import find_runs
+    from hrljax.io.cache import enable_compilation_cache
+
+    enable_compilation_cache()
+    try:
+        runs = {p.parent.name: p for p in find_runs(args.runs_dir, "orchard", args.agents, finished=True)}
+    except ValueError as err:
+        parser.error(f"--runs-dir {args.runs_dir}: {err}")
+    keys = draw_keys(args.draws)
+    rows = {agent: manager_rows(runs[agent], keys, args.episodes) for agent in args.agents}
+    seeds = len(rows[args.agents[0]][0]["collisions"]["per_seed"]) if args.agents else 5
+    rows["random"] = random_rows(seeds, keys, args.episodes)
+    command = "python -m experiments.orchard_eval_spread --runs-dir RUNS" + (
+        f" --draws {args.draws}" if args.draws != 3 else "")
+    result = {"command": command, "runs": {a: str(p) for a, p in runs.items()}, "seeds": seeds,
+              "episodes": args.episodes, "keys": keys, "rows": rows,
+              "spread": {agent: spread(r) for agent, r in rows.items()}, "paired": paired(rows)}
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
+    out.with_suffix(".md").write_text(markdown(result))
+    print(markdown(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
