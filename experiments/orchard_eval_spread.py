@@ -8,8 +8,9 @@ first, then keys 1, 2, …. A manager's checkpoint at chunk n is exactly the run
 n chunks would have ended with (nothing in HDDPG's or HPPO's training depends on ``total_steps``).
 
 ``python -m experiments.orchard_eval_spread --runs-dir RUNS`` (RUNS: a finished pipeline's runs
-directory) → ``benchmarks/orchard_eval_spread.{json,md}``. One program is compiled per agent and
-reused for every checkpoint and draw.
+directory) → ``benchmarks/orchard_eval_spread.{json,md}`` and ``benchmarks/plots/orchard_eval_spread.png``
+(``--plot-only`` redraws the figure and the table from the JSON). One program is compiled per agent
+and reused for every checkpoint and draw.
 """
 
 from __future__ import annotations
@@ -132,15 +133,57 @@ def markdown(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def plot(result: dict, path: pathlib.Path) -> pathlib.Path:
+    """Collisions per episode on each draw: every kept checkpoint of each manager and random, the
+    draws on the x axis (the table's first), so a paired comparison reads down each column."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = result["keys"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
+    for ax, column in zip(axes, ("collisions", "human_collisions")):
+        for agent, rows in result["rows"].items():
+            chunks = sorted({r["chunk"] for r in rows}, key=lambda c: -1 if c is None else c)
+            for j, chunk in enumerate(chunks):
+                at = {r["key"]: r[column]["mean"] for r in rows if r["chunk"] == chunk}
+                style = dict(color="black", marker="s", lw=1.5) if agent == "random" else dict(
+                    color="tab:blue" if agent == "hddpg" else "tab:orange", marker="o", lw=0.8,
+                    alpha=0.4 + 0.6 * (j + 1) / len(chunks))
+                label = agent if chunk is None else f"{agent} chunk {chunk}"
+                ax.plot(range(len(keys)), [at[k] for k in keys], label=label, ms=4, **style)
+        ax.set_xticks(range(len(keys)), [f"{k}*" if i == 0 else str(k) for i, k in enumerate(keys)], fontsize=7)
+        ax.set(xlabel="episode draw (key; * the table's)", title=column.replace("_", " ") + " per episode")
+    axes[0].set_ylabel(f"mean over {result['seeds']} seeds × {result['episodes']} episodes")
+    axes[1].legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs-dir", required=True, help="a finished orchard pipeline's runs directory")
+    parser.add_argument("--runs-dir", help="a finished orchard pipeline's runs directory (required unless --plot-only)")
     parser.add_argument("--draws", type=int, default=3, help="episode draws (keys) per checkpoint; the first is the table's")
     parser.add_argument("--episodes", type=int, default=20, help="greedy episodes per seed and draw (the pipeline's 20)")
     parser.add_argument("--agents", nargs="*", default=["hddpg", "hppo"], help="trained rows to evaluate")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "orchard_eval_spread"),
                         help="output path without suffix (.json and .md are written)")
+    parser.add_argument("--plot", default=str(ROOT / "benchmarks" / "plots" / "orchard_eval_spread.png"),
+                        help="the figure written")
+    parser.add_argument("--plot-only", action="store_true", help="redraw the figure and the table from --out's JSON")
     args = parser.parse_args(argv)
+    out = pathlib.Path(args.out)
+    if args.plot_only:
+        result = json.loads(out.with_suffix(".json").read_text())
+        out.with_suffix(".md").write_text(markdown(result))
+        print(plot(result, pathlib.Path(args.plot)))
+        return 0
+    if args.runs_dir is None:
+        parser.error("--runs-dir is required (or --plot-only)")
     if args.draws < 1 or args.episodes < 1:
         parser.error(f"--draws {args.draws} --episodes {args.episodes}: expected integers >= 1")
     from hrljax.eval.runs import find_runs
@@ -160,11 +203,11 @@ def main(argv=None) -> int:
     result = {"command": command, "runs": {a: str(p) for a, p in runs.items()}, "seeds": seeds,
               "episodes": args.episodes, "keys": keys, "rows": rows,
               "spread": {agent: spread(r) for agent, r in rows.items()}, "paired": paired(rows)}
-    out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
     out.with_suffix(".md").write_text(markdown(result))
     print(markdown(result))
+    print(plot(result, pathlib.Path(args.plot)))
     return 0
 
 
