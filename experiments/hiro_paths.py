@@ -71,6 +71,8 @@ def plot(res: dict, path: pathlib.Path, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from hrljax.eval.plots import save_figure
+
     lay, n = res["layout"], len(res["reached"])
     cols = min(n, 3)
     rows = -(-n // cols)
@@ -102,9 +104,7 @@ def plot(res: dict, path: pathlib.Path, title: str) -> None:
         ax.set(xlim=(-1, lay.width + 1), ylim=(-1, lay.height + 2), aspect="equal", xticks=[], yticks=[])
         ax.set_title(f"{'goal' if res['reached'][e] else 'no goal'}, {res['length'][e]} steps", fontsize=8)
     fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def main(argv=None) -> int:

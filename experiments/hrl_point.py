@@ -321,6 +321,8 @@ def plot(rows: list[dict], path: pathlib.Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from hrljax.eval.plots import save_figure
+
     envs = sorted({r["env"] for r in rows})
     fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.8), squeeze=False)
     for ax, env in zip(axes[0], envs):
@@ -333,10 +335,7 @@ def plot(rows: list[dict], path: pathlib.Path) -> None:
         ax.axhline(SOLVED, color="grey", lw=0.8, ls="--")
         ax.set(title=env, xlabel="env steps per seed", ylabel="100-episode average return")
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def plot_seeds(rows: list[dict], path: pathlib.Path) -> None:
@@ -346,6 +345,8 @@ def plot_seeds(rows: list[dict], path: pathlib.Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from hrljax.eval.plots import save_figure
 
     fig, axes = plt.subplots(1, len(rows), figsize=(4.2 * len(rows), 3.4), squeeze=False, sharey=True)
     for ax, r in zip(axes[0], rows):
@@ -360,10 +361,7 @@ def plot_seeds(rows: list[dict], path: pathlib.Path) -> None:
         ax.title.set_fontsize(8)
     axes[0][0].set_ylabel("100-episode average return")
     axes[0][-1].legend(fontsize=6)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def _read_rows(out: pathlib.Path) -> list[dict]:

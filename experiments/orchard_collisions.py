@@ -251,6 +251,7 @@ def plot(rows: dict, path: pathlib.Path) -> pathlib.Path:
     import matplotlib.pyplot as plt
 
     from hrljax.envs.orchard.orchard import LANE_X, ROW_Y, TREE_X
+    from hrljax.eval.plots import save_figure
 
     cols = min(3, len(rows))
     n_rows = -(-len(rows) // cols)
@@ -278,11 +279,7 @@ def plot(rows: dict, path: pathlib.Path) -> pathlib.Path:
         ax.set_ylabel("y [m]")
     axes[0, 0].legend(fontsize=6, loc="lower left")
     fig.suptitle("Where collisions began (platform centre; trunks nominal)", fontsize=9)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def main(argv=None) -> int:

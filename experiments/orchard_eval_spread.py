@@ -141,6 +141,8 @@ def plot(result: dict, path: pathlib.Path) -> pathlib.Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from hrljax.eval.plots import save_figure
+
     keys = result["keys"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
     for ax, column in zip(axes, ("collisions", "human_collisions")):
@@ -157,11 +159,7 @@ def plot(result: dict, path: pathlib.Path) -> pathlib.Path:
         ax.set(xlabel="episode draw (key; * the table's)", title=column.replace("_", " ") + " per episode")
     axes[0].set_ylabel(f"mean over {result['seeds']} seeds × {result['episodes']} episodes")
     axes[1].legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def main(argv=None) -> int:

@@ -153,6 +153,8 @@ def plot(rows: dict, tables: dict, path: pathlib.Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from hrljax.eval.plots import save_figure
+
     fig, ax = plt.subplots(figsize=(10, 5.5))
     for key, color, label in (("base_clearance_m", "grey", "rule, base clearance c [m]"),
                               ("human_clearance_m", "tab:brown", "human rule, human clearance d [m]")):
@@ -176,10 +178,7 @@ def plot(rows: dict, tables: dict, path: pathlib.Path) -> None:
     ax.set(xlabel="collisions per episode", ylabel="apples picked per episode",
            title="Orchard: harvesting against collisions (same episodes for every policy)")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: the points fill the axes
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, path, dpi=130)
 
 
 def main(argv=None) -> int:

@@ -57,12 +57,21 @@ def _grid(n_rows: int, n_cols: int):
     return plt, fig, axes
 
 
-def _save(plt, fig, path: pathlib.Path) -> pathlib.Path:
+def save_figure(fig, path: str | pathlib.Path, dpi: int = 120) -> pathlib.Path:
+    """Lays out a matplotlib ``fig``, writes it to ``path`` (its folder made if missing) and
+    closes it; returns the path. Every figure of hrljax and ``experiments/`` is saved here."""
+    import matplotlib.pyplot as plt
+
+    path = pathlib.Path(path)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
+
+
+def _save(plt, fig, path: pathlib.Path) -> pathlib.Path:
+    return save_figure(fig, path, dpi=110)
 
 
 def _by_env(rows: list[dict], select: Callable[[dict], bool], xlabel: str, title: str,

@@ -289,6 +289,8 @@ def plot_curves(dirs: dict, path: pathlib.Path) -> pathlib.Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from hrljax.eval.plots import save_figure
+
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     for (env, algo), run_dir in dirs.items():
         rows = [json.loads(line) for line in (pathlib.Path(run_dir) / "metrics.jsonl").read_text().splitlines()]
@@ -300,11 +302,7 @@ def plot_curves(dirs: dict, path: pathlib.Path) -> pathlib.Path:
     axes[1].set(title="full task (orchard)", xlabel="env steps per seed", ylabel="episode return (mean of seeds)")
     for ax in axes:
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 EVAL_KEY = 12345

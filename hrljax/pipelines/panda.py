@@ -254,6 +254,8 @@ def plot_training(dirs: dict, path: pathlib.Path) -> pathlib.Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from hrljax.eval.plots import save_figure
+
     fig, axes = plt.subplots(1, 4, figsize=(16, 3.6))
     for name in ("monolithic", "reach", "avoid"):
         rows = [r for r in read_metrics(dirs[name]) if r.get("episode_return") is not None
@@ -268,11 +270,7 @@ def plot_training(dirs: dict, path: pathlib.Path) -> pathlib.Path:
     for ax, title in zip(axes, titles):
         ax.set(title=title, xlabel="env steps per seed")
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def markdown(res: dict) -> str:
