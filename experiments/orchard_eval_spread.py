@@ -36,10 +36,9 @@ def draw_keys(draws: int) -> list[int]:
 
 def manager_rows(run_dir: pathlib.Path, keys: list[int], episodes: int) -> list[dict]:
     """One row per (kept checkpoint, key) of a trained run: the table's summaries."""
-    from hrljax.eval.episodes import seeds_episode_metrics
-    from hrljax.eval.runs import load_run, seed_policy, without_buffers
+    from hrljax.eval.runs import load_run, without_buffers
     from hrljax.io.checkpoint import Checkpointer
-    from hrljax.pipelines.orchard import summarise
+    from hrljax.pipelines.orchard import run_episodes, summarise
 
     ckpt = Checkpointer(run_dir / "checkpoints")
     steps = ckpt.steps()
@@ -49,8 +48,7 @@ def manager_rows(run_dir: pathlib.Path, keys: list[int], episodes: int) -> list[
         loaded = load_run(run_dir, step=step)
         state = without_buffers(loaded.state, batch_dims=1)
         if run is None:  # the same structure at every step: one program
-            policy = seed_policy(loaded)
-            run = jax.jit(lambda st, k, env=loaded.env, policy=policy: seeds_episode_metrics(env, policy, st, k, episodes))
+            run = run_episodes(loaded, episodes)
         for key in keys:
             out = jax.device_get(run(state, jax.random.PRNGKey(key)))
             rows.append({"chunk": step, "key": key, **table_cells(summarise(out, float("nan")))})
@@ -60,11 +58,10 @@ def manager_rows(run_dir: pathlib.Path, keys: list[int], episodes: int) -> list[
 def random_rows(seeds: int, keys: list[int], episodes: int) -> list[dict]:
     """The random row of the table, on each key."""
     import hrljax
-    from hrljax.eval.episodes import episode_metrics
-    from hrljax.pipelines.orchard import random_policy, summarise
+    from hrljax.pipelines.orchard import policy_episodes, random_policy, summarise
 
     env = hrljax.make("orchard")
-    run = jax.jit(jax.vmap(lambda k: episode_metrics(env, random_policy(env), k, episodes)))
+    run = policy_episodes(env, random_policy(env), episodes)
     return [{"chunk": None, "key": key, **table_cells(summarise(
         jax.device_get(run(jax.random.split(jax.random.PRNGKey(key), seeds))), float("nan")))} for key in keys]
 

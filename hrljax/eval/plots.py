@@ -70,10 +70,6 @@ def save_figure(fig, path: str | pathlib.Path, dpi: int = 120) -> pathlib.Path:
     return path
 
 
-def _save(plt, fig, path: pathlib.Path) -> pathlib.Path:
-    return save_figure(fig, path, dpi=110)
-
-
 def _by_env(rows: list[dict], select: Callable[[dict], bool], xlabel: str, title: str,
             path: pathlib.Path) -> pathlib.Path | None:
     chosen = [r for r in rows if select(r)]
@@ -85,7 +81,7 @@ def _by_env(rows: list[dict], select: Callable[[dict], bool], xlabel: str, title
         _lines(ax, [r for r in chosen if r["env"] == env], lambda r: r["agent"])
         ax.set(title=f"{env}: {title}", xlabel=xlabel, ylabel=YLABEL)
         ax.legend(fontsize=7)
-    return _save(plt, fig, path)
+    return save_figure(fig, path, dpi=110)
 
 
 def _fgsm(rows: list[dict], attack: str, path: pathlib.Path) -> pathlib.Path | None:
@@ -101,7 +97,7 @@ def _fgsm(rows: list[dict], attack: str, path: pathlib.Path) -> pathlib.Path | N
                    lambda r: r["agent"])
             ax.set(title=f"{env}: {attack.replace('_', ' ')} from {level}", xlabel="ε", ylabel=YLABEL)
             ax.legend(fontsize=7)
-    return _save(plt, fig, path)
+    return save_figure(fig, path, dpi=110)
 
 
 def _dependency(rows: list[dict], path: pathlib.Path) -> pathlib.Path | None:
@@ -117,7 +113,7 @@ def _dependency(rows: list[dict], path: pathlib.Path) -> pathlib.Path | None:
                    lambda r: f"type {r['type']} ({r['level']})")
             ax.set(title=f"{env}: {name}", xlabel="ε", ylabel=YLABEL)
             ax.legend(fontsize=7)
-    return _save(plt, fig, path)
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_sweep(rows: list[dict], out_dir: str | pathlib.Path) -> list[pathlib.Path]:

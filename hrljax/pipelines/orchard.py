@@ -154,25 +154,38 @@ def run_stage(cfg: PipelineConfig, env: str, algo: str, seeds: int, agent_config
                                 env_overrides=full_task_overrides(cfg) if env == "orchard" else ())
 
 
+def run_episodes(loaded, episodes: int):
+    """The jitted evaluation of a loaded run's seeds: ``(state, key) -> metrics [seeds, episodes]``,
+    its greedy policy on ``episodes`` episodes per seed. ``state`` is any state of the run's
+    structure with its buffers cut (:func:`~hrljax.eval.runs.without_buffers`), so one compiled
+    program serves every checkpoint of the run (``experiments/orchard_eval_spread.py``)."""
+    from hrljax.eval.episodes import seeds_episode_metrics
+    from hrljax.eval.runs import seed_policy
+
+    policy = seed_policy(loaded)
+    return jax.jit(lambda st, k: seeds_episode_metrics(loaded.env, policy, st, k, episodes))
+
+
+def policy_episodes(env, policy, episodes: int):
+    """The jitted evaluation of a fixed ``policy(obs, key) -> action``: ``keys [seeds] -> metrics
+    [seeds, episodes]``, one group of ``episodes`` per key."""
+    from hrljax.eval.episodes import episode_metrics
+
+    return jax.jit(jax.vmap(lambda k: episode_metrics(env, policy, k, episodes)))
+
+
 def evaluate_run(run_dir: pathlib.Path, episodes: int, key: jax.Array) -> dict:
     """Per-seed means of the episode metrics of a trained run (greedy policy)."""
-    from hrljax.eval.episodes import seeds_episode_metrics
-    from hrljax.eval.runs import load_run, seed_policy, without_buffers
+    from hrljax.eval.runs import load_run, without_buffers
 
     loaded = load_run(run_dir)
-    state = without_buffers(loaded.state, batch_dims=1)
-    policy = seed_policy(loaded)
-    run = jax.jit(lambda st, k: seeds_episode_metrics(loaded.env, policy, st, k, episodes))
-    out, wall = stages_lib.timed(run, state, key)
+    out, wall = stages_lib.timed(run_episodes(loaded, episodes), without_buffers(loaded.state, batch_dims=1), key)
     return summarise(out, wall / (loaded.instances * episodes))
 
 
 def evaluate_policy(env, policy, seeds: int, episodes: int, key: jax.Array) -> dict:
     """The same metrics for a fixed ``policy(obs, key) -> action`` (``seeds`` groups of ``episodes``)."""
-    from hrljax.eval.episodes import episode_metrics
-
-    run = jax.jit(jax.vmap(lambda k: episode_metrics(env, policy, k, episodes)))
-    out, wall = stages_lib.timed(run, jax.random.split(key, seeds))
+    out, wall = stages_lib.timed(policy_episodes(env, policy, episodes), jax.random.split(key, seeds))
     return summarise(out, wall / (seeds * episodes))
 
 
