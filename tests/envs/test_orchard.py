@@ -251,7 +251,7 @@ def test_observe_humans_appends_the_nearest_humans_relative_position_and_velocit
     seen = hrljax.make("orchard", observe_humans=True)
     assert seen.observation_size == OBS_SIZE + 4 and env.observation_size == OBS_SIZE
     assert [w.obs_index for w in seen.workers] == [w.obs_index for w in env.workers]
-    assert hrljax.make("orchard_base_avoid", observe_humans=True).observation_size == 4
+    assert hrljax.make("orchard_base_avoid", observe_humans=True).observation_size == 8  # W4's 4, then the 4
     action = jnp.zeros(8).at[6].set(0.8).at[7].set(0.3)  # driving and turning: the platform has a velocity
     def near(state):  # human 0 walks 1.5 m ahead of the platform and 0.6 m to its left
         xy = state.data.qpos[env._q_base[:2]]
@@ -311,3 +311,25 @@ def test_yielding_humans_stop_short_of_a_still_robot_and_blind_ones_walk_into_it
     np.testing.assert_allclose(moved, 30 * 0.5 * env.dt, rtol=1e-4)  # walking away: never held
     with pytest.raises(ValueError, match="human_yield_gap"):
         hrljax.make("orchard", human_yield_gap=-0.1)
+
+
+def test_a_lane_start_puts_w4_where_the_humans_walk_clear_of_every_obstacle():
+    """``avoid_start="lane"``: W4's env starts the platform inside the lane, at least
+    ``START_CLEARANCE`` from every obstacle; the default starts it at the lane's end. With
+    ``observe_humans`` W4 sees its 4 variables, then the nearest human's 4."""
+    from hrljax.envs.orchard.orchard import LANE_X, SENSE_BASE, START_CLEARANCE
+
+    keys = jax.random.split(jax.random.PRNGKey(3), 64)
+    lane = hrljax.make("orchard_base_avoid", avoid_start="lane", observe_humans=True)
+    s = jax.jit(jax.vmap(lane.reset))(keys)
+    xy = np.asarray(s.data.qpos[:, :2])
+    assert np.all((xy[:, 0] >= LANE_X[0]) & (xy[:, 0] <= 7.5) & (np.abs(xy[:, 1]) <= 1.0))
+    assert np.all(np.asarray(s.obs[:, 0]) * SENSE_BASE >= START_CLEARANCE)  # the platform's clearance
+    humans = np.stack([np.asarray(s.info["human_x"]), np.asarray(s.info["human_y"])], -1)  # [64, humans, 2]
+    assert np.all(np.abs(humans[..., 1]) <= 1.0) and xy[:, 0].max() > 5.0  # inside the humans' lane, along it
+    end = hrljax.make("orchard_base_avoid")
+    plain = jax.jit(jax.vmap(end.reset))(keys)
+    assert np.all(np.asarray(plain.data.qpos[:, 0]) <= LANE_X[0]) and plain.obs.shape[-1] == 4
+    assert s.obs.shape[-1] == 8 and np.all(np.abs(np.asarray(s.obs[:, 4:])) <= 1.0)
+    with pytest.raises(ValueError, match="avoid_start='middle'"):
+        hrljax.make("orchard_base_avoid", avoid_start="middle")

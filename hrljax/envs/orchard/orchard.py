@@ -39,7 +39,9 @@ clipped to the declared bounds):
 * only with ``OrchardConfig.observe_humans`` (not SPEC §5's state; off by default), the full
   task's observation gains [49:53] — the walking human nearest to the platform: its position
   minus the platform's (2, platform frame, norm. :data:`SENSE_BASE`) and its velocity minus the
-  platform's (2, platform frame, norm. :data:`HUMAN_SPEED_NORM`). The workers' blocks stay as above.
+  platform's (2, platform frame, norm. :data:`HUMAN_SPEED_NORM`). The full task's workers' blocks
+  stay as above; W4's own env (``base_avoid``) with ``observe_humans`` sees [45:53], its block and
+  these 4 (``python -m experiments.orchard_avoid_worker``).
 
 **Rewards** (SPEC §5, distances normalised as in the observation):
 
@@ -139,6 +141,8 @@ LANE_X = (1.0, 8.0)
 turning human 0.43 m clear of the platform at its home (x = 0; ``BASE_RADIUS + HUMAN_RADIUS`` =
 0.57 m): with it at 0.5, the humans turned inside the parked platform's footprint and a robot
 that never moved was walked into 1.09 times per 600-step episode (32 episodes; 0 at 1.0)."""
+START_CLEARANCE = 0.3
+"""Least clearance [m] between the platform and any obstacle at a ``avoid_start="lane"`` reset."""
 PARKED = -50.0
 """x and y [m] of obstacles and apples a task does not use."""
 HOME = (0.0, -0.6, 2.0, 0.0, 0.8, 0.0)
@@ -215,6 +219,15 @@ class OrchardConfig:
     (the whole pipeline, ``benchmarks/orchard.md``): 4.81 apples and 1.13 collisions."""
     stow_gain: float = 2.0
     """Joint speed per radian from :data:`HOME` while stowing [1/s], capped at ``arm_speed``."""
+    avoid_start: str = "end"
+    """Where W4's training env (``base_avoid``) puts the platform at reset: ``"end"``, x ∈ [0, 1] m
+    at the lane's lower end (as ``base_reach``), which the walking humans never pass; ``"lane"``,
+    x ∈ [1, 7.5] m and |y| ≤ 1 m, where the humans walk and the full task's robot works, at least
+    :data:`START_CLEARANCE` from every trunk, crate and human (the first of 16 draws that is).
+    Measured in session 33 (``python -m experiments.orchard_avoid_worker``): the default-trained W4
+    already evades in the lane (0.17 collisions per 200 steps there; standing still 1.35), a
+    lane-trained one no better (0.16), and HDDPG over it collided more (1.25 against 1.00 over ten
+    paired draws), so the default stays ``"end"``."""
 
     def __post_init__(self):
         for name in ("episode_length", "n_frames"):
@@ -222,6 +235,8 @@ class OrchardConfig:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected an integer >= 1")
         if self.idle_arm not in ("stow", "hold"):
             raise ValueError(f"idle_arm={self.idle_arm!r}: expected 'stow' or 'hold'")
+        if self.avoid_start not in ("end", "lane"):
+            raise ValueError(f"avoid_start={self.avoid_start!r}: expected 'end' or 'lane'")
         for name in ("arm_speed", "base_speed", "base_turn", "base_reach", "stow_gain"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected > 0")
@@ -376,8 +391,18 @@ class OrchardEnv(MjxEnv):
         full = self.full_observation_bounds()
         if self.task == "orchard":
             return full
-        a, b = OBS_BLOCKS[self.task]
+        a, b = self._block
         return Bounds(low=full.low[a:b], high=full.high[a:b])
+
+    @property
+    def _block(self) -> tuple[int, int]:
+        """``[start, stop)`` of this worker task's observation in the full one: its
+        :data:`OBS_BLOCKS` entry, and for ``base_avoid`` with ``observe_humans`` the
+        :data:`HUMAN_OBS` variables after it (``[45:53]``)."""
+        a, b = OBS_BLOCKS[self.task]
+        if self.task == "base_avoid" and self.config.observe_humans:
+            b = OBS_SIZE + HUMAN_OBS
+        return a, b
 
     @property
     def action_bounds(self) -> Bounds:
@@ -427,6 +452,8 @@ class OrchardEnv(MjxEnv):
         if self.task in ("base_reach", "base_avoid"):
             base = jnp.concatenate([u(ks[9], (1,), 0.0, 1.0), u(ks[10], (1,), -0.8, 0.8),
                                     u(ks[11], (1,), -math.pi, math.pi)])
+        if self.task == "base_avoid" and self.config.avoid_start == "lane":
+            base = self._clear_start(ks[9], trees, crates, crate_yaw, jnp.stack([human_x, human_y], -1))
         if self.task == "base_reach":
             human_x, human_y, speed = parked(X.N_HUMANS, 0)[:, 0], jnp.full((X.N_HUMANS,), PARKED), 0.0 * speed
         if self.task == "base_avoid":
@@ -455,6 +482,26 @@ class OrchardEnv(MjxEnv):
         # strong float32 everywhere: a weakly typed leaf (jnp.full of a Python float) turns strong
         # after the first auto-reset and would make jit trace the step a second time
         return {k: jnp.asarray(v).astype(jnp.float32) for k, v in layout.items()}, base.astype(jnp.float32)
+
+    def _clear_start(self, key: jax.Array, trees: jax.Array, crates: jax.Array, crate_yaw: jax.Array,
+                     humans: jax.Array, tries: int = 16) -> jax.Array:
+        """float32 [3]: a platform pose (x, y, yaw) in the lane (``avoid_start="lane"``): the first
+        of ``tries`` uniform draws whose platform is at least :data:`START_CLEARANCE` from every
+        trunk, human [.., 2] and crate, else the clearest draw."""
+        kx, ky, kyaw = jax.random.split(key, 3)
+        xy = jnp.stack([jax.random.uniform(kx, (tries,), minval=LANE_X[0], maxval=7.5),
+                        jax.random.uniform(ky, (tries,), minval=-1.0, maxval=1.0)], -1)   # [tries, 2]
+        caps = jnp.concatenate([trees, humans], 0)
+        d_caps = jnp.linalg.norm(xy[:, None] - caps[None], axis=-1) - X.BASE_RADIUS - self._cap_radius
+        crate_c = jnp.concatenate([crates, jnp.full((X.N_CRATES, 1), X.CRATE_HALF[2])], -1)
+        p = jnp.concatenate([jnp.broadcast_to(xy[:, None], (tries, X.N_CRATES, 2)),
+                             jnp.broadcast_to(crate_c[None, :, 2:], (tries, X.N_CRATES, 1))], -1)
+        d_crates = G.point_box_distance(p, crate_c[None], crate_yaw[None], jnp.asarray(X.CRATE_HALF)) - X.BASE_RADIUS
+        d = jnp.minimum(jnp.min(d_caps, -1), jnp.min(d_crates, -1))                             # [tries]
+        ok = d >= START_CLEARANCE
+        i = jnp.where(jnp.any(ok), jnp.argmax(ok), jnp.argmax(d))
+        yaw = jax.random.uniform(kyaw, (), minval=-math.pi, maxval=math.pi)
+        return jnp.concatenate([xy[i], yaw[None]])
 
     def _mocap(self, data, info):
         """``data.mocap_pos`` / ``mocap_quat`` for the obstacles, humans and (unpicked) apples."""
@@ -570,7 +617,7 @@ class OrchardEnv(MjxEnv):
         full = jnp.clip(full, bounds.low, bounds.high).astype(jnp.float32)
         if self.task == "orchard":
             return full
-        a, b = OBS_BLOCKS[self.task]
+        a, b = self._block
         return full[a:b]
 
     # -- dynamics ----------------------------------------------------------------------------
