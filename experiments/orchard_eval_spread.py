@@ -194,7 +194,8 @@ def main(argv=None) -> int:
     seeds = len(rows[args.agents[0]][0]["collisions"]["per_seed"]) if args.agents else 5
     rows["random"] = random_rows(seeds, keys, args.episodes)
     command = "python -m experiments.orchard_eval_spread --runs-dir RUNS" + (
-        f" --draws {args.draws}" if args.draws != 3 else "")
+        f" --draws {args.draws}" if args.draws != 3 else "") + (
+        f" --agents {' '.join(args.agents)}" if args.agents != ["hddpg", "hppo"] else "")
     result = {"command": command, "runs": {a: str(p) for a, p in runs.items()}, "seeds": seeds,
               "episodes": args.episodes, "keys": keys, "rows": rows,
               "spread": {agent: spread(r) for agent, r in rows.items()}, "paired": paired(rows)}
