@@ -60,6 +60,11 @@ class Wrapper(Env):
         return self.env.hierarchy
 
     @property
+    def workers(self):
+        """Forwarded (a wrapper that moves the observation's dimensions must remap them)."""
+        return self.env.workers
+
+    @property
     def episode_metrics(self) -> tuple[str, ...]:
         """Forwarded."""
         return self.env.episode_metrics

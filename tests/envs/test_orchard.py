@@ -333,3 +333,18 @@ def test_a_lane_start_puts_w4_where_the_humans_walk_clear_of_every_obstacle():
     assert s.obs.shape[-1] == 8 and np.all(np.abs(np.asarray(s.obs[:, 4:])) <= 1.0)
     with pytest.raises(ValueError, match="avoid_start='middle'"):
         hrljax.make("orchard_base_avoid", avoid_start="middle")
+
+
+def test_obs_lags_repeat_the_full_observation_after_the_current_one_and_keep_the_workers_blocks():
+    """``obs_lags``: the orchard inside :class:`ObservationHistory` (its stepping is tested in
+    ``test_wrappers.py``); the workers still read the current observation's blocks."""
+    from hrljax.envs.orchard.orchard import OBS_SIZE
+    from hrljax.envs.wrappers import ObservationHistory
+
+    env = hrljax.make("orchard", obs_lags=[5])
+    assert isinstance(env, ObservationHistory) and env.lags == (5,) and env.observation_size == 2 * OBS_SIZE
+    assert env.unwrapped.config.obs_lags == (5,) and [w.obs_index for w in env.workers] == \
+        [w.obs_index for w in hrljax.make("orchard").workers]
+    assert not isinstance(hrljax.make("orchard"), ObservationHistory)
+    with pytest.raises(ValueError, match=r"obs_lags must be steps >= 1, got \(0,\)"):
+        hrljax.make("orchard", obs_lags=[0])

@@ -219,6 +219,12 @@ class OrchardConfig:
     (the whole pipeline, ``benchmarks/orchard.md``): 4.81 apples and 1.13 collisions."""
     stow_gain: float = 2.0
     """Joint speed per radian from :data:`HOME` while stowing [1/s], capped at ``arm_speed``."""
+    obs_lags: tuple[int, ...] = ()
+    """Steps [control steps] back at which the observation is repeated after the current one
+    (:class:`~hrljax.envs.wrappers.ObservationHistory`; ``(5,)``: the 49 variables now and 0.5 s
+    ago), so a manager can tell from SPEC §5's own variables where an obstacle is moving. The
+    current observation comes first, so the workers' blocks keep their indices. Empty: no
+    history (SPEC)."""
     avoid_start: str = "end"
     """Where W4's training env (``base_avoid``) puts the platform at reset: ``"end"``, x ∈ [0, 1] m
     at the lane's lower end (as ``base_reach``), which the walking humans never pass; ``"lane"``,
@@ -230,6 +236,9 @@ class OrchardConfig:
     paired draws), so the default stays ``"end"``."""
 
     def __post_init__(self):
+        object.__setattr__(self, "obs_lags", tuple(self.obs_lags))
+        if any(int(lag) < 1 for lag in self.obs_lags):
+            raise ValueError(f"obs_lags must be steps >= 1, got {self.obs_lags!r}")
         for name in ("episode_length", "n_frames"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected an integer >= 1")
