@@ -224,7 +224,10 @@ class OrchardConfig:
     (:class:`~hrljax.envs.wrappers.ObservationHistory`; ``(5,)``: the 49 variables now and 0.5 s
     ago), so a manager can tell from SPEC §5's own variables where an obstacle is moving. The
     current observation comes first, so the workers' blocks keep their indices. Empty: no
-    history (SPEC)."""
+    history (SPEC). Measured in session 33 (HDDPG with ``touch_penalty`` 3 and ``(5,)``, 600k
+    steps, ten paired draws, ``benchmarks/orchard_eval_spread_obs_lags5_600k.md``): 0.66
+    collisions but 2.99 apples, two of the five seeds no longer harvesting; ``observe_humans``
+    instead gives 0.80 and 4.72."""
     avoid_start: str = "end"
     """Where W4's training env (``base_avoid``) puts the platform at reset: ``"end"``, x ∈ [0, 1] m
     at the lane's lower end (as ``base_reach``), which the walking humans never pass; ``"lane"``,
