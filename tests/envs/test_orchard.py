@@ -317,13 +317,13 @@ def test_a_lane_start_puts_w4_where_the_humans_walk_clear_of_every_obstacle():
     """``avoid_start="lane"``: W4's env starts the platform inside the lane, at least
     ``START_CLEARANCE`` from every obstacle; the default starts it at the lane's end. With
     ``observe_humans`` W4 sees its 4 variables, then the nearest human's 4."""
-    from hrljax.envs.orchard.orchard import LANE_X, SENSE_BASE, START_CLEARANCE
+    from hrljax.envs.orchard.orchard import LANE_X, SENSE_BASE, START_CLEARANCE, WORK_X_MAX
 
     keys = jax.random.split(jax.random.PRNGKey(3), 64)
     lane = hrljax.make("orchard_base_avoid", avoid_start="lane", observe_humans=True)
     s = jax.jit(jax.vmap(lane.reset))(keys)
     xy = np.asarray(s.data.qpos[:, :2])
-    assert np.all((xy[:, 0] >= LANE_X[0]) & (xy[:, 0] <= 7.5) & (np.abs(xy[:, 1]) <= 1.0))
+    assert np.all((xy[:, 0] >= LANE_X[0]) & (xy[:, 0] <= WORK_X_MAX) & (np.abs(xy[:, 1]) <= 1.0))
     assert np.all(np.asarray(s.obs[:, 0]) * SENSE_BASE >= START_CLEARANCE)  # the platform's clearance
     humans = np.stack([np.asarray(s.info["human_x"]), np.asarray(s.info["human_y"])], -1)  # [64, humans, 2]
     assert np.all(np.abs(humans[..., 1]) <= 1.0) and xy[:, 0].max() > 5.0  # inside the humans' lane, along it

@@ -137,12 +137,15 @@ CRATE_Y = 1.65
 LANE_Y = 1.2
 """Apples lie within |y| ≤ this [m]; human workers walk within |y| ≤ 1.0."""
 LANE_X = (1.0, 8.0)
-"""The lane's ends [m]: apples lie in x ∈ [1, 7.5]; humans turn at these. The lower end keeps a
-turning human 0.43 m clear of the platform at its home (x = 0; ``BASE_RADIUS + HUMAN_RADIUS`` =
+"""The lane's ends [m]: apples lie in x ∈ [1, :data:`WORK_X_MAX`]; humans turn at these. The
+lower end keeps a turning human 0.43 m clear of the platform at its home (x = 0; ``BASE_RADIUS + HUMAN_RADIUS`` =
 0.57 m): with it at 0.5, the humans turned inside the parked platform's footprint and a robot
 that never moved was walked into 1.09 times per 600-step episode (32 episodes; 0 at 1.0)."""
 START_CLEARANCE = 0.3
 """Least clearance [m] between the platform and any obstacle at a ``avoid_start="lane"`` reset."""
+WORK_X_MAX = 7.5
+"""Far end [m] of where the apples lie, x ∈ [``LANE_X[0]``, this] (and where W4's lane start
+and the humans' start positions are drawn)."""
 PARKED = -50.0
 """x and y [m] of obstacles and apples a task does not use."""
 HOME = (0.0, -0.6, 2.0, 0.0, 0.8, 0.0)
@@ -453,12 +456,12 @@ class OrchardEnv(MjxEnv):
         crates = jnp.stack([u(ks[1], (X.N_CRATES,), 1.0, 7.0),
                             CRATE_Y * jnp.where(jnp.arange(X.N_CRATES) % 2 == 0, -1.0, 1.0)], -1)
         crate_yaw = u(ks[2], (X.N_CRATES,), -0.3, 0.3)
-        human_x = u(ks[3], (X.N_HUMANS,), 2.0, 7.5)
+        human_x = u(ks[3], (X.N_HUMANS,), 2.0, WORK_X_MAX)
         human_y = u(ks[4], (X.N_HUMANS,), -1.0, 1.0)
         speed = u(ks[5], (X.N_HUMANS,), params.human_speed_min, params.human_speed_max)
         direction = jnp.where(jax.random.bernoulli(ks[6], 0.5, (X.N_HUMANS,)), 1.0, -1.0)
         lanes = jnp.array(LANE_X, jnp.float32) * jnp.ones((X.N_HUMANS, 2))
-        apples = jnp.stack([u(ks[7], (X.N_APPLES,), 1.0, 7.5), u(ks[8], (X.N_APPLES,), -LANE_Y, LANE_Y)], -1)
+        apples = jnp.stack([u(ks[7], (X.N_APPLES,), LANE_X[0], WORK_X_MAX), u(ks[8], (X.N_APPLES,), -LANE_Y, LANE_Y)], -1)
         apples = apples[jnp.argsort(apples[:, 0])]
         base = jnp.array([0.0, 0.0, 0.0]) + u(ks[9], (3,), -1.0, 1.0) * jnp.array([0.0, 0.0, 0.2])
         if self.task in ("base_reach", "base_avoid"):
@@ -501,7 +504,7 @@ class OrchardEnv(MjxEnv):
         of ``tries`` uniform draws whose platform is at least :data:`START_CLEARANCE` from every
         trunk, human [.., 2] and crate, else the clearest draw."""
         kx, ky, kyaw = jax.random.split(key, 3)
-        xy = jnp.stack([jax.random.uniform(kx, (tries,), minval=LANE_X[0], maxval=7.5),
+        xy = jnp.stack([jax.random.uniform(kx, (tries,), minval=LANE_X[0], maxval=WORK_X_MAX),
                         jax.random.uniform(ky, (tries,), minval=-1.0, maxval=1.0)], -1)   # [tries, 2]
         caps = jnp.concatenate([trees, humans], 0)
         d_caps = jnp.linalg.norm(xy[:, None] - caps[None], axis=-1) - X.BASE_RADIUS - self._cap_radius
