@@ -67,21 +67,19 @@ def worker_alone(runs: dict, episodes: int, key: int = 7) -> dict:
     import jax.numpy as jnp
 
     import hrljax
-    from hrljax.eval.episodes import seeds_episode_metrics
-    from hrljax.eval.runs import load_run, seed_policy, without_buffers
-    from hrljax.pipelines.orchard import policy_episodes, random_policy
+    from hrljax.eval.runs import load_run, without_buffers
+    from hrljax.pipelines.orchard import policy_episodes, random_policy, run_episodes
 
     k = jax.random.PRNGKey(key)
     results = {}
     for name, run_dir in runs.items():
         loaded = load_run(run_dir)
-        policy, state = seed_policy(loaded), without_buffers(loaded.state, batch_dims=1)
+        state = without_buffers(loaded.state, batch_dims=1)
         humans = loaded.env.unwrapped.config.observe_humans
         results[name] = {}
         for start in STARTS:
             env = hrljax.make(W4_ENV, avoid_start=start, observe_humans=humans)
-            run = jax.jit(lambda st, kk, env=env: seeds_episode_metrics(env, policy, st, kk, episodes))
-            results[name][start] = episode_rows(jax.device_get(run(state, k)))
+            results[name][start] = episode_rows(jax.device_get(run_episodes(loaded, episodes, env)(state, k)))
     for name, make_policy in (("random", random_policy), ("still", lambda env: lambda obs, kk: jnp.zeros(2))):
         results[name] = {}
         for start in STARTS:
@@ -110,10 +108,8 @@ def lane_workers(runs_dir: pathlib.Path, workers_dir: pathlib.Path, lane_w4: pat
 def managers(runs_dir: pathlib.Path, workers_dir: pathlib.Path, lane_w4: pathlib.Path, draws: int,
              episodes: int, seeds: int) -> dict:
     """Part 2: ``{"hddpg (end W4)": [row per draw], "hddpg (lane W4)": [...]}`` and their train times."""
-    import jax
-
-    from experiments.orchard_eval_spread import draw_keys, table_cells
-    from hrljax.eval.runs import find_runs, load_run, without_buffers
+    from experiments.orchard_eval_spread import draw_keys, manager_rows
+    from hrljax.eval.runs import find_runs, newest_checkpoint
     from hrljax.pipelines import orchard
     from hrljax.pipelines.stages import run_seconds, run_stage
 
@@ -126,11 +122,7 @@ def managers(runs_dir: pathlib.Path, workers_dir: pathlib.Path, lane_w4: pathlib
     out = {"runs": {k: str(v) for k, v in runs.items()}, "train_s": {k: run_seconds(v) for k, v in runs.items()},
            "rows": {}}
     for name, run_dir in runs.items():
-        loaded = load_run(run_dir)
-        run, state = orchard.run_episodes(loaded, episodes), without_buffers(loaded.state, batch_dims=1)
-        out["rows"][name] = [{"key": key, **table_cells(orchard.summarise(jax.device_get(run(state, jax.random.PRNGKey(key))),
-                                                                          float("nan")))}
-                             for key in draw_keys(draws)]
+        out["rows"][name] = manager_rows(run_dir, draw_keys(draws), episodes, steps=[int(newest_checkpoint(run_dir)[0])])
         print(name, " ".join(f"{r['collisions']['mean']:.2f}" for r in out["rows"][name]), flush=True)
     return out
 

@@ -34,14 +34,15 @@ def draw_keys(draws: int) -> list[int]:
     return [EVAL_KEY] + list(range(1, draws))
 
 
-def manager_rows(run_dir: pathlib.Path, keys: list[int], episodes: int) -> list[dict]:
-    """One row per (kept checkpoint, key) of a trained run: the table's summaries."""
+def manager_rows(run_dir: pathlib.Path, keys: list[int], episodes: int, steps: list[int] | None = None) -> list[dict]:
+    """One row per (kept checkpoint, key) of a trained run: the table's summaries. ``steps``: the
+    checkpoints to evaluate (default: every kept one)."""
     from hrljax.eval.runs import load_run, without_buffers
     from hrljax.io.checkpoint import Checkpointer
     from hrljax.pipelines.orchard import run_episodes, summarise
 
     ckpt = Checkpointer(run_dir / "checkpoints")
-    steps = ckpt.steps()
+    steps = ckpt.steps() if steps is None else steps
     ckpt.close()
     rows, run = [], None
     for step in steps:

@@ -154,16 +154,17 @@ def run_stage(cfg: PipelineConfig, env: str, algo: str, seeds: int, agent_config
                                 env_overrides=full_task_overrides(cfg) if env == "orchard" else ())
 
 
-def run_episodes(loaded, episodes: int):
+def run_episodes(loaded, episodes: int, env=None):
     """The jitted evaluation of a loaded run's seeds: ``(state, key) -> metrics [seeds, episodes]``,
-    its greedy policy on ``episodes`` episodes per seed. ``state`` is any state of the run's
-    structure with its buffers cut (:func:`~hrljax.eval.runs.without_buffers`), so one compiled
-    program serves every checkpoint of the run (``experiments/orchard_eval_spread.py``)."""
+    its greedy policy on ``episodes`` episodes per seed, in ``env`` (default: the run's own; another
+    must take the same observation). ``state`` is any state of the run's structure with its buffers
+    cut (:func:`~hrljax.eval.runs.without_buffers`), so one compiled program serves every checkpoint
+    of the run (``experiments/orchard_eval_spread.py``)."""
     from hrljax.eval.episodes import seeds_episode_metrics
     from hrljax.eval.runs import seed_policy
 
-    policy = seed_policy(loaded)
-    return jax.jit(lambda st, k: seeds_episode_metrics(loaded.env, policy, st, k, episodes))
+    policy, env = seed_policy(loaded), loaded.env if env is None else env
+    return jax.jit(lambda st, k: seeds_episode_metrics(env, policy, st, k, episodes))
 
 
 def policy_episodes(env, policy, episodes: int):

@@ -507,12 +507,7 @@ class OrchardEnv(MjxEnv):
         xy = jnp.stack([jax.random.uniform(kx, (tries,), minval=LANE_X[0], maxval=WORK_X_MAX),
                         jax.random.uniform(ky, (tries,), minval=-1.0, maxval=1.0)], -1)   # [tries, 2]
         caps = jnp.concatenate([trees, humans], 0)
-        d_caps = jnp.linalg.norm(xy[:, None] - caps[None], axis=-1) - X.BASE_RADIUS - self._cap_radius
-        crate_c = jnp.concatenate([crates, jnp.full((X.N_CRATES, 1), X.CRATE_HALF[2])], -1)
-        p = jnp.concatenate([jnp.broadcast_to(xy[:, None], (tries, X.N_CRATES, 2)),
-                             jnp.broadcast_to(crate_c[None, :, 2:], (tries, X.N_CRATES, 1))], -1)
-        d_crates = G.point_box_distance(p, crate_c[None], crate_yaw[None], jnp.asarray(X.CRATE_HALF)) - X.BASE_RADIUS
-        d = jnp.minimum(jnp.min(d_caps, -1), jnp.min(d_crates, -1))                             # [tries]
+        d = jax.vmap(lambda p: jnp.min(self._platform_distances(p, caps, crates, crate_yaw)))(xy)  # [tries]
         ok = d >= START_CLEARANCE
         i = jnp.where(jnp.any(ok), jnp.argmax(ok), jnp.argmax(d))
         yaw = jax.random.uniform(kyaw, (), minval=-math.pi, maxval=math.pi)
@@ -555,6 +550,17 @@ class OrchardEnv(MjxEnv):
         s = self._sense(data, info)
         return jnp.minimum(jnp.min(s["d_links"]), s["d_base"])
 
+    def _platform_distances(self, base_xy: jax.Array, cap_xy: jax.Array, crates: jax.Array,
+                            crate_yaw: jax.Array) -> jax.Array:
+        """float32 [obstacles]: signed distance [m] from the platform's collider at ``base_xy`` [2]
+        to each trunk and human (``cap_xy`` [caps, 2], in :attr:`_cap_radius`'s order), then each
+        crate (``crates`` [crates, 2], yaw ``crate_yaw`` [crates] [rad])."""
+        d_caps = jnp.linalg.norm(cap_xy - base_xy, axis=-1) - X.BASE_RADIUS - self._cap_radius
+        crate_c = jnp.concatenate([crates, jnp.full((X.N_CRATES, 1), X.CRATE_HALF[2])], -1)
+        p = jnp.concatenate([jnp.broadcast_to(base_xy, (X.N_CRATES, 2)), crate_c[:, 2:]], -1)
+        d_crates = G.point_box_distance(p, crate_c, crate_yaw, jnp.asarray(X.CRATE_HALF)) - X.BASE_RADIUS
+        return jnp.concatenate([d_caps, d_crates])
+
     def _sense(self, data, info) -> dict:
         """Every geometric quantity the observation, reward and metrics need."""
         q = data.qpos
@@ -570,10 +576,8 @@ class OrchardEnv(MjxEnv):
         d_crates = G.segment_box_distance(a, b, crate_c, info["crate_yaw"][None], jnp.asarray(X.CRATE_HALF)) \
             - self._link_radius[:, None]
         d_links = jnp.min(jnp.concatenate([d_caps, d_crates], 1), 1)  # [6]
-        d_base_caps = jnp.linalg.norm(cap_xy - base_xy, axis=-1) - X.BASE_RADIUS - self._cap_radius
-        p = jnp.concatenate([jnp.broadcast_to(base_xy, (X.N_CRATES, 2)), crate_c[0, :, 2:]], -1)
-        d_base_crates = G.point_box_distance(p, crate_c[0], info["crate_yaw"], jnp.asarray(X.CRATE_HALF)) - X.BASE_RADIUS
-        d_base_all = jnp.concatenate([d_base_caps, d_base_crates])  # [obstacles]
+        d_base_all = self._platform_distances(base_xy, cap_xy, info["crates"], info["crate_yaw"])  # [obstacles]
+        d_base_caps = d_base_all[:_N_CAPS]
         obs_xy = jnp.concatenate([cap_xy, info["crates"]], 0)
         margin = self.config.touch_margin
         humans_at = slice(X.N_TREES, X.N_TREES + X.N_HUMANS)
