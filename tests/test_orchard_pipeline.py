@@ -1,4 +1,4 @@
-"""The orchard pipeline's pieces (fast) and a tiny-budget run of the whole of it (slow)."""
+"""The orchard pipeline's pieces and a tiny-budget run of the whole of it."""
 
 from __future__ import annotations
 
@@ -118,16 +118,15 @@ def test_a_row_depends_on_its_run_checkpoint_and_for_the_managers_and_rule_on_th
         pipeline._trained_run(cfg, "orchard", "ddpg")
 
 
-@pytest.mark.slow
 def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
     """Every stage at a tiny budget (50-step episodes on the full task), then the same command
     again: it trains and evaluates nothing and writes the same table.
 
-    Slow, so ``make test-slow``: it traces and compiles 15 orchard programs. Cold and alone on 2
-    cores it takes 341 s and 10.1 CPU-minutes (session 27; 313 s in session 28's ``make test-slow``). Inside ``make test`` it took 517 s
-    beside the other tests, and the suite 874 s, at the 15-minute limit; with two trace savings
-    since dropped (``experiments/trace_reuse.py``), 443 s and 814 s
-    (``benchmarks/test_times/session27_*``)."""
+    The longest test of ``make test``: it traces and compiles 23 orchard programs (8 training
+    chunks and their 8 inits, 6 evaluations, the video), 10 CPU-minutes, and runs its stages in
+    two processes beside the other tests. Cold and alone on 2 cores it took 317 s (session 34);
+    inside ``make test`` 411 s, and the suite 781 s against 510 s without it
+    (``benchmarks/test_times/session34_*``)."""
     args = ["--runs-dir", str(tmp_path / "runs"), "--seeds", "2", "--worker-steps", "512", "--manager-steps", "512",
             "--flat-steps", "2048", "--episode-length", "50", "--eval-episodes", "1", "--no-progress"]
     assert pipeline.main([*args, "--out", str(tmp_path / "out")]) == 0
