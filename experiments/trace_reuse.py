@@ -38,6 +38,9 @@ compilation cache. Times are of ``jax.make_jaxpr`` (tracing only: no lowering, n
   compiled in both modes (``rounds`` alternating pairs), and the rollout above in both modes.
   Jitting :func:`~hrljax.envs.mjx_env.step_on_kinematics` too was measured and left out: the
   Panda's trace fell a little further, but the orchard's rollout changed (1e-6 after one step).
+* ``jitted_now`` (``--cases jitted_now``): ``repeats`` and the orchard's ``same_floats`` of the
+  per-instance jit once more, on the code as it is (session 34, after ``batched_once`` and
+  ``physics_once``), to learn what that jit would still save the whole-pipeline test.
 """
 
 from __future__ import annotations
@@ -279,7 +282,20 @@ def _physics_once(args) -> dict:
     return part
 
 
-PARTS = {"batched_once": _batched_once, "physics_once": _physics_once}
+def _jitted_now(args) -> dict:
+    """The ``jitted_now`` part (module docstring): ``repeats`` and the orchard's ``same_floats``
+    of the per-instance jit again, on the code as it is now."""
+    part = {"command": f"python -m experiments.trace_reuse --cases jitted_now --rounds {args.rounds}", "repeats": []}
+    for r in range(args.rounds):
+        for mode in ("plain", "jitted"):
+            part["repeats"].append({"round": r, **_child(REPEATS, mode)})
+            print(part["repeats"][-1], flush=True)
+    part["same_floats"] = {"jitted_env_orchard": _same_floats(ROLLOUT, ("plain", "jitted"), "orchard")}
+    print(part["same_floats"], flush=True)
+    return part
+
+
+PARTS = {"batched_once": _batched_once, "physics_once": _physics_once, "jitted_now": _jitted_now}
 """The parts ``--cases`` can run alone (each merged into ``--out``)."""
 
 
@@ -289,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=2, help="alternating pairs of each timing")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "trace_reuse.json"))
     parser.add_argument("--cases", choices=("all", *PARTS), default="all",
-                        help="batched_once or physics_once: only that part, merged into --out")
+                        help="batched_once, physics_once or jitted_now: only that part, merged into --out")
     args = parser.parse_args(argv)
     if args.cases in PARTS:
         path = pathlib.Path(args.out)
