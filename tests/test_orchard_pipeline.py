@@ -1,4 +1,4 @@
-"""The orchard pipeline's pieces and a tiny-budget run of the whole of it."""
+"""The orchard pipeline's pieces (fast) and a tiny-budget run of the whole of it (slow)."""
 
 from __future__ import annotations
 
@@ -118,14 +118,16 @@ def test_a_row_depends_on_its_run_checkpoint_and_for_the_managers_and_rule_on_th
         pipeline._trained_run(cfg, "orchard", "ddpg")
 
 
+@pytest.mark.slow
 def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
     """Every stage at a tiny budget (50-step episodes on the full task), then the same command
     again: it trains and evaluates nothing and writes the same table.
 
-    The longest test of ``make test``: it traces and compiles 23 orchard programs (8 training
-    chunks and their 8 inits, 6 evaluations, the video), 10 CPU-minutes, and runs its stages in
-    two processes beside the other tests. Cold and alone on 2 cores it took 317 s (session 34);
-    inside ``make test`` 411 s, and the suite 781 s against 510 s without it
+    Slow, so ``make test-slow``: it traces and compiles 23 orchard programs (8 training chunks
+    and their 8 inits, 6 evaluations, the video), 10 CPU-minutes; cold and alone on 2 cores it
+    took 317 s (session 34). Session 34 ran it inside ``make test``: the suite took 781 s cold
+    (510 s without it), then 875 s and 1061 s in two clean-clone CI runs in slower hours. The
+    last is over the 15-minute limit, so the test came back here
     (``benchmarks/test_times/session34_*``)."""
     args = ["--runs-dir", str(tmp_path / "runs"), "--seeds", "2", "--worker-steps", "512", "--manager-steps", "512",
             "--flat-steps", "2048", "--episode-length", "50", "--eval-episodes", "1", "--no-progress"]
