@@ -124,8 +124,8 @@ def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
     again: it trains and evaluates nothing and writes the same table.
 
     Slow, so ``make test-slow``: it traces and compiles 23 orchard programs (8 training chunks
-    and their 8 inits, 6 evaluations, the video), 10 CPU-minutes; cold and alone on 2 cores it
-    took 317 s (session 34). Session 34 ran it inside ``make test``: the suite took 781 s cold
+    and their 8 inits, 6 evaluations, the video); its first command, cold and alone on 2 cores,
+    took 317 s and 10 CPU-minutes (session 34). Session 34 ran it inside ``make test``: the suite took 781 s cold
     (510 s without it), then 875 s and 1061 s in two clean-clone CI runs in slower hours. The
     last is over the 15-minute limit, so the test came back here
     (``benchmarks/test_times/session34_*``)."""
