@@ -282,21 +282,30 @@ def _physics_once(args) -> dict:
     return part
 
 
+def _repeats(r: int) -> list[dict]:
+    """Round ``r`` of ``repeats``: :data:`REPEATS` plain, then with the per-instance jit."""
+    rows = []
+    for mode in ("plain", "jitted"):
+        rows.append({"round": r, **_child(REPEATS, mode)})
+        print(rows[-1], flush=True)
+    return rows
+
+
 def _jitted_now(args) -> dict:
     """The ``jitted_now`` part (module docstring): ``repeats`` and the orchard's ``same_floats``
     of the per-instance jit again, on the code as it is now."""
-    part = {"command": f"python -m experiments.trace_reuse --cases jitted_now --rounds {args.rounds}", "repeats": []}
-    for r in range(args.rounds):
-        for mode in ("plain", "jitted"):
-            part["repeats"].append({"round": r, **_child(REPEATS, mode)})
-            print(part["repeats"][-1], flush=True)
+    part = {"command": f"python -m experiments.trace_reuse --cases jitted_now --rounds {args.rounds}",
+            "repeats": [row for r in range(args.rounds) for row in _repeats(r)]}
     part["same_floats"] = {"jitted_env_orchard": _same_floats(ROLLOUT, ("plain", "jitted"), "orchard")}
     print(part["same_floats"], flush=True)
     return part
 
 
-PARTS = {"batched_once": _batched_once, "physics_once": _physics_once, "jitted_now": _jitted_now}
-"""The parts ``--cases`` can run alone (each merged into ``--out``)."""
+PARTS = {"batched_once": _batched_once, "physics_once": _physics_once}
+"""The parts ``--cases`` can run alone (each merged into ``--out``), which ``all`` runs too."""
+
+REMEASURES = {"jitted_now": _jitted_now}
+"""Parts ``--cases`` runs alone that measure again what ``all`` measures itself (not run by ``all``)."""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -304,13 +313,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--env", default="orchard_arm_reach", help="an orchard worker env (its pipeline stage)")
     parser.add_argument("--rounds", type=int, default=2, help="alternating pairs of each timing")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "trace_reuse.json"))
-    parser.add_argument("--cases", choices=("all", *PARTS), default="all",
+    parser.add_argument("--cases", choices=("all", *PARTS, *REMEASURES), default="all",
                         help="batched_once, physics_once or jitted_now: only that part, merged into --out")
     args = parser.parse_args(argv)
-    if args.cases in PARTS:
+    alone = {**PARTS, **REMEASURES}
+    if args.cases in alone:
         path = pathlib.Path(args.out)
         out = json.loads(path.read_text()) if path.exists() else {}
-        out[args.cases] = PARTS[args.cases](args)
+        out[args.cases] = alone[args.cases](args)
         path.write_text(json.dumps(out, indent=1) + "\n")
         print(f"wrote {args.out}")
         return 0
@@ -319,9 +329,7 @@ def main(argv: list[str] | None = None) -> int:
            "one_seed": [], "same_floats": {}}
     print("layers [s]:", out["layers"], flush=True)
     for r in range(args.rounds):
-        for mode in ("plain", "jitted"):
-            out["repeats"].append({"round": r, **_child(REPEATS, mode)})
-            print(out["repeats"][-1], flush=True)
+        out["repeats"] += _repeats(r)
         for mode in ("seed_vmap", "no_vmap"):
             out["one_seed"].append({"round": r, **_child(ONE_SEED, args.env, mode)})
             print(out["one_seed"][-1], flush=True)
