@@ -21,11 +21,21 @@ compiles far more than it runs; training and benchmarks keep the default.
 
 Set ``HRLJAX_XLA_DEFAULTS=0`` to leave ``XLA_FLAGS`` untouched. Importing ``hrljax``
 after JAX has already started its backend cannot change the flags; :func:`configure` then warns.
+
+XLA compiles for the CPU it runs on, so the floats of a result depend on the machine too:
+:func:`host_cpu` names it, and every run and pipeline table records that name
+(:func:`hrljax.io.logging.code_fingerprint`). Session 35 ran ``make train ENV=orchard`` from a clean
+clone on an AVX-512 machine and got another table than the committed one (made on an earlier,
+unrecorded machine), and a third with ``XLA_FLAGS=--xla_cpu_max_isa=AVX2``: capping the vector ISA
+does not make two machines agree (``experiments/README.md``, "The same code on another machine").
 """
 
 from __future__ import annotations
 
+import functools
 import os
+import pathlib
+import platform
 import re
 import warnings
 
@@ -34,6 +44,45 @@ DISABLED_PASSES = ("while-loop-invariant-code-motion",)
 
 FAST_COMPILE_FLAG = "--xla_backend_optimization_level=0"
 """What ``HRLJAX_FAST_COMPILE=1`` adds to ``XLA_FLAGS`` (see the module docstring)."""
+
+CPU_FEATURES = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512bw", "avx512vl",
+                "avx512_vnni", "avx512_bf16", "avx512_fp16", "amx_tile", "amx_bf16", "amx_int8",
+                "asimd", "sve", "sve2", "bf16", "i8mm")
+"""The vector features (Linux ``/proc/cpuinfo`` names, x86 then ARM) that XLA's CPU code generation
+can use; :func:`describe_cpu` lists those a CPU has."""
+
+
+def describe_cpu(cpuinfo: str) -> str:
+    """One line naming the CPU that ``cpuinfo`` (the text of Linux's ``/proc/cpuinfo``) describes:
+    its first processor's model name, family and model numbers, and which of :data:`CPU_FEATURES`
+    it has, e.g. ``"AMD EPYC (family 26, model 2): sse4_2 avx avx2 fma avx512f ..."``. Fields
+    that are missing are left out (an ARM ``cpuinfo`` has ``Features`` and ``CPU implementer``
+    instead of ``flags`` and ``model name``)."""
+    first = cpuinfo.strip().split("\n\n")[0]
+    fields = {}
+    for line in first.splitlines():
+        key, sep, value = line.partition(":")
+        if sep:
+            fields.setdefault(key.strip(), value.strip())
+    name = (fields.get("model name") or fields.get("Model")
+            or (f"CPU implementer {fields['CPU implementer']}" if "CPU implementer" in fields else "unknown CPU"))
+    numbers = [f"{label} {fields[key]}" for key, label in (("cpu family", "family"), ("model", "model"))
+               if fields.get(key, "").isdigit()]
+    have = set((fields.get("flags") or fields.get("Features") or "").split())
+    features = " ".join(f for f in CPU_FEATURES if f in have)
+    if numbers:
+        name += " (" + ", ".join(numbers) + ")"
+    return f"{name}: {features or 'no listed vector features'}"
+
+
+@functools.cache
+def host_cpu() -> str:
+    """:func:`describe_cpu` of this machine (from ``/proc/cpuinfo``; elsewhere Python's
+    ``platform.processor()`` and ``platform.machine()``). Computed once per process."""
+    path = pathlib.Path("/proc/cpuinfo")
+    if path.exists():
+        return describe_cpu(path.read_text())
+    return f"{platform.processor() or platform.machine() or 'unknown CPU'}: features not read"
 
 
 def merged_flags(flags: str, disabled: tuple[str, ...] = DISABLED_PASSES) -> str:

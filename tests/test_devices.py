@@ -15,7 +15,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from hrljax.runtime import DISABLED_PASSES, FAST_COMPILE_FLAG, merged_flags
+from hrljax.runtime import DISABLED_PASSES, FAST_COMPILE_FLAG, describe_cpu, host_cpu, merged_flags
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -42,6 +42,36 @@ def test_opt_out_leaves_flags_alone():
     out = subprocess.run([sys.executable, "-c", "import os, hrljax; print(os.environ['XLA_FLAGS'])"],
                          env=env, capture_output=True, text=True, check=True).stdout
     assert out.strip() == "--foo"
+
+
+X86_CPUINFO = """processor\t: 0
+vendor_id\t: AuthenticAMD
+cpu family\t: 26
+model\t\t: 2
+model name\t: AMD EPYC
+flags\t\t: fpu sse sse2 sse4_1 sse4_2 avx avx2 fma avx512f avx512bw avx512vl avx512_bf16 sha_ni
+
+processor\t: 1
+model name\t: another CPU
+flags\t\t: sse2
+"""
+
+
+def test_describe_cpu_names_the_first_processor_and_its_vector_features():
+    assert describe_cpu(X86_CPUINFO) == ("AMD EPYC (family 26, model 2): "
+                                         "sse4_2 avx avx2 fma avx512f avx512bw avx512vl avx512_bf16")
+    assert describe_cpu(X86_CPUINFO.replace(" avx512f avx512bw avx512vl avx512_bf16", "")).endswith(": sse4_2 avx avx2 fma")
+    arm = "processor\t: 0\nBogoMIPS\t: 50.00\nFeatures\t: fp asimd evtstrm sve\nCPU implementer\t: 0x41\n"
+    assert describe_cpu(arm) == "CPU implementer 0x41: asimd sve"
+    assert describe_cpu("") == "unknown CPU: no listed vector features"
+
+
+def test_runs_record_the_host_cpu():
+    from hrljax.io.logging import code_fingerprint
+
+    assert code_fingerprint()["cpu"] == host_cpu() and ": " in host_cpu()
+    if pathlib.Path("/proc/cpuinfo").exists():
+        assert host_cpu() == describe_cpu(pathlib.Path("/proc/cpuinfo").read_text())
 
 
 def test_use_host_devices_gives_one_device_per_requested_core():

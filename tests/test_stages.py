@@ -211,7 +211,7 @@ def test_a_kept_result_is_read_back_only_for_the_same_inputs_and_code(tmp_path, 
     kept_result(path, inputs, compute)
     assert len(calls) == 4
     saved = json.loads(path.read_text())["inputs"]["code"]
-    assert saved == stages.code_fingerprint() and {"source", "jax", "mujoco", "xla_flags"} <= set(saved)
+    assert saved == stages.code_fingerprint() and {"source", "jax", "mujoco", "xla_flags", "cpu"} <= set(saved)
     # a result computed by other code is computed again
     monkeypatch.setattr(stages, "code_fingerprint", lambda: {**saved, "source": "0" * 16})
     kept_result(path, inputs, compute)

@@ -54,13 +54,17 @@ def source_digest(root: str | pathlib.Path, folders: tuple[str, ...] = SOURCE_DI
 def code_fingerprint() -> dict:
     """What a run trained or a result computed in this process depends on besides its settings (JSON):
     ``source``, :func:`source_digest` of this repository's :data:`SOURCE_DIRS`; the versions of
-    jax, jaxlib, mujoco and mujoco-mjx; and ``XLA_FLAGS`` as :mod:`hrljax.runtime` set it (the
-    fast-compile setting of ``make test`` gives other floats). Computed once per process."""
+    jax, jaxlib, mujoco and mujoco-mjx; ``XLA_FLAGS`` as :mod:`hrljax.runtime` set it (the
+    fast-compile setting of ``make test`` gives other floats); and ``cpu``,
+    :func:`hrljax.runtime.host_cpu` (XLA compiles for the machine, and two machines give other
+    floats: the module docstring of :mod:`hrljax.runtime`). Computed once per process."""
     from importlib.metadata import version
+
+    from hrljax.runtime import host_cpu
 
     return {"source": source_digest(REPO),
             **{name: version(name) for name in ("jax", "jaxlib", "mujoco", "mujoco-mjx")},
-            "xla_flags": os.environ.get("XLA_FLAGS", "")}
+            "xla_flags": os.environ.get("XLA_FLAGS", ""), "cpu": host_cpu()}
 
 
 def code_history(run_dir: pathlib.Path, from_chunk: int) -> list[dict]:

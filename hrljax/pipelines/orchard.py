@@ -42,6 +42,7 @@ import jax
 import numpy as np
 import tyro
 
+from hrljax.io.logging import code_fingerprint
 from hrljax.pipelines import stages as stages_lib
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -238,7 +239,8 @@ def markdown(results: dict, meta: dict) -> str:
     """The comparison table."""
     lines = ["# Orchard harvesting: HDDPG, HPPO, DDPG, PPO, a hand-written rule and a random policy", "",
              f"{meta['seeds']} seeds × {meta['eval_episodes']} greedy episodes of up to {meta['episode_length']} "
-             f"steps; mean ± std over seeds. Pipeline wall-clock {meta['wall_s']:.0f} s on {meta['cpus']} CPU cores.",
+             f"steps; mean ± std over seeds. Pipeline wall-clock {meta['wall_s']:.0f} s on {meta['cpus']} CPU cores"
+             + (f" ({meta['code']['cpu']})." if "code" in meta else "."),
              ""]
     if meta.get("phase_s"):
         jobs = meta.get("config", {}).get("jobs", 1)
@@ -455,7 +457,7 @@ def main(argv=None) -> int:
     curves = str(plot_curves(dirs, out / "plots" / "orchard_curves.png"))
     meta = {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": cfg.episode_length,
             "wall_s": time.perf_counter() - t0, "phase_s": phase_s, "cpus": os.cpu_count(),
-            "config": dataclasses.asdict(cfg), "runs": {f"{e}/{a}": str(d) for (e, a), d in dirs.items()},
+            "code": code_fingerprint(), "config": dataclasses.asdict(cfg), "runs": {f"{e}/{a}": str(d) for (e, a), d in dirs.items()},
             "video": video, "curves": curves}
     meta["claims"] = check_claims(results)
     (out / "orchard.json").write_text(json.dumps({"meta": meta, "results": results}, indent=1) + "\n")

@@ -40,6 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 import tyro
 
+from hrljax.io.logging import code_fingerprint
 from hrljax.pipelines import stages as stages_lib
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -289,7 +290,8 @@ def markdown(res: dict) -> str:
              f"τ_hyb = {meta['tau_hyb'] * 1000:.0f} mm; {meta['eval_episodes']} random episodes of up to "
              f"{meta['episode_length']} steps per seed, each ending with its success (seed 002's test, Algorithm 4); "
              "mean ± std over seeds. This invocation of the "
-             f"pipeline took {meta['wall_s']:.0f} s on {meta['cpus']} CPU cores, "
+             f"pipeline took {meta['wall_s']:.0f} s on {meta['cpus']} CPU cores"
+             + (f" ({meta['code']['cpu']}), " if "code" in meta else ", ") +
              f"{meta.get('train_wall_s', meta['wall_s']):.0f} s of it in training stages (finished stages are "
              "reused, so a rerun only evaluates; each controller's own training time is in the training table).", "",
              "## Random episodes", "", "| controller | success | collision | return | avg d_min [m] |",
@@ -415,7 +417,7 @@ def main(argv=None) -> int:
     curves = plot_training(dirs, out_dir / "plots" / "panda_training.png")
     res = {"meta": {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": env.episode_length,
                     "tau_o": pc.tau_o, "tau_s": pc.tau_s, "tau_hyb": cfg.tau_hyb, "cpus": os.cpu_count(),
-                    "reward_margin": cfg.reward_margin,
+                    "code": code_fingerprint(), "reward_margin": cfg.reward_margin,
                     "wall_s": time.perf_counter() - t0, "train_wall_s": train_wall, "config": dataclasses.asdict(cfg),
                     "runs": {k: str(v) for k, v in dirs.items()}, "curves": str(curves), "video": None},
            "random": random_rows, "scenarios": scenarios, "tau_hyb_sweep": sweep, "penalties": penalties,
