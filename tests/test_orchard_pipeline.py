@@ -1,4 +1,4 @@
-"""The orchard pipeline's pieces (fast) and a tiny-budget run of the whole of it (slow)."""
+"""The orchard pipeline's pieces, and a tiny-budget run of the whole of it."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ import hrljax
 from hrljax.agents.hrl.pretrained import load_workers
 from hrljax.envs.orchard import OBS_BLOCKS, TASK_ACTIONS
 from hrljax.pipelines import orchard as pipeline
+from hrljax.runtime import host_cpu
 
 
 def test_the_orchard_declares_its_four_workers_over_the_documented_blocks():
@@ -118,17 +119,16 @@ def test_a_row_depends_on_its_run_checkpoint_and_for_the_managers_and_rule_on_th
         pipeline._trained_run(cfg, "orchard", "ddpg")
 
 
-@pytest.mark.slow
 def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
     """Every stage at a tiny budget (50-step episodes on the full task), then the same command
-    again: it trains and evaluates nothing and writes the same table.
+    again: it trains and evaluates nothing and writes the same table, which names the CPU.
 
-    Slow, so ``make test-slow``: it traces and compiles 23 orchard programs (8 training chunks
-    and their 8 inits, 6 evaluations, the video); its first command, cold and alone on 2 cores,
-    took 317 s and 10 CPU-minutes (session 34). Session 34 ran it inside ``make test``: the suite took 781 s cold
-    (510 s without it), then 875 s and 1061 s in two clean-clone CI runs in slower hours. The
-    last is over the 15-minute limit, so the test came back here
-    (``benchmarks/test_times/session34_*``)."""
+    In ``make test``, as issue 6 lists it. It traces and compiles 23 orchard programs (8 training
+    chunks and their 8 inits, 6 evaluations, the video). On session 35's machine (AMD EPYC, family
+    26, AVX-512) it took 200 s inside a cold clean-clone ``bash .ci/run`` whose ``make test`` took
+    398 s (282 s without it). On session 34's older machine it took 411 s, and ``make test`` with it
+    781–1061 s, past the 15-minute limit in a slow hour, so it was in ``make test-slow`` there
+    (``benchmarks/test_times/session3[45]_*``)."""
     args = ["--runs-dir", str(tmp_path / "runs"), "--seeds", "2", "--worker-steps", "512", "--manager-steps", "512",
             "--flat-steps", "2048", "--episode-length", "50", "--eval-episodes", "1", "--no-progress"]
     assert pipeline.main([*args, "--out", str(tmp_path / "out")]) == 0
@@ -138,6 +138,7 @@ def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
     assert all(row["steps"]["mean"] <= 50 for row in saved["results"].values())
     assert (tmp_path / "out" / "orchard.md").read_text().startswith("# Orchard harvesting")
     assert saved["meta"]["video"] is None or pathlib.Path(saved["meta"]["video"]).stat().st_size > 0
+    assert saved["meta"]["code"]["cpu"] == host_cpu() and host_cpu() in (tmp_path / "out" / "orchard.md").read_text()
     # a second call skips every finished stage and reads every row back (its timing included)
     assert pipeline.main([*args, "--out", str(tmp_path / "out2"), "--no-video"]) == 0
     again = json.loads((tmp_path / "out2" / "orchard.json").read_text())
