@@ -457,7 +457,8 @@ def main(argv=None) -> int:
     curves = str(plot_curves(dirs, out / "plots" / "orchard_curves.png"))
     meta = {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": cfg.episode_length,
             "wall_s": time.perf_counter() - t0, "phase_s": phase_s, "cpus": os.cpu_count(),
-            "code": code_fingerprint(), "config": dataclasses.asdict(cfg), "runs": {f"{e}/{a}": str(d) for (e, a), d in dirs.items()},
+            "code": code_fingerprint(), "config": dataclasses.asdict(cfg),
+            "runs": {f"{e}/{a}": str(d) for (e, a), d in dirs.items()},
             "video": video, "curves": curves}
     meta["claims"] = check_claims(results)
     (out / "orchard.json").write_text(json.dumps({"meta": meta, "results": results}, indent=1) + "\n")
