@@ -18,6 +18,8 @@ import argparse
 import json
 import pathlib
 
+from hrljax.pipelines.orchard import ROWS
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 TABLES = ("committed=benchmarks/orchard.json", "avx512=benchmarks/orchard_zen5.json",
@@ -29,8 +31,8 @@ ABOUT = {"committed": "session 19, on an earlier machine whose CPU was not recor
          "avx512_capped_avx2": "session 35, the same machine under `XLA_FLAGS=--xla_cpu_max_isa=AVX2`"}
 """What is known of the machine behind each default table (a table from before session 35 does not
 record its CPU; later ones do, in ``meta.code.cpu``)."""
-AGENTS = ("hddpg", "hppo", "ddpg", "ppo", "rule", "random")
-"""The pipeline's rows, in its order."""
+AGENTS = ROWS
+"""The pipeline's rows, in its order (:data:`hrljax.pipelines.orchard.ROWS`)."""
 COLUMNS = ("return", "apples", "collisions", "human_collisions", "base_travel_m", "steps_per_apple")
 """The compared columns (means over seeds)."""
 
@@ -42,7 +44,7 @@ def compare(tables: dict[str, dict]) -> dict:
     out = {}
     for label, table in tables.items():
         rows = table["results"]
-        means = {agent: {c: rows[agent][c]["mean"] for c in COLUMNS} for agent in AGENTS if agent in rows}
+        means = {agent: {c: rows[agent][c]["mean"] for c in COLUMNS} for agent in AGENTS}
         out[label] = {"wall_s": table["meta"]["wall_s"], "cpu": table["meta"].get("code", {}).get("cpu"),
                       "means": means,
                       "hddpg_collisions_vs_random": means["hddpg"]["collisions"] / means["random"]["collisions"] - 1,
@@ -59,11 +61,12 @@ def markdown(result: dict, sources: dict[str, str]) -> str:
         about = result[label]["cpu"] or ABOUT.get(label, "CPU not recorded")
         lines.append(f"- `{label}`: `{sources[label]}`, {about}.")
     lines.append("")
-    lines += ["| table | pipeline wall s | HDDPG collisions vs random | reward gain | travel distance | execution time |",
-              "|---|---|---|---|---|---|"]
+    measures = list(result[labels[0]]["claims"])  # the pipeline's check_claims, in its order
+    lines += ["| table | pipeline wall s | HDDPG collisions vs random | " + " | ".join(measures) + " |",
+              "|---|---|---|" + "---|" * len(measures)]
     for label in labels:
         r = result[label]
-        holds = ["yes" if r["claims"][m] else "no" for m in ("reward gain", "travel distance", "execution time")]
+        holds = ["yes" if held else "no" for held in r["claims"].values()]
         lines.append(f"| {label} | {r['wall_s']:.0f} | {100 * r['hddpg_collisions_vs_random']:+.0f} % | " + " | ".join(holds) + " |")
     lines += ["", "The last three columns: whether seed 000's claim (HDDPG best) held in that table.", ""]
     header = "| agent | " + " | ".join(f"{c} ({label})" for c in ("apples", "collisions", "return") for label in labels) + " |"
