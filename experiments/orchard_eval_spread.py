@@ -34,6 +34,18 @@ def draw_keys(draws: int) -> list[int]:
     return [EVAL_KEY] + list(range(1, draws))
 
 
+def trained_with(run_dir: pathlib.Path) -> dict:
+    """What a run was trained with, from its ``config.json``: its env overrides (``KEY=VALUE``), env
+    steps per seed, and the CPUs its code entries name (:func:`hrljax.io.logging.code_fingerprint`;
+    none for runs saved before it was recorded). The markdown names them, so a table of a
+    variant says which one."""
+    saved = json.loads((pathlib.Path(run_dir) / "config.json").read_text())
+    code = saved.get("code") if isinstance(saved.get("code"), list) else []
+    return {"env_overrides": list(saved.get("run", {}).get("env_overrides", [])),
+            "total_steps": saved.get("agent", {}).get("total_steps"),
+            "cpu": sorted({entry["cpu"] for entry in code if entry.get("cpu")})}
+
+
 def manager_rows(run_dir: pathlib.Path, keys: list[int], episodes: int, steps: list[int] | None = None) -> list[dict]:
     """One row per (kept checkpoint, key) of a trained run: the table's summaries. ``steps``: the
     checkpoints to evaluate (default: every kept one)."""
@@ -106,7 +118,12 @@ def markdown(result: dict) -> str:
     """The rows and the spreads, as tables."""
     lines = ["# The orchard table's rows across kept checkpoints and episode draws", "",
              f"`{result['command']}`: {result['seeds']} seeds × {result['episodes']} greedy episodes per draw; "
-             f"key {result['keys'][0]} is the table's. A chunk is 4,000 env steps per seed.", "",
+             f"key {result['keys'][0]} is the table's. A chunk is 4,000 env steps per seed.", ""]
+    notes = [f"- {agent}: trained with env overrides {' '.join(t['env_overrides']) or 'none (the registered env)'}, "
+             f"{t['total_steps']:,} env steps per seed, on {' / '.join(t['cpu']) or 'an unrecorded CPU'}"
+             for agent, t in result.get("trained", {}).items()]
+    notes += [f"- evaluated on {result['cpu']}"] if "cpu" in result else []
+    lines += notes + ([""] if notes else []) + [
              "| agent | chunk | key | " + " | ".join(COLUMNS) + " |", "|---|---|---|" + "---|" * len(COLUMNS)]
     for agent, rows in result["rows"].items():
         for r in rows:
@@ -197,7 +214,10 @@ def main(argv=None) -> int:
     command = "python -m experiments.orchard_eval_spread --runs-dir RUNS" + (
         f" --draws {args.draws}" if args.draws != 3 else "") + (
         f" --agents {' '.join(args.agents)}" if args.agents != ["hddpg", "hppo"] else "")
-    result = {"command": command, "runs": {a: str(p) for a, p in runs.items()}, "seeds": seeds,
+    from hrljax.runtime import host_cpu
+
+    result = {"command": command, "runs": {a: str(p) for a, p in runs.items()},
+              "trained": {a: trained_with(p) for a, p in runs.items()}, "cpu": host_cpu(), "seeds": seeds,
               "episodes": args.episodes, "keys": keys, "rows": rows,
               "spread": {agent: spread(r) for agent, r in rows.items()}, "paired": paired(rows)}
     out.parent.mkdir(parents=True, exist_ok=True)
