@@ -4,7 +4,8 @@
 ``python -m experiments.hrl_point --algos hiro hiro_random --envs point_maze [--seeds 5]
 [--total-steps 1000000] [--set critic_lr=1e-3 ...] [--env-set observe_block=true ...] [--runs-dir runs]
 [--plot-only] [--seed-lines point_push:hiro point_push:hiro_obs_lags10_20 ...] [--windows OUT_JSON]
-[--greedy point_push:hiro ... --episodes 100]``
+[--greedy point_push:hiro ... --episodes 100]``; ``--greedy``, ``--windows`` and ``--seed-lines`` alone
+train nothing (with ``--algos`` or ``--envs`` they follow the training).
 
 Each (algo, env) is one program: ``vmap`` over the seeds of the registered algorithm's default
 config (the dissertation's Point settings, SPEC §2; TD3 uses those of
@@ -376,8 +377,8 @@ def _by_key(rows: list[dict]) -> dict[str, dict]:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--algos", nargs="+", default=["hiro"])
-    p.add_argument("--envs", nargs="+", default=["point_maze"])
+    p.add_argument("--algos", nargs="+", default=None, help="algorithms to train (default: hiro)")
+    p.add_argument("--envs", nargs="+", default=None, help="envs to train on (default: point_maze)")
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--total-steps", type=int, default=1_000_000)
     p.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
@@ -419,8 +420,10 @@ def main(argv=None) -> int:
                 raise SystemExit(f"--extend {args.extend}: no row of that label for {saved['env']} in {out}")
             previous = found[0]
         jobs = [(saved["algo"], saved["env"], dict(resume=resume, previous=previous))]
+    elif args.algos is None and args.envs is None and (args.greedy or args.windows or args.seed_lines):
+        jobs = []  # only evaluating or drawing rows already in the JSON: train nothing
     else:
-        jobs = [(algo, env, {}) for env in args.envs for algo in args.algos]
+        jobs = [(algo, env, {}) for env in args.envs or ["point_maze"] for algo in args.algos or ["hiro"]]
     if not args.plot_only:
         enable_compilation_cache()
         for algo, env, resuming in jobs:

@@ -1,5 +1,5 @@
 """``experiments/hrl_point.py``'s bookkeeping: the exact 100-episode window read from HIRO's ring,
-and ``--resume``, which must continue a run bit for bit and extend its row."""
+and ``--resume``, which must continue a run bit for bit and extend its row, and which flags train."""
 
 from __future__ import annotations
 
@@ -60,3 +60,19 @@ def test_resume_continues_the_run_bit_for_bit_and_extends_its_row(tmp_path):
         hrl_point.run("hiro", "probe_goal", 2, 2_400, resume=tmp_path / first["run_dir"], previous=straight)
     with pytest.raises(ValueError, match="adds no chunk"):
         hrl_point.run("hiro", "probe_goal", 2, 800, resume=tmp_path / first["run_dir"], previous=first)
+
+
+def test_evaluation_flags_alone_train_nothing(tmp_path, monkeypatch):
+    """``--greedy`` without ``--algos`` or ``--envs`` evaluates rows already in the JSON; it must
+    not train the default (HIRO on PointMaze: session 36 retrained it by accident this way)."""
+    trained = []
+    monkeypatch.setattr(hrl_point, "run", lambda *a, **k: trained.append(a) or pytest.fail("trained"))
+    out = tmp_path / "hrl.json"
+    with pytest.raises(SystemExit, match="--greedy point_push:nothing: no row"):
+        hrl_point.main(["--greedy", "point_push:nothing", "--out", str(out), "--plot", str(tmp_path / "p.png")])
+    assert trained == []
+    # with --envs the training runs first, as before
+    with pytest.raises(pytest.fail.Exception, match="trained"):
+        hrl_point.main(["--envs", "point_fall", "--greedy", "point_push:nothing", "--out", str(out),
+                        "--plot", str(tmp_path / "p.png")])
+    assert trained == [("hiro", "point_fall", 5, 1_000_000)]
