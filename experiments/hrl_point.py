@@ -11,7 +11,8 @@ Each (algo, env) is one program: ``vmap`` over the seeds of the registered algor
 config (the dissertation's Point settings, SPEC §2; TD3 uses those of
 ``experiments/point_maze_td3.py``) with ``total_steps`` per seed. After every chunk the
 100-episode average return of every seed is updated, and a run stops early once every seed's
-average is ≥ 90 (SPEC §1's "solved"). For HIRO and its managers the average is exact: the
+average is ≥ 90 (SPEC §1's "solved"; ``--keep-going`` trains on to the budget, to see whether
+they stay). For HIRO and its managers the average is exact: the
 worker keeps the returns of its last 100 finished episodes in its state (the frozen-worker
 test reads the same ring). For TD3 it counts each chunk's mean return once per episode the chunk
 finished, as in ``point_maze_td3.py``; so did every row before session 22 (``"window": "chunk
@@ -133,10 +134,12 @@ def _overrides_of(algo: str, config) -> dict:
 
 def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 100, overrides: dict | None = None,
         runs_dir: pathlib.Path | None = None, env_overrides: tuple[str, ...] = (),
-        resume: pathlib.Path | None = None, previous: dict | None = None) -> dict:
+        resume: pathlib.Path | None = None, previous: dict | None = None, stop_when_solved: bool = True) -> dict:
     """Trains ``seeds`` seeds of ``algo`` on ``env_name`` (its config changed by ``env_overrides``,
     ``"field=value"`` strings as ``make train``'s) in one vmapped program (saved under
-    ``runs_dir`` when given).
+    ``runs_dir`` when given). It stops after the first chunk at which every seed's average is
+    ≥ :data:`SOLVED` (the row's ``solved_at``), unless ``stop_when_solved`` is False: then it
+    trains to ``total_steps``, so the row shows whether the seeds stay there.
 
     With ``resume`` (a run directory of this script), the run's own algo, env, env overrides,
     seeds and config are used instead (``total_steps`` replaced), training continues from its
@@ -187,7 +190,7 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
                         "window_from": source}
         print(f"resumed {resume} at chunk {start}/{trainer.num_chunks}; the 100-episode window from {source}",
               flush=True)
-    solved_at = None
+    solved_at = previous.get("solved_at") if previous else None
     for i in range(start, trainer.num_chunks):
         state, m = chunk(state)
         jax.block_until_ready(state)
@@ -205,13 +208,15 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
         print(f"{algo} {env_name} chunk {i + 1}/{trainer.num_chunks} steps {steps:,} {wall:6.0f} s  "
               f"avg100 {' '.join(f'{a:6.1f}' for a in avg)}", flush=True)
         if all(np.isfinite(avg)) and min(avg) >= SOLVED:
-            solved_at = {"steps": steps, "wall_s": wall}
-            break
+            solved_at = solved_at or {"steps": steps, "wall_s": wall}
+            if stop_when_solved:
+                break
     final = curve[-1]["avg100"]
     wall = time.perf_counter() - t0
     saved = None if runs_dir is None else str(save_run(runs_dir, algo, env_name, seeds, config, state, i + 1,
                                                        env_overrides, [r[-window:] for r in returns]))
     return {"algo": algo, "env": env_name, "seeds": seeds, "total_steps": total_steps, "solved_at": solved_at,
+            "stop_when_solved": stop_when_solved,
             "resumed_from": resumed_from, "window": "exact" if exact else "chunk means",
             "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in (overrides or {}).items()},
             "env_overrides": list(env_overrides),
@@ -399,6 +404,8 @@ def main(argv=None) -> int:
                    help="continue this run directory of the script to --total-steps (its algo, env and config)")
     p.add_argument("--extend", default=None, metavar="LABEL",
                    help="with --resume: the row of that run, whose curve the new row continues")
+    p.add_argument("--keep-going", action="store_true",
+                   help="train to --total-steps even after every seed's average is >= 90 (default: stop there)")
     p.add_argument("--seed-lines", nargs="*", default=[], metavar="ENV:LABEL",
                    help="rows drawn seed by seed, one panel each, into <plot stem>_seeds.png")
     args = p.parse_args(argv)
@@ -429,7 +436,8 @@ def main(argv=None) -> int:
         for algo, env, resuming in jobs:
             row = run(algo, env, args.seeds, args.total_steps,
                       overrides=None if resuming else parse_overrides(args.set, algo),
-                      runs_dir=pathlib.Path(args.runs_dir), env_overrides=tuple(args.env_set), **resuming)
+                      runs_dir=pathlib.Path(args.runs_dir), env_overrides=tuple(args.env_set),
+                      stop_when_solved=not args.keep_going, **resuming)
             row["label"] = args.label or algo
             # re-read: another run may have written its row since this one started (two runs at
             # once lost one row in session 17)

@@ -76,3 +76,13 @@ def test_evaluation_flags_alone_train_nothing(tmp_path, monkeypatch):
         hrl_point.main(["--envs", "point_fall", "--greedy", "point_push:nothing", "--out", str(out),
                         "--plot", str(tmp_path / "p.png")])
     assert trained == [("hiro", "point_fall", 5, 1_000_000)]
+
+
+def test_a_run_stops_at_the_first_solved_chunk_unless_told_to_keep_going(monkeypatch):
+    monkeypatch.setattr(hrl_point, "SOLVED", -1e9)  # every finite average counts as solved
+    stopped = hrl_point.run("hiro", "probe_goal", 2, 1_600, overrides=TINY)
+    kept = hrl_point.run("hiro", "probe_goal", 2, 1_600, overrides=TINY, stop_when_solved=False)
+    assert [c["steps"] for c in stopped["curve"]] == [800] and stopped["stop_when_solved"]
+    assert [c["steps"] for c in kept["curve"]] == [800, 1_600] and not kept["stop_when_solved"]
+    assert stopped["solved_at"]["steps"] == kept["solved_at"]["steps"] == 800  # the first crossing, kept
+    np.testing.assert_array_equal(kept["curve"][0]["avg100"], stopped["curve"][0]["avg100"])
