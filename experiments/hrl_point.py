@@ -93,13 +93,14 @@ def parse_overrides(items: list[str], algo: str) -> dict:
 
 
 def save_run(runs_dir: pathlib.Path, algo: str, env_name: str, seeds: int, config, state, num_chunks: int,
-             env_overrides: tuple[str, ...] = (), returns: list[list[float]] | None = None) -> pathlib.Path:
+             env_overrides: tuple[str, ...] = (), returns: list[list[float]] | None = None,
+             seed: int = 0) -> pathlib.Path:
     """The trained seeds as a ``make train``-style run directory (config + final checkpoint), with
     ``returns.json``: per seed, the episode returns of the last window, as :func:`run` counts them
     (what ``--resume`` carries on from)."""
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = runs_dir / env_name / algo / f"{stamp}-hrl_point"
-    write_config(run_dir, run=RunConfig(env=env_name, algo=algo, num_seeds=seeds, runs_dir=str(runs_dir),
+    write_config(run_dir, run=RunConfig(env=env_name, algo=algo, seed=seed, num_seeds=seeds, runs_dir=str(runs_dir),
                                         env_overrides=tuple(env_overrides)),
                  agent=config)
     ckpt = Checkpointer(run_dir / "checkpoints", max_to_keep=1)
@@ -134,12 +135,15 @@ def _overrides_of(algo: str, config) -> dict:
 
 def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 100, overrides: dict | None = None,
         runs_dir: pathlib.Path | None = None, env_overrides: tuple[str, ...] = (),
-        resume: pathlib.Path | None = None, previous: dict | None = None, stop_when_solved: bool = True) -> dict:
+        resume: pathlib.Path | None = None, previous: dict | None = None, stop_when_solved: bool = True,
+        seed: int = 0) -> dict:
     """Trains ``seeds`` seeds of ``algo`` on ``env_name`` (its config changed by ``env_overrides``,
     ``"field=value"`` strings as ``make train``'s) in one vmapped program (saved under
     ``runs_dir`` when given). It stops after the first chunk at which every seed's average is
     ≥ :data:`SOLVED` (the row's ``solved_at``), unless ``stop_when_solved`` is False: then it
-    trains to ``total_steps``, so the row shows whether the seeds stay there.
+    trains to ``total_steps``, so the row shows whether the seeds stay there. Seed i of the run
+    starts from ``split(PRNGKey(seed), seeds)[i]`` (as ``make train``'s ``--seed``), so another
+    ``seed`` is another draw of every seed.
 
     With ``resume`` (a run directory of this script), the run's own algo, env, env overrides,
     seeds and config are used instead (``total_steps`` replaced), training continues from its
@@ -150,6 +154,7 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
         loaded = load_run(resume)
         algo, env_name, env = loaded.algo, loaded.env_name, loaded.env
         seeds = loaded.instances
+        seed = json.loads((pathlib.Path(resume) / "config.json").read_text())["run"].get("seed", 0)
         env_overrides = loaded.env_overrides
         config = dataclasses.replace(loaded.config, total_steps=total_steps)
         overrides = _overrides_of(algo, config)
@@ -160,7 +165,7 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
     chunk = jax.jit(jax.vmap(trainer.chunk, axis_name=SEED_AXIS))  # hrljax.batching
     t0 = time.perf_counter()
     if resume is None:
-        state, start = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(0), seeds)), 0
+        state, start = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(seed), seeds)), 0
     else:
         state, start = loaded.state, loaded.step
     # HIRO keeps the exact last 100 returns; other trainers' windows count each chunk's mean return
@@ -214,8 +219,8 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
     final = curve[-1]["avg100"]
     wall = time.perf_counter() - t0
     saved = None if runs_dir is None else str(save_run(runs_dir, algo, env_name, seeds, config, state, i + 1,
-                                                       env_overrides, [r[-window:] for r in returns]))
-    return {"algo": algo, "env": env_name, "seeds": seeds, "total_steps": total_steps, "solved_at": solved_at,
+                                                       env_overrides, [r[-window:] for r in returns], seed))
+    return {"algo": algo, "env": env_name, "seeds": seeds, "seed": seed, "total_steps": total_steps, "solved_at": solved_at,
             "stop_when_solved": stop_when_solved,
             "resumed_from": resumed_from, "window": "exact" if exact else "chunk means",
             "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in (overrides or {}).items()},
@@ -385,6 +390,7 @@ def main(argv=None) -> int:
     p.add_argument("--algos", nargs="+", default=None, help="algorithms to train (default: hiro)")
     p.add_argument("--envs", nargs="+", default=None, help="envs to train on (default: point_maze)")
     p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--seed", type=int, default=0, help="seed i trains from split(PRNGKey(SEED), SEEDS)[i]")
     p.add_argument("--total-steps", type=int, default=1_000_000)
     p.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                    help="config overrides for every algo (JSON values), e.g. critic_lr=1e-3")
@@ -412,8 +418,8 @@ def main(argv=None) -> int:
     out = pathlib.Path(args.out)
     rows = _read_rows(out)
     if args.resume is not None:
-        if args.set or args.env_set:
-            raise SystemExit("--resume: the run's own config is used; --set and --env-set do not apply")
+        if args.set or args.env_set or args.seed != 0:
+            raise SystemExit("--resume: the run's own config is used; --set, --env-set and --seed do not apply")
         if args.label is None:
             raise SystemExit("--resume needs --label (the new row's name)")
         resume = pathlib.Path(args.resume)
@@ -437,7 +443,7 @@ def main(argv=None) -> int:
             row = run(algo, env, args.seeds, args.total_steps,
                       overrides=None if resuming else parse_overrides(args.set, algo),
                       runs_dir=pathlib.Path(args.runs_dir), env_overrides=tuple(args.env_set),
-                      stop_when_solved=not args.keep_going, **resuming)
+                      stop_when_solved=not args.keep_going, seed=args.seed, **resuming)
             row["label"] = args.label or algo
             # re-read: another run may have written its row since this one started (two runs at
             # once lost one row in session 17)

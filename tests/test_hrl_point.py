@@ -78,7 +78,7 @@ def test_evaluation_flags_alone_train_nothing(tmp_path, monkeypatch):
     assert trained == [("hiro", "point_fall", 5, 1_000_000)]
 
 
-def test_a_run_stops_at_the_first_solved_chunk_unless_told_to_keep_going(monkeypatch):
+def test_a_run_stops_at_the_first_solved_chunk_unless_told_to_keep_going_and_seed_draws_others(monkeypatch):
     monkeypatch.setattr(hrl_point, "SOLVED", -1e9)  # every finite average counts as solved
     stopped = hrl_point.run("hiro", "probe_goal", 2, 1_600, overrides=TINY)
     kept = hrl_point.run("hiro", "probe_goal", 2, 1_600, overrides=TINY, stop_when_solved=False)
@@ -86,3 +86,6 @@ def test_a_run_stops_at_the_first_solved_chunk_unless_told_to_keep_going(monkeyp
     assert [c["steps"] for c in kept["curve"]] == [800, 1_600] and not kept["stop_when_solved"]
     assert stopped["solved_at"]["steps"] == kept["solved_at"]["steps"] == 800  # the first crossing, kept
     np.testing.assert_array_equal(kept["curve"][0]["avg100"], stopped["curve"][0]["avg100"])
+    other = hrl_point.run("hiro", "probe_goal", 2, 800, overrides=TINY, seed=1)  # another draw of both seeds
+    assert other["seed"] == 1 and stopped["seed"] == 0
+    assert not np.array_equal(other["curve"][0]["avg100"], stopped["curve"][0]["avg100"])
