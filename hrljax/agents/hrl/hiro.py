@@ -136,7 +136,9 @@ class HIROConfig:
     """Env steps, from the level's first update, over which that std falls linearly from
     ``exploration_noise`` to ``exploration_noise_final`` (0: constant, as HIRO's code; the
     dissertation's ε of SPEC §2 decays to 0). Measured on PointPush with 300k (5 seeds, 600k
-    steps, experiments/README.md): two seeds passed 90 and fell back; none ended solved."""
+    steps, experiments/README.md): two seeds passed 90 and fell back; none ended solved. With
+    1.5M, the frozen worker and ``obs_lags=[5,10,20,40]`` (session 36): all 5 seeds ≥ 90 at once
+    at 728k steps; kept going to 2M, 4 of 5 stayed there; another draw of the 5 seeds ended 3/5."""
     exploration_noise_final: float = 0.0
     """The std once ``exploration_decay_steps`` have passed."""
     updates_per_step: int = 4
