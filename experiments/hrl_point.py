@@ -60,6 +60,10 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "hrl_point.json"
 PLOT = ROOT / "benchmarks" / "plots" / "hrl_point_curves.png"
 SOLVED = 90.0
+DEFAULT_ALGOS = ["hiro"]
+"""What a run trains when ``--algos`` is not given (and ``--envs`` is, or no evaluation flag is)."""
+DEFAULT_ENVS = ["point_maze"]
+"""Where it trains when ``--envs`` is not given."""
 RING = 100
 """Length of HIRO's own ring of finished episodes' returns (``HIROWorkerState.recent``)."""
 
@@ -154,7 +158,7 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
         loaded = load_run(resume)
         algo, env_name, env = loaded.algo, loaded.env_name, loaded.env
         seeds = loaded.instances
-        seed = json.loads((pathlib.Path(resume) / "config.json").read_text())["run"].get("seed", 0)
+        seed = loaded.seed
         env_overrides = loaded.env_overrides
         config = dataclasses.replace(loaded.config, total_steps=total_steps)
         overrides = _overrides_of(algo, config)
@@ -387,8 +391,8 @@ def _by_key(rows: list[dict]) -> dict[str, dict]:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--algos", nargs="+", default=None, help="algorithms to train (default: hiro)")
-    p.add_argument("--envs", nargs="+", default=None, help="envs to train on (default: point_maze)")
+    p.add_argument("--algos", nargs="+", default=None, help=f"algorithms to train (default: {' '.join(DEFAULT_ALGOS)})")
+    p.add_argument("--envs", nargs="+", default=None, help=f"envs to train on (default: {' '.join(DEFAULT_ENVS)})")
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--seed", type=int, default=0, help="seed i trains from split(PRNGKey(SEED), SEEDS)[i]")
     p.add_argument("--total-steps", type=int, default=1_000_000)
@@ -436,7 +440,7 @@ def main(argv=None) -> int:
     elif args.algos is None and args.envs is None and (args.greedy or args.windows or args.seed_lines):
         jobs = []  # only evaluating or drawing rows already in the JSON: train nothing
     else:
-        jobs = [(algo, env, {}) for env in args.envs or ["point_maze"] for algo in args.algos or ["hiro"]]
+        jobs = [(algo, env, {}) for env in args.envs or DEFAULT_ENVS for algo in args.algos or DEFAULT_ALGOS]
     if not args.plot_only:
         enable_compilation_cache()
         for algo, env, resuming in jobs:

@@ -48,6 +48,8 @@ class LoadedRun(NamedTuple):
     """The checkpoint's chunk index."""
     env_overrides: tuple[str, ...] = ()
     """The run's env overrides (``KEY=VALUE``, as ``RunConfig.env_overrides``) that made ``env``."""
+    seed: int = 0
+    """The run's ``RunConfig.seed``: instance i trained from ``split(PRNGKey(seed), instances)[i]``."""
 
     @property
     def instances(self) -> int:
@@ -150,7 +152,8 @@ def load_run(run_dir: str | pathlib.Path, step: int | None = None) -> LoadedRun:
     # orbax hands back arrays committed to one device, which a program that splits the env batch
     # over several devices (`make sweep` on 2 cores) refuses; host arrays let each program place them
     state = jax.tree.map(np.asarray, state)
-    return LoadedRun(run_dir, run["env"], run["algo"], config, env, trainer, state, step, env_overrides)
+    return LoadedRun(run_dir, run["env"], run["algo"], config, env, trainer, state, step, env_overrides,
+                     run.get("seed", 0))
 
 
 def without_buffers(state: Any, batch_dims: int = 0) -> Any:
