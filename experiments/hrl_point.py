@@ -339,17 +339,24 @@ def plot(rows: list[dict], path: pathlib.Path) -> None:
     from hrljax.eval.plots import save_figure
 
     envs = sorted({r["env"] for r in rows})
-    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.8), squeeze=False)
+    panels = {env: sorted((r for r in rows if r["env"] == env), key=lambda r: r.get("label", r["algo"]))
+              for env in envs}
+    most = max(len(p) for p in panels.values())
+    # The legend goes below the axes, where it hides no curve; the figure grows with its entries.
+    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.8 + 0.17 * most), squeeze=False)
+    colours = plt.get_cmap("tab10" if most <= 10 else "tab20").colors
     for ax, env in zip(axes[0], envs):
-        for r in sorted((r for r in rows if r["env"] == env), key=lambda r: r.get("label", r["algo"])):
+        for i, r in enumerate(panels[env]):
+            colour = colours[i % len(colours)]
             steps = np.array([p["steps"] for p in r["curve"]])
             avg = np.array([p["avg100"] for p in r["curve"]], dtype=float)
             mean, std = np.nanmean(avg, axis=1), np.nanstd(avg, axis=1)
-            ax.plot(steps, mean, label=f"{r.get('label', r['algo'])} ({r['seeds_solved']}/{r['seeds']} solved)")
-            ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
+            ax.plot(steps, mean, color=colour,
+                    label=f"{r.get('label', r['algo'])} ({r['seeds_solved']}/{r['seeds']} solved)")
+            ax.fill_between(steps, mean - std, mean + std, color=colour, alpha=0.2 if most <= 4 else 0.08)
         ax.axhline(SOLVED, color="grey", lw=0.8, ls="--")
         ax.set(title=env, xlabel="env steps per seed", ylabel="100-episode average return")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     save_figure(fig, path)
 
 

@@ -89,3 +89,26 @@ def test_a_run_stops_at_the_first_solved_chunk_unless_told_to_keep_going_and_see
     other = hrl_point.run("hiro", "probe_goal", 2, 800, overrides=TINY, seed=1)  # another draw of both seeds
     assert other["seed"] == 1 and stopped["seed"] == 0
     assert not np.array_equal(other["curve"][0]["avg100"], stopped["curve"][0]["avg100"])
+
+
+def test_plot_draws_one_distinct_line_per_row_however_many_rows(monkeypatch, tmp_path):
+    """22 rows on one env: every row gets its own line and legend entry (a colour map has at most
+    20 colours; zipping rows with it dropped the rest), neighbours never share a colour, and the
+    legend sits below the axes, where it hides no curve."""
+    import hrljax.eval.plots as plots
+
+    figures = []
+    monkeypatch.setattr(plots, "save_figure", lambda fig, path: figures.append(fig))
+    curve = [{"steps": s, "avg100": [float(s), 0.0]} for s in (8_000, 16_000)]
+    rows = [{"env": "point_push", "algo": "hiro", "label": f"v{i:02d}", "seeds": 2, "seeds_solved": 0,
+             "curve": curve} for i in range(22)]
+    hrl_point.plot(rows, tmp_path / "p.png")
+    (ax,) = figures[0].axes
+    lines = [ln for ln in ax.get_lines() if ln.get_label().startswith("v")]
+    assert [ln.get_label().split()[0] for ln in lines] == [f"v{i:02d}" for i in range(22)]
+    assert len(ax.get_legend().get_texts()) == 22
+    colours = [ln.get_color() for ln in lines]
+    assert all(a != b for a, b in zip(colours, colours[1:]))
+    figures[0].canvas.draw()
+    renderer = figures[0].canvas.get_renderer()
+    assert ax.get_legend().get_window_extent(renderer).y1 < ax.get_window_extent(renderer).y0
