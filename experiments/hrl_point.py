@@ -330,7 +330,8 @@ def summary(rows: list[dict]) -> str:
 
 
 def plot(rows: list[dict], path: pathlib.Path) -> None:
-    """One panel per env, one line per algo: mean ± std over seeds of the 100-episode average."""
+    """One panel per env, one line per row (an algo or a labelled variant): mean ± std over seeds of
+    the 100-episode average."""
     import matplotlib
 
     matplotlib.use("Agg")
