@@ -21,7 +21,9 @@ means"``); ``--windows`` compares the two counts on the older rows whose runs ar
 JSON by (label, env), the label being the algo unless ``--label`` names a variant, so runs can be
 made one at a time; the PNG (one panel per env, one line per algo at its current defaults, mean ±
 std over seeds, as seed 001's Figure 4.1) is redrawn from all rows, and the labelled variants go
-to ``hrl_point_curves_variants.png``.
+to ``hrl_point_curves_variants.png``. A config trained on several draws of seeds (``--seed S``)
+gets a table of its draws in the markdown and, per draw, how many seeds are solved after each
+chunk in ``hrl_point_curves_draws.png`` (:func:`draws`): whether it solves every draw, and when.
 
 The trained seeds are kept as a run directory, ``<runs-dir>/<env>/<algo>/<time>-hrl_point/``
 (``config.json``, a checkpoint of the final state, the layout of ``make train``, and
@@ -247,6 +249,47 @@ def first_solved(curve: list[dict]) -> list[int | None]:
     return out
 
 
+def crossing(curve: list[dict]) -> int | None:
+    """The env steps of the first chunk at which every seed's 100-episode average was ≥ :data:`SOLVED`
+    at once, the script's stopping rule (None: never)."""
+    for point in curve:
+        if np.all(np.asarray(point["avg100"], float) >= SOLVED):  # NaN (no episode finished yet) is not
+            return point["steps"]
+    return None
+
+
+def draws(rows: list[dict], min_draws: int = 2) -> list[dict]:
+    """The configs trained on at least ``min_draws`` draws of seeds (``--seed S``: seed i trains
+    from ``split(PRNGKey(S), seeds)[i]``; rows before ``--seed`` existed are draw 0). A config is
+    (env, algo, agent overrides, env overrides); the label and the budget are not part of it. Per
+    draw the row that trained furthest stands for it (a resumed row's curve includes the run it
+    extends). Each entry: ``env``, ``algo``, ``sets`` (the overrides as ``--set``/``--env-set``
+    words) and ``draws``, one dict per draw in seed order with its row's ``label``, ``curve``,
+    ``budget`` and ``trained`` [env steps per seed], ``crossed_at`` (:func:`crossing`),
+    ``solved_at_end`` and ``seeds``, and ``greedy_success`` (per seed, or None if not evaluated)."""
+    groups: dict[tuple, dict[int, dict]] = {}
+    for r in rows:
+        key = (r["env"], r["algo"], json.dumps(r.get("overrides", {}), sort_keys=True),
+               tuple(sorted(r.get("env_overrides", []))))
+        by_draw = groups.setdefault(key, {})
+        held = by_draw.get(r.get("seed", 0))
+        if held is None or r["curve"][-1]["steps"] > held["curve"][-1]["steps"]:
+            by_draw[r.get("seed", 0)] = r
+    out = []
+    for (env, algo, _, env_sets), by_draw in sorted(groups.items()):
+        if len(by_draw) < min_draws:
+            continue
+        first = next(iter(by_draw.values()))
+        sets = [f"{k}={v}" for k, v in first.get("overrides", {}).items()] + list(env_sets)
+        out.append({"env": env, "algo": algo, "sets": " ".join(sets), "draws": [
+            {"draw": d, "label": r.get("label", r["algo"]), "curve": r["curve"], "budget": r["total_steps"],
+             "trained": r["curve"][-1]["steps"], "crossed_at": crossing(r["curve"]),
+             "solved_at_end": r["seeds_solved"], "seeds": r["seeds"],
+             "greedy_success": r.get("greedy", {}).get("success_rate")}
+            for d, r in sorted(by_draw.items())]})
+    return out
+
+
 def exact_finals(rows: list[dict]) -> list[dict]:
     """For every row counted by chunk means whose run directory still exists and whose trainer
     keeps a ring (HIRO's), its final averages both ways: how far the old count was from the exact
@@ -326,6 +369,25 @@ def summary(rows: list[dict]) -> str:
             lines.append(f"| {r['env']} | {r.get('label', r['algo'])} | {g['episodes']} | "
                          f"{' '.join(f'{x:.2f}' for x in g['success_rate'])} | "
                          f"{' '.join(f'{x:.1f}' for x in g['mean_return'])} |")
+    groups = draws(rows)
+    if groups:
+        lines += ["", "Draws of seeds (`--seed S`): each config run on more than one draw of its seeds, one line per "
+                  "draw, the row that trained furthest standing for it (a resumed row includes the run it extends). "
+                  f"\"crossed\": the first chunk at which every seed was ≥ {SOLVED:g} at once, the stopping rule. "
+                  "Curves: `*_draws.png`.", "",
+                  "| env | overrides | draw | row | budget | trained | crossed at | solved at end | "
+                  "greedy success per seed |", "|---|---|---|---|---|---|---|---|---|"]
+        for g in groups:
+            for d in g["draws"]:
+                crossed = f"{d['crossed_at']:,}" if d["crossed_at"] is not None else "never"
+                success = " ".join(f"{x:.2f}" for x in d["greedy_success"]) if d["greedy_success"] else "–"
+                lines.append(f"| {g['env']} | {g['sets'] or '–'} | {d['draw']} | {d['label']} | {d['budget']:,} | "
+                             f"{d['trained']:,} | {crossed} | {d['solved_at_end']}/{d['seeds']} | {success} |")
+        lines.append("")
+        for g in groups:
+            at = [d["crossed_at"] for d in g["draws"] if d["crossed_at"] is not None]
+            lines.append(f"- {g['env']}, {g['algo']} {g['sets'] or '(defaults)'}: **{len(at)} of {len(g['draws'])} "
+                         f"draws crossed**{' (at ' + ', '.join(f'{a:,}' for a in at) + ' steps)' if at else ''}.")
     return "\n".join(lines) + "\n"
 
 
@@ -384,6 +446,38 @@ def plot_seeds(rows: list[dict], path: pathlib.Path) -> None:
         ax.title.set_fontsize(8)
     axes[0][0].set_ylabel("100-episode average return")
     axes[0][-1].legend(fontsize=6)
+    save_figure(fig, path)
+
+
+def plot_draws(groups: list[dict], path: pathlib.Path) -> None:
+    """One panel per config of :func:`draws`, one step line per draw of seeds: how many of its seeds
+    had a 100-episode average ≥ :data:`SOLVED` after each chunk. It shows what the mean ± std of
+    :func:`plot` cannot: whether a config solves every draw, and when."""
+    import textwrap
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hrljax.eval.plots import save_figure
+
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.6 * len(groups), 4.6), squeeze=False, sharey=True)
+    colours = plt.get_cmap("tab10").colors
+    for ax, g in zip(axes[0], groups):
+        for i, d in enumerate(g["draws"]):
+            steps = np.array([p["steps"] for p in d["curve"]])
+            avg = np.array([p["avg100"] for p in d["curve"]], dtype=float)
+            crossed = f"{d['crossed_at'] / 1e6:.2f}M" if d["crossed_at"] is not None else "never"
+            ax.step(steps / 1e6, np.sum(avg >= SOLVED, axis=1), where="post", lw=1.2,
+                    color=colours[i % len(colours)], label=f"draw {d['draw']}: crossed {crossed}")
+        n = len(g["draws"])
+        crossed_draws = sum(d["crossed_at"] is not None for d in g["draws"])
+        title = f"{g['env']}, {g['algo']} {g['sets'] or '(defaults)'}"
+        ax.set_title("\n".join(textwrap.wrap(title, 48)) + f"\n{crossed_draws} of {n} draws crossed", fontsize=8)
+        ax.set(xlabel="env steps per seed [millions]", yticks=range(g["draws"][0]["seeds"] + 1))
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False, ncol=2)
+    axes[0][0].set_ylabel(f"seeds with 100-episode average ≥ {SOLVED:g}")
     save_figure(fig, path)
 
 
@@ -489,6 +583,11 @@ def main(argv=None) -> int:
     if len(main_rows) < len(rows):
         plot([r for r in rows if r not in main_rows], variants)
         wrote.append(f"{variants} (labelled variants)")
+    groups = draws(rows)
+    if groups:
+        draws_png = pathlib.Path(args.plot).with_name(pathlib.Path(args.plot).stem + "_draws.png")
+        plot_draws(groups, draws_png)
+        wrote.append(f"{draws_png} (draws of seeds)")
     if args.seed_lines:
         by_key = _by_key(rows)
         missing = [k for k in args.seed_lines if k not in by_key]

@@ -112,3 +112,43 @@ def test_plot_draws_one_distinct_line_per_row_however_many_rows(monkeypatch, tmp
     figures[0].canvas.draw()
     renderer = figures[0].canvas.get_renderer()
     assert ax.get_legend().get_window_extent(renderer).y1 < ax.get_window_extent(renderer).y0
+
+
+def test_draws_groups_a_config_over_its_seed_draws_and_counts_the_crossings(monkeypatch, tmp_path):
+    """Rows of one config on two draws of seeds form one group, the longest row of a draw standing
+    for it; a config on one draw, or with other env overrides, forms none. A draw crosses at the
+    first chunk with every seed ≥ 90 at once; a seed with no finished episode (NaN) is not ≥ 90."""
+    import hrljax.eval.plots as plots
+
+    def row(label, curve, seed=None, env_overrides=(), total=24_000, solved=0):
+        r = {"env": "point_push", "algo": "hiro", "label": label, "seeds": 2, "seeds_solved": solved,
+             "total_steps": total, "overrides": {"freeze_worker_at": 70}, "env_overrides": list(env_overrides),
+             "curve": [{"steps": 8_000 * (i + 1), "avg100": a} for i, a in enumerate(curve)],
+             "final_avg100": curve[-1], "wall_s": 1.0}
+        if seed is not None:
+            r["seed"] = seed
+        return r
+
+    nan = float("nan")
+    rows = [row("a0", [[95, 80], [95, 92]], total=16_000, solved=2),  # draw 0 before --seed existed
+            row("a0_long", [[95, 80], [95, 92], [80, 95]], seed=0, solved=1),  # the same run, resumed further
+            row("a1", [[95, nan], [95, 85]], seed=1, solved=1),
+            row("b1", [[95, 95]], seed=1, env_overrides=["obs_lags=[10]"], solved=2)]
+    rows[2]["greedy"] = {"episodes": 10, "success_rate": [1.0, 0.5], "mean_return": [95.0, 20.0]}
+    (group,) = hrl_point.draws(rows)
+    assert group["sets"] == "freeze_worker_at=70"
+    assert [d["label"] for d in group["draws"]] == ["a0_long", "a1"]
+    assert [d["crossed_at"] for d in group["draws"]] == [16_000, None]
+    assert [d["budget"] for d in group["draws"]] == [24_000, 24_000]
+    assert group["draws"][1]["greedy_success"] == [1.0, 0.5] and group["draws"][0]["greedy_success"] is None
+    text = hrl_point.summary(rows)
+    assert "| point_push | freeze_worker_at=70 | 1 | a1 | 24,000 | 16,000 | never | 1/2 | 1.00 0.50 |" in text
+    assert "**1 of 2 draws crossed** (at 16,000 steps)" in text
+    assert "obs_lags=[10]" not in text.split("Draws of seeds")[1]
+
+    figures = []
+    monkeypatch.setattr(plots, "save_figure", lambda fig, path: figures.append(fig))
+    hrl_point.plot_draws([group], tmp_path / "d.png")
+    (ax,) = figures[0].axes
+    counts = [list(ln.get_ydata()) for ln in ax.get_lines()]
+    assert counts == [[1, 2, 1], [1, 1]]
