@@ -249,6 +249,11 @@ def first_solved(curve: list[dict]) -> list[int | None]:
     return out
 
 
+def _sets(row: dict) -> str:
+    """``row``'s agent and env overrides as ``--set`` and ``--env-set`` words ("" for none)."""
+    return " ".join([f"{k}={v}" for k, v in row.get("overrides", {}).items()] + list(row.get("env_overrides", [])))
+
+
 def crossing(curve: list[dict]) -> int | None:
     """The env steps of the first chunk at which every seed's 100-episode average was ≥ :data:`SOLVED`
     at once, the script's stopping rule (None: never)."""
@@ -276,12 +281,10 @@ def draws(rows: list[dict], min_draws: int = 2) -> list[dict]:
         if held is None or r["curve"][-1]["steps"] > held["curve"][-1]["steps"]:
             by_draw[r.get("seed", 0)] = r
     out = []
-    for (env, algo, _, env_sets), by_draw in sorted(groups.items()):
+    for (env, algo, *_), by_draw in sorted(groups.items()):
         if len(by_draw) < min_draws:
             continue
-        first = next(iter(by_draw.values()))
-        sets = [f"{k}={v}" for k, v in first.get("overrides", {}).items()] + list(env_sets)
-        out.append({"env": env, "algo": algo, "sets": " ".join(sets), "draws": [
+        out.append({"env": env, "algo": algo, "sets": _sets(next(iter(by_draw.values()))), "draws": [
             {"draw": d, "label": r.get("label", r["algo"]), "curve": r["curve"], "budget": r["total_steps"],
              "trained": r["curve"][-1]["steps"], "crossed_at": crossing(r["curve"]),
              "solved_at_end": r["seeds_solved"], "seeds": r["seeds"],
@@ -352,9 +355,8 @@ def summary(rows: list[dict]) -> str:
     for r in sorted(rows, key=lambda r: (r["env"], r.get("label", r["algo"]) != r["algo"], r.get("label", r["algo"]))):
         ever = [s for s in first_solved(r["curve"]) if s is not None]
         peak = np.nanmax(np.array([c["avg100"] for c in r["curve"]], float), axis=0)
-        sets = [f"{k}={v}" for k, v in r.get("overrides", {}).items()] + list(r.get("env_overrides", []))
         steps = r["curve"][-1]["steps"]
-        lines.append(f"| {r['env']} | {r.get('label', r['algo'])} | {' '.join(sets) or '–'} | {steps:,} | "
+        lines.append(f"| {r['env']} | {r.get('label', r['algo'])} | {_sets(r) or '–'} | {steps:,} | "
                      f"{r['seeds_solved']}/{r['seeds']} | {len(ever)}/{r['seeds']} | "
                      f"{' '.join(f'{a:.0f}' for a in peak)} | {' '.join(f'{a:.0f}' for a in r['final_avg100'])} | "
                      f"{window_of(r)} | {r['wall_s']:.0f} |")
