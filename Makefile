@@ -6,7 +6,7 @@ BIN   := $(VENV)/bin
 APT_PACKAGES := libosmesa6 libgl1 libegl1
 export HRLJAX_CACHE_DIR ?= $(CURDIR)/.cache/xla
 
-.PHONY: setup test test-slow bench profile train video sweep ssg lint xml clean
+.PHONY: setup test test-slow bench profile train reproduce video sweep ssg lint xml clean
 
 ## setup: Debian packages for offscreen rendering, .venv, the pinned stack, hrljax editable
 setup:
@@ -85,3 +85,11 @@ sweep:
 ##      -> benchmarks/ssg/, benchmarks/plots/ssg/
 ssg:
 	$(BIN)/python -m experiments.ssg $(ARGS)
+
+## reproduce: a study's canonical result, updated in place -> benchmarks/$(STUDY)/
+##            (make reproduce STUDY=orchard|panda|control|navigation; `make train` writes under runs/)
+STUDIES := orchard panda control navigation
+STUDY ?=
+reproduce:
+	@case " $(STUDIES) " in *" $(STUDY) "*) ;; *) echo "make reproduce needs STUDY=<one of: $(STUDIES)>"; exit 2;; esac
+	$(BIN)/python -m hrljax.pipelines.$(STUDY) --out benchmarks/$(STUDY) $(ARGS)
