@@ -163,6 +163,10 @@ def signed_uniform(key: jax.Array, low, high) -> jax.Array:
 class ControlEnv(Env):
     """Direct control of a plant (module docstring); also the inner loop of the tuning envs."""
 
+    deterministic = True
+    """The first observation does not depend on the reset key (x₀ = 0 at rest, as in the study);
+    the key draws only the events that come later (read by the registry contract's tests)."""
+
     def __init__(self, config: ControlConfig = ControlConfig()):
         self.config = config
         self.delay_length = int(round(config.max_dead_time / config.dt))

@@ -88,6 +88,9 @@ def pid_rollout(env: ControlEnv, config: PIDConfig, state: State, gains: jax.Arr
 class _WithInner(Env):
     """Shares the inner scenario, its params and its PID."""
 
+    deterministic = True
+    """As :attr:`ControlEnv.deterministic`: the first observation does not depend on the key."""
+
     def __init__(self, config: TuningConfig = TuningConfig()):
         self.config = config
         self.inner = ControlEnv(config)

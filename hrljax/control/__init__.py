@@ -1,0 +1,2 @@
+"""Classical control beside the learning agents: PID policies, Ziegler–Nichols, gradient tuning
+(the control study, docs/studies/control.md)."""
