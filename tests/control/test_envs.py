@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import hrljax
+from hrljax.envs import wrap
 from hrljax.agents.common.acting import evaluate
 from hrljax.control.pid import HAND_GAINS, PIDObservation, make_pid_policy
 from hrljax.envs.control import pid_config
@@ -129,3 +130,15 @@ def test_bad_config_names_the_field():
         hrljax.make("setpoint_change", scenario="ramp")
     with pytest.raises(ValueError, match="pid_gains="):
         hrljax.make("output_adjustment", pid_gains=(1.0, 2.0))
+
+
+@pytest.mark.parametrize("name", ["first_order", "online_tuning", "output_adjustment"])
+def test_done_of_an_ended_episode_does_not_stick_after_auto_reset(name):
+    env = hrljax.make(name, duration=0.3, event_time_low=0.1, event_time_high=0.2)  # 3 steps
+    stack = wrap(env, batch_size=2)
+    state = stack.reset(jax.random.PRNGKey(0))
+    dones = []
+    for _ in range(7):
+        state = stack.step(state, jnp.zeros((2, env.action_size)))
+        dones.append(float(state.done[0]))
+    assert dones == [0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0]

@@ -84,7 +84,8 @@ class ControlConfig:
     event_time_low: float = 1.0
     """Earliest setpoint change or disturbance [s]."""
     event_time_high: float = 10.0
-    """Latest one [s] (≥ 10 s of the 20 s episode left after it)."""
+    """Latest one [s] (≥ 10 s of the 20 s episode left after it; at most ``duration`` unless the
+    scenario is ``constant``)."""
     disturbance_low: float = 1.0
     """Smallest |disturbance| [u units for input, y units for output]."""
     disturbance_high: float = 5.0
@@ -103,7 +104,8 @@ class ControlConfig:
             raise ValueError(f"dead_time must lie in [0, max_dead_time={self.max_dead_time}], got {self.dead_time!r}")
         if not self.duration >= self.dt:
             raise ValueError(f"duration must be >= dt={self.dt}, got {self.duration!r}")
-        if not 0 <= self.event_time_low <= self.event_time_high <= self.duration:
+        events_fit = self.event_time_high <= self.duration or self.scenario == "constant"
+        if not (0 <= self.event_time_low <= self.event_time_high and events_fit):
             raise ValueError("event times need 0 <= event_time_low <= event_time_high <= duration, got "
                              f"{self.event_time_low!r}, {self.event_time_high!r}")
 
@@ -259,5 +261,5 @@ class ControlEnv(Env):
             reward = -jnp.abs(e)
         else:
             reward = -(e**2) - p.du_weight * (u - d.u_prev) ** 2
-        return state.replace(data=data, obs=obs, reward=reward.astype(jnp.float32),
+        return state.replace(data=data, obs=obs, reward=reward.astype(jnp.float32), done=jnp.zeros((), jnp.float32),
                              metrics={"y": y, "u": u, "setpoint": sp, "error": e})

@@ -188,7 +188,8 @@ class OnlineTuning(_WithInner):
         pid, u = pid_step(self.pid, d.pid, gains, inner.obs[2], inner.obs[0])
         inner = self.inner.advance(inner, u)
         return state.replace(data=TuningData(inner=inner, pid=pid, gains=gains),
-                             obs=jnp.concatenate([gains, inner.obs]), reward=inner.reward, metrics=inner.metrics)
+                             obs=jnp.concatenate([gains, inner.obs]), reward=inner.reward, done=inner.done,
+                             metrics=inner.metrics)
 
 
 class OutputAdjustment(_WithInner):
@@ -219,4 +220,4 @@ class OutputAdjustment(_WithInner):
         pid, u_pid = pid_step(self.pid, d.pid, d.gains, inner.obs[2], inner.obs[0])
         inner = self.inner.advance(inner, jnp.clip(u_pid + a, -U_MAX, U_MAX))
         return state.replace(data=d.replace(inner=inner, pid=pid), obs=inner.obs, reward=inner.reward,
-                             metrics={**inner.metrics, "u_agent": a})
+                             done=inner.done, metrics={**inner.metrics, "u_agent": a})
