@@ -15,7 +15,7 @@ there).
 ``HRLJAX_FAST_COMPILE=1`` (``tests/conftest.py`` sets it for ``make test``) also appends
 ``--xla_backend_optimization_level=0``: LLVM compiles the generated CPU code without its
 optimisation passes. XLA's own HLO passes, and so the computation, are unchanged; the code runs
-slower. Measured on 2 cores (session 19, ``jit`` of a 4-env wrapped step): PointMaze compiles in
+slower. Measured on 2 cores (``jit`` of a 4-env wrapped step): PointMaze compiles in
 13.7 s instead of 19.2 s and steps 2× slower; the orchard in 18.5 s instead of 30.0 s. A test
 compiles far more than it runs; training and benchmarks keep the default.
 
@@ -24,10 +24,10 @@ after JAX has already started its backend cannot change the flags; :func:`config
 
 XLA compiles for the CPU it runs on, so the floats of a result depend on the machine too:
 :func:`host_cpu` names it, and every run and pipeline table records that name
-(:func:`hrljax.io.logging.code_fingerprint`). Session 35 ran ``make train ENV=orchard`` from a clean
-clone on an AVX-512 machine and got another table than the committed one (made on an earlier,
-unrecorded machine), and a third with ``XLA_FLAGS=--xla_cpu_max_isa=AVX2``: capping the vector ISA
-does not make two machines agree (``experiments/README.md``, "The same code on another machine").
+(:func:`hrljax.io.logging.code_fingerprint`). ``make train ENV=orchard`` from a clean clone on
+an AVX-512 machine gives another table than on an earlier machine, and a third with
+``XLA_FLAGS=--xla_cpu_max_isa=AVX2``: capping the vector ISA does not make two machines agree
+(docs/performance.md).
 """
 
 from __future__ import annotations

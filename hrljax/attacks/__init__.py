@@ -1,4 +1,4 @@
-"""Observation attacks (seed 001 §2.3–3.4, ``../shared/SPEC.md`` §4): pure, jittable, and
+"""Observation attacks (the HRL adversarial study §2.3–3.4, docs/studies/hrl.md): pure, jittable, and
 vmappable over ε.
 
 Every attack maps float32 [B, obs_dim] observations and a budget ``eps`` (float32 [], a fraction
@@ -21,7 +21,7 @@ its :class:`Heads` (:func:`fgsm_attack`):
     ``∝ −Q ∂Q/∂s``, the same sign as the targeted one's, so in one step it is
     the targeted attack again; we use the losses above so that the two can differ.
 
-* :func:`dependency_views`: the four manager–worker "types" of seed 001 §3.4.2 — (1) the same
+* :func:`dependency_views`: the four manager–worker "types" of the HRL adversarial study §3.4.2 — (1) the same
   noise to both levels, (2) independent noise to each, (3) the manager only, (4) the worker only.
 
 ``range = high − low`` per dimension (:class:`hrljax.envs.base.Bounds`). A gradient component

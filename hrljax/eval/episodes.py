@@ -12,8 +12,8 @@ manager's last decision (:func:`hrljax.agents.hrl.rollout.greedy_policy`).
 
 The scan is outermost and the episodes (and seeds) are vmapped inside its body, never the other
 way round: ``vmap`` of a ``scan`` re-batches the scan body until its carry's batching settles
-(twice per vmapped axis). Measured on HDDPG's orchard evaluation (5 seeds × 20 episodes, 2 cores,
-session 19), with the same sums: lowering 55 s → 22 s, compiling 34 s → 25 s.
+(twice per vmapped axis). Measured on HDDPG's orchard evaluation (5 seeds × 20 episodes, 2 cores),
+with the same sums: lowering 55 s → 22 s, compiling 34 s → 25 s.
 """
 
 from __future__ import annotations

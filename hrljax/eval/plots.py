@@ -1,9 +1,9 @@
-"""Sweep figures in the layout of seed 001's Figures 4.2–4.7: one panel per environment (and per
+"""Sweep figures in the layout of the HRL adversarial study's Figures 4.2–4.7: one panel per environment (and per
 attacked level for FGSM), one line per agent, the mean over trained instances with ±1 std
 shaded. Input: the tidy rows of :func:`hrljax.eval.sweep.sweep`.
 
 =======================  ==================================================  ===========
-file                     what                                                 seed 001
+file                     what                                                 the HRL adversarial study
 =======================  ==================================================  ===========
 ``noise.png``            random noise (type 1: both levels, one draw)          Fig. 4.2
 ``fgsm_untargeted.png``  non-targeted FGSM from the manager / the worker       Fig. 4.3

@@ -1,4 +1,4 @@
-"""Safety, security and generalisation sweeps (seed 001 §2.3–3.5, ``../shared/SPEC.md`` §4).
+"""Safety, security and generalisation sweeps (the HRL adversarial study §2.3–3.5, docs/studies/hrl.md).
 
 ``python -m hrljax.eval.sweep --env point_push [--agents td3 hiro] [--episodes 100]`` (``make
 sweep ENV=point_push AGENTS="td3 hiro"``) evaluates the newest trained run of every agent found
@@ -33,7 +33,7 @@ returns equal to float32 rounding).
 Rows (one per agent × instance × point): ``env, agent, instance, attack (noise,
 fgsm_targeted, fgsm_untargeted, scale, start_range), level (agent, both, manager, worker),
 type (1–4 or null), param (eps, scale, start_range), value, mean_return, success_rate,
-episodes``. Action-as-goal agreement (seed 001 §3.5) does not apply: no hrljax hierarchy uses
+episodes``. Action-as-goal agreement (the HRL adversarial study §3.5) does not apply: no hrljax hierarchy uses
 actions as goals.
 """
 
@@ -62,9 +62,9 @@ EPSILONS = tuple(round(0.02 * i, 2) for i in range(10))
 """Default budgets ε: 0 … 0.18 in steps of 0.02 (fractions of each dimension's range; the
 dissertation does not list its values)."""
 SCALES = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0)
-"""Scales s of the generalisation sweep (SPEC §1: 1…7, trained at 4)."""
+"""Scales s of the generalisation sweep (docs/studies/hrl.md: 1…7, trained at 4)."""
 START_RANGES = tuple(round(0.1 + 0.05 * i, 2) for i in range(9))
-"""Start ranges d of the generalisation sweep (SPEC §1: 0.1…0.5 in steps of 0.05)."""
+"""Start ranges d of the generalisation sweep (docs/studies/hrl.md: 0.1…0.5 in steps of 0.05)."""
 FAMILIES = ("noise", "fgsm_manager", "fgsm_worker", "env")
 """Sweep families (module docstring)."""
 
@@ -80,7 +80,7 @@ class SweepConfig:
     start_ranges: tuple[float, ...] = START_RANGES
     """Env start ranges d (evaluated at the env's default scale)."""
     episodes: int = 100
-    """Episodes per point and instance (SPEC §4: 100)."""
+    """Episodes per point and instance (docs/studies/hrl.md: 100)."""
     families: tuple[str, ...] = FAMILIES
     """Families to run (a subset of ``FAMILIES``)."""
     seed: int = 0

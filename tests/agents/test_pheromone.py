@@ -1,4 +1,4 @@
-"""The pheromone manager and its random blend (SPEC §3) against hand-computed goals and memories."""
+"""The pheromone manager and its random blend (docs/studies/hrl.md) against hand-computed goals and memories."""
 
 from __future__ import annotations
 

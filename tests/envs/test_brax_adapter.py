@@ -26,7 +26,7 @@ def test_adapter_steps_like_the_env():
 def test_brax_ppo_learns_probe_action_reward():
     # learning rate 1e-3: with 3e-3, seed 0 learned the wrong sign (action -1) once LLVM compiled
     # without its optimisations (HRLJAX_FAST_COMPILE, hrljax/runtime.py); with 1e-3, seeds 0-5
-    # all reach action > 0.99 with either code generation (session 19)
+    # all reach action > 0.99 with either code generation
     env = BraxAdapter(hrljax.make("probe_action_reward"))
     make_policy, params, metrics = brax_ppo.train(
         env, num_timesteps=20_000, episode_length=10, num_envs=16, batch_size=16, num_minibatches=4,

@@ -1,4 +1,4 @@
-"""The orchard (seed 000): geometry of the skin, observation blocks, rewards, contacts, humans."""
+"""The orchard (the orchard study): geometry of the skin, observation blocks, rewards, contacts, humans."""
 
 from __future__ import annotations
 
@@ -243,7 +243,7 @@ def test_an_idle_arm_is_stowed_at_home_and_a_commanded_one_is_not():
 
 
 def test_observe_humans_appends_the_nearest_humans_relative_position_and_velocity():
-    """``observe_humans``: the full task's observation gains 4 variables (not SPEC's state); the
+    """``observe_humans``: the full task's observation gains 4 variables (not the study's state); the
     first 49, the dynamics and the workers' blocks are unchanged."""
     from hrljax.envs.orchard.orchard import HUMAN_SPEED_NORM, OBS_SIZE, SENSE_BASE
 

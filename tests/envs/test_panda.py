@@ -1,4 +1,4 @@
-"""The Panda (seed 002): kinematics against the DH table, limits, d_min, the carried-over obstacle,
+"""The Panda (the Panda study): kinematics against the DH table, limits, d_min, the carried-over obstacle,
 the reward terms and success counting, and the hybrid switch.
 
 One jitted single-env ``reset`` / ``step`` pair of ``panda_reach_avoid`` serves every test here
@@ -70,7 +70,7 @@ def _ready_tcp() -> np.ndarray:
 
 
 def _dh_frames(q):
-    """World transforms [7, 4, 4] of the DH frames 1–7 (Craig's convention, SPEC §6)."""
+    """World transforms [7, 4, 4] of the DH frames 1–7 (Craig's convention, docs/studies/panda.md)."""
     T, out = np.eye(4), []
     for (a, d, alpha), theta in zip(X.DH, q):
         ca, sa, ct, st = math.cos(alpha), math.sin(alpha), math.cos(theta), math.sin(theta)

@@ -1,4 +1,4 @@
-"""Point semantics (SPEC §1): walls, goal reward, time limit, pushing, solvable layouts, the chasm."""
+"""Point semantics (docs/studies/hrl.md): walls, goal reward, time limit, pushing, solvable layouts, the chasm."""
 
 from __future__ import annotations
 

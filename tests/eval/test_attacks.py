@@ -1,4 +1,4 @@
-"""Observation attacks (SPEC §4) against hand-checkable properties."""
+"""Observation attacks (docs/studies/hrl.md) against hand-checkable properties."""
 
 from __future__ import annotations
 

@@ -32,7 +32,7 @@ from hrljax.envs.wrappers import wrap
 
 @dataclasses.dataclass(frozen=True)
 class DDPGConfig:
-    """DDPG hyperparameters; defaults from Spinning Up's DDPG (SPEC §8, seed 004's reference)."""
+    """DDPG hyperparameters; defaults from Spinning Up's DDPG (docs/studies/control.md, the control study's reference)."""
 
     num_envs: int = 1
     """Environments stepped in parallel (one vectorised step adds ``num_envs`` transitions)."""
@@ -62,7 +62,7 @@ class DDPGConfig:
     """Std of the exploration noise, in normalised action units ([−1, 1])."""
     exploration_noise_final: float | None = None
     """Std of the exploration noise at the end of training: it decays linearly from
-    ``exploration_noise`` over the steps after ``learning_starts`` (seed 002 §3.2: "we gradually
+    ``exploration_noise`` over the steps after ``learning_starts`` (the Panda study §3.2: "we gradually
     decrease the randomness in the noise"). ``None``: constant. Measured on ``panda_reach_avoid``
     (5 seeds, 400k steps, experiments/README.md): 0.1 → 0 gave 96.2 % success and 10.2 %
     collisions against 96.8 % and 10.6 % with a constant 0.1."""
@@ -75,10 +75,8 @@ class DDPGConfig:
     to ±10), the statistics taken over every observation the run has seen
     (:mod:`hrljax.agents.common.normalise`, as in PPO and in the DDPG of Andrychowicz et al.
     2017). The buffer keeps raw observations; batches are normalised when sampled, with the
-    statistics of the moment. False: raw observations (Spinning Up). Measured on
-    ``panda_reach_avoid`` (5 seeds, 400k steps, session 13, the hand model before Franka's
-    capsules; experiments/README.md): 94.8 % success and 7.8 % collisions against 96.8 % and
-    10.6 % without, and faster early learning (41 % training success at 120k steps against 14 %)."""
+    statistics of the moment. False: raw observations (Spinning Up). Its effect on the Panda is
+    measured in docs/studies/panda.md."""
     twin_critics: bool = False
     """TD3's clipped double Q."""
     policy_delay: int = 1

@@ -1,4 +1,4 @@
-"""HIRO's goal algebra (Nachum et al. 2018; SPEC §2): relative goals, their transition, the
+"""HIRO's goal algebra (Nachum et al. 2018; docs/studies/hrl.md): relative goals, their transition, the
 worker's intrinsic reward, and the manager's off-policy goal relabelling.
 
 Goals live on ``dims`` of the observation; ``s[dims] + g`` is the state the worker aims for.
@@ -41,7 +41,7 @@ def from_goal(goal: jax.Array, bounds: Bounds) -> jax.Array:
 
 def candidate_goals(goal: jax.Array, achieved: jax.Array, bounds: Bounds, key: jax.Array,
                     num_samples: int = 8, std_fraction: float = 0.5) -> jax.Array:
-    """HIRO's relabelling candidates float32 [..., 2 + num_samples, goal_size] (SPEC §2).
+    """HIRO's relabelling candidates float32 [..., 2 + num_samples, goal_size] (docs/studies/hrl.md).
 
     The stored ``goal``, the ``achieved`` delta ``s_{t+c} − s_t`` and ``num_samples`` draws
     from ``N(achieved, (std_fraction · range)²)``, every one clipped to ``bounds``.

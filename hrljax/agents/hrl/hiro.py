@@ -5,7 +5,7 @@ goals on the env's declared goal dimensions (``Env.hierarchy``), rewarded
 ``−‖s + g − s'‖`` (:mod:`.goals`), and one of these managers sets a goal every ``c`` steps:
 
 ==================  ======================================================================
-``manager``         what sets the goals (SPEC §2, §3)
+``manager``         what sets the goals (docs/studies/hrl.md)
 ==================  ======================================================================
 ``"td3"``           HIRO's TD3 manager on the env reward, with off-policy goal relabelling
 ``"dqn"``           a double DQN over the 11 × 11 vertices of a grid on the goal space
@@ -55,7 +55,7 @@ MANAGERS = ("td3", "dqn", "random", "pheromone", "blend")
 
 @dataclasses.dataclass(frozen=True)
 class HIROConfig:
-    """HIRO hyperparameters. Defaults: the dissertation's Point settings (seed 001, SPEC §2:
+    """HIRO hyperparameters. Defaults: the dissertation's Point settings (the HRL adversarial study, docs/studies/hrl.md:
     2×128 hidden, actor Adam 1e-4, batch 64, buffers 100k, γ 0.99, τ 0.005, target noise 0.2
     clipped 0.5, policy delay 2, c = 10, raw manager reward) where it gives them; HIRO's original
     code for the rest (critic Adam 1e-3, twin critics, Gaussian exploration σ 0.1 for Point, 10
@@ -77,7 +77,7 @@ class HIROConfig:
     worker_pretrain_steps: int = 0
     """Env steps, after ``learning_starts``, in which only the worker learns (manager frozen)."""
     freeze_worker_at: float | None = None
-    """Freeze the worker once its 100-episode average env return exceeds this (SPEC §3: 70)."""
+    """Freeze the worker once its 100-episode average env return exceeds this (docs/studies/hrl.md: 70)."""
     manager_reward_scale: float = 1.0
     """Factor on the summed env reward of a segment (the dissertation: 1; HIRO's code: 0.1)."""
     manager_preact_penalty: float = 0.0
@@ -94,7 +94,7 @@ class HIROConfig:
     correction: bool = True
     """HIRO's off-policy correction of sampled manager goals (TD3 manager only)."""
     correction_samples: int = 8
-    """Gaussian candidates besides the stored goal and the achieved delta (SPEC §2: 8)."""
+    """Gaussian candidates besides the stored goal and the achieved delta (docs/studies/hrl.md: 8)."""
     batch_size: int = 64
     """Transitions per gradient update, both levels."""
     buffer_size: int = 100_000
@@ -135,10 +135,7 @@ class HIROConfig:
     exploration_decay_steps: int = 0
     """Env steps, from the level's first update, over which that std falls linearly from
     ``exploration_noise`` to ``exploration_noise_final`` (0: constant, as HIRO's code; the
-    dissertation's ε of SPEC §2 decays to 0). Measured on PointPush with 300k (5 seeds, 600k
-    steps, experiments/README.md): two seeds passed 90 and fell back; none ended solved. With
-    1.5M, the frozen worker and ``obs_lags=[5,10,20,40]`` (session 36): all 5 seeds ≥ 90 at once
-    at 728k steps; kept going to 2M, 4 of 5 stayed there; another draw of the 5 seeds ended 3/5."""
+    dissertation's ε decays to 0). The PointPush schedule is in docs/studies/hrl.md."""
     exploration_noise_final: float = 0.0
     """The std once ``exploration_decay_steps`` have passed."""
     updates_per_step: int = 4
@@ -149,13 +146,13 @@ class HIROConfig:
     manager_updates: int = 4
     """Manager updates per segment (``num_envs`` manager transitions); see ``updates_per_step``."""
     dqn_grid: int = 11
-    """DQN manager: goal vertices per goal dimension (SPEC §3: 11 × 11 = 121)."""
+    """DQN manager: goal vertices per goal dimension (docs/studies/hrl.md: 11 × 11 = 121)."""
     dqn_epsilon_steps: int = 100_000
     """DQN manager: env steps over which ε decays 1 → 0.05."""
     dqn_target_every: int = 100
     """DQN manager: updates between hard target copies."""
     pheromone_top_k: int = 5
-    """Pheromone manager: best episodes kept (SPEC §3: 5)."""
+    """Pheromone manager: best episodes kept (docs/studies/hrl.md: 5)."""
     blend_decay_steps: int = 200_000
     """Blend manager: env steps over which the uniform share ε decays 1 → 0."""
 
@@ -183,7 +180,7 @@ class HIROConfig:
 
 @dataclasses.dataclass(frozen=True)
 class HIRODQNConfig(HIROConfig):
-    """``hiro_dqn``: the DQN manager over 121 grid-vertex goals (seed 001 §3.6)."""
+    """``hiro_dqn``: the DQN manager over 121 grid-vertex goals (the HRL adversarial study §3.6)."""
 
     manager: str = "dqn"
     """Who sets goals (see :class:`HIROConfig`)."""
@@ -191,7 +188,7 @@ class HIRODQNConfig(HIROConfig):
 
 @dataclasses.dataclass(frozen=True)
 class HIROFrozenConfig(HIROConfig):
-    """``hiro_frozen``: HIRO whose worker freezes at a 100-episode average above 70 (SPEC §3)."""
+    """``hiro_frozen``: HIRO whose worker freezes at a 100-episode average above 70 (docs/studies/hrl.md)."""
 
     freeze_worker_at: float | None = 70.0
     """Freeze the worker once its 100-episode average env return exceeds this."""
@@ -199,7 +196,7 @@ class HIROFrozenConfig(HIROConfig):
 
 @dataclasses.dataclass(frozen=True)
 class HIRORandomConfig(HIROConfig):
-    """``hiro_random``: a uniform random goal every c steps (SPEC §3)."""
+    """``hiro_random``: a uniform random goal every c steps (docs/studies/hrl.md)."""
 
     manager: str = "random"
     """Who sets goals (see :class:`HIROConfig`)."""
@@ -207,7 +204,7 @@ class HIRORandomConfig(HIROConfig):
 
 @dataclasses.dataclass(frozen=True)
 class HIROPheromoneConfig(HIROConfig):
-    """``hiro_pheromone``: the pheromone manager (SPEC §3)."""
+    """``hiro_pheromone``: the pheromone manager (docs/studies/hrl.md)."""
 
     manager: str = "pheromone"
     """Who sets goals (see :class:`HIROConfig`)."""
@@ -215,7 +212,7 @@ class HIROPheromoneConfig(HIROConfig):
 
 @dataclasses.dataclass(frozen=True)
 class HIROBlendConfig(HIROConfig):
-    """``hiro_blend``: pheromone blended with uniform goals, ε decaying (seed 001 eq. 5.1)."""
+    """``hiro_blend``: pheromone blended with uniform goals, ε decaying (the HRL adversarial study eq. 5.1)."""
 
     manager: str = "blend"
     """Who sets goals (see :class:`HIROConfig`)."""
@@ -418,7 +415,7 @@ def _example_step(env: Env, hier: Hierarchy, c: int, action: jax.Array) -> Manag
 
 
 def make_td3_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
-    """HIRO's TD3 manager with off-policy correction (SPEC §2)."""
+    """HIRO's TD3 manager with off-policy correction (docs/studies/hrl.md)."""
     obs_dim = _view(jnp.zeros(env.observation_size), hier.manager_obs).shape[-1]
     learner = make_learner(config, obs_dim, hier.goal_size, preact_penalty=config.manager_preact_penalty)
     seen = _net_input(env, hier.manager_obs, config.scale_inputs)
@@ -470,7 +467,7 @@ def make_td3_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
 
 def grid_goals(hier: Hierarchy, per_dim: int) -> np.ndarray:
     """float32 [per_dim ** goal_size, goal_size]: the vertices of a regular grid over the goal
-    space (SPEC §3: 11 per dimension on a 2-D goal space gives the DQN manager's 121 goals)."""
+    space (docs/studies/hrl.md: 11 per dimension on a 2-D goal space gives the DQN manager's 121 goals)."""
     b = hier.goal_bounds
     axes = [np.linspace(lo, hi, per_dim, dtype=np.float32) for lo, hi in zip(b.low, b.high)]
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, hier.goal_size)
@@ -493,7 +490,7 @@ class DQNManagerState:
 
 
 def make_dqn_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
-    """The dissertation's DQN manager: double DQN over the grid-vertex goals (SPEC §3)."""
+    """The dissertation's DQN manager: double DQN over the grid-vertex goals (docs/studies/hrl.md)."""
     goals = jnp.asarray(grid_goals(hier, config.dqn_grid))
     obs_dim = _view(jnp.zeros(env.observation_size), hier.manager_obs).shape[-1]
     nets = dqn_networks(goals.shape[0], tuple(config.critic_hidden))
@@ -549,7 +546,7 @@ def make_dqn_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
 
 
 def make_random_manager(hier: Hierarchy) -> Manager:
-    """A uniform goal in the goal space at every decision (SPEC §3), in training and evaluation."""
+    """A uniform goal in the goal space at every decision (docs/studies/hrl.md), in training and evaluation."""
 
     def goal(ms, obs, key, steps=None):
         return _uniform_goal(key, obs.shape[0], hier)

@@ -1,4 +1,4 @@
-"""The hybrid controller of seed 002 (Algorithm 2): a rule-switching manager over two frozen
+"""The hybrid controller of the Panda study (Algorithm 2): a rule-switching manager over two frozen
 sub-controllers.
 
 Each control step, with ``d_T`` the end-effector's distance to the target and ``d_min`` the

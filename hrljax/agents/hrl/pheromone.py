@@ -1,4 +1,4 @@
-"""The dissertation's deterministic pheromone manager and its blend with random goals (SPEC §3).
+"""The dissertation's deterministic pheromone manager and its blend with random goals (docs/studies/hrl.md).
 
 The **pheromone manager** remembers the ``top_k`` best episodes seen so far — their state
 sequences on the goal dimensions, ranked by episode return — and steers each env along them.
@@ -48,7 +48,7 @@ from hrljax.envs.base import Bounds, Hierarchy
 
 @dataclasses.dataclass(frozen=True)
 class PheromoneConfig:
-    """Sizes of a pheromone manager; the defaults follow the dissertation (seed 001 §3.6)."""
+    """Sizes of a pheromone manager; the defaults follow the dissertation (the HRL adversarial study §3.6)."""
 
     num_envs: int
     """B: environments the trainer runs in parallel (one running trajectory each)."""

@@ -23,7 +23,7 @@ from hrljax.envs.base import Env
 
 @dataclasses.dataclass(frozen=True)
 class HDDPGConfig(SelectConfig):
-    """HDDPG (seed 000): a DDPG manager whose output range picks one of the env's pre-trained
+    """HDDPG (the orchard study): a DDPG manager whose output range picks one of the env's pre-trained
     workers. Fields as :class:`~hrljax.agents.hrl.select.SelectConfig`, plus ``workers_dir``."""
 
     manager: str = "ddpg"
@@ -34,7 +34,7 @@ class HDDPGConfig(SelectConfig):
 
 @dataclasses.dataclass(frozen=True)
 class HPPOConfig(HDDPGConfig):
-    """HPPO (seed 000): a PPO manager with a categorical over the env's pre-trained workers."""
+    """HPPO (the orchard study): a PPO manager with a categorical over the env's pre-trained workers."""
 
     manager: str = "ppo"
     """``"ppo"`` (see :class:`SelectConfig`)."""

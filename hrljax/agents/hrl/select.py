@@ -1,4 +1,4 @@
-"""Manager–worker *selection* (HDDPG, HPPO; SPEC §5, seed 000) and rule switching (SPEC §6).
+"""Manager–worker *selection* (HDDPG, HPPO; docs/studies/orchard.md, the orchard study) and rule switching (docs/studies/panda.md).
 
 A selector does not set goals: every decision it picks which of K frozen, pre-trained workers
 acts, and the chosen worker's action is executed until the next decision (``segment_steps``
@@ -15,7 +15,7 @@ worker index (:func:`~hrljax.agents.hrl.protocol.selection`).
   ``p_k``: ``width_k = 2 p_k / Σ_j p_j`` (equal ranges when all ``p_k = 1``). Seed 000 only
   says "if in given action probability range: range k: execute worker_k" and names the workers
   by their "preferred task" (the task each was trained for); it gives no formula for the bias,
-  so proportional widths are this module's reading of SPEC §5's "preference factors can bias
+  so proportional widths are this module's reading of the orchard study's "preference factors can bias
   it towards a worker": with uniform ``u`` (warm-up) worker k runs with probability
   ``p_k / Σ p``, and a wider range keeps more of the actor's noisy outputs.
 * :func:`make_ppo_selector` (HPPO): a PPO manager with a categorical over the K workers,
@@ -23,7 +23,7 @@ worker index (:func:`~hrljax.agents.hrl.protocol.selection`).
   a fixed prior on the logits, ``log p_k / Σ p``, so the initial policy picks worker k with
   probability ``p_k / Σ p`` as the DDPG warm-up does.
 * :func:`rule_manager` / :func:`threshold_rule`: a deterministic switch, e.g. the Panda hybrid
-  controller's "``d_min < τ_hyb`` → the avoiding worker, else the reaching one" (SPEC §6).
+  controller's "``d_min < τ_hyb`` → the avoiding worker, else the reaching one" (docs/studies/panda.md).
 
 :func:`make_select` builds the training run (a :class:`~hrljax.agents.common.trainer.Trainer`
 over :func:`~hrljax.agents.hrl.rollout.make_segment`) and its greedy evaluator
@@ -216,13 +216,13 @@ class SelectConfig:
     ``ppo.py`` (Huang et al. 2022). Seed 000 gives no manager hyperparameters."""
 
     num_envs: int = 1
-    """B: environments stepped in parallel (seed 000 trains on one)."""
+    """B: environments stepped in parallel (the orchard study trains on one)."""
     total_steps: int = 100_000
     """Env steps to train for, summed over the parallel envs."""
     chunk_steps: int = 1_000
     """Env steps per compiled chunk, a multiple of ``num_envs * segment_steps``."""
     segment_steps: int = 1
-    """c: env steps per manager decision (1: the manager picks a worker every step, as seed 000's
+    """c: env steps per manager decision (1: the manager picks a worker every step, as the orchard study's
     HDDPG algorithm does)."""
     manager: str = "ddpg"
     """``"ddpg"`` (HDDPG: output ranges) or ``"ppo"`` (HPPO: a categorical over the workers)."""
@@ -595,7 +595,7 @@ def threshold_rule(feature: Callable[[jax.Array], jax.Array] | int, tau: float, 
     """The predicate ``where(feature(obs) < tau, below, above)`` int32 [B] for :func:`rule_manager`.
 
     ``feature`` maps obs [B, obs_dim] to float32 [B] (e.g. the distance from the robot to the
-    obstacle, d_min [m]); an int i means ``obs[..., i]``. The hybrid controller of SPEC §6 is
+    obstacle, d_min [m]); an int i means ``obs[..., i]``. The Panda study's hybrid controller is
     ``threshold_rule(d_min, τ_hyb, below=avoiding worker, above=reaching worker)``: strictly
     below τ it avoids, at or above τ it reaches.
     """

@@ -35,20 +35,20 @@ from hrljax.envs.wrappers import wrap
 
 @dataclasses.dataclass(frozen=True)
 class QLearningConfig:
-    """Tabular Q-learning hyperparameters; buckets and final ε from seed 003 (SPEC §7), α and γ
+    """Tabular Q-learning hyperparameters; buckets and final ε from the navigation study (docs/studies/mountain_car.md), α and γ
     from common MountainCar tabular practice (the seed prints neither)."""
 
     num_envs: int = 1
-    """Environments stepped in parallel (seed 003 runs one)."""
+    """Environments stepped in parallel (the navigation study runs one)."""
     total_steps: int = 5_000_000
     """Env steps to train for, summed over the parallel envs."""
     chunk_steps: int = 10_000
     """Env steps per compiled chunk (a multiple of ``num_envs``); the host logs between chunks."""
     buckets: tuple[int, ...] = (12, 12)
-    """Cells per observation dimension (seed 003: 12×12 over MountainCar's (position, velocity));
+    """Cells per observation dimension (the navigation study: 12×12 over MountainCar's (position, velocity));
     its length must equal the env's observation size."""
     bucket_rule: str = "uniform"
-    """``"uniform"``: equal-width cells ``floor(n·(x − low)/(high − low))``; ``"round"``: seed 003's
+    """``"uniform"``: equal-width cells ``floor(n·(x − low)/(high − low))``; ``"round"``: the navigation study's
     ``round((n − 1)·(x − low)/(high − low))`` (grid points, half-width end cells). Both clip to
     ``[0, n − 1]``."""
     alpha: float = 0.1
@@ -58,7 +58,7 @@ class QLearningConfig:
     epsilon_start: float = 1.0
     """Exploration rate at step 0."""
     epsilon_end: float = 0.01
-    """Exploration rate after the decay (seed 003's log ends at ε 0.01)."""
+    """Exploration rate after the decay (the navigation study's log ends at ε 0.01)."""
     exploration_fraction: float = 0.5
     """Fraction of ``total_steps`` over which ε decays linearly from start to end."""
     initial_q: float = 0.0

@@ -10,7 +10,7 @@ from hrljax.agents.ddpg.train import DDPGConfig, make_train
 
 @dataclasses.dataclass(frozen=True)
 class TD3Config(DDPGConfig):
-    """TD3 hyperparameters; defaults from the TD3 settings of HIRO's original code (SPEC §2):
+    """TD3 hyperparameters; defaults from the TD3 settings of HIRO's original code (docs/studies/hrl.md):
     actor lr 1e-4, critic lr 1e-3, τ 0.005, delay 2, batch 100, target noise 0.2 clipped ±0.5."""
 
     actor_lr: float = 1e-4

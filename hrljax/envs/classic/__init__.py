@@ -1,4 +1,4 @@
-"""Pure-JAX classic environments: MountainCar (SPEC §7) and the RL debugging probes.
+"""Pure-JAX classic environments: MountainCar (docs/studies/mountain_car.md) and the RL debugging probes.
 
 Registers ``mountain_car``, ``mountain_car_continuous``, ``probe_constant``,
 ``probe_obs_reward``, ``probe_two_step``, ``probe_action_reward`` and the hierarchy probe

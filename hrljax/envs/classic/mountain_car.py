@@ -1,4 +1,4 @@
-"""MountainCar-v0 and MountainCarContinuous-v0 in pure JAX (``../shared/SPEC.md`` §7, seed 003).
+"""MountainCar-v0 and MountainCarContinuous-v0 in pure JAX (docs/studies/mountain_car.md, the navigation study).
 
 Gym's published dynamics, one control step with push ``u ∈ [−1, 1]`` (discrete: ``u = a − 1``
 for ``a ∈ {0, 1, 2}``; continuous: ``u = clip(a₀, −1, 1)``), in this order:
@@ -72,11 +72,11 @@ class MountainCarConfig:
     """
 
     episode_length: int = 200
-    """Time limit [steps] applied by the time-limit wrapper (SPEC §7: 200 discrete, 999 continuous)."""
+    """Time limit [steps] applied by the time-limit wrapper (docs/studies/mountain_car.md: 200 discrete, 999 continuous)."""
     force: float = 0.001
-    """Default action gain [velocity per step per unit push] (SPEC §7: 0.001 discrete, 0.0015 continuous)."""
+    """Default action gain [velocity per step per unit push] (docs/studies/mountain_car.md: 0.001 discrete, 0.0015 continuous)."""
     gravity: float = 0.0025
-    """Default gravity term [velocity per step]; the slope adds ``−gravity·cos(3p)`` (SPEC §7: 0.0025)."""
+    """Default gravity term [velocity per step]; the slope adds ``−gravity·cos(3p)`` (docs/studies/mountain_car.md: 0.0025)."""
 
     def __post_init__(self):
         if self.episode_length < 1:
@@ -88,7 +88,7 @@ class MountainCarConfig:
 
 
 CONTINUOUS_CONFIG = MountainCarConfig(episode_length=999, force=0.0015)
-"""MountainCarContinuous-v0's defaults (SPEC §7)."""
+"""MountainCarContinuous-v0's defaults (docs/studies/mountain_car.md)."""
 
 
 @struct.dataclass
@@ -136,7 +136,7 @@ class _MountainCar(Env):
 
     @property
     def episode_length(self) -> int:
-        """Time limit [steps] (SPEC §7: 200 discrete, 999 continuous)."""
+        """Time limit [steps] (docs/studies/mountain_car.md: 200 discrete, 999 continuous)."""
         return self.config.episode_length
 
     def default_params(self) -> MountainCarParams:

@@ -1,4 +1,4 @@
-"""The orchard of seed 000: ``orchard`` and the four workers' training envs ``orchard_<task>``."""
+"""The orchard of the orchard study: ``orchard`` and the four workers' training envs ``orchard_<task>``."""
 
 from hrljax.envs.orchard.orchard import (
     ARM_ACTIONS,

@@ -15,11 +15,11 @@ What is in the model:
 * **the orchard**: :data:`N_TREES` trunks (vertical capsules with a visual canopy),
   :data:`N_HUMANS` human workers (vertical capsules), :data:`N_CRATES` crates (boxes) and
   :data:`N_APPLES` fallen apples (visual spheres). All are **mocap bodies**, so the env places
-  them from the reset key and moves the humans every step without recompiling (SPEC §0: model
+  them from the reset key and moves the humans every step without recompiling (docs/performance.md: model
   fields are compile-time constants, ``mocap_pos`` is data). MJX 3.3.3 does not move a mocap
   body's children, so each mocap body carries its geoms directly.
 
-Choices made for MJX speed on CPU (``../shared/SPEC.md`` §0):
+Choices made for MJX speed on CPU (docs/performance.md):
 
 * no gravity: the base is planar, and the arm's joint servos are taken to compensate gravity (as
   on a velocity-controlled industrial arm), which is exactly what zero gravity gives;
@@ -118,7 +118,7 @@ APPLE_RADIUS = 0.04
 """Apple radius [m]; apples lie on the ground (centre at this height)."""
 
 SOLVER = 'solver="Newton" iterations="1" ls_iterations="2"'
-"""Constraint solver settings (SPEC §0: low iterations keep MJX fast)."""
+"""Constraint solver settings (docs/performance.md: low iterations keep MJX fast)."""
 
 
 def _f(x) -> str:

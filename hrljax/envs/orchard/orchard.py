@@ -1,4 +1,4 @@
-"""The orchard (seed 000, ``../shared/SPEC.md`` §5): a 6-DOF arm on a mobile platform picks up
+"""The orchard (the orchard study, docs/studies/orchard.md): a 6-DOF arm on a mobile platform picks up
 fallen apples among trees, walking human workers and crates. Simulated by MJX.
 
 One class, five tasks (the registry names ``orchard`` and ``orchard_<task>``):
@@ -18,7 +18,7 @@ differential-drive base: its x/y velocity servos get ``v (cos ψ, sin ψ)``, wit
 start of the control step. An idle arm (all six arm components 0: a base worker acting under
 HDDPG/HPPO, or a base worker's own env) is stowed at :data:`HOME` (``OrchardConfig.idle_arm``).
 
-**The state variables** (SPEC §5 lists 48 but its items add up to 49; these are the 49,
+**The state variables** (docs/studies/orchard.md lists 48 but its items add up to 49; these are the 49,
 ``OBS_BLOCKS`` gives each worker's slice; "norm." means divided by the constant named and
 clipped to the declared bounds):
 
@@ -36,14 +36,14 @@ clipped to the declared bounds):
 * base avoid [45:49] — 1: platform distance to its nearest obstacle, norm. :data:`SENSE_BASE`;
   1: touching flag; 2: that obstacle's centre minus the platform in the platform frame, norm.
   :data:`SENSE_BASE`.
-* only with ``OrchardConfig.observe_humans`` (not SPEC §5's state; off by default), the full
+* only with ``OrchardConfig.observe_humans`` (not the orchard study's state; off by default), the full
   task's observation gains [49:53] — the walking human nearest to the platform: its position
   minus the platform's (2, platform frame, norm. :data:`SENSE_BASE`) and its velocity minus the
   platform's (2, platform frame, norm. :data:`HUMAN_SPEED_NORM`). The full task's workers' blocks
   stay as above; W4's own env (``base_avoid``) with ``observe_humans`` sees [45:53], its block and
   these 4 (``python -m experiments.orchard_avoid_worker``).
 
-**Rewards** (SPEC §5, distances normalised as in the observation):
+**Rewards** (docs/studies/orchard.md, distances normalised as in the observation):
 
 * ``arm_reach``: ``−d_ee + 1`` on touching the apple (ends the episode);
 * ``arm_avoid``: ``Σ_links d_link − 1`` if any link touches;
@@ -61,7 +61,7 @@ clipped to the declared bounds):
   ``benchmarks/orchard_rewards.json``: fixed policies over the trained workers). Under +1 and
   0.1, harvesting scored −17 to −36 (4.4–4.9 apples, 18–20 touching steps, mostly walking humans
   bumping into the robot as it works the lane) against −14.5 for standing still, and the
-  managers trained on it found −9 by harvesting nothing (session 6's table: HDDPG 0.08 apples).
+  managers trained on it found −9 by harvesting nothing (HDDPG: 0.08 apples per episode).
   Under 10 and 0.02 the same harvesting scores 30 to 38 and standing still −2.9, and the
   managers harvest.
 
@@ -102,7 +102,7 @@ TASKS = ("orchard", "arm_reach", "arm_avoid", "base_reach", "base_avoid")
 OBS_BLOCKS = {"arm_reach": (0, 17), "arm_avoid": (17, 39), "base_reach": (39, 45), "base_avoid": (45, 49)}
 """Each worker's slice ``[start, stop)`` of the 49 state variables (module docstring)."""
 OBS_SIZE = 49
-"""Length of the full task's observation (SPEC §5's state; ``observe_humans`` adds :data:`HUMAN_OBS`)."""
+"""Length of the full task's observation (the orchard study's state; ``observe_humans`` adds :data:`HUMAN_OBS`)."""
 HUMAN_OBS = 4
 """Variables ``observe_humans`` appends to the full task's observation (module docstring)."""
 ARM_ACTIONS = tuple(range(6))
@@ -182,28 +182,22 @@ class OrchardConfig:
     """Weight of the (non-positive) avoidance terms in the full task's reward."""
     touch_penalty: float = 1.0
     """What the full task's reward loses per step in which anything touches (the workers' own
-    rewards keep SPEC §5's −1). Measured in session 20, HDDPG alone retrained over the committed
-    workers (5 seeds × 20 episodes): 3 instead of 1 gave 0.79 ± 0.45 collisions per episode but
-    3.72 ± 1.70 apples, one seed no longer harvesting (experiments/README.md, the orchard)."""
+    rewards keep the orchard study's −1; docs/studies/orchard.md measures 3)."""
     observe_humans: bool = False
     """Append the nearest walking human's position and velocity relative to the platform to the
-    full task's observation (:data:`HUMAN_OBS` variables, module docstring). Not SPEC §5's state;
-    the workers' observations do not change. Measured in session 20 (HDDPG alone retrained): with
-    ``touch_penalty`` 1, 4.92 apples and 1.62 ± 0.71 collisions; with 3, 4.03 ± 0.59 apples and
-    0.84 ± 0.27 collisions (random: 1.39; ``benchmarks/orchard_observe_humans.md``)."""
+    full task's observation (:data:`HUMAN_OBS` variables, module docstring). Not the orchard study's state;
+    the workers' observations do not change (measured in docs/studies/orchard.md)."""
     apple_bonus: float = 10.0
-    """Reward of the full task for each apple picked (seed 000's worker reward is +1; the
+    """Reward of the full task for each apple picked (the orchard study's worker reward is +1; the
     module docstring says why the full task pays 10)."""
     humans_yield: bool = False
     """Human workers stop for the robot: a human stays put for a step when walking on would bring
     them within ``human_yield_gap`` of the platform or the arm (as the robot stood at the start of
     the step) and closer than they are. Off (the default, and every table), the humans keep to
     their paths blind and walk into a robot in their way: the human's step closed the last gap in
-    47–67 % of each agent's human collisions (``python -m experiments.orchard_collisions``). Seed
-    000 says nothing of how the humans move. The robot can still run into a human, standing or
-    walking: measured in session 23 with the pipeline's agents, not retrained, HDDPG collided 0.96
-    times per episode instead of 1.13, mostly with its arm, and random 2.71 instead of 1.39 (the
-    humans wait beside its jittering platform), so the default stays blind."""
+    47–67 % of each agent's human collisions (docs/studies/orchard.md). The orchard study says
+    nothing of how the humans move; yielding humans did not lower the trained agents' collisions
+    enough to change the default."""
     human_yield_gap: float = 0.2
     """Clearance [m] below which a yielding human does not step closer (``humans_yield``): 2.5
     steps of the fastest walk, so a human walking at the robot stops short of it."""
@@ -215,31 +209,24 @@ class OrchardConfig:
     """What the arm does when an action leaves it idle (all six arm components exactly 0, as
     HDDPG/HPPO's selection does whenever a base worker acts, and as the base workers' own envs
     do): ``"stow"`` servoes it to :data:`HOME` (folded over the platform) at ``stow_gain``;
-    ``"hold"`` keeps it still (zero joint velocity; sessions up to 18). Measured in session 19
-    with HDDPG trained under "hold", not retrained (5 seeds × 20 episodes): "hold" 4.23 apples
-    and 2.01 collisions per episode, "stow" 4.69 and 1.03: driving down the lane with the arm
-    frozen in its last reaching pose swept it into the walking humans. Retrained over "stow"
-    (the whole pipeline, ``benchmarks/orchard.md``): 4.81 apples and 1.13 collisions."""
+    ``"hold"`` keeps it still (zero joint velocity). "stow" halves the collisions of a trained
+    HDDPG: an arm frozen in its last reaching pose sweeps into the walking humans as the platform
+    drives (docs/studies/orchard.md)."""
     stow_gain: float = 2.0
     """Joint speed per radian from :data:`HOME` while stowing [1/s], capped at ``arm_speed``."""
     obs_lags: tuple[int, ...] = ()
     """Steps [control steps] back at which the observation is repeated after the current one
     (:class:`~hrljax.envs.wrappers.ObservationHistory`; ``(5,)``: the 49 variables now and 0.5 s
-    ago), so a manager can tell from SPEC §5's own variables where an obstacle is moving. The
+    ago), so a manager can tell from the orchard study's own variables where an obstacle is moving. The
     current observation comes first, so the workers' blocks keep their indices. Empty: no
-    history (SPEC). Measured in session 33 (HDDPG with ``touch_penalty`` 3 and ``(5,)``, 600k
-    steps, ten paired draws, ``benchmarks/orchard_eval_spread_obs_lags5_600k.md``): 0.66
-    collisions but 2.99 apples, two of the five seeds no longer harvesting; ``observe_humans``
-    instead gives 0.80 and 4.72."""
+    history (the study's state). Measured in docs/studies/orchard.md."""
     avoid_start: str = "end"
     """Where W4's training env (``base_avoid``) puts the platform at reset: ``"end"``, x ∈ [0, 1] m
     at the lane's lower end (as ``base_reach``), which the walking humans never pass; ``"lane"``,
     x ∈ [1, 7.5] m and |y| ≤ 1 m, where the humans walk and the full task's robot works, at least
     :data:`START_CLEARANCE` from every trunk, crate and human (the first of 16 draws that is).
-    Measured in session 33 (``python -m experiments.orchard_avoid_worker``): the default-trained W4
-    already evades in the lane (0.17 collisions per 200 steps there; standing still 1.35), a
-    lane-trained one no better (0.16), and HDDPG over it collided more (1.25 against 1.00 over ten
-    paired draws), so the default stays ``"end"``."""
+    The default-trained W4 already evades in the lane, so the default stays ``"end"``
+    (docs/studies/orchard.md)."""
 
     def __post_init__(self):
         object.__setattr__(self, "obs_lags", tuple(self.obs_lags))
@@ -432,7 +419,7 @@ class OrchardEnv(MjxEnv):
 
     @property
     def workers(self) -> tuple[WorkerSpec, ...] | None:
-        """The full task's four workers W1–W4 (seed 000), each trained with DDPG on
+        """The full task's four workers W1–W4 (the orchard study), each trained with DDPG on
         ``orchard_<task>``; None for the worker envs themselves."""
         if self.task != "orchard":
             return None

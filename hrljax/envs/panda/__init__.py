@@ -1,4 +1,4 @@
-"""The Panda of seed 002: ``panda_reach_avoid`` (monolithic), ``panda_avoid`` and ``panda_reach``
+"""The Panda of the Panda study: ``panda_reach_avoid`` (monolithic), ``panda_avoid`` and ``panda_reach``
 (the hybrid controller's two sub-controllers)."""
 
 from hrljax.envs.panda.panda import (
@@ -24,10 +24,10 @@ at 150k); γ = 0.95 with 8 updates reached 81–87 % greedy success."""
 
 ACTOR_LR = {"reach_avoid": 1e-4, "avoid": 1e-3, "reach": 1e-3}
 """The actor's Adam rate per task. Measured (5 seeds × 400k steps, 1000 random episodes per
-seed, session 14): the monolithic controller at 1e-4 (DDPG's own, Lillicrap et al. 2016)
+seed): the monolithic controller at 1e-4 (DDPG's own, Lillicrap et al. 2016)
 collides in 4.0 ± 1.3 % of episodes against 6.6 ± 3.1 % at 1e-3; but the reaching and avoiding
 sub-controllers at 1e-4 fall to 81 % and 31 % success within their budgets
-(``benchmarks/panda_all_actor_lr1e-4.md``), so they keep 1e-3."""
+(docs/studies/panda.md), so they keep 1e-3."""
 
 
 def ddpg_defaults(task: str) -> dict:

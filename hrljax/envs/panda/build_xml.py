@@ -4,7 +4,7 @@ Generated, like the orchard's: change a constant here and run ``make xml`` (a te
 committed file and this generator disagree). The env (:mod:`hrljax.envs.panda.panda`) reads every
 dimension it needs from this module, so the geometry lives in one place.
 
-**Kinematics** (SPEC §6): Franka's published modified (Craig) Denavit–Hartenberg parameters
+**Kinematics** (docs/studies/panda.md): Franka's published modified (Craig) Denavit–Hartenberg parameters
 :data:`DH`. Row ``i`` maps frame ``i−1`` to frame ``i`` by ``Rx(α_i) · Tx(a_i) · Rz(θ_i) ·
 Tz(d_i)``. Because ``Rz`` and ``Tz`` commute, body ``i`` sits at ``pos = (a_i, 0, 0) + Rx(α_i) ·
 (0, 0, d_i)`` with ``quat = Rx(α_i)`` in its parent, and its hinge turns about its local z
@@ -32,7 +32,7 @@ damping implicitly, so a stiff gain (:data:`SERVO_GAIN`) tracks the command in o
 and the joint speed stays within the command range.
 
 **Markers**: the target (a sphere) and the obstacle (a box, :data:`OBSTACLE_HALF`) are mocap
-bodies with non-colliding geoms, placed by the env every step (SPEC §0: ``mocap_pos`` is data, so
+bodies with non-colliding geoms, placed by the env every step (docs/performance.md: ``mocap_pos`` is data, so
 moving them recompiles nothing).
 """
 
@@ -61,7 +61,7 @@ DH = (
     (0.0, 0.0, math.pi / 2),
     (0.088, 0.0, math.pi / 2),
 )
-"""Modified DH parameters ``(a, d, α)`` of joints 1–7 (SPEC §6)."""
+"""Modified DH parameters ``(a, d, α)`` of joints 1–7 (docs/studies/panda.md)."""
 FLANGE_D = 0.107
 """The flange's offset along frame 7's z [m]."""
 HAND_YAW = -math.pi / 4
@@ -70,9 +70,9 @@ TCP_OFFSET = 0.1034
 """Tool centre point (between the fingertips) below the flange, along its z [m]: the ``ee`` site."""
 JOINT_LIMITS = ((-2.8973, 2.8973), (-1.7628, 1.7628), (-2.8973, 2.8973), (-3.0718, -0.0698),
                 (-2.8973, 2.8973), (-0.0175, 3.7525), (-2.8973, 2.8973))
-"""Joint ranges [rad] (SPEC §6)."""
+"""Joint ranges [rad] (docs/studies/panda.md)."""
 VELOCITY_LIMITS = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
-"""Joint speed limits [rad/s] (SPEC §6): the velocity servos' command range."""
+"""Joint speed limits [rad/s] (docs/studies/panda.md): the velocity servos' command range."""
 READY = (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4)
 """Franka's "ready" pose [rad]: the joint configuration at every reset."""
 
@@ -91,7 +91,7 @@ CAPSULES = (
 """The robot's collision capsules; ``d_min`` is measured from all of them. The hand's two are
 Franka's own collision capsules of the hand (``franka_description``, ``franka_hand.xacro``:
 centres z = 0.04 and 0.10 m in the hand frame, along its y, cylinder length 0.1 m, radii 0.04
-and 0.02 m). Until session 13 the hand was one capsule of radius 0.035 m spanning ±0.085 m at
+and 0.02 m). An earlier model's hand was one capsule of radius 0.035 m spanning ±0.085 m at
 z = 0.06 m, plus one along the fingers: 3 cm wider on either side than Franka's, and the part of
 the arm most Panda collisions were measured on (experiments/README.md)."""
 ARMATURE = 0.1
@@ -108,7 +108,7 @@ TARGET_RADIUS = 0.02
 """Radius of the target marker [m] (visual only)."""
 
 SOLVER = 'solver="CG" iterations="1" ls_iterations="2"'
-"""Constraint solver settings (SPEC §0: low iterations keep MJX fast). The model has no
+"""Constraint solver settings (docs/performance.md: low iterations keep MJX fast). The model has no
 constraints at all (no contacts, and the joint-limit constraints are off: :data:`FLAGS`), so these
 matter only to a user who turns either back on."""
 FLAGS = 'eulerdamp="disable" limit="disable"'

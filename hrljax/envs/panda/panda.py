@@ -1,4 +1,4 @@
-"""The Panda of seed 002 (``../shared/SPEC.md`` §6): reach a target with the end-effector while
+"""The Panda of the Panda study (docs/studies/panda.md): reach a target with the end-effector while
 a box obstacle moves around the workspace. Simulated by MJX.
 
 One class, three tasks (registry names ``panda_<task>``):
@@ -18,7 +18,7 @@ constraints (:data:`~.build_xml.FLAGS`: they changed no trajectory's excursion p
 joints past their speed limits, and cost a quarter of the MJX step).
 Control step 50 ms.
 
-**State** (seed 002, eq. 4.5): joint positions (7) [rad], joint velocities (7) [rad/s], the
+**State** (the Panda study, eq. 4.5): joint positions (7) [rad], joint velocities (7) [rad/s], the
 vector from the end-effector to the target (3) [m] and, except for ``reach``, from the
 end-effector to the obstacle's centre (3) [m]. Unnormalised, as in the seed: every entry is
 O(1) already; observations are clipped to the declared bounds.
@@ -30,7 +30,7 @@ distance between any of the robot's capsules and the obstacle box (negative: pen
 moving capsule below the table top: the model has no table contact (:mod:`.build_xml`), so
 going through the table is penalised like touching the obstacle instead of being impossible.
 
-**Success** (seed 002, Algorithm 4): an episode succeeds once ``success_steps`` consecutive steps
+**Success** (the Panda study, Algorithm 4): an episode succeeds once ``success_steps`` consecutive steps
 satisfy the ``R_s`` condition. In training, episodes are not cut short by success or collision
 (as in the seed's training loop); both are recorded once per episode in the metrics. The seed's
 *test* (Algorithm 4) ends an episode with its success, so a collision after it is never seen:
@@ -125,13 +125,13 @@ class PandaConfig:
     p_s: float = 4.0
     """Success reward p_s (4 monolithic and reaching, 10 avoiding)."""
     success_steps: int = 30
-    """Consecutive successful steps that make an episode a success (seed 002, Algorithm 4)."""
+    """Consecutive successful steps that make an episode a success (the Panda study, Algorithm 4)."""
     obstacle_speed_max: float = 0.04
     """Fastest obstacle speed drawn [m/s] (the seed's range is [0, 0.04])."""
     blocked_share: float = 0.0
     """Random scenes: the share of episodes whose target is drawn *behind* the obstacle — of the
     :data:`N_TARGET_DRAWS` candidates clear of it, the one whose horizontal line from the ready
-    pose's end-effector passes closest to the obstacle's centre. 0 (the default, seed 002's
+    pose's end-effector passes closest to the obstacle's centre. 0 (the default, the Panda study's
     scenes): every target is the first clear candidate. A training-distribution knob (more
     episodes that need avoiding); evaluation uses 0. Measured (monolithic DDPG, 5 seeds, 400k
     steps, experiments/README.md): training with 1.0 made the controller worse on the default
@@ -140,14 +140,14 @@ class PandaConfig:
     """Random scenes: the share of episodes whose target is drawn *beside* the obstacle — of the
     :data:`N_TARGET_DRAWS` candidates clear of it, the nearest one, so that the hand held at the
     target has the box within reach of its fingers' span and must be turned away from it. Drawn
-    after ``blocked_share`` (the two shares add up to at most 1). 0 (the default, seed 002's
+    after ``blocked_share`` (the two shares add up to at most 1). 0 (the default, the Panda study's
     scenes): every target is the first clear candidate. A training-distribution knob; evaluation
     uses 0. Why it exists: of the trained monolithic controller's collisions (whole episodes),
     74 % happen with the end-effector already at the target, 63 % of them with the hand capsule
     (the hand model before Franka's capsules, :data:`~.build_xml.CAPSULES`),
     the box 20–28 cm from the target (``experiments/panda_collisions.py``). Measured (monolithic
     DDPG, 5 seeds, 400k steps, experiments/README.md): 0.5 gave 97.8 % success and 8.0 % collisions
-    against 96.8 % and 10.6 % by default (seed 002's test), a gap inside the seeds' spread."""
+    against 96.8 % and 10.6 % by default (the Panda study's test), a gap inside the seeds' spread."""
 
     reward_margin: float = 0.0
     """Extra clearance [m] the *reward* asks for: ``R_o`` applies, and ``R_s`` is withheld, while
@@ -160,7 +160,7 @@ class PandaConfig:
     target, but table dips rose to 9 % and success fell to 76 %; with ``normalise_obs`` too,
     81 % success and 8.4 % collisions (6.2 % table dips)."""
     end_on_success: bool = False
-    """End the episode (``done = 1``) on the step it succeeds, as seed 002's test does
+    """End the episode (``done = 1``) on the step it succeeds, as the Panda study's test does
     (Algorithm 4: "End the episode with success"). False, the default, is its training loop, which
     runs every episode to the time limit. :func:`evaluation_env` sets it for evaluation."""
 
@@ -273,7 +273,7 @@ class PandaEnv(MjxEnv):
     @property
     def episode_metrics(self) -> tuple[str, ...]:
         """Summed per episode in training logs: success and collision (rates), ``d_min`` and
-        ``d_target`` (÷ episode length: the averages of seed 002's Figure 6.6), ``table``."""
+        ``d_target`` (÷ episode length: the averages of the Panda study's Figure 6.6), ``table``."""
         return ("success", "collision", "d_min", "d_target", "table")
 
     def default_params(self) -> PandaParams:
@@ -445,7 +445,7 @@ class PandaEnv(MjxEnv):
 
 
 def evaluation_env(env: PandaEnv) -> PandaEnv:
-    """``env`` as seed 002 tests a controller (Algorithm 4): on its random scenes
+    """``env`` as the Panda study tests a controller (Algorithm 4): on its random scenes
     (``blocked_share = beside_share = reward_margin = 0``: those are training knobs) and with episodes that end
     on success (:attr:`PandaConfig.end_on_success`). Every Panda evaluation runs on this."""
     cfg = dataclasses.replace(env.config, blocked_share=0.0, beside_share=0.0, reward_margin=0.0, end_on_success=True)

@@ -1,4 +1,4 @@
-"""The Point environments of seed 001: ``point_maze``, ``point_push``, ``point_fall``."""
+"""The Point environments of the HRL adversarial study: ``point_maze``, ``point_push``, ``point_fall``."""
 
 from hrljax.envs.base import Env
 from hrljax.envs.point.layouts import LAYOUTS, Layout

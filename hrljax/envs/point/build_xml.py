@@ -4,7 +4,7 @@ The XML files are committed so that a reader can open them, but they are generat
 layout or a constant here and run ``python -m hrljax.envs.point.build_xml`` (a test fails when
 the committed files and this generator disagree).
 
-Choices made for MJX speed on CPU (``../shared/SPEC.md`` §0):
+Choices made for MJX speed on CPU (docs/performance.md):
 
 * no gravity and no floor contact: the world is planar, every body moves on slide joints;
 * walls are merged into maximal axis-aligned boxes, and every collision is an explicit
@@ -53,7 +53,7 @@ BLOCK_MASS = 1.0
 BLOCK_DAMPING = 10.0
 """Viscous damping on the block's slides [N·s/m], standing in for floor friction."""
 SOLVER = 'solver="Newton" iterations="1" ls_iterations="1"'
-"""Constraint solver settings (SPEC §0: low iterations keep MJX fast)."""
+"""Constraint solver settings (docs/performance.md: low iterations keep MJX fast)."""
 
 
 def wall_boxes(layout: Layout) -> list[tuple[int, int, int, int]]:
@@ -91,7 +91,7 @@ def block_limits(layout: Layout) -> dict[str, tuple[float, float]]:
 
     ``"xy"``: the bounding box of the open cells, less the block's half side, so that the joint
     limit stops the block exactly where an outer wall would. ``"y"``: [0, 1] — pushed up by at
-    most one cell (into the chasm), as in the public PointFall code (SPEC §1).
+    most one cell (into the chasm), as in the public PointFall code (docs/studies/hrl.md).
     """
     bx, by = layout.block_cell
     if layout.block_axes == "y":

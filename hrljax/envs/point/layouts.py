@@ -1,4 +1,4 @@
-"""The three Point layouts of seed 001 (``../shared/SPEC.md`` §1): the one place for their facts.
+"""The three Point layouts of the HRL adversarial study (docs/studies/hrl.md): the one place for their facts.
 
 A layout is a grid of unit cells, written top row first, with
 
@@ -29,13 +29,13 @@ class Layout:
     start: tuple[float, float, float]
     """Nominal start ``(x0 [m], y0 [m], θ0 [rad])``; θ = 0 faces +x."""
     obs_xy_low: tuple[float, float]
-    """Lower bounds of the observation's ``(x − x0, y − y0)`` [m] (SPEC §1; attacks scale by them)."""
+    """Lower bounds of the observation's ``(x − x0, y − y0)`` [m] (docs/studies/hrl.md; attacks scale by them)."""
     obs_xy_high: tuple[float, float]
     """Upper bounds of the observation's ``(x − x0, y − y0)`` [m]."""
     goal_max: tuple[float, float] = (2.5, 2.5)
-    """HIRO goal half-range ``max`` [m]: goal = tanh(·)·max + offset (SPEC §2, dissertation)."""
+    """HIRO goal half-range ``max`` [m]: goal = tanh(·)·max + offset (docs/studies/hrl.md, dissertation)."""
     goal_offset: tuple[float, float] = (1.0, 1.0)
-    """HIRO goal centre ``offset`` [m] (SPEC §2)."""
+    """HIRO goal centre ``offset`` [m] (docs/studies/hrl.md)."""
     block_axes: str = ""
     """Which slide axes the movable block has: ``"xy"`` (PointPush), ``"y"`` (PointFall), ``""``."""
     chasm: tuple[int, int] | None = None
@@ -92,7 +92,7 @@ POINT_MAZE = Layout(
     goal_max=(2.5, 2.5),
     goal_offset=(1.0, 1.0),
 )
-"""U-shaped corridor: right, up, left (SPEC §1)."""
+"""U-shaped corridor: right, up, left (docs/studies/hrl.md)."""
 
 POINT_PUSH = Layout(
     name="point_push",
@@ -104,7 +104,7 @@ POINT_PUSH = Layout(
     goal_offset=(0.0, 1.0),
     block_axes="xy",
 )
-"""The block sits right below the goal and must be pushed sideways first (SPEC §1)."""
+"""The block sits right below the goal and must be pushed sideways first (docs/studies/hrl.md)."""
 
 POINT_FALL = Layout(
     name="point_fall",
@@ -117,7 +117,7 @@ POINT_FALL = Layout(
     block_axes="y",
     chasm=(2, 3),
 )
-"""The block must be pushed up into the chasm at (2, 3) to bridge it (SPEC §1)."""
+"""The block must be pushed up into the chasm at (2, 3) to bridge it (docs/studies/hrl.md)."""
 
 LAYOUTS: dict[str, Layout] = {lay.name: lay for lay in (POINT_MAZE, POINT_PUSH, POINT_FALL)}
 """All Point layouts by registry name."""

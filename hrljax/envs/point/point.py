@@ -1,4 +1,4 @@
-"""PointMaze, PointPush and PointFall (seed 001 §3.2, ``../shared/SPEC.md`` §1) simulated by MJX.
+"""PointMaze, PointPush and PointFall (the HRL adversarial study §3.2, docs/studies/hrl.md) simulated by MJX.
 
 The point is a sphere on two slide joints; its heading θ is kinematic state in
 ``info["heading"]`` (a frictionless sphere's rotation meets no force, so a yaw joint would add a
@@ -45,9 +45,9 @@ from hrljax.envs.point.layouts import Layout
 FILL_TRAVEL = 0.9
 """Block travel into the chasm [m of its 1 m run] at which it drops in and bridges it."""
 STEP_REWARD = -0.1
-"""Reward every step (SPEC §1)."""
+"""Reward every step (docs/studies/hrl.md)."""
 GOAL_REWARD = 100.0
-"""Bonus on the step that enters the goal cell (SPEC §1)."""
+"""Bonus on the step that enters the goal cell (docs/studies/hrl.md)."""
 MAX_TURN = math.pi / 4
 """Largest turn per step [rad] (``a₁ = ±1``)."""
 
@@ -57,25 +57,25 @@ class PointConfig:
     """Construction-time settings of a Point env (``hrljax.make("point_maze", scale=2.0, ...)``)."""
 
     scale: float = 4.0
-    """Default scale s: the largest step is 1/s m (SPEC §1: 4 in training, 1…7 in sweeps)."""
+    """Default scale s: the largest step is 1/s m (docs/studies/hrl.md: 4 in training, 1…7 in sweeps)."""
     start_range: float = 0.1
-    """Default start range d [m and rad]: x, y, θ each get + U(−d, d) (SPEC §1: 0.1 in training)."""
+    """Default start range d [m and rad]: x, y, θ each get + U(−d, d) (docs/studies/hrl.md: 0.1 in training)."""
     episode_length: int = 500
-    """Time limit [steps] applied by the time-limit wrapper (SPEC §1: 500)."""
+    """Time limit [steps] applied by the time-limit wrapper (docs/studies/hrl.md: 500)."""
     n_frames: int = 5
     """Physics substeps per control step (timestep 0.02 s, so dt = 0.1 s by default)."""
     observe_block: bool = False
     """Append the block's displacement from its start [m] on each of its slide axes (PointPush:
-    x, y; PointFall: y) to the observation. Not SPEC §1's observation, whose 4 variables leave
+    x, y; PointFall: y) to the observation. Not the study's observation, whose 4 variables leave
     a pushed block's place to be inferred from t. Measured (5 seeds, experiments/README.md): HIRO at
     its defaults solves PointPush 5/5 with it (all ≥ 90 at 496k steps) and 0/5 without, so that aliasing is
     what made its seeds learn and collapse. Goals stay on (x, y)."""
 
     obs_lags: tuple[int, ...] = ()
-    """Steps [control steps] back at which SPEC §1's observation is repeated after the current one
+    """Steps [control steps] back at which the study's observation is repeated after the current one
     (:class:`~hrljax.envs.wrappers.ObservationHistory`; e.g. ``(10, 20)``: the observations at
     the manager's last two decisions for c = 10), so a policy can tell apart, from what it saw,
-    states the 4 variables alias (where PointPush's block went). Empty: no history (SPEC).
+    states the 4 variables alias (where PointPush's block went). Empty: no history (the study's state).
     Measured on PointPush (5 seeds, experiments/README.md): HIRO with ``(5, 10, 20, 40)`` and a
     worker frozen at 70 holds ≥ 90 on 4/5 seeds at 1M steps; ``(10, 20)`` alone lets 4/5 reach 90
     but 1/5 keep it."""
@@ -141,7 +141,7 @@ class PointEnv(MjxEnv):
 
     @property
     def observation_bounds(self) -> Bounds:
-        """``(x − x0, y − y0)`` per SPEC §1, ``θ/2π ∈ [0, 1]``, ``t/10 ∈ [0, episode_length/10]``;
+        """``(x − x0, y − y0)`` per docs/studies/hrl.md, ``θ/2π ∈ [0, 1]``, ``t/10 ∈ [0, episode_length/10]``;
         with ``observe_block``, then the block's slide-joint ranges [m]."""
         lay = self.layout
         return Bounds(
@@ -156,7 +156,7 @@ class PointEnv(MjxEnv):
 
     @property
     def hierarchy(self) -> Hierarchy:
-        """HIRO's view (SPEC §2): goals on (x − x0, y − y0) within ``offset ± max`` of the layout;
+        """HIRO's view (docs/studies/hrl.md): goals on (x − x0, y − y0) within ``offset ± max`` of the layout;
         both levels see the whole observation."""
         lay = self.layout
         low = [o - m for o, m in zip(lay.goal_offset, lay.goal_max)]
@@ -165,7 +165,7 @@ class PointEnv(MjxEnv):
 
     @property
     def episode_length(self) -> int:
-        """Time limit [steps] (SPEC §1: 500)."""
+        """Time limit [steps] (docs/studies/hrl.md: 500)."""
         return self.config.episode_length
 
     def default_params(self) -> PointParams:
