@@ -1,8 +1,8 @@
-"""hrljax: hierarchical reinforcement learning on MuJoCo/MJX physics, end to end under ``jax.jit``.
+"""hrljax: hierarchical reinforcement learning on MuJoCo/MJX physics, end to end under `jax.jit`.
 
-Entry points: :func:`make` and :func:`registered` for environments (:mod:`hrljax.envs`), and
-:func:`hrljax.io.cache.enable_compilation_cache` for the persistent XLA cache. Importing
-``hrljax`` sets the XLA flags of :mod:`hrljax.runtime` (faster MJX compilation).
+Entry points: `make` and `registered` for environments (`hrljax.envs`), and
+`hrljax.io.cache.enable_compilation_cache` for the persistent XLA cache. Importing
+`hrljax` sets the XLA flags of `hrljax.runtime` (faster MJX compilation).
 """
 
 from hrljax import runtime

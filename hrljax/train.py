@@ -1,26 +1,26 @@
-"""``python -m hrljax.train --env point_maze --algo td3 [--field value ...]`` (``make train``).
+"""`python -m hrljax.train --env point_maze --algo td3 [--field value ...]` (`make train`).
 
-The CLI reads two frozen dataclasses with ``tyro``: :class:`RunConfig` (what to run, where, how
+The CLI reads two frozen dataclasses with `tyro`: `RunConfig` (what to run, where, how
 often to checkpoint and evaluate) and the algorithm's own config (e.g.
-:class:`hrljax.agents.td3.TD3Config`), whose fields appear as flags (``--actor-lr 3e-4``).
-``make train ENV=… ALGO=… ARGS="…"`` calls exactly this, so both build the same objects.
+`hrljax.agents.td3.TD3Config`), whose fields appear as flags (`--actor-lr 3e-4`).
+`make train ENV=… ALGO=… ARGS="…"` calls exactly this, so both build the same objects.
 
-The host loop only moves between compiled chunks of the run (:class:`~hrljax.agents.common.trainer.Trainer`):
-after each chunk it logs ``metrics.jsonl`` and TensorBoard, updates the progress bar, evaluates
-every ``eval_every`` chunks and checkpoints every ``checkpoint_every`` chunks (and at the end).
-``--num-seeds N`` trains N seeds in one program with ``vmap``. SIGTERM finishes the current
-chunk, saves a checkpoint and exits 0; ``--resume RUN_DIR`` (or ``latest``) continues a run from
+The host loop only moves between compiled chunks of the run (`Trainer`):
+after each chunk it logs `metrics.jsonl` and TensorBoard, updates the progress bar, evaluates
+every `eval_every` chunks and checkpoints every `checkpoint_every` chunks (and at the end).
+`--num-seeds N` trains N seeds in one program with `vmap`. SIGTERM finishes the current
+chunk, saves a checkpoint and exits 0; `--resume RUN_DIR` (or `latest`) continues a run from
 its newest readable checkpoint and fails (exit 1) if none can be read.
 
 Multi-device and multi-host: with several devices (on CPU:
-``XLA_FLAGS=--xla_force_host_platform_device_count=<cores>``) every agent's env batch is sharded
-over them along the batch axis (:class:`hrljax.envs.wrappers.VmapWrapper`; ``num_envs`` must be
+`XLA_FLAGS=--xla_force_host_platform_device_count=<cores>`) every agent's env batch is sharded
+over them along the batch axis (`hrljax.envs.wrappers.VmapWrapper`; `num_envs` must be
 a multiple of the device count, else a warning says the batch stays whole) and XLA partitions
-the rest (GSPMD). Measured on 2 cores (``benchmarks/compile.json``): PPO gains from 2 host
+the rest (GSPMD). Measured on 2 cores (`benchmarks/compile.json`): PPO gains from 2 host
 devices, the off-policy agents lose (their small update steps are replicated), so keep those on
 one device. For several hosts, call
-``jax.distributed.initialize(coordinator_address, num_processes, process_id)`` before anything
-else touches JAX and run the same command on every host: ``jax.devices()`` then lists every
+`jax.distributed.initialize(coordinator_address, num_processes, process_id)` before anything
+else touches JAX and run the same command on every host: `jax.devices()` then lists every
 host's devices and the env batch is split over all of them.
 
 Exit codes: 0 done (or stopped by SIGTERM after saving), 1 a resume found no readable
@@ -59,17 +59,17 @@ class RunConfig:
     """What to train and where its records go."""
 
     env: str = "point_maze"
-    """Registered env name (``hrljax.registered()``)."""
+    """Registered env name (`hrljax.registered()`)."""
     algo: str = "td3"
-    """Algorithm: one of ``hrljax.agents.registry.algorithms()``."""
+    """Algorithm: one of `hrljax.agents.registry.algorithms()`."""
     seed: int = 0
-    """Seed of the first run; seed i of ``num_seeds`` uses ``split(PRNGKey(seed), num_seeds)[i]``."""
+    """Seed of the first run; seed i of `num_seeds` uses `split(PRNGKey(seed), num_seeds)[i]`."""
     num_seeds: int = 1
     """Independent seeds trained together in one vmapped program."""
     runs_dir: str = "runs"
-    """Root of run directories: ``<runs_dir>/<env>/<algo>/<timestamp>/``."""
+    """Root of run directories: `<runs_dir>/<env>/<algo>/<timestamp>/`."""
     resume: str | None = None
-    """A run directory to continue, or ``latest`` for the newest one of this env and algo."""
+    """A run directory to continue, or `latest` for the newest one of this env and algo."""
     checkpoint_every: int = 10
     """Chunks between checkpoints (the last chunk is always checkpointed)."""
     max_checkpoints: int = 3
@@ -81,15 +81,15 @@ class RunConfig:
     progress: bool = True
     """Draw the console progress bar."""
     env_overrides: tuple[str, ...] = ()
-    """Env config overrides as ``KEY=VALUE`` (``--env-overrides p_o=1 p_s=10``; values are read
-    as JSON numbers/booleans, else as strings), checked like ``hrljax.make``'s keyword arguments."""
+    """Env config overrides as `KEY=VALUE` (`--env-overrides p_o=1 p_s=10`; values are read
+    as JSON numbers/booleans, else as strings), checked like `hrljax.make`'s keyword arguments."""
 
     def make_env(self):
-        """The bare env this run trains on: ``hrljax.make(env, **env_overrides)``."""
+        """The bare env this run trains on: `hrljax.make(env, **env_overrides)`."""
         return hrljax.make(self.env, **parse_overrides(self.env_overrides))
 
     def env_config(self):
-        """The env's resolved config: the registered defaults with ``env_overrides`` applied."""
+        """The env's resolved config: the registered defaults with `env_overrides` applied."""
         return resolved_env_config(self.env, self.env_overrides)
 
     def __post_init__(self):
@@ -107,7 +107,7 @@ class RunConfig:
 
 
 def parse_overrides(items) -> dict:
-    """``("p_o=1", "tau_o=0.05")`` → ``{"p_o": 1, "tau_o": 0.05}`` (see ``RunConfig.env_overrides``)."""
+    """`("p_o=1", "tau_o=0.05")` → `{"p_o": 1, "tau_o": 0.05}` (see `RunConfig.env_overrides`)."""
     out = {}
     for item in items:
         key, sep, value = str(item).partition("=")
@@ -121,13 +121,13 @@ def parse_overrides(items) -> dict:
 
 
 def resolved_env_config(env: str, env_overrides) -> object:
-    """The config ``env`` trains on: its registered defaults with ``env_overrides``
-    (``KEY=VALUE`` strings, :func:`parse_overrides`) applied; ValueError naming a bad one."""
+    """The config `env` trains on: its registered defaults with `env_overrides`
+    (`KEY=VALUE` strings, `parse_overrides`) applied; ValueError naming a bad one."""
     return make_config(env, **parse_overrides(env_overrides))
 
 
 def parse(argv: list[str] | None = None):
-    """``(RunConfig, agent config)`` from command-line ``argv``; raises ValueError on bad values."""
+    """`(RunConfig, agent config)` from command-line `argv`; raises ValueError on bad values."""
     argv = list(sys.argv[1:] if argv is None else argv)
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--algo", default=RunConfig.algo)
@@ -157,7 +157,7 @@ def _run_dir(run: RunConfig) -> pathlib.Path:
 
 
 def _stable_jit(fn, state):
-    """``jax.jit(fn)`` for ``fn(state) -> (state, metrics)``; with several devices its output
+    """`jax.jit(fn)` for `fn(state) -> (state, metrics)`; with several devices its output
     state keeps the input's shardings, so the second chunk does not compile again for the
     shardings GSPMD picked in the first."""
     if len(jax.devices()) == 1:
@@ -176,7 +176,7 @@ class _Stop:
 
 
 def stop_requested() -> bool:
-    """Whether a SIGTERM arrived during :func:`train` in this process (a pipeline then stops too)."""
+    """Whether a SIGTERM arrived during `train` in this process (a pipeline then stops too)."""
     return _Stop.requested
 
 

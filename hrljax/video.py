@@ -1,14 +1,14 @@
-"""``make video ENV=orchard RUN=<run dir>``: render a trained policy's episode to MP4 or GIF.
+"""`make video ENV=orchard RUN=<run dir>`: render a trained policy's episode to MP4 or GIF.
 
-The episode runs under ``jit`` (MJX) and records ``qpos`` and the mocap poses per step; the
+The episode runs under `jit` (MJX) and records `qpos` and the mocap poses per step; the
 frames are then drawn on the host by MuJoCo's offscreen renderer from the same MJCF model. On a
-CPU machine the renderer needs OSMesa (Debian ``libosmesa6``, installed by ``make setup``) and
-``MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa`` set before MuJoCo is imported (importing hrljax
-sets both when no display is set, :func:`hrljax.runtime.configure`). Without a working GL context :func:`render` raises :class:`NoGL`, whose message says what
+CPU machine the renderer needs OSMesa (Debian `libosmesa6`, installed by `make setup`) and
+`MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa` set before MuJoCo is imported (importing hrljax
+sets both when no display is set, `hrljax.runtime.configure`). Without a working GL context `render` raises `NoGL`, whose message says what
 to install or set, instead of a bare OpenGL traceback.
 
-MP4 needs ``imageio-ffmpeg`` (a dependency); any other suffix is written by imageio/pillow
-(``.gif``).
+MP4 needs `imageio-ffmpeg` (a dependency); any other suffix is written by imageio/pillow
+(`.gif`).
 """
 
 from __future__ import annotations
@@ -41,10 +41,10 @@ def _renderer(mj_model, height: int, width: int):
 
 
 def record_episode(env, policy: Callable, key: jax.Array, params=None, on_state: bool = False) -> dict:
-    """One episode of ``policy(obs, key) -> action`` on the bare MJX ``env``; host arrays
-    ``qpos`` [T, nq], ``mocap_pos`` [T, nmocap, 3], ``mocap_quat`` [T, nmocap, 4] (T = its length)
-    and its ``metrics`` sums. ``params`` (the env's sweepable parameters, e.g. a fixed scenario)
-    and ``on_state`` as in :func:`hrljax.eval.episodes.episode_metrics`."""
+    """One episode of `policy(obs, key) -> action` on the bare MJX `env`; host arrays
+    `qpos` [T, nq], `mocap_pos` [T, nmocap, 3], `mocap_quat` [T, nmocap, 4] (T = its length)
+    and its `metrics` sums. `params` (the env's sweepable parameters, e.g. a fixed scenario)
+    and `on_state` as in `hrljax.eval.episodes.episode_metrics`."""
     from hrljax.eval.episodes import episode_metrics
 
     def record(state, action, nxt):  # the state each step reaches
@@ -59,8 +59,8 @@ def record_episode(env, policy: Callable, key: jax.Array, params=None, on_state:
 
 def render(env, episode: dict, path: str | pathlib.Path, camera: str | int = -1, fps: int | None = None,
            height: int = 240, width: int = 320, max_frames: int | None = None) -> pathlib.Path:
-    """Writes the recorded ``episode`` (its first ``max_frames`` steps if given) to ``path``
-    (``.mp4`` or ``.gif``) at ``fps`` (default: real time, 1/dt); returns the path."""
+    """Writes the recorded `episode` (its first `max_frames` steps if given) to `path`
+    (`.mp4` or `.gif`) at `fps` (default: real time, 1/dt); returns the path."""
     import imageio.v2 as imageio
     import mujoco
 
@@ -88,9 +88,9 @@ def render(env, episode: dict, path: str | pathlib.Path, camera: str | int = -1,
 
 
 def camera_of(mj_model, camera: str | None) -> str | int:
-    """The camera to draw from: ``camera`` (a name in the model, or an index; -1 is MuJoCo's free
-    camera), by default the model's first camera (the orchard's ``overview``, the Panda's ``side``,
-    the Point envs' ``top``), or the free camera when it has none. ValueError naming the
+    """The camera to draw from: `camera` (a name in the model, or an index; -1 is MuJoCo's free
+    camera), by default the model's first camera (the orchard's `overview`, the Panda's `side`,
+    the Point envs' `top`), or the free camera when it has none. ValueError naming the
     model's cameras for one it does not have."""
     import mujoco
 
@@ -107,7 +107,7 @@ def camera_of(mj_model, camera: str | None) -> str | int:
 
 
 def default_suffix() -> str:
-    """``".mp4"`` when imageio-ffmpeg is installed (``make setup`` installs it), else ``".gif"``."""
+    """`".mp4"` when imageio-ffmpeg is installed (`make setup` installs it), else `".gif"`."""
     try:
         import imageio_ffmpeg  # noqa: F401
     except ImportError:
@@ -116,9 +116,9 @@ def default_suffix() -> str:
 
 
 def policy_of(loaded) -> Callable:
-    """The greedy ``policy(obs, key)`` of a loaded run's first seed (:func:`hrljax.eval.runs.load_run`),
-    or for a hierarchy that carries its goal (HIRO) a :class:`~hrljax.eval.episodes.WithMemory`
-    (:func:`hrljax.eval.runs.seed_policy`)."""
+    """The greedy `policy(obs, key)` of a loaded run's first seed (`hrljax.eval.runs.load_run`),
+    or for a hierarchy that carries its goal (HIRO) a `WithMemory`
+    (`hrljax.eval.runs.seed_policy`)."""
     from hrljax.eval.episodes import WithMemory
     from hrljax.eval.runs import first_instance, seed_policy
 

@@ -26,5 +26,5 @@ def cached_env(name: str, **overrides):
 
 @pytest.fixture
 def make_env():
-    """``make_env(name, **overrides)`` returning a shared bare env."""
+    """`make_env(name, **overrides)` returning a shared bare env."""
     return cached_env

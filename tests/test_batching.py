@@ -33,8 +33,8 @@ def test_any_over_ors_over_the_bound_axes_and_skips_the_others():
 
 
 def test_a_batched_once_branch_is_batched_once_per_vmap_and_computes_the_same():
-    """A ``custom_vmap`` inside the branch counts how often a ``vmap`` batches the branch's body:
-    twice per vmap for a plain branch (JAX's cond rule), once per vmap through ``batched_once``."""
+    """A `custom_vmap` inside the branch counts how often a `vmap` batches the branch's body:
+    twice per vmap for a plain branch (JAX's cond rule), once per vmap through `batched_once`."""
     passes = []
 
     @jax.custom_batching.custom_vmap

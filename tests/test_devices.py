@@ -1,7 +1,7 @@
 """Process-level XLA settings and env-batch sharding over several (host) devices.
 
 Device count is fixed when JAX starts, so the multi-device checks run a child process with
-``XLA_FLAGS=--xla_force_host_platform_device_count=2``."""
+`XLA_FLAGS=--xla_force_host_platform_device_count=2`."""
 
 from __future__ import annotations
 

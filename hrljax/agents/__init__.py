@@ -1,1 +1,1 @@
-"""Learning agents: shared plumbing in :mod:`hrljax.agents.common`, one subpackage per algorithm."""
+"""Learning agents: shared plumbing in `hrljax.agents.common`, one subpackage per algorithm."""

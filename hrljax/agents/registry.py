@@ -1,4 +1,4 @@
-"""Which agents exist: algorithm name → (config class, ``make_train``), imported on demand."""
+"""Which agents exist: algorithm name → (config class, `make_train`), imported on demand."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def algorithms() -> list[str]:
 
 
 def agent(name: str) -> tuple[type, Callable[[Any, Any], Any]]:
-    """``(config_class, make_train)`` of algorithm ``name``; ValueError lists the valid ones."""
+    """`(config_class, make_train)` of algorithm `name`; ValueError lists the valid ones."""
     if name not in _ALGOS:
         raise ValueError(f"unknown algo {name!r}; expected one of: {', '.join(algorithms())}")
     module, config = _ALGOS[name]

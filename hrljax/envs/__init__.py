@@ -1,4 +1,4 @@
-"""Environments: the contract (:mod:`.base`), MJX base (:mod:`.mjx_env`), wrappers, registry.
+"""Environments: the contract (`.base`), MJX base (`.mjx_env`), wrappers, registry.
 
 Importing this package registers every built-in env.
 """

@@ -1,18 +1,18 @@
-"""The environment contract: a frozen :class:`State` pytree and pure ``reset`` / ``step``.
+"""The environment contract: a frozen `State` pytree and pure `reset` / `step`.
 
-Every hrljax environment — MJX robots and pure-JAX classics alike — is an :class:`Env`:
+Every hrljax environment — MJX robots and pure-JAX classics alike — is an `Env`:
 
-* ``reset(key, params=None) -> State`` and ``step(state, action) -> State`` are pure functions,
-  safe under ``jit``, ``vmap`` and ``lax.scan``; the env object itself holds only constants
+* `reset(key, params=None) -> State` and `step(state, action) -> State` are pure functions,
+  safe under `jit`, `vmap` and `lax.scan`; the env object itself holds only constants
   (the compiled model, ids, the layout).
 * Parameters that evaluation sweeps change (scale, start range, …) are an env-specific pytree
-  carried in ``State.params``: changing their values changes no shapes, so it never recompiles,
-  and a sweep can ``vmap`` over them. ``reset`` takes them explicitly (default
-  :meth:`Env.default_params`) and ``step`` reads them from the state.
-* Episode bookkeeping (time limit, auto-reset, batching) lives in :mod:`hrljax.envs.wrappers`.
+  carried in `State.params`: changing their values changes no shapes, so it never recompiles,
+  and a sweep can `vmap` over them. `reset` takes them explicitly (default
+  `Env.default_params`) and `step` reads them from the state.
+* Episode bookkeeping (time limit, auto-reset, batching) lives in `hrljax.envs.wrappers`.
 
-Conventions (as in brax): ``done`` is 1.0 on the step that ends an episode for any reason; a
-time-limit end also sets ``info["truncation"] = 1.0`` so learners can still bootstrap.
+Conventions (as in brax): `done` is 1.0 on the step that ends an episode for any reason; a
+time-limit end also sets `info["truncation"] = 1.0` so learners can still bootstrap.
 """
 
 from __future__ import annotations
@@ -29,16 +29,16 @@ from flax import struct
 
 @struct.dataclass
 class State:
-    """One environment's state; a batch of them has a leading ``[B]`` axis on every leaf.
+    """One environment's state; a batch of them has a leading `[B]` axis on every leaf.
 
     Attributes:
-      data: the physics: ``mjx.Data`` for MJX envs, an env-defined pytree for pure-JAX ones.
+      data: the physics: `mjx.Data` for MJX envs, an env-defined pytree for pure-JAX ones.
       obs: float32 [observation_size] — the observation after this step (after a reset, when
-        auto-reset restarted the episode; the true final one is then in ``info["final_obs"]``).
+        auto-reset restarted the episode; the true final one is then in `info["final_obs"]`).
       reward: float32 [] — reward of the step that led here (0 after reset).
       done: float32 [] — 1.0 if the episode ended on this step (termination or truncation).
       metrics: dict of float32 [] — per-step quantities worth logging (reward terms, events).
-      info: dict — env and wrapper bookkeeping (``"truncation"``, ``"steps"``, ``"rng"``, …).
+      info: dict — env and wrapper bookkeeping (`"truncation"`, `"steps"`, `"rng"`, …).
       params: the env's sweepable parameters (a pytree of arrays); see the env's docstring.
     """
 
@@ -53,7 +53,7 @@ class State:
 
 @dataclasses.dataclass(frozen=True)
 class Bounds:
-    """Per-dimension box ``[low, high]``; attacks and normalisers scale by ``high - low``."""
+    """Per-dimension box `[low, high]`; attacks and normalisers scale by `high - low`."""
 
     low: np.ndarray
     """float32 [n] lower bounds."""
@@ -77,24 +77,24 @@ class Bounds:
 
     @property
     def range(self) -> np.ndarray:
-        """float32 [n] ``high - low``."""
+        """float32 [n] `high - low`."""
         return self.high - self.low
 
     def contains(self, x: jax.Array, atol: float = 1e-5) -> jax.Array:
-        """bool [...]: whether every last-axis entry of ``x`` [..., n] lies inside the box."""
+        """bool [...]: whether every last-axis entry of `x` [..., n] lies inside the box."""
         return jnp.all((x >= self.low - atol) & (x <= self.high + atol), axis=-1)
 
 
 @dataclasses.dataclass(frozen=True)
 class Hierarchy:
-    """What each level of a hierarchy sees of an env, declared by the env (``Env.hierarchy``).
+    """What each level of a hierarchy sees of an env, declared by the env (`Env.hierarchy`).
 
-    A goal-setting manager emits relative goals ``g`` over ``goal_dims`` of the observation
-    (the worker aims for ``obs[goal_dims] + g``), each inside ``goal_bounds``.
+    A goal-setting manager emits relative goals `g` over `goal_dims` of the observation
+    (the worker aims for `obs[goal_dims] + g`), each inside `goal_bounds`.
     """
 
     goal_dims: tuple[int, ...]
-    """Observation indices the goals live on (e.g. ``(0, 1)``: x, y of a Point env)."""
+    """Observation indices the goals live on (e.g. `(0, 1)`: x, y of a Point env)."""
     goal_bounds: Bounds
     """Range of a goal per goal dimension [observation units]."""
     manager_obs: tuple[int, ...] | None = None
@@ -116,12 +116,12 @@ class Hierarchy:
 @dataclasses.dataclass(frozen=True)
 class WorkerSpec:
     """A pre-trained worker a selecting manager (HDDPG, HPPO) can choose, declared by the env
-    (``Env.workers``): which env it is trained on and which part of this env it sees and drives."""
+    (`Env.workers`): which env it is trained on and which part of this env it sees and drives."""
 
     name: str
-    """Label (``selected_<name>`` in logs)."""
+    """Label (`selected_<name>` in logs)."""
     env: str
-    """Registered name of the env the worker is trained on (``make train ENV=<env>``)."""
+    """Registered name of the env the worker is trained on (`make train ENV=<env>`)."""
     obs_index: tuple[int, ...]
     """Indices of this env's observation that form the worker env's observation, in order."""
     action_index: tuple[int, ...]
@@ -131,10 +131,10 @@ class WorkerSpec:
 
 
 class Env(abc.ABC):
-    """Abstract environment: constants on the object, everything that changes in :class:`State`."""
+    """Abstract environment: constants on the object, everything that changes in `State`."""
 
     name: str = "env"
-    """Registry name, filled in by :func:`hrljax.envs.registry.register`."""
+    """Registry name, filled in by `hrljax.envs.registry.register`."""
 
     @property
     @abc.abstractmethod
@@ -148,7 +148,7 @@ class Env(abc.ABC):
 
     @property
     def observation_size(self) -> int:
-        """Length of ``State.obs``."""
+        """Length of `State.obs`."""
         return self.observation_bounds.size
 
     @property
@@ -158,25 +158,25 @@ class Env(abc.ABC):
 
     @property
     def discrete_actions(self) -> bool:
-        """True when ``step`` takes an integer action index instead of a vector."""
+        """True when `step` takes an integer action index instead of a vector."""
         return False
 
     @property
     def episode_length(self) -> int:
-        """Default time limit [control steps], applied by :class:`~hrljax.envs.wrappers.TimeLimit`."""
+        """Default time limit [control steps], applied by `TimeLimit`."""
         return 1000
 
     def default_params(self) -> Any:
-        """The sweepable parameters used when ``reset`` is given none (a pytree of arrays)."""
+        """The sweepable parameters used when `reset` is given none (a pytree of arrays)."""
         return {}
 
     @abc.abstractmethod
     def reset(self, key: jax.Array, params: Any = None) -> State:
-        """A fresh episode drawn from ``key`` with ``params`` (default :meth:`default_params`)."""
+        """A fresh episode drawn from `key` with `params` (default `default_params`)."""
 
     @abc.abstractmethod
     def step(self, state: State, action: jax.Array) -> State:
-        """Advances one control step; ``action`` float32 [action_size] (or int32 [] if discrete)."""
+        """Advances one control step; `action` float32 [action_size] (or int32 [] if discrete)."""
 
     @property
     def hierarchy(self) -> Hierarchy | None:
@@ -190,8 +190,8 @@ class Env(abc.ABC):
 
     @property
     def episode_metrics(self) -> tuple[str, ...]:
-        """Keys of ``State.metrics`` that training logs sum per episode (``episode_<key>`` in
-        ``metrics.jsonl`` and TensorBoard; see :class:`~hrljax.agents.common.acting.EpisodeStats`)."""
+        """Keys of `State.metrics` that training logs sum per episode (`episode_<key>` in
+        `metrics.jsonl` and TensorBoard; see `EpisodeStats`)."""
         return ()
 
     @property
@@ -200,13 +200,13 @@ class Env(abc.ABC):
         return self
 
     def carry_over(self, old: State, new: State) -> State:
-        """What an auto-reset keeps of the ending episode's state ``old`` in the fresh one ``new``.
+        """What an auto-reset keeps of the ending episode's state `old` in the fresh one `new`.
 
-        Default: nothing (``new``). An env whose world goes on between episodes (the Panda's
-        moving obstacle) overrides it; :class:`~hrljax.envs.wrappers.AutoReset` calls it.
+        Default: nothing (`new`). An env whose world goes on between episodes (the Panda's
+        moving obstacle) overrides it; `AutoReset` calls it.
         """
         return new
 
     def _params(self, params: Any) -> Any:
-        """``params`` as arrays, or the defaults when None (shared by every ``reset``)."""
+        """`params` as arrays, or the defaults when None (shared by every `reset`)."""
         return jax.tree.map(jnp.asarray, self.default_params() if params is None else params)

@@ -1,9 +1,9 @@
-"""Runs any hrljax env under Brax's training code (``brax.training.agents.ppo`` and friends).
+"""Runs any hrljax env under Brax's training code (`brax.training.agents.ppo` and friends).
 
-:class:`BraxAdapter` presents a bare hrljax :class:`~hrljax.envs.base.Env` as a
-``brax.envs.base.Env``: the whole hrljax :class:`~hrljax.envs.base.State` (physics, params, env
-bookkeeping) rides in Brax's ``pipeline_state``, so Brax's own wrappers (episode length,
-auto-reset, vmap) apply unchanged. Actions are Brax's convention, ``[-1, 1]^act_dim``, mapped to
+`BraxAdapter` presents a bare hrljax `Env` as a
+`brax.envs.base.Env`: the whole hrljax `State` (physics, params, env
+bookkeeping) rides in Brax's `pipeline_state`, so Brax's own wrappers (episode length,
+auto-reset, vmap) apply unchanged. Actions are Brax's convention, `[-1, 1]^act_dim`, mapped to
 the env's declared action box. Discrete envs are not supported (Brax's agents are continuous).
 
 >>> from brax.training.agents.ppo import train as ppo
@@ -20,10 +20,10 @@ from hrljax.envs.base import Env
 
 
 class BraxAdapter(brax_base.Env):
-    """A Brax view of the hrljax env ``env`` (bare; Brax adds its own time limit and resets).
+    """A Brax view of the hrljax env `env` (bare; Brax adds its own time limit and resets).
 
     Args:
-      env: a bare env from :func:`hrljax.make`.
+      env: a bare env from `hrljax.make`.
     """
 
     def __init__(self, env: Env):
@@ -32,13 +32,13 @@ class BraxAdapter(brax_base.Env):
         self.env = env
 
     def reset(self, rng: jax.Array) -> brax_base.State:
-        """Brax ``reset``: one hrljax episode start, drawn from ``rng``."""
+        """Brax `reset`: one hrljax episode start, drawn from `rng`."""
         state = self.env.reset(rng)
         return brax_base.State(pipeline_state=state, obs=state.obs, reward=state.reward,
                                done=state.done, metrics=dict(state.metrics))
 
     def step(self, state: brax_base.State, action: jax.Array) -> brax_base.State:
-        """Brax ``step``: ``action`` float32 [act_dim] in [−1, 1]."""
+        """Brax `step`: `action` float32 [act_dim] in [−1, 1]."""
         inner = self.env.step(state.pipeline_state, to_env_action(self.env, action))
         return state.replace(pipeline_state=inner, obs=inner.obs, reward=inner.reward,
                              done=inner.done, metrics={**state.metrics, **inner.metrics})

@@ -3,32 +3,32 @@
 Why our own code: the arm's skin needs, every step, the distance from each of its 6 link
 capsules to each of the 10 obstacles. MuJoCo computes such distances only for contact pairs it
 then also resolves; 60 more pairs would make each MJX step several times slower, and MJX's
-collision primitives are private API. The functions here are pure ``jnp``, safe under
-``jit``/``vmap``, branch-free (every case is a ``where``) and exact, in closed form:
+collision primitives are private API. The functions here are pure `jnp`, safe under
+`jit`/`vmap`, branch-free (every case is a `where`) and exact, in closed form:
 
 * point to segment (a capsule's axis), and signed point to oriented box: the textbook formulas;
 * segment to segment: the closest points of the two lines, clamped to the segments in the order
   of Ericson, *Real-Time Collision Detection* (2005), §5.1.9, with the degenerate (point,
-  parallel) cases as ``where`` branches;
-* segment to box: in the box's frame the squared distance from ``a + t (b − a)`` to the box is
-  a convex piecewise quadratic in ``t``, with a break where a coordinate crosses a face plane
+  parallel) cases as `where` branches;
+* segment to box: in the box's frame the squared distance from `a + t (b − a)` to the box is
+  a convex piecewise quadratic in `t`, with a break where a coordinate crosses a face plane
   (at most 6). On each of the (at most 7) pieces it is one quadratic, minimised in closed form;
   the least of the pieces' minima is the minimum. A segment that enters the box has signed
-  distance ``min_t max_i (|x_i(t)| − h_i)`` (negative: the depth of its deepest point), the
+  distance `min_t max_i (|x_i(t)| − h_i)` (negative: the depth of its deepest point), the
   minimum of a maximum of 6 lines, found at an end or where two of the lines cross.
 
-For any other convex shape, :func:`segment_min` minimises a convex point distance along a
+For any other convex shape, `segment_min` minimises a convex point distance along a
 segment by golden-section search (34 sequential iterations, to 8e-8 of the segment length): the
 way the two functions above were first computed. The closed forms give the same values
-(``tests/envs/test_geometry.py``) and are 8× (segment–box) and 30× (segment–segment) faster at
-[1024, 9] segments on 2 CPU cores (``python -m experiments.bench_geometry`` →
-``benchmarks/geometry.json``).
+(`tests/envs/test_geometry.py`) and are 8× (segment–box) and 30× (segment–segment) faster at
+[1024, 9] segments on 2 CPU cores (`python -m experiments.bench_geometry` →
+`benchmarks/geometry.json`).
 
 Capsule-to-capsule distance is then the segment distance minus both radii (negative:
 penetration depth, approximately), capsule-to-box the segment-to-box signed distance minus the
 capsule's radius.
 
-Shapes: ``[..., 3]`` points in metres; functions broadcast over leading axes.
+Shapes: `[..., 3]` points in metres; functions broadcast over leading axes.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ import jax.numpy as jnp
 _EPS = 1e-12
 """Squared lengths [m²] below this count as zero (a segment that is a point)."""
 GOLDEN_ITERS = 34
-"""Golden-section iterations in :func:`segment_min` (bracket 0.618^34 ≈ 8e-8 of the segment)."""
+"""Golden-section iterations in `segment_min` (bracket 0.618^34 ≈ 8e-8 of the segment)."""
 _INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
 
 
@@ -52,22 +52,22 @@ def _dot(x: jax.Array, y: jax.Array) -> jax.Array:
 
 
 def point_segment_distance(p: jax.Array, a: jax.Array, b: jax.Array) -> jax.Array:
-    """Distance [m] from points ``p`` [..., 3] to the segments ``a → b`` [..., 3]; shape [...]."""
+    """Distance [m] from points `p` [..., 3] to the segments `a → b` [..., 3]; shape [...]."""
     ab = b - a
     t = jnp.clip(_dot(p - a, ab) / jnp.maximum(_dot(ab, ab), _EPS), 0.0, 1.0)
     return jnp.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
 
 
 def _box_frame(p: jax.Array, center: jax.Array, yaw: jax.Array) -> jax.Array:
-    """``p`` [..., 3] in the frame of a box centred at ``center`` and turned by ``yaw`` about z."""
+    """`p` [..., 3] in the frame of a box centred at `center` and turned by `yaw` about z."""
     d = p - center
     c, s = jnp.cos(yaw), jnp.sin(yaw)
     return jnp.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], d[..., 2]], -1)
 
 
 def point_box_distance(p: jax.Array, center: jax.Array, yaw: jax.Array, half: jax.Array) -> jax.Array:
-    """Signed distance [m] from ``p`` [..., 3] to a box rotated by ``yaw`` [...] [rad] about z,
-    centred at ``center`` [..., 3] with half sizes ``half`` [..., 3]; negative inside."""
+    """Signed distance [m] from `p` [..., 3] to a box rotated by `yaw` [...] [rad] about z,
+    centred at `center` [..., 3] with half sizes `half` [..., 3]; negative inside."""
     q = jnp.abs(_box_frame(p, center, yaw)) - half
     outside = jnp.linalg.norm(jnp.maximum(q, 0.0), axis=-1)
     inside = jnp.minimum(jnp.max(q, axis=-1), 0.0)
@@ -75,11 +75,11 @@ def point_box_distance(p: jax.Array, center: jax.Array, yaw: jax.Array, half: ja
 
 
 def segment_min(dist, a: jax.Array, b: jax.Array, iters: int = GOLDEN_ITERS) -> jax.Array:
-    """``min_t dist(a + t (b − a))`` over ``t ∈ [0, 1]`` for a convex ``dist(points [..., 3]) -> [...]``.
+    """`min_t dist(a + t (b − a))` over `t ∈ [0, 1]` for a convex `dist(points [..., 3]) -> [...]`.
 
     Golden-section search with a fixed number of iterations (so it traces to a fixed program),
     then the best of the bracket's midpoint and the two endpoints. Exact to the bracket for a
-    convex ``dist``, but ``iters`` sequential steps: use a closed form where there is one.
+    convex `dist`, but `iters` sequential steps: use a closed form where there is one.
     """
     at = lambda t: dist(a + t[..., None] * (b - a))  # noqa: E731
     shape = jax.eval_shape(lambda: dist(jnp.broadcast_to(a, jnp.broadcast_shapes(a.shape, b.shape)))).shape
@@ -97,7 +97,7 @@ def segment_min(dist, a: jax.Array, b: jax.Array, iters: int = GOLDEN_ITERS) -> 
 
 
 def segment_segment_distance(a: jax.Array, b: jax.Array, c: jax.Array, d: jax.Array) -> jax.Array:
-    """Distance [m] between segments ``a → b`` and ``c → d`` (all [..., 3]); shape [...]."""
+    """Distance [m] between segments `a → b` and `c → d` (all [..., 3]); shape [...]."""
     u, v, w = b - a, d - c, a - c
     uu, vv, uv, uw, vw = _dot(u, u), _dot(v, v), _dot(u, v), _dot(u, w), _dot(v, w)
     point_u, point_v = uu <= _EPS, vv <= _EPS
@@ -116,8 +116,8 @@ def segment_segment_distance(a: jax.Array, b: jax.Array, c: jax.Array, d: jax.Ar
 
 
 def _sorted(cols: list[jax.Array]) -> list[jax.Array]:
-    """The arrays ``cols`` sorted elementwise, by an odd–even transposition network of
-    ``min``/``max`` (``len(cols)`` rounds), which fuses into one elementwise loop."""
+    """The arrays `cols` sorted elementwise, by an odd–even transposition network of
+    `min`/`max` (`len(cols)` rounds), which fuses into one elementwise loop."""
     cols = list(cols)
     for r in range(len(cols)):
         for i in range(r % 2, len(cols) - 1, 2):
@@ -127,10 +127,10 @@ def _sorted(cols: list[jax.Array]) -> list[jax.Array]:
 
 def segment_box_distance(a: jax.Array, b: jax.Array, center: jax.Array, yaw: jax.Array,
                          half: jax.Array) -> jax.Array:
-    """Signed distance [m] from the segment ``a → b`` [..., 3] to a box turned by ``yaw`` about z
-    (see :func:`point_box_distance`): the minimum over the segment's points; shape [...].
+    """Signed distance [m] from the segment `a → b` [..., 3] to a box turned by `yaw` about z
+    (see `point_box_distance`): the minimum over the segment's points; shape [...].
 
-    Written coordinate by coordinate, as lists of ``[...]``-shaped arrays rather than arrays
+    Written coordinate by coordinate, as lists of `[...]`-shaped arrays rather than arrays
     with small trailing axes (pieces × coordinates): XLA on CPU then fuses it into a few
     elementwise loops over the batch; the array form ran 10× slower.
     """

@@ -1,7 +1,7 @@
-"""The environment registry: ``hrljax.make(name, **overrides)`` and ``hrljax.registered()``.
+"""The environment registry: `hrljax.make(name, **overrides)` and `hrljax.registered()`.
 
 Each entry pairs a frozen config dataclass (its fields are the valid overrides, each with a
-docstring) with a factory ``config -> Env``. One dict holds everything about an entry.
+docstring) with a factory `config -> Env`. One dict holds everything about an entry.
 """
 
 from __future__ import annotations
@@ -23,12 +23,12 @@ class Entry:
     config: Any
     """The default config (a frozen dataclass instance); overrides replace its fields."""
     mjx: bool
-    """Whether the env's physics is MJX (``make bench`` measures those against the C library)."""
+    """Whether the env's physics is MJX (`make bench` measures those against the C library)."""
     bench: bool = True
-    """Whether ``make bench`` measures it by default (False for variants that share another
+    """Whether `make bench` measures it by default (False for variants that share another
     entry's model and physics, e.g. the orchard's worker envs)."""
     train_defaults: Any = dataclasses.field(default_factory=dict)
-    """``{algo: {agent config field: value}}``: what ``make train ENV=<name> ALGO=<algo>`` uses
+    """`{algo: {agent config field: value}}`: what `make train ENV=<name> ALGO=<algo>` uses
     instead of the agent config's generic defaults (flags given on the command line still win)."""
 
 
@@ -37,7 +37,7 @@ _REGISTRY: dict[str, Entry] = {}
 
 def register(name: str, factory: Callable[[Any], Env], config: Any, mjx: bool, bench: bool = True,
              train_defaults: dict[str, dict[str, Any]] | None = None) -> None:
-    """Adds an env under ``name`` (fields: :class:`Entry`); re-registering a name is an error."""
+    """Adds an env under `name` (fields: `Entry`); re-registering a name is an error."""
     if name in _REGISTRY:
         raise ValueError(f"env {name!r} is already registered")
     if not dataclasses.is_dataclass(config):
@@ -47,20 +47,20 @@ def register(name: str, factory: Callable[[Any], Env], config: Any, mjx: bool, b
 
 
 def train_defaults(name: str, algo: str) -> dict[str, Any]:
-    """The agent config fields registered for training ``algo`` on env ``name`` (``{}``: none)."""
+    """The agent config fields registered for training `algo` on env `name` (`{}`: none)."""
     if name not in _REGISTRY:
         raise ValueError(f"unknown env {name!r}; registered envs: {', '.join(registered())}")
     return dict(_REGISTRY[name].train_defaults.get(algo, {}))
 
 
 def registered(mjx_only: bool = False, bench_only: bool = False) -> list[str]:
-    """Sorted names of every registered env (only MJX ones with ``mjx_only``; only those
-    ``make bench`` measures by default with ``bench_only``)."""
+    """Sorted names of every registered env (only MJX ones with `mjx_only`; only those
+    `make bench` measures by default with `bench_only`)."""
     return sorted(n for n, e in _REGISTRY.items() if (e.mjx or not mjx_only) and (e.bench or not bench_only))
 
 
 def _check_type(env: str, field: dataclasses.Field, value: Any, hints: dict[str, Any]) -> Any:
-    """Returns ``value`` converted to the field's type, or raises ``ValueError`` naming it."""
+    """Returns `value` converted to the field's type, or raises `ValueError` naming it."""
     kind = hints[field.name]
     if typing.get_origin(kind) is tuple:  # tuple[int, ...] (a JSON list from the command line)
         item = typing.get_args(kind)[0]
@@ -84,7 +84,7 @@ def _check_type(env: str, field: dataclasses.Field, value: Any, hints: dict[str,
 
 
 def make_config(name: str, **overrides: Any) -> Any:
-    """The config ``hrljax.make(name, **overrides)`` would build, validated."""
+    """The config `hrljax.make(name, **overrides)` would build, validated."""
     if name not in _REGISTRY:
         raise ValueError(f"unknown env {name!r}; registered envs: {', '.join(registered())}")
     default = _REGISTRY[name].config
@@ -100,10 +100,10 @@ def make_config(name: str, **overrides: Any) -> Any:
 
 
 def make(name: str, **overrides: Any) -> Env:
-    """Builds the bare registered env ``name`` (wrap it with :func:`hrljax.envs.wrappers.wrap`).
+    """Builds the bare registered env `name` (wrap it with `hrljax.envs.wrappers.wrap`).
 
     Raises:
-      ValueError: unknown ``name`` (lists the registered ones), unknown override (lists the
+      ValueError: unknown `name` (lists the registered ones), unknown override (lists the
         valid ones) or an override of the wrong type or range (names field and expectation).
     """
     config = make_config(name, **overrides)

@@ -1,7 +1,7 @@
 """Episode bookkeeping as stacked wrappers: time limit, auto-reset, batching.
 
-The usual stack is built by :func:`wrap`: ``VmapWrapper(AutoReset(TimeLimit(env)))``. Each
-wrapper is itself an :class:`~hrljax.envs.base.Env` and forwards the declared spaces.
+The usual stack is built by `wrap`: `VmapWrapper(AutoReset(TimeLimit(env)))`. Each
+wrapper is itself an `Env` and forwards the declared spaces.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from hrljax.envs.base import Bounds, Env, State
 
 
 class Wrapper(Env):
-    """Forwards everything to ``env``; subclasses override ``reset`` / ``step``."""
+    """Forwards everything to `env`; subclasses override `reset` / `step`."""
 
     def __init__(self, env: Env):
         self.env = env
@@ -84,18 +84,18 @@ class Wrapper(Env):
         return self.env.carry_over(old, new)
 
     def __getattr__(self, name: str):
-        # Only reached for attributes the wrapper lacks (e.g. ``dt``, ``layout``, ``mj_model``).
+        # Only reached for attributes the wrapper lacks (e.g. `dt`, `layout`, `mj_model`).
         if name == "env":
             raise AttributeError(name)
         return getattr(self.env, name)
 
 
 class TimeLimit(Wrapper):
-    """Ends episodes after ``episode_length`` steps, reported as truncation.
+    """Ends episodes after `episode_length` steps, reported as truncation.
 
-    Adds ``info["steps"]`` (int32 [], steps taken this episode) and ``info["truncation"]``
-    (float32 [], 1.0 only when the limit — not the task — ended the episode). ``done`` is 1.0 on
-    either kind of end; termination is ``done * (1 - truncation)``.
+    Adds `info["steps"]` (int32 [], steps taken this episode) and `info["truncation"]`
+    (float32 [], 1.0 only when the limit — not the task — ended the episode). `done` is 1.0 on
+    either kind of end; termination is `done * (1 - truncation)`.
     """
 
     def __init__(self, env: Env, episode_length: int | None = None):
@@ -125,17 +125,17 @@ class TimeLimit(Wrapper):
 
 
 class ObservationHistory(Wrapper):
-    """Appends the wrapped env's observations of ``lags`` steps ago to every observation: memory
+    """Appends the wrapped env's observations of `lags` steps ago to every observation: memory
     for a policy whose env leaves some of its state out of the observation (frame stacking).
 
-    ``obs`` becomes ``[o_t, o_{t−lags[0]}, o_{t−lags[1]}, …]``, each ``o`` the wrapped env's
+    `obs` becomes `[o_t, o_{t−lags[0]}, o_{t−lags[1]}, …]`, each `o` the wrapped env's
     float32 [n], so float32 [n · (1 + len(lags))]; before the episode's start the first
-    observation stands in (``o_{t−L} = o_0`` for ``t < L``). The ring of the last ``max(lags)``
-    observations is ``info["obs_history"]`` float32 [max(lags), n] (row ``k`` is ``o_{t−1−k}``).
+    observation stands in (`o_{t−L} = o_0` for `t < L`). The ring of the last `max(lags)`
+    observations is `info["obs_history"]` float32 [max(lags), n] (row `k` is `o_{t−1−k}`).
     Goal dimensions keep their indices (the current observation comes first); a level's declared
     view of some dimensions also sees their past copies. It must sit inside
-    :class:`TimeLimit`/:class:`AutoReset`, so a new episode starts a new history
-    (:func:`hrljax.make` puts it there for a Point env whose ``PointConfig.obs_lags`` is set).
+    `TimeLimit`/`AutoReset`, so a new episode starts a new history
+    (`hrljax.make` puts it there for a Point env whose `PointConfig.obs_lags` is set).
     """
 
     def __init__(self, env: Env, lags: tuple[int, ...]):
@@ -185,39 +185,39 @@ class ObservationHistory(Wrapper):
 
 
 BATCH_AXIS = ENV_AXIS
-"""The ``vmap`` axis name :class:`VmapWrapper` gives its batch, so the wrappers inside it can
-reduce over the batch (:class:`AutoReset` asks whether any env ended); :data:`hrljax.batching.ENV_AXIS`."""
+"""The `vmap` axis name `VmapWrapper` gives its batch, so the wrappers inside it can
+reduce over the batch (`AutoReset` asks whether any env ended); `hrljax.batching.ENV_AXIS`."""
 
 
 class AutoReset(Wrapper):
-    """Starts a new episode, drawn from a fresh key, on the step after which ``done`` is 1.
+    """Starts a new episode, drawn from a fresh key, on the step after which `done` is 1.
 
-    Keeps a per-env key in ``info["rng"]`` (split every step, so no key is used twice) and puts
-    the true final observation of every step in ``info["final_obs"]`` (equal to ``obs`` unless the
-    episode just ended), for bootstrapping truncated episodes. ``reward``, ``done``,
-    ``metrics`` and ``info["truncation"]`` of the ending step are kept; ``data``, ``obs`` and the
-    remaining ``info`` come from the new episode, after the env's
-    :meth:`~hrljax.envs.base.Env.carry_over` (what of its world goes on, e.g. the Panda's obstacle).
-    The new episode uses the old one's ``params``, so a sweep keeps its setting across resets.
+    Keeps a per-env key in `info["rng"]` (split every step, so no key is used twice) and puts
+    the true final observation of every step in `info["final_obs"]` (equal to `obs` unless the
+    episode just ended), for bootstrapping truncated episodes. `reward`, `done`,
+    `metrics` and `info["truncation"]` of the ending step are kept; `data`, `obs` and the
+    remaining `info` come from the new episode, after the env's
+    `carry_over` (what of its world goes on, e.g. the Panda's obstacle).
+    The new episode uses the old one's `params`, so a sweep keeps its setting across resets.
 
-    **The reset runs only on steps where some env ended.** With ``batch_axis`` set (``wrap``
-    does, inside :class:`VmapWrapper`), "some" means any env of the batch, and of every seed
-    when the trainers' seed ``vmap`` is named :data:`~hrljax.batching.SEED_AXIS` (as in
-    :mod:`hrljax.train`): :func:`~hrljax.batching.any_over` gives an unbatched predicate, so
-    ``lax.cond`` skips the reset and carry-over for the whole batch on the other steps (for the
+    **The reset runs only on steps where some env ended.** With `batch_axis` set (`wrap`
+    does, inside `VmapWrapper`), "some" means any env of the batch, and of every seed
+    when the trainers' seed `vmap` is named `SEED_AXIS` (as in
+    `hrljax.train`): `any_over` gives an unbatched predicate, so
+    `lax.cond` skips the reset and carry-over for the whole batch on the other steps (for the
     Panda, these compute the kinematics and capsule distances again). Batches whose episodes
     end together (fixed-length episodes, started together) then reset once per episode instead
-    of every step. Under a further, unnamed ``vmap``, or with ``batch_axis=None``, the predicate
-    is batched: the reset then runs every step (a ``lax.cond`` would lower to a select of both
-    branches; without ``batch_axis`` there is none). The result is the same either way: envs
+    of every step. Under a further, unnamed `vmap`, or with `batch_axis=None`, the predicate
+    is batched: the reset then runs every step (a `lax.cond` would lower to a select of both
+    branches; without `batch_axis` there is none). The result is the same either way: envs
     that did not end keep their stepped state. The reset branch is one jitted call
-    (:func:`~hrljax.batching.batched_once`), so each ``vmap`` batches it once: the same program,
+    (`batched_once`), so each `vmap` batches it once: the same program,
     traced faster.
     """
 
     def __init__(self, env: Env, batch_axis: str | None = None):
-        """``batch_axis``: the name of the ``vmap`` axis this wrapper runs under (``wrap`` passes
-        :data:`BATCH_AXIS` when it batches), or ``None`` to decide per env."""
+        """`batch_axis`: the name of the `vmap` axis this wrapper runs under (`wrap` passes
+        `BATCH_AXIS` when it batches), or `None` to decide per env."""
         super().__init__(env)
         self.batch_axis = batch_axis
 
@@ -230,8 +230,8 @@ class AutoReset(Wrapper):
         rng, reset_key = jax.random.split(state.info["rng"])
         stepped = self.env.step(state, action)
         done = stepped.done > 0
-        # what a new episode replaces (``truncation`` is the ending step's; ``rng`` and
-        # ``final_obs`` are this wrapper's own, set below)
+        # what a new episode replaces (`truncation` is the ending step's; `rng` and
+        # `final_obs` are this wrapper's own, set below)
         kept = [k for k in stepped.info if k not in ("truncation", "rng", "final_obs")]
 
         def parts(s: State) -> tuple:
@@ -257,21 +257,21 @@ class AutoReset(Wrapper):
 
 
 def env_mesh() -> jax.sharding.Mesh:
-    """A 1-D mesh, axis ``"envs"``, over every device JAX sees (all hosts' after
-    ``jax.distributed.initialize``; on CPU as many as ``--xla_force_host_platform_device_count``)."""
+    """A 1-D mesh, axis `"envs"`, over every device JAX sees (all hosts' after
+    `jax.distributed.initialize`; on CPU as many as `--xla_force_host_platform_device_count`)."""
     return jax.sharding.Mesh(np.array(jax.devices()), ("envs",))
 
 
 def splits(batch_size: int) -> bool:
-    """Whether a batch of ``batch_size`` envs is split over :func:`env_mesh`: several devices
+    """Whether a batch of `batch_size` envs is split over `env_mesh`: several devices
     that divide it."""
     n = env_mesh().devices.size
     return n > 1 and batch_size % n == 0
 
 
 def shard_batch(tree: Any, batch_size: int) -> Any:
-    """``tree`` with every leaf whose leading axis is ``batch_size`` constrained to be split
-    over :func:`env_mesh` along that axis; a no-op unless :func:`splits`. Under ``jit`` XLA then
+    """`tree` with every leaf whose leading axis is `batch_size` constrained to be split
+    over `env_mesh` along that axis; a no-op unless `splits`. Under `jit` XLA then
     partitions the env computation (GSPMD)."""
     if not splits(batch_size):
         return tree
@@ -286,14 +286,14 @@ def shard_batch(tree: Any, batch_size: int) -> Any:
 
 
 class VmapWrapper(Wrapper):
-    """Runs ``batch_size`` envs side by side with ``jax.vmap``, the batch sharded over devices.
+    """Runs `batch_size` envs side by side with `jax.vmap`, the batch sharded over devices.
 
-    ``reset(key, params)`` takes one key (split into ``batch_size``) or a batch of keys
-    ``[batch_size, 2]``-shaped; ``params`` are shared (unbatched) unless ``batched_params`` is
-    set, in which case every leaf has a leading ``[batch_size]`` axis. ``step`` takes
-    ``action`` float32 [batch_size, action_size]. With several devices whose number divides
-    ``batch_size`` (and ``shard`` on), the state is split over them along the batch axis
-    (:func:`shard_batch`), so every agent's env batch runs on all local devices; with a batch
+    `reset(key, params)` takes one key (split into `batch_size`) or a batch of keys
+    `[batch_size, 2]`-shaped; `params` are shared (unbatched) unless `batched_params` is
+    set, in which case every leaf has a leading `[batch_size]` axis. `step` takes
+    `action` float32 [batch_size, action_size]. With several devices whose number divides
+    `batch_size` (and `shard` on), the state is split over them along the batch axis
+    (`shard_batch`), so every agent's env batch runs on all local devices; with a batch
     the devices do not divide, a warning says so once and the batch is not split.
     """
 
@@ -322,10 +322,10 @@ class VmapWrapper(Wrapper):
 
     def step(self, state: State, action: jax.Array) -> State:
         """One step of every env. With the batch split over devices, each device steps its own
-        slice (``shard_map``): the batch-wide questions of the wrappers inside (AutoReset's "did
+        slice (`shard_map`): the batch-wide questions of the wrappers inside (AutoReset's "did
         any env end?") are then asked per device, with no collective between the devices on every
         step. Measured on the Panda at 1024 envs over 2 host devices: 7.34 → 6.4–6.7 ms per step
-        (GSPMD's cross-device ``pmax`` made both devices wait for each other every step)."""
+        (GSPMD's cross-device `pmax` made both devices wait for each other every step)."""
         vstep = jax.vmap(self.env.step, axis_name=BATCH_AXIS)
         if not (self.shard and splits(self.batch_size)):
             return self._shard(vstep(self._shard(state), action))
@@ -337,13 +337,13 @@ class VmapWrapper(Wrapper):
 
 def wrap(env: Env, episode_length: int | None = None, auto_reset: bool = True,
          batch_size: int | None = None) -> Env:
-    """The standard training stack: ``TimeLimit`` → ``AutoReset`` (optional) → ``VmapWrapper``.
+    """The standard training stack: `TimeLimit` → `AutoReset` (optional) → `VmapWrapper`.
 
     Args:
-      env: a bare env from :func:`hrljax.make`.
+      env: a bare env from `hrljax.make`.
       episode_length: time limit [steps]; default the env's own (500 for the Point envs).
-      auto_reset: restart finished episodes inside ``step``.
-      batch_size: if given, batch that many envs with ``vmap``.
+      auto_reset: restart finished episodes inside `step`.
+      batch_size: if given, batch that many envs with `vmap`.
     """
     env = TimeLimit(env, episode_length)
     if auto_reset:

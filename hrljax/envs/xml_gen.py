@@ -1,7 +1,7 @@
-"""The command line every MJCF generator shares (``make xml``; ``python -m hrljax.envs.<env>.build_xml``).
+"""The command line every MJCF generator shares (`make xml`; `python -m hrljax.envs.<env>.build_xml`).
 
-Generated XML files are committed so that a reader can open them; each env's ``build_xml.py``
-builds their text from its constants, and :func:`generate` writes them or, with ``--check``,
+Generated XML files are committed so that a reader can open them; each env's `build_xml.py`
+builds their text from its constants, and `generate` writes them or, with `--check`,
 reports the committed ones that differ (a test per env checks the same).
 """
 
@@ -12,7 +12,7 @@ import pathlib
 
 
 def generate(files: dict[pathlib.Path, str], argv: list[str] | None = None, description: str = "") -> int:
-    """Writes every ``path: text`` of ``files`` (``--check``: writes nothing, exits 1 naming the
+    """Writes every `path: text` of `files` (`--check`: writes nothing, exits 1 naming the
     stale ones); returns the process exit code."""
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--check", action="store_true", help="exit 1 if a committed file is stale")

@@ -1,2 +1,2 @@
-"""Evaluating trained agents: loading runs (:mod:`.runs`), compiled safety / security /
-generalisation sweeps (:mod:`.sweep`) and their figures (:mod:`.plots`)."""
+"""Evaluating trained agents: loading runs (`.runs`), compiled safety / security /
+generalisation sweeps (`.sweep`) and their figures (`.plots`)."""

@@ -1,17 +1,17 @@
 """Whole-episode metrics of a policy: return, length and the sum of every env metric.
 
-:func:`evaluate` in :mod:`hrljax.agents.common.acting` reports returns and success; task
+`evaluate` in `hrljax.agents.common.acting` reports returns and success; task
 comparisons (the orchard's apples picked, collisions, travel) need the env's own per-step
-metrics summed over each episode. :func:`episode_metrics` runs ``n`` episodes of one policy, and
-:func:`seeds_episode_metrics` ``n`` episodes of each of a stack of trained seeds, in one jitted
-``lax.scan`` over the env's full time limit, masking steps after each episode's end.
+metrics summed over each episode. `episode_metrics` runs `n` episodes of one policy, and
+`seeds_episode_metrics` `n` episodes of each of a stack of trained seeds, in one jitted
+`lax.scan` over the env's full time limit, masking steps after each episode's end.
 
-A policy is a function of the observation (and a key), or a :class:`WithMemory` that carries a
+A policy is a function of the observation (and a key), or a `WithMemory` that carries a
 memory from step to step of an episode: a hierarchy's current goal and the steps since its
-manager's last decision (:func:`hrljax.agents.hrl.rollout.greedy_policy`).
+manager's last decision (`hrljax.agents.hrl.rollout.greedy_policy`).
 
 The scan is outermost and the episodes (and seeds) are vmapped inside its body, never the other
-way round: ``vmap`` of a ``scan`` re-batches the scan body until its carry's batching settles
+way round: `vmap` of a `scan` re-batches the scan body until its carry's batching settles
 (twice per vmapped axis). Measured on HDDPG's orchard evaluation (5 seeds × 20 episodes, 2 cores),
 with the same sums: lowering 55 s → 22 s, compiling 34 s → 25 s.
 """
@@ -28,10 +28,10 @@ from hrljax.envs.base import Env
 
 
 class WithMemory(NamedTuple):
-    """A policy with a memory: ``step(obs, key, memory) -> (action, memory)``, every episode
-    starting from ``init`` (a pytree of arrays for one episode, unbatched). For
-    :func:`seeds_episode_metrics` ``step`` takes the seed's parameters first:
-    ``step(params, obs, key, memory)``. ``obs`` is the whole State with ``on_state``."""
+    """A policy with a memory: `step(obs, key, memory) -> (action, memory)`, every episode
+    starting from `init` (a pytree of arrays for one episode, unbatched). For
+    `seeds_episode_metrics` `step` takes the seed's parameters first:
+    `step(params, obs, key, memory)`. `obs` is the whole State with `on_state`."""
 
     init: Any
     """The memory at an episode's first step."""
@@ -39,12 +39,12 @@ class WithMemory(NamedTuple):
     """One step: the action and the memory for the next step."""
 
     def given(self, params: Any) -> WithMemory:
-        """This policy with its parameters bound (one seed's): ``step(obs, key, memory)``."""
+        """This policy with its parameters bound (one seed's): `step(obs, key, memory)`."""
         return WithMemory(init=self.init, step=lambda obs, key, memory: self.step(params, obs, key, memory))
 
 
 def _over(fn: Callable, depth: int, in_axes=0) -> Callable:
-    """``fn`` vmapped over ``depth`` leading axes."""
+    """`fn` vmapped over `depth` leading axes."""
     for _ in range(depth):
         fn = jax.vmap(fn, in_axes=in_axes)
     return fn
@@ -52,10 +52,10 @@ def _over(fn: Callable, depth: int, in_axes=0) -> Callable:
 
 def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable | None, on_state: bool,
              memory: Any = None) -> dict:
-    """Episodes for the keys ``keys`` [*lead, 2]: ``act(obs or state [*lead, ...], keys [*lead, 2])
-    -> actions [*lead, action_size]``, or with a ``memory`` (one episode's, unbatched)
-    ``act(obs or state, keys, memory [*lead, ...]) -> (actions, memory)``. Returns the sums of
-    :func:`episode_metrics`, [*lead]."""
+    """Episodes for the keys `keys` [*lead, 2]: `act(obs or state [*lead, ...], keys [*lead, 2])
+    -> actions [*lead, action_size]`, or with a `memory` (one episode's, unbatched)
+    `act(obs or state, keys, memory [*lead, ...]) -> (actions, memory)`. Returns the sums of
+    `episode_metrics`, [*lead]."""
     depth = keys.ndim - 1
     T = env.episode_length
     split = _over(jax.random.split, depth)(keys)
@@ -96,20 +96,20 @@ def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable 
 
 def episode_metrics(env: Env, policy: Callable[[jax.Array, jax.Array], jax.Array] | WithMemory, key: jax.Array,
                     n: int, record: Callable | None = None, params=None, on_state: bool = False) -> dict:
-    """``n`` episodes of ``policy(obs [obs_dim], key) -> action`` (or a :class:`WithMemory`) on
-    the bare ``env``.
+    """`n` episodes of `policy(obs [obs_dim], key) -> action` (or a `WithMemory`) on
+    the bare `env`.
 
-    With ``on_state`` the policy gets the whole :class:`~hrljax.envs.base.State` instead of its
-    ``obs`` (a rule-based controller reading the env's sensed ``info``, e.g. the Panda's hybrid).
-    ``params``: the env's sweepable parameters for every episode (default: its defaults).
-    Episode i resets with, and draws its action keys from, ``split(key, n)[i]``.
+    With `on_state` the policy gets the whole `State` instead of its
+    `obs` (a rule-based controller reading the env's sensed `info`, e.g. the Panda's hybrid).
+    `params`: the env's sweepable parameters for every episode (default: its defaults).
+    Episode i resets with, and draws its action keys from, `split(key, n)[i]`.
 
-    Returns a dict of float32 [n]: ``return``, ``length`` [steps] and, for every key of the env's
-    ``metrics``, its sum over the episode. With ``record(state, action, next_state) -> pytree``
-    (one episode's transition, unbatched) the dict also holds ``"trace"``: that pytree per step,
+    Returns a dict of float32 [n]: `return`, `length` [steps] and, for every key of the env's
+    `metrics`, its sum over the episode. With `record(state, action, next_state) -> pytree`
+    (one episode's transition, unbatched) the dict also holds `"trace"`: that pytree per step,
     [n, episode_length, ...] (for rendering and per-step analyses). The trace runs the whole time
     limit: steps after an episode's end step on from its last state, so mask them with the
-    recorded ``done``.
+    recorded `done`.
     """
     keys = jax.random.split(key, n)
     if isinstance(policy, WithMemory):
@@ -120,12 +120,12 @@ def episode_metrics(env: Env, policy: Callable[[jax.Array, jax.Array], jax.Array
 def seeds_episode_metrics(env: Env, policy: Callable[[Any, jax.Array, jax.Array], jax.Array] | WithMemory,
                           policy_params: Any, key: jax.Array, n: int, params=None, on_state: bool = False,
                           record: Callable | None = None) -> dict:
-    """``n`` episodes of each trained seed: ``policy(policy_params[s], obs, key) -> action`` (or a
-    :class:`WithMemory` whose ``step`` takes the seed's parameters first) with ``policy_params``
+    """`n` episodes of each trained seed: `policy(policy_params[s], obs, key) -> action` (or a
+    `WithMemory` whose `step` takes the seed's parameters first) with `policy_params`
     stacked on a leading [seeds] axis (a vmapped training run's state).
 
-    Seed s runs the episodes :func:`episode_metrics` runs with ``split(key, seeds)[s]``; the
-    dict's arrays are [seeds, n] (a ``record`` trace [seeds, n, episode_length, ...]).
+    Seed s runs the episodes `episode_metrics` runs with `split(key, seeds)[s]`; the
+    dict's arrays are [seeds, n] (a `record` trace [seeds, n, episode_length, ...]).
     """
     seeds = int(jax.tree.leaves(policy_params)[0].shape[0])
     keys = jax.vmap(lambda k: jax.random.split(k, n))(jax.random.split(key, seeds))

@@ -1,19 +1,19 @@
 """Sweep figures in the layout of the HRL adversarial study's Figures 4.2–4.7: one panel per environment (and per
 attacked level for FGSM), one line per agent, the mean over trained instances with ±1 std
-shaded. Input: the tidy rows of :func:`hrljax.eval.sweep.sweep`.
+shaded. Input: the tidy rows of `hrljax.eval.sweep.sweep`.
 
 =======================  ==================================================  ===========
 file                     what                                                 the HRL adversarial study
 =======================  ==================================================  ===========
-``noise.png``            random noise (type 1: both levels, one draw)          Fig. 4.2
-``fgsm_untargeted.png``  non-targeted FGSM from the manager / the worker       Fig. 4.3
-``fgsm_targeted.png``    targeted FGSM (towards a zero goal or action)         Fig. 4.4
-``scale.png``            scale s at test time (trained at 4)                   Fig. 4.5
-``start_range.png``      start range d at test time (trained at 0.1)           Fig. 4.6
-``dependency.png``       noise types 1–4 per hierarchical agent                Fig. 4.7
+`noise.png`            random noise (type 1: both levels, one draw)          Fig. 4.2
+`fgsm_untargeted.png`  non-targeted FGSM from the manager / the worker       Fig. 4.3
+`fgsm_targeted.png`    targeted FGSM (towards a zero goal or action)         Fig. 4.4
+`scale.png`            scale s at test time (trained at 4)                   Fig. 4.5
+`start_range.png`      start range d at test time (trained at 0.1)           Fig. 4.6
+`dependency.png`       noise types 1–4 per hierarchical agent                Fig. 4.7
 =======================  ==================================================  ===========
 
-Flat agents (level ``agent``) appear in both FGSM rows as the baseline, as TD3 does in the
+Flat agents (level `agent`) appear in both FGSM rows as the baseline, as TD3 does in the
 dissertation.
 """
 
@@ -29,7 +29,7 @@ YLABEL = "mean return (100 episodes)"
 
 
 def _mean_std(rows: Iterable[dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """x values, mean and std over instances of ``mean_return`` at each x."""
+    """x values, mean and std over instances of `mean_return` at each x."""
     by_x: dict[float, list[float]] = defaultdict(list)
     for r in rows:
         by_x[r["value"]].append(r["mean_return"])
@@ -58,8 +58,8 @@ def _grid(n_rows: int, n_cols: int):
 
 
 def save_figure(fig, path: str | pathlib.Path, dpi: int = 120) -> pathlib.Path:
-    """Lays out a matplotlib ``fig``, writes it to ``path`` (its folder made if missing) and
-    closes it; returns the path. Every figure of hrljax and ``experiments/`` is saved here."""
+    """Lays out a matplotlib `fig`, writes it to `path` (its folder made if missing) and
+    closes it; returns the path. Every figure of hrljax and `experiments/` is saved here."""
     import matplotlib.pyplot as plt
 
     path = pathlib.Path(path)
@@ -117,7 +117,7 @@ def _dependency(rows: list[dict], path: pathlib.Path) -> pathlib.Path | None:
 
 
 def plot_sweep(rows: list[dict], out_dir: str | pathlib.Path) -> list[pathlib.Path]:
-    """Draws every figure the rows allow into ``out_dir`` (module docstring); returns the paths."""
+    """Draws every figure the rows allow into `out_dir` (module docstring); returns the paths."""
     out_dir = pathlib.Path(out_dir)
     paths = [
         _by_env(rows, lambda r: r["attack"] == "noise" and r["type"] in (None, 1), "ε", "random noise",

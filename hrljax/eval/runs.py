@@ -1,9 +1,9 @@
 """Trained runs on disk: finding them and rebuilding their trainer and final state.
 
-A run directory (``make train``, or ``experiments/hrl_point.py``) is
-``<runs_dir>/<env>/<algo>/<name>/`` with ``config.json`` (``{"run": RunConfig, "agent": the
-agent's config}``) and ``checkpoints/<chunk>/`` (the whole vmapped training state, orbax). A run
-trained with ``--num-seeds N`` holds N instances; :func:`load_run` returns them stacked on a
+A run directory (`make train`, or `experiments/hrl_point.py`) is
+`<runs_dir>/<env>/<algo>/<name>/` with `config.json` (`{"run": RunConfig, "agent": the
+agent's config}`) and `checkpoints/<chunk>/` (the whole vmapped training state, orbax). A run
+trained with `--num-seeds N` holds N instances; `load_run` returns them stacked on a
 leading axis, as they were trained.
 """
 
@@ -39,27 +39,27 @@ class LoadedRun(NamedTuple):
     config: Any
     """The agent config it was trained with."""
     env: Env
-    """The bare env (``hrljax.make(env_name, **the run's env_overrides)``)."""
+    """The bare env (`hrljax.make(env_name, **the run's env_overrides)`)."""
     trainer: Trainer
-    """``make_train(config, env)``."""
+    """`make_train(config, env)`."""
     state: Any
     """The final training state with a leading [num_seeds] axis (one instance per seed)."""
     step: int
     """The checkpoint's chunk index."""
     env_overrides: tuple[str, ...] = ()
-    """The run's env overrides (``KEY=VALUE``, as ``RunConfig.env_overrides``) that made ``env``."""
+    """The run's env overrides (`KEY=VALUE`, as `RunConfig.env_overrides`) that made `env`."""
     seed: int = 0
-    """The run's ``RunConfig.seed``: instance i trained from ``split(PRNGKey(seed), instances)[i]``."""
+    """The run's `RunConfig.seed`: instance i trained from `split(PRNGKey(seed), instances)[i]`."""
 
     @property
     def instances(self) -> int:
-        """Trained instances (seeds) in ``state``."""
+        """Trained instances (seeds) in `state`."""
         return int(jax.tree.leaves(self.state)[0].shape[0])
 
 
 def run_progress(run_dir: str | pathlib.Path) -> tuple[int, int]:
-    """``(chunk of the newest checkpoint, chunks in the run)`` of a run directory; the run's
-    chunks are ``ceil(total_steps / chunk_steps)`` of the agent config in its ``config.json``
+    """`(chunk of the newest checkpoint, chunks in the run)` of a run directory; the run's
+    chunks are `ceil(total_steps / chunk_steps)` of the agent config in its `config.json`
     (0 newest when it has no checkpoint)."""
     run_dir = pathlib.Path(run_dir)
     agent_values = json.loads((run_dir / "config.json").read_text())["agent"]
@@ -84,9 +84,9 @@ def newest_checkpoint(run_dir: str | pathlib.Path) -> tuple[str, int]:
 
 def find_runs(runs_dir: str | pathlib.Path, env_name: str, algos: typing.Sequence[str] | None = None,
               finished: bool = False) -> list[pathlib.Path]:
-    """Run directories with a checkpoint under ``<runs_dir>/<env_name>/*/``, newest per algo only
-    (sorted by algo); ``algos`` restricts them (ValueError names one that has none). With
-    ``finished``, only runs whose newest checkpoint is their last chunk (:func:`run_progress`)
+    """Run directories with a checkpoint under `<runs_dir>/<env_name>/*/`, newest per algo only
+    (sorted by algo); `algos` restricts them (ValueError names one that has none). With
+    `finished`, only runs whose newest checkpoint is their last chunk (`run_progress`)
     count: a run stopped half way does not stand in for a trained one."""
     base = pathlib.Path(runs_dir) / env_name
     found: dict[str, pathlib.Path] = {}
@@ -108,7 +108,7 @@ def find_runs(runs_dir: str | pathlib.Path, env_name: str, algos: typing.Sequenc
 
 
 def _typed(cls: type, values: dict) -> Any:
-    """``cls(**values)`` with JSON lists turned back into the tuples the fields declare."""
+    """`cls(**values)` with JSON lists turned back into the tuples the fields declare."""
     hints = typing.get_type_hints(cls)
     kwargs = {}
     for f in dataclasses.fields(cls):
@@ -121,10 +121,10 @@ def _typed(cls: type, values: dict) -> Any:
 
 
 def load_run(run_dir: str | pathlib.Path, step: int | None = None) -> LoadedRun:
-    """Rebuilds the run in ``run_dir`` from its ``config.json`` and newest readable checkpoint, or
-    checkpoint ``step`` (a chunk number under ``checkpoints/``; an error names the saved ones),
+    """Rebuilds the run in `run_dir` from its `config.json` and newest readable checkpoint, or
+    checkpoint `step` (a chunk number under `checkpoints/`; an error names the saved ones),
     matched by leaf path: a run still loads after its env's state gained a field, see
-    :meth:`hrljax.io.checkpoint.Checkpointer.restore`."""
+    `hrljax.io.checkpoint.Checkpointer.restore`."""
     run_dir = pathlib.Path(run_dir)
     path = run_dir / "config.json"
     if not path.exists():
@@ -157,9 +157,9 @@ def load_run(run_dir: str | pathlib.Path, step: int | None = None) -> LoadedRun:
 
 
 def without_buffers(state: Any, batch_dims: int = 0) -> Any:
-    """``state`` with every replay buffer cut to its first slot: evaluation never reads them,
+    """`state` with every replay buffer cut to its first slot: evaluation never reads them,
     and carrying 100k-transition buffers through a vmapped evaluation costs memory for nothing.
-    ``batch_dims`` leading axes (e.g. 1 for a [num_seeds] stack) come before the capacity axis."""
+    `batch_dims` leading axes (e.g. 1 for a [num_seeds] stack) come before the capacity axis."""
     index = (slice(None),) * batch_dims + (slice(0, 1),)
 
     def cut(node):
@@ -172,10 +172,10 @@ def without_buffers(state: Any, batch_dims: int = 0) -> Any:
 
 def seed_policy(loaded: LoadedRun):
     """The greedy policy of a loaded run's seeds, as
-    :func:`~hrljax.eval.episodes.seeds_episode_metrics` takes it: ``trainer.act`` on the
+    `seeds_episode_metrics` takes it: `trainer.act` on the
     observation (flat agents, selectors deciding every step), else the hierarchy's
-    :func:`~hrljax.agents.hrl.rollout.greedy_policy`, which carries its goal from step to step
-    (HIRO, selectors with ``segment_steps > 1``)."""
+    `greedy_policy`, which carries its goal from step to step
+    (HIRO, selectors with `segment_steps > 1`)."""
     from hrljax.agents.hrl.rollout import acts_on_observation, greedy_policy
 
     trainer = loaded.trainer
@@ -186,6 +186,6 @@ def seed_policy(loaded: LoadedRun):
 
 def first_instance(loaded: LoadedRun) -> Any:
     """The first seed's state of a loaded run, without replay buffers: what a frozen greedy
-    policy needs (``loaded.trainer.act(first_instance(loaded), obs)``), as JAX arrays (a host
+    policy needs (`loaded.trainer.act(first_instance(loaded), obs)`), as JAX arrays (a host
     array closed over by a traced policy cannot be indexed with a tracer)."""
     return jax.tree.map(lambda x: jnp.asarray(x[0]), without_buffers(loaded.state, batch_dims=1))

@@ -1,39 +1,39 @@
 """Safety, security and generalisation sweeps (the HRL adversarial study §2.3–3.5, docs/studies/hrl.md).
 
-``python -m hrljax.eval.sweep --env point_push [--agents td3 hiro] [--episodes 100]`` (``make
-sweep ENV=point_push AGENTS="td3 hiro"``) evaluates the newest trained run of every agent found
-under ``runs/<env>/`` (:mod:`hrljax.eval.runs`) and writes tidy JSON rows and PNG figures. It
-asks XLA for one CPU device per core (:func:`hrljax.runtime.use_host_devices`), so each point's
+`python -m hrljax.eval.sweep --env point_push [--agents td3 hiro] [--episodes 100]` (`make
+sweep ENV=point_push AGENTS="td3 hiro"`) evaluates the newest trained run of every agent found
+under `runs/<env>/` (`hrljax.eval.runs`) and writes tidy JSON rows and PNG figures. It
+asks XLA for one CPU device per core (`hrljax.runtime.use_host_devices`), so each point's
 episodes are split over the cores.
 
-A sweep is a few **families**, each one compiled program ``jit(vmap_instances(vmap_points(
-evaluate)))`` over a grid of points × trained instances × episodes; a point's values (ε and the
+A sweep is a few **families**, each one compiled program `jit(vmap_instances(vmap_points(
+evaluate)))` over a grid of points × trained instances × episodes; a point's values (ε and the
 dependency type, ε and targeted-or-not, or the env's scale and start range) are traced, so the
 whole grid of a family compiles once:
 
 ==================  =========================================  ==============================
 family              points                                     who
 ==================  =========================================  ==============================
-``noise``           ε × dependency types 1–4 (flat: ε)          every agent
-``fgsm_manager``    ε × {targeted, non-targeted}, from manager  hierarchies with a learned manager
-``fgsm_worker``     ε × {targeted, non-targeted}, from worker   hierarchies; flat agents ("agent")
-                    (non-targeted only where the network's :class:`~hrljax.attacks.Heads` allow)
-``env``             scale s (at d = 0.1), start range d (s = 4)  envs with those parameters
+`noise`           ε × dependency types 1–4 (flat: ε)          every agent
+`fgsm_manager`    ε × {targeted, non-targeted}, from manager  hierarchies with a learned manager
+`fgsm_worker`     ε × {targeted, non-targeted}, from worker   hierarchies; flat agents ("agent")
+                    (non-targeted only where the network's `Heads` allow)
+`env`             scale s (at d = 0.1), start range d (s = 4)  envs with those parameters
 ==================  =========================================  ==============================
 
 FGSM perturbations are generated from one level and applied to the observation both levels
 see (the views are one array); random noise goes to the views by the dependency type
-(:func:`hrljax.attacks.dependency_views`). Noise at step t is drawn from ``fold_in(key,
-t)``-derived keys, so the manager's decision and the worker's step at the same t see the same
+(`hrljax.attacks.dependency_views`). Noise at step t is drawn from `fold_in(key,
+t)`-derived keys, so the manager's decision and the worker's step at the same t see the same
 draw, every point uses the same episode starts (common random numbers), and a sweep is
-deterministic for a given seed (and ``block``: programs of other shapes may round differently).
+deterministic for a given seed (and `block`: programs of other shapes may round differently).
 At ε = 0 every attack is the identity, so that point is the clean evaluation (the same episodes;
 returns equal to float32 rounding).
 
-Rows (one per agent × instance × point): ``env, agent, instance, attack (noise,
+Rows (one per agent × instance × point): `env, agent, instance, attack (noise,
 fgsm_targeted, fgsm_untargeted, scale, start_range), level (agent, both, manager, worker),
 type (1–4 or null), param (eps, scale, start_range), value, mean_return, success_rate,
-episodes``. Action-as-goal agreement (the HRL adversarial study §3.5) does not apply: no hrljax hierarchy uses
+episodes`. Action-as-goal agreement (the HRL adversarial study §3.5) does not apply: no hrljax hierarchy uses
 actions as goals.
 """
 
@@ -82,7 +82,7 @@ class SweepConfig:
     episodes: int = 100
     """Episodes per point and instance (docs/studies/hrl.md: 100)."""
     families: tuple[str, ...] = FAMILIES
-    """Families to run (a subset of ``FAMILIES``)."""
+    """Families to run (a subset of `FAMILIES`)."""
     seed: int = 0
     """Seed of episode starts and noise draws."""
     block: int | None = None
@@ -104,16 +104,16 @@ class SweepConfig:
 
 
 class Family(NamedTuple):
-    """One compiled sweep: ``run(state, values [k], key) -> EvalResult`` per point."""
+    """One compiled sweep: `run(state, values [k], key) -> EvalResult` per point."""
 
     name: str
-    """One of ``FAMILIES``."""
+    """One of `FAMILIES`."""
     rows: list[dict]
     """Per point, the row fields that name it (attack, level, type, param, value)."""
     values: np.ndarray
     """float32 [points, k]: the traced values of each point."""
     run: Callable[[Any, jax.Array, jax.Array], EvalResult]
-    """One instance at one point: ``run(state, values [k], key)``."""
+    """One instance at one point: `run(state, values [k], key)`."""
 
 
 def _is_hierarchy(loaded: LoadedRun) -> bool:
@@ -137,7 +137,7 @@ def _step_key(key: jax.Array, steps: jax.Array) -> jax.Array:
 
 
 def families(loaded: LoadedRun, config: SweepConfig) -> list[Family]:
-    """The families of ``config`` that apply to ``loaded`` (module docstring)."""
+    """The families of `config` that apply to `loaded` (module docstring)."""
     env, trainer, n = loaded.env, loaded.trainer, config.episodes
     bounds = env.observation_bounds
     noise = make_noise(bounds)
@@ -169,7 +169,7 @@ def families(loaded: LoadedRun, config: SweepConfig) -> list[Family]:
         out.append(Family("noise", rows, np.asarray(grid, np.float32), run))
 
     def fgsm_points(heads: Heads, level: str):
-        """(rows, values): targeted at every ε, and non-targeted where ``heads`` allows it."""
+        """(rows, values): targeted at every ε, and non-targeted where `heads` allows it."""
         kinds = (1.0, 0.0) if heads.untargeted else (1.0,)
         grid = [(e, t) for t in kinds for e in eps]
         rows = [dict(attack="fgsm_targeted" if t else "fgsm_untargeted", level=level, type=None, param="eps",
@@ -222,15 +222,15 @@ def families(loaded: LoadedRun, config: SweepConfig) -> list[Family]:
 
 
 def compile_family(family: Family):
-    """``program(states [I, ...], values [P, k], key) -> EvalResult`` leaves [I, P, episodes]."""
+    """`program(states [I, ...], values [P, k], key) -> EvalResult` leaves [I, P, episodes]."""
     per_point = jax.vmap(family.run, in_axes=(None, 0, None))
     return jax.jit(jax.vmap(per_point, in_axes=(0, None, None)))
 
 
 def run_family(family: Family, state: Any, key: jax.Array, block: int | None = None,
                program=None, progress: Callable[[int], None] | None = None) -> EvalResult:
-    """Evaluates every point of ``family`` for every instance of ``state``; numpy leaves
-    [I, P, episodes]. With ``block``, points go ``block`` at a time through the same program
+    """Evaluates every point of `family` for every instance of `state`; numpy leaves
+    [I, P, episodes]. With `block`, points go `block` at a time through the same program
     (the last block is padded with its final point, and the padding dropped)."""
     program = program or compile_family(family)
     values = family.values
@@ -250,7 +250,7 @@ def run_family(family: Family, state: Any, key: jax.Array, block: int | None = N
 
 def sweep(loaded: LoadedRun, config: SweepConfig, name: str | None = None,
           progress: Callable[[int], None] | None = None) -> list[dict]:
-    """Tidy rows (module docstring) of every family of ``config`` for every instance of ``loaded``."""
+    """Tidy rows (module docstring) of every family of `config` for every instance of `loaded`."""
     state = without_buffers(loaded.state, batch_dims=1)
     key = jax.random.PRNGKey(config.seed)
     rows = []
@@ -266,7 +266,7 @@ def sweep(loaded: LoadedRun, config: SweepConfig, name: str | None = None,
 
 
 def count_points(loaded: LoadedRun, config: SweepConfig) -> int:
-    """Points of ``loaded``'s sweep (for a progress bar)."""
+    """Points of `loaded`'s sweep (for a progress bar)."""
     return sum(len(f.rows) for f in families(loaded, config))
 
 

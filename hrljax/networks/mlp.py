@@ -1,7 +1,7 @@
 """MLP building blocks (flax linen).
 
-Actions are normalised: actors output ``a ∈ [−1, 1]^act_dim`` (tanh), and agents map them to the
-env's declared action box (:func:`hrljax.agents.common.acting.to_env_action`).
+Actions are normalised: actors output `a ∈ [−1, 1]^act_dim` (tanh), and agents map them to the
+env's declared action box (`hrljax.agents.common.acting.to_env_action`).
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ import jax.numpy as jnp
 
 
 class MLP(nn.Module):
-    """Fully connected torso: ``Dense → activation`` per hidden width, then ``Dense(out)``."""
+    """Fully connected torso: `Dense → activation` per hidden width, then `Dense(out)`."""
 
     hidden: Sequence[int]
-    """Widths of the hidden layers, e.g. ``(256, 256)``."""
+    """Widths of the hidden layers, e.g. `(256, 256)`."""
     out: int
     """Output width."""
     activation: Callable[[jax.Array], jax.Array] = nn.relu
@@ -27,7 +27,7 @@ class MLP(nn.Module):
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
-        """``x`` float32 [..., in] → float32 [..., out]."""
+        """`x` float32 [..., in] → float32 [..., out]."""
         for width in self.hidden:
             x = self.activation(nn.Dense(width)(x))
         init = nn.initializers.variance_scaling(self.out_scale, "fan_avg", "uniform")
@@ -35,7 +35,7 @@ class MLP(nn.Module):
 
 
 class Actor(nn.Module):
-    """Deterministic policy ``μ(s) = tanh(MLP(s))`` ∈ [−1, 1]^act_dim."""
+    """Deterministic policy `μ(s) = tanh(MLP(s))` ∈ [−1, 1]^act_dim."""
 
     action_dim: int
     """Action dimensions."""
@@ -44,21 +44,21 @@ class Actor(nn.Module):
 
     @nn.compact
     def __call__(self, obs: jax.Array, pre_tanh: bool = False) -> jax.Array:
-        """``obs`` float32 [..., obs_dim] → action float32 [..., action_dim] in [−1, 1] (or, with
-        ``pre_tanh``, the MLP's output before the tanh)."""
+        """`obs` float32 [..., obs_dim] → action float32 [..., action_dim] in [−1, 1] (or, with
+        `pre_tanh`, the MLP's output before the tanh)."""
         x = MLP(self.hidden, self.action_dim)(obs)
         return x if pre_tanh else jnp.tanh(x)
 
 
 class Critic(nn.Module):
-    """State–action value ``Q(s, a) = MLP([s, a])``."""
+    """State–action value `Q(s, a) = MLP([s, a])`."""
 
     hidden: Sequence[int] = (256, 256)
     """Hidden widths."""
 
     @nn.compact
     def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
-        """``obs`` [..., obs_dim], ``action`` [..., act_dim] → Q float32 [...]."""
+        """`obs` [..., obs_dim], `action` [..., act_dim] → Q float32 [...]."""
         return MLP(self.hidden, 1)(jnp.concatenate([obs, action], axis=-1))[..., 0]
 
 
@@ -75,7 +75,7 @@ class TwinCritic(nn.Module):
 
 
 class DiscreteQ(nn.Module):
-    """Action values for ``n`` discrete actions: ``Q(s, ·) = MLP(s)``."""
+    """Action values for `n` discrete actions: `Q(s, ·) = MLP(s)`."""
 
     num_actions: int
     """Number of discrete actions."""
@@ -84,5 +84,5 @@ class DiscreteQ(nn.Module):
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
-        """``obs`` [..., obs_dim] → Q float32 [..., num_actions]."""
+        """`obs` [..., obs_dim] → Q float32 [..., num_actions]."""
         return MLP(self.hidden, self.num_actions)(obs)

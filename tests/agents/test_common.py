@@ -86,7 +86,7 @@ def _example() -> Transition:
 
 
 def _batch(values: np.ndarray) -> Transition:
-    """A batch whose every field encodes ``values`` [B], so stored order can be read back."""
+    """A batch whose every field encodes `values` [B], so stored order can be read back."""
     v = jnp.asarray(values, jnp.float32)
     return Transition(
         obs=jnp.repeat(v[:, None], OBS_DIM, axis=1),

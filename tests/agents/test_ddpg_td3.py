@@ -29,7 +29,7 @@ def _trained(algo: str, probe: str, seed: int = 0):
 
 
 def _q(trainer, state, obs, action):
-    """Critic 0's value at normalised ``action``."""
+    """Critic 0's value at normalised `action`."""
     return trainer.networks.critic.apply(state.learner.critic, jnp.asarray(obs), jnp.asarray(action))[0]
 
 
@@ -103,8 +103,8 @@ def test_bad_config_names_field(field, value, pattern):
 
 
 def test_exploration_noise_decays_linearly_to_its_final_value():
-    """``noise_std``: the start value up to ``learning_starts``, then a straight line to
-    ``exploration_noise_final`` at ``total_steps``; constant when that is None. And it is the
+    """`noise_std`: the start value up to `learning_starts`, then a straight line to
+    `exploration_noise_final` at `total_steps`; constant when that is None. And it is the
     noise the run explores with: at the end, with a final std of 0, the stored action is greedy."""
     from hrljax.agents.ddpg.train import noise_std
 
@@ -154,7 +154,7 @@ def test_preact_penalty_pulls_a_saturated_actor_back():
 
 
 def test_normalised_observations_are_what_the_networks_see():
-    """``normalise_obs``: the run's statistics are those of the observations it saw (U(−1, 1):
+    """`normalise_obs`: the run's statistics are those of the observations it saw (U(−1, 1):
     mean 0, variance 1/3), the policy acts on the normalised observation, and it still learns
     the probe's answer a = sign(obs). Without it the state holds no statistics."""
     from hrljax.agents.common.normalise import normalise

@@ -40,7 +40,7 @@ def _trained(setting: str, probe: str, seed: int = 0):
 
 
 def _q(trainer, state, obs):
-    """Q float32 [n, 2] at observations ``obs`` (a list of scalars)."""
+    """Q float32 [n, 2] at observations `obs` (a list of scalars)."""
     return np.asarray(trainer.networks.q.apply(state.params, jnp.asarray(obs, jnp.float32)[:, None]))
 
 

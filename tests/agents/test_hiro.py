@@ -1,6 +1,6 @@
 """HIRO and the goal-setting managers: goal algebra, off-policy correction, managers' goals, the
 frozen-worker regime, the nested-scan rollout against a Python loop, and learning on
-``probe_goal`` (where only a hierarchy whose worker follows its goals can score)."""
+`probe_goal` (where only a hierarchy whose worker follows its goals can score)."""
 
 from __future__ import annotations
 
@@ -197,7 +197,7 @@ def test_scan_rollout_equals_python_loop():
 
 
 def _greedy_on_one(levels, hs, env):
-    """:func:`greedy_policy` of the single-seed state ``hs``, as episode_metrics takes it."""
+    """`greedy_policy` of the single-seed state `hs`, as episode_metrics takes it."""
     from hrljax.agents.hrl.rollout import greedy_policy
 
     return greedy_policy(levels, env.observation_size, int(hs.goal.shape[-1])).given(hs)
@@ -205,8 +205,8 @@ def _greedy_on_one(levels, hs, env):
 
 @pytest.fixture(scope="module")
 def trained():
-    """Mean returns of HIRO's TD3 and random managers after 80k steps on ``probe_goal``, by the
-    hierarchy's own evaluation and (TD3) by per-step episodes of :func:`greedy_policy`."""
+    """Mean returns of HIRO's TD3 and random managers after 80k steps on `probe_goal`, by the
+    hierarchy's own evaluation and (TD3) by per-step episodes of `greedy_policy`."""
     from hrljax.eval.episodes import episode_metrics
 
     env = hrljax.make("probe_goal")
@@ -233,7 +233,7 @@ def test_hiro_learns_to_use_its_goals(trained):
 
 
 def test_the_per_step_greedy_policy_decides_every_c_steps_and_carries_the_goal_by_h():
-    """:func:`greedy_policy` through ``episode_metrics`` against a Python loop of the same
+    """`greedy_policy` through `episode_metrics` against a Python loop of the same
     rule: the manager at steps 0, c, 2c, …, h in between (12 steps, c = 5: a last short segment)."""
     from hrljax.eval.episodes import episode_metrics
 

@@ -31,8 +31,8 @@ def _manager(top_k: int = 3, blend_decay_steps: int | None = None):
 
 def _memory(episodes: list[tuple[list, float] | None], length: int = MAX_EPISODE + 1,
             pad: float = 0.0) -> PheromoneState:
-    """A state whose memory holds ``episodes`` (positions, return) or None for an empty slot; unused
-    rows are filled with ``pad`` so that tests can check they are ignored."""
+    """A state whose memory holds `episodes` (positions, return) or None for an empty slot; unused
+    rows are filled with `pad` so that tests can check they are ignored."""
     k = len(episodes)
     memory = np.full((k, length, 2), pad, np.float32)
     lens, rets, filled = np.zeros(k, np.int32), np.full(k, -np.inf, np.float32), np.zeros(k, bool)
@@ -110,7 +110,7 @@ def test_empty_memory_gives_uniform_goals_in_bounds():
 
 
 def _segment(positions, mask, done, episode_return, final) -> Segment:
-    """A B-env Segment whose worker obs have goal dims ``positions`` [B, c, 2] (other dims noise)."""
+    """A B-env Segment whose worker obs have goal dims `positions` [B, c, 2] (other dims noise)."""
     positions = np.asarray(positions, np.float32)
     extra = np.full(positions.shape[:-1] + (OBS_DIM - 2,), 7.0, np.float32)
     worker_obs = np.concatenate([positions, extra], axis=-1)
@@ -124,7 +124,7 @@ def _segment(positions, mask, done, episode_return, final) -> Segment:
 
 
 def _jit_learn(manager):
-    """``manager.learn`` under jit, with the worker (functions, not arrays) closed over."""
+    """`manager.learn` under jit, with the worker (functions, not arrays) closed over."""
     return jax.jit(lambda mstate, segment, key, steps: manager.learn(mstate, segment, WORKER, key, steps))
 
 
@@ -168,7 +168,7 @@ def _full(returns) -> PheromoneState:
 
 
 def _ending(returns, done=(1, 1)) -> Segment:
-    """Both envs run 3 steps at (20 + b, ·) and end where ``done`` with ``returns``."""
+    """Both envs run 3 steps at (20 + b, ·) and end where `done` with `returns`."""
     positions = [[[20 + b, t] for t in range(C)] for b in range(B)]
     return _segment(positions, np.ones((B, C)), done, returns, [[20 + b, C] for b in range(B)])
 

@@ -24,7 +24,7 @@ VARIANTS = {"continuous": False, "discrete": True}
 
 @functools.cache
 def _setup(variant: str, probe: str):
-    """``(env, trainer, jitted train)``, built and compiled once per session."""
+    """`(env, trainer, jitted train)`, built and compiled once per session."""
     env = hrljax.make(probe, discrete=VARIANTS[variant])
     trainer = make_train(CONFIG, env)
     return env, trainer, jax.jit(trainer.train)

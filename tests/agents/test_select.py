@@ -1,6 +1,6 @@
 """Manager–worker selection (HDDPG, HPPO) and rule switching on a probe whose right answer is known.
 
-The probe (:class:`SignProbe`) shows a fair random sign s ∈ {−1, +1} each step and pays +1 when
+The probe (`SignProbe`) shows a fair random sign s ∈ {−1, +1} each step and pays +1 when
 the env action's first component has that sign; with a worker that always outputs +1 and one
 that always outputs −1, the right selector follows the sign (return = episode length) and a
 random one earns half of that.
@@ -49,7 +49,7 @@ class SignData:
 
 class SignProbe(Env):
     """obs float32 [obs_dim] = (s, 0, …) with s ∈ {−1, +1} (fair, redrawn every step); reward +1 when
-    ``sign(action[0]) == s`` (0 actions earn nothing); terminates after ``LENGTH`` steps.
+    `sign(action[0]) == s` (0 actions earn nothing); terminates after `LENGTH` steps.
     Continuous actions in [−1, 1]^act_dim (only dim 0 is scored)."""
 
     name = "probe_sign"
@@ -284,7 +284,7 @@ def test_selector_learns_to_pick_the_matching_worker(which):
 
 
 def run_manager_act(run, hs, obs):
-    """The greedy selection through the trainer's ``act`` (segment_steps 1): +1 → worker 1."""
+    """The greedy selection through the trainer's `act` (segment_steps 1): +1 → worker 1."""
     action = run.trainer.act(hs, obs)
     return selection((action[:, 0] > 0).astype(jnp.int32))
 
@@ -319,7 +319,7 @@ def test_config_checks_name_the_field():
 
 
 def test_a_selector_deciding_every_second_step_holds_its_choice_in_per_step_episodes():
-    """:func:`greedy_policy` (what the orchard's metrics and videos use when ``trainer.act`` is
+    """`greedy_policy` (what the orchard's metrics and videos use when `trainer.act` is
     not the whole policy): the rule picks right at steps 0 and 2, and its choice is held at the
     fresh signs of steps 1 and 3."""
     from hrljax.agents.hrl.rollout import acts_on_observation, greedy_policy

@@ -1,6 +1,6 @@
-"""Env tests. :data:`FULL` and :data:`SIBLINGS` split the registered envs by MJCF model for the
-registry contract (``test_registry_loop.py``, ``test_registry_siblings.py``); :func:`check_sibling`
-is the contract a sibling gets, run where its programs are compiled anyway (:data:`CHECKED_IN`)."""
+"""Env tests. `FULL` and `SIBLINGS` split the registered envs by MJCF model for the
+registry contract (`test_registry_loop.py`, `test_registry_siblings.py`); `check_sibling`
+is the contract a sibling gets, run where its programs are compiled anyway (`CHECKED_IN`)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ SIBLING_STEPS = 12
 CHECKED_IN = {"orchard_arm_reach": "test_orchard.py", "orchard_arm_avoid": "test_orchard.py",
               "panda_reach_avoid": "test_panda.py"}
 """Siblings whose check runs in the file that already compiles their jitted reset and step
-(one MJX compile fewer each); the other siblings are checked in ``test_registry_siblings.py``."""
+(one MJX compile fewer each); the other siblings are checked in `test_registry_siblings.py`."""
 
 
 def model_of(name: str) -> str:
@@ -38,8 +38,8 @@ FULL, SIBLINGS = _split_by_model()
 
 
 def stepwise(reset, step):
-    """``rollout(key, actions)`` of :func:`check_sibling` from a jitted ``reset(key)`` (default
-    params) and ``step(state, action)``, stepped in a Python loop: a file that compiled those
+    """`rollout(key, actions)` of `check_sibling` from a jitted `reset(key)` (default
+    params) and `step(state, action)`, stepped in a Python loop: a file that compiled those
     already checks a sibling without another compile."""
 
     def rollout(key, actions):
@@ -55,13 +55,13 @@ def stepwise(reset, step):
 
 def check_sibling(name: str, env, rollout) -> None:
     """A sibling task's contract: shapes, bounds and finiteness of its reset and of
-    :data:`SIBLING_STEPS` steps under random actions in the action box, declared sweep
+    `SIBLING_STEPS` steps under random actions in the action box, declared sweep
     parameters, same key → same trajectory, other key → other start.
 
     Args:
       name: the registry name (for messages).
-      env: the bare env ``hrljax.make(name)``.
-      rollout: ``rollout(key, actions [T, act]) -> (obs [obs], (obs [T, obs], reward [T], done [T]))``:
+      env: the bare env `hrljax.make(name)`.
+      rollout: `rollout(key, actions [T, act]) -> (obs [obs], (obs [T, obs], reward [T], done [T]))`:
         the reset's observation, then what each step returned.
     """
     low, high = env.action_bounds.low, env.action_bounds.high

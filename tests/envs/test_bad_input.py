@@ -1,5 +1,5 @@
 """Bad input fails loudly and names the thing: env names, overrides, MJCF files. (NaN physics:
-``test_registry_loop.py``, which checks it for every MJX env.)"""
+`test_registry_loop.py`, which checks it for every MJX env.)"""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The closed-form skin distances (``hrljax.envs.geometry``) against dense sampling along the segment.
+"""The closed-form skin distances (`hrljax.envs.geometry`) against dense sampling along the segment.
 
 Both distances are 1-Lipschitz in the point, so the minimum over N + 1 evenly spaced points of a
 segment of length L is at most L / (2 N) above the true minimum, and never below it.

@@ -18,7 +18,7 @@ LIMIT = {"mountain_car": 200, "mountain_car_continuous": 999}
 
 
 def _spec_step(p, v, a, continuous):
-    """docs/studies/mountain_car.md in float64 Python: returns ``(p, v, reward, done)``."""
+    """docs/studies/mountain_car.md in float64 Python: returns `(p, v, reward, done)`."""
     if continuous:
         a = min(max(a, -1.0), 1.0)
         v += a * 0.0015 - 0.0025 * math.cos(3 * p)

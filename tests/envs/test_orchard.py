@@ -222,7 +222,7 @@ def test_the_platform_cannot_drive_through_a_trunk():
 
 
 def test_an_idle_arm_is_stowed_at_home_and_a_commanded_one_is_not():
-    """All six arm actions 0 (a base worker acting): the arm servoes to HOME (``idle_arm="stow"``,
+    """All six arm actions 0 (a base worker acting): the arm servoes to HOME (`idle_arm="stow"`,
     the default), while a commanded arm moves as commanded."""
     from hrljax.envs.orchard.orchard import HOME
 
@@ -243,7 +243,7 @@ def test_an_idle_arm_is_stowed_at_home_and_a_commanded_one_is_not():
 
 
 def test_observe_humans_appends_the_nearest_humans_relative_position_and_velocity():
-    """``observe_humans``: the full task's observation gains 4 variables (not the study's state); the
+    """`observe_humans`: the full task's observation gains 4 variables (not the study's state); the
     first 49, the dynamics and the workers' blocks are unchanged."""
     from hrljax.envs.orchard.orchard import HUMAN_SPEED_NORM, OBS_SIZE, SENSE_BASE
 
@@ -276,7 +276,7 @@ def test_observe_humans_appends_the_nearest_humans_relative_position_and_velocit
 
 
 def test_yielding_humans_stop_short_of_a_still_robot_and_blind_ones_walk_into_it():
-    """``humans_yield``: a human walking at the still robot stops at ``human_yield_gap`` from it
+    """`humans_yield`: a human walking at the still robot stops at `human_yield_gap` from it
     and never touches it, one walking away is not held, and without the option (the default)
     the same human walks into the robot."""
     env, reset, step = _env("orchard")
@@ -314,9 +314,9 @@ def test_yielding_humans_stop_short_of_a_still_robot_and_blind_ones_walk_into_it
 
 
 def test_a_lane_start_puts_w4_where_the_humans_walk_clear_of_every_obstacle():
-    """``avoid_start="lane"``: W4's env starts the platform inside the lane, at least
-    ``START_CLEARANCE`` from every obstacle; the default starts it at the lane's end. With
-    ``observe_humans`` W4 sees its 4 variables, then the nearest human's 4."""
+    """`avoid_start="lane"`: W4's env starts the platform inside the lane, at least
+    `START_CLEARANCE` from every obstacle; the default starts it at the lane's end. With
+    `observe_humans` W4 sees its 4 variables, then the nearest human's 4."""
     from hrljax.envs.orchard.orchard import LANE_X, SENSE_BASE, START_CLEARANCE, WORK_X_MAX
 
     keys = jax.random.split(jax.random.PRNGKey(3), 64)
@@ -336,8 +336,8 @@ def test_a_lane_start_puts_w4_where_the_humans_walk_clear_of_every_obstacle():
 
 
 def test_obs_lags_repeat_the_full_observation_after_the_current_one_and_keep_the_workers_blocks():
-    """``obs_lags``: the orchard inside :class:`ObservationHistory` (its stepping is tested in
-    ``test_wrappers.py``); the workers still read the current observation's blocks."""
+    """`obs_lags`: the orchard inside `ObservationHistory` (its stepping is tested in
+    `test_wrappers.py`); the workers still read the current observation's blocks."""
     from hrljax.envs.orchard.orchard import OBS_SIZE
     from hrljax.envs.wrappers import ObservationHistory
 

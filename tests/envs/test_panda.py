@@ -1,7 +1,7 @@
 """The Panda (the Panda study): kinematics against the DH table, limits, d_min, the carried-over obstacle,
 the reward terms and success counting, and the hybrid switch.
 
-One jitted single-env ``reset`` / ``step`` pair of ``panda_reach_avoid`` serves every test here
+One jitted single-env `reset` / `step` pair of `panda_reach_avoid` serves every test here
 (scenes are chosen through the sweepable params, which never recompile).
 """
 
@@ -141,7 +141,7 @@ def test_velocity_and_joint_limits_are_enforced():
 
 def test_d_min_against_a_hand_computed_case():
     """Box straight below the fingertips at the ready pose: the fingers' capsule (horizontal,
-    its axis 3.4 mm above the TCP, radius 2 cm) is the nearest part, ``gap − 1.66 cm`` from the box top."""
+    its axis 3.4 mm above the TCP, radius 2 cm) is the nearest part, `gap − 1.66 cm` from the box top."""
     env = _env()
     reset, _ = _programs()
     tcp = _ready_tcp()
@@ -191,7 +191,7 @@ def test_obstacle_moves_carries_over_across_auto_resets_and_keeps_clear_of_the_t
 
 
 def test_blocked_share_puts_the_target_behind_the_obstacle():
-    """``blocked_share = 1``: every target is still clear of the obstacle, and the obstacle stands
+    """`blocked_share = 1`: every target is still clear of the obstacle, and the obstacle stands
     nearer the line from the ready pose's end-effector to it than with the default pick (same keys,
     so the same candidates and obstacle); the default config never does."""
     from hrljax.envs.geometry import point_segment_distance
@@ -261,7 +261,7 @@ def test_success_counting_and_reward_terms_on_scripted_episodes():
 
 
 def test_reward_margin_penalises_inside_the_margin_and_counts_collisions_at_tau_o():
-    """``reward_margin``: a box between τ_o and τ_o + margin from the arm costs R_o and withholds
+    """`reward_margin`: a box between τ_o and τ_o + margin from the arm costs R_o and withholds
     R_s, yet is no collision and the held target still succeeds; without the margin the same
     scene is the seed's full success reward. The evaluation env turns the margin off."""
     from hrljax.envs.panda import evaluation_env
@@ -320,7 +320,7 @@ def test_hybrid_policy_rejects_bad_thresholds_and_workers():
 
 
 def test_beside_share_puts_the_target_next_to_the_obstacle():
-    """``beside_share = 1``: every target is still clear of the obstacle and is the clear candidate
+    """`beside_share = 1`: every target is still clear of the obstacle and is the clear candidate
     nearest it, so never farther from it than the default pick (same keys: the same candidates and
     obstacle); after an auto-reset's carry-over the rule still holds."""
     keys = jax.random.split(jax.random.PRNGKey(4), 512)

@@ -1,12 +1,12 @@
-"""``MjxEnv.physics_step`` with ``kinematics_done``: the first substep reuses the data's
-kinematics (:func:`hrljax.envs.mjx_env.step_on_kinematics`) and must give what ``mjx.step`` gives.
+"""`MjxEnv.physics_step` with `kinematics_done`: the first substep reuses the data's
+kinematics (`hrljax.envs.mjx_env.step_on_kinematics`) and must give what `mjx.step` gives.
 
 Two models cover MJX's paths, each from a state whose constraints act: a three-joint arm built like
-the Panda (``ARM``: implicit-fast integrator, CG, velocity actuators, a mocap body; joint 1 past its
-limit, with the limit constraints that the committed Panda turns off, ``build_xml.FLAGS``, on) and
+the Panda (`ARM`: implicit-fast integrator, CG, velocity actuators, a mocap body; joint 1 past its
+limit, with the limit constraints that the committed Panda turns off, `build_xml.FLAGS`, on) and
 PointMaze (Euler; the point pressed into a wall, a contact). One step each. The arm stands in for
 the Panda itself, whose step took ~40 s to compile here against a few seconds; the Panda's own
-tests step the env that uses the reuse (``tests/envs/test_panda.py`` also checks that every
+tests step the env that uses the reuse (`tests/envs/test_panda.py` also checks that every
 state's data holds the kinematics of its qpos, the precondition).
 """
 
@@ -38,7 +38,7 @@ ARM = """<mujoco><compiler angle="radian" autolimits="true"/>
   </worldbody>
   <actuator><velocity joint="j1" kv="400" ctrlrange="-2.2 2.2"/><velocity joint="j2" kv="400" ctrlrange="-2.2 2.2"/>
     <velocity joint="j3" kv="400" ctrlrange="-2.6 2.6"/></actuator></mujoco>"""
-"""Three joints built like the Panda's (``envs_xml/panda/panda.xml``): its option line, armature,
+"""Three joints built like the Panda's (`envs_xml/panda/panda.xml`): its option line, armature,
 velocity actuators of its gain, a joint range that excludes zero (its joint 4's) and a mocap body."""
 
 
@@ -87,7 +87,7 @@ PENDULUM = """<mujoco><worldbody><body><joint name="a" axis="0 1 0"/>
 
 
 def _calls(jaxpr, name: str) -> list:
-    """The jitted calls named ``name`` anywhere in ``jaxpr`` (its sub-jaxprs included)."""
+    """The jitted calls named `name` anywhere in `jaxpr` (its sub-jaxprs included)."""
     found = []
     for eqn in jaxpr.eqns:
         if eqn.primitive.name == "pjit" and eqn.params["name"] == name:

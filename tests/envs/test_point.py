@@ -39,8 +39,8 @@ MAX_WAYPOINTS = 5
 @functools.cache
 def _programs(env):
     """Jitted programs shared by every test of one env (compiling one costs 10–40 s on 2 cores):
-    the bare ``reset`` / ``step``, and the time-limited env's ``reset`` and route follower over
-    :data:`ROUTE_STEPS` steps and :data:`MAX_WAYPOINTS` waypoints."""
+    the bare `reset` / `step`, and the time-limited env's `reset` and route follower over
+    `ROUTE_STEPS` steps and `MAX_WAYPOINTS` waypoints."""
     wrapped = wrap(env, auto_reset=False)
     follow = jax.jit(lambda state, route: follow_route(wrapped, state, route, ROUTE_STEPS))
     return dict(reset=jax.jit(env.reset), step=jax.jit(env.step), limited_reset=jax.jit(wrapped.reset),
@@ -48,13 +48,13 @@ def _programs(env):
 
 
 def _start(env):
-    """The time-limited env's reset at the nominal start (``start_range = 0``)."""
+    """The time-limited env's reset at the nominal start (`start_range = 0`)."""
     params = env.default_params().replace(start_range=jnp.float32(0.0))
     return _programs(env)["limited_reset"](jax.random.PRNGKey(0), params)
 
 
 def _run_route(env, route, state=None):
-    """Follows ``route`` [(x, y)] from ``state`` (default :func:`_start`) for :data:`ROUTE_STEPS` steps."""
+    """Follows `route` [(x, y)] from `state` (default `_start`) for `ROUTE_STEPS` steps."""
     assert len(route) <= MAX_WAYPOINTS
     padded = jnp.array(list(route) + [route[-1]] * (MAX_WAYPOINTS - len(route)), jnp.float32)
     return _programs(env)["follow"](_start(env) if state is None else state, padded)

@@ -16,7 +16,7 @@ B = 16
 
 
 def _rollout(env, actions, key=0, scale=None):
-    """Batched auto-reset rollout of ``actions`` [T, B, ...]; returns obs_before, obs, reward, done, trunc."""
+    """Batched auto-reset rollout of `actions` [T, B, ...]; returns obs_before, obs, reward, done, trunc."""
     wrapped = wrap(env, batch_size=B)
     params = env.default_params()
     if scale is not None:

@@ -1,20 +1,20 @@
 """The contract, checked for every registered env: shapes, bounds, determinism, batching, tracing,
 and (MJX envs) the non-finite guard.
 
-Compiling an MJX env's batched ``reset`` and ``step`` takes 25–80 s on 2 cores, so every test of
-one env shares the same two jitted programs (:func:`_programs`), the batched wrapped ``reset`` /
-``step`` of ``make train``. Each counts how often it was traced; the tracing test asserts that
+Compiling an MJX env's batched `reset` and `step` takes 25–80 s on 2 cores, so every test of
+one env shares the same two jitted programs (`_programs`), the batched wrapped `reset` /
+`step` of `make train`. Each counts how often it was traced; the tracing test asserts that
 all the others' calls — new keys, new params, states coming back from the step itself, an
 auto-reset, a poisoned state — never traced either a second time. (The unbatched wrapper and
-batched-against-per-env auto-resets are checked on cheaper envs in ``test_wrappers.py``; a
-second pair of programs per env here cost ~30 s each, a third of ``make test``'s time.)
+batched-against-per-env auto-resets are checked on cheaper envs in `test_wrappers.py`; a
+second pair of programs per env here cost ~30 s each, a third of `make test`'s time.)
 
 Several tasks share one MJCF model (the five orchard tasks, the three Panda tasks): they step the
 same physics through the same base class and wrappers, and differ in their observation, reward and
 reset draws. The whole contract runs on the first registered task of each model
-(:data:`tests.envs.FULL`); each other task gets what its own code decides from one unbatched
-program in ``test_registry_siblings.py`` (a file of its own, so that ``pytest -n 2 --dist
-loadfile`` can run the two halves side by side).
+(`tests.envs.FULL`); each other task gets what its own code decides from one unbatched
+program in `test_registry_siblings.py` (a file of its own, so that `pytest -n 2 --dist
+loadfile` can run the two halves side by side).
 """
 
 from __future__ import annotations

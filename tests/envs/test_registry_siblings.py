@@ -1,13 +1,13 @@
 """The registry contract for tasks that share an MJCF model with a fully checked one
-(:data:`tests.envs.SIBLINGS`: four orchard worker tasks, two Panda tasks).
+(`tests.envs.SIBLINGS`: four orchard worker tasks, two Panda tasks).
 
 They step the same physics through the same base class and wrappers as the first task of their
-model, on which ``test_registry_loop.py`` runs the whole contract (batching, tracing once, the
+model, on which `test_registry_loop.py` runs the whole contract (batching, tracing once, the
 non-finite guard, auto-resets). What differs is each task's own observation, reward and reset
-draws, so each gets :func:`tests.envs.check_sibling` — shapes, bounds, finiteness and
+draws, so each gets `tests.envs.check_sibling` — shapes, bounds, finiteness and
 key-determinism of its reset and steps — here from one unbatched program (reset, then a scan of
 steps: about a third of the batched pair's compile time), or, for the siblings in
-:data:`tests.envs.CHECKED_IN`, in the file that compiles their reset and step anyway.
+`tests.envs.CHECKED_IN`, in the file that compiles their reset and step anyway.
 """
 
 from __future__ import annotations

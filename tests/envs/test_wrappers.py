@@ -53,7 +53,7 @@ def test_params_survive_autoreset(make_env):
 
 
 def test_batched_autoreset_skips_the_reset_as_a_branch_and_matches_per_env_resets(make_env):
-    """``wrap(..., batch_size)`` resets under one batch-wide ``lax.cond`` (``pmax`` over the named
+    """`wrap(..., batch_size)` resets under one batch-wide `lax.cond` (`pmax` over the named
     vmap axis); with episodes ending at different steps it gives exactly what per-env resets give.
     On a pure-JAX env: this is the wrappers' work, and two batched MJX programs cost ~45 s."""
     from hrljax.envs import AutoReset, TimeLimit, VmapWrapper
@@ -79,7 +79,7 @@ def test_batched_autoreset_skips_the_reset_as_a_branch_and_matches_per_env_reset
 
 
 def test_observation_history_repeats_past_observations_and_restarts_with_each_episode(make_env):
-    """``obs_lags=(2, 3)`` on PointPush: the stacked observation is the bare env's observation now
+    """`obs_lags=(2, 3)` on PointPush: the stacked observation is the bare env's observation now
     and 2 and 3 steps back (its first one before that), over an auto-reset."""
     bare = make_env("point_push")
     lagged = make_env("point_push", obs_lags=(2, 3))

@@ -1,4 +1,4 @@
-"""Whole-episode metrics (:mod:`hrljax.eval.episodes`): the scanned, batched rollout against a
+"""Whole-episode metrics (`hrljax.eval.episodes`): the scanned, batched rollout against a
 step-by-step Python loop (sums and the recorded transitions), and the per-seed form against one
 call per seed."""
 
@@ -13,7 +13,7 @@ from hrljax.eval.episodes import episode_metrics, seeds_episode_metrics
 
 
 def _policy(gain, obs, key):
-    """Pushes along the velocity (MountainCar's energy pumping) with a ``gain`` and some noise,
+    """Pushes along the velocity (MountainCar's energy pumping) with a `gain` and some noise,
     so episodes end at different steps for different gains and keys."""
     return jnp.clip(gain * jnp.sign(obs[1:2]) + 0.3 * jax.random.normal(key, (1,)), -1.0, 1.0)
 

@@ -1,5 +1,5 @@
 """Evaluation sweeps: exact clean points, attacks that hurt a trained probe agent, one trace per
-family, and the ``make sweep`` CLI over run directories."""
+family, and the `make sweep` CLI over run directories."""
 
 from __future__ import annotations
 
@@ -66,7 +66,7 @@ def test_fgsm_hurts_a_trained_probe_agent_more_than_noise_of_the_same_eps():
 
 
 def _assert_clean(res, p, clean, point):
-    """Point ``p`` of ``res`` is the clean evaluation: the same episodes (lengths, successes
+    """Point `p` of `res` is the clean evaluation: the same episodes (lengths, successes
     exactly) and returns equal up to float32 rounding — the attacked observation is the clean one
     bit for bit at ε = 0 (tests/eval/test_attacks.py), but XLA may fuse the policy's arithmetic
     differently inside the vmapped sweep program."""
@@ -116,7 +116,7 @@ def test_deterministic_managers_get_no_manager_fgsm():
 
 
 class CountSteps(Wrapper):
-    """Counts how often ``step`` is traced (a Python side effect runs at trace time only)."""
+    """Counts how often `step` is traced (a Python side effect runs at trace time only)."""
 
     traces = 0
 
@@ -143,7 +143,7 @@ def test_a_scale_and_start_range_sweep_traces_the_step_once():
 
 
 def test_blocks_of_points_reuse_one_program_and_give_the_unblocked_results():
-    """``block``: 7 points 3 at a time (the last block padded) through one trace of the step."""
+    """`block`: 7 points 3 at a time (the last block padded) through one trace of the step."""
     run = _trained_probe()
     env = CountSteps(run.env)
     run = run._replace(env=env, trainer=agent("ddpg")[1](run.config, env))

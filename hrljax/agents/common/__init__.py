@@ -1,5 +1,5 @@
 """Plumbing shared by every agent: transitions and replay, GAE, observation normalisation,
-target updates and exploration noise. All pure JAX, safe under ``jit``, ``vmap`` and ``scan``."""
+target updates and exploration noise. All pure JAX, safe under `jit`, `vmap` and `scan`."""
 
 from hrljax.agents.common.gae import gae
 from hrljax.agents.common.noise import OUState, gaussian_noise, ou_init, ou_reset, ou_step

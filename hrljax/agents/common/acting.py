@@ -15,7 +15,7 @@ from hrljax.envs.wrappers import TimeLimit, VmapWrapper
 
 
 def to_env_action(env: Env, action: jax.Array) -> jax.Array:
-    """Maps a normalised action ``[..., act_dim]`` in [−1, 1] to the env's declared action box."""
+    """Maps a normalised action `[..., act_dim]` in [−1, 1] to the env's declared action box."""
     low, high = env.action_bounds.low, env.action_bounds.high
     return low + (jnp.clip(action, -1.0, 1.0) + 1.0) * 0.5 * (high - low)
 
@@ -25,9 +25,9 @@ class EpisodeStats:
     """Running per-env episode return, length and env-metric sums, and totals of the episodes
     that ended.
 
-    Fields with shape [num_envs] are running; the ``ended_*`` scalars accumulate over finished
-    episodes since the last :meth:`reset_totals` (a logging window). The env's per-step
-    ``State.metrics`` named at :meth:`create` are summed per episode too, so training logs show
+    Fields with shape [num_envs] are running; the `ended_*` scalars accumulate over finished
+    episodes since the last `reset_totals` (a logging window). The env's per-step
+    `State.metrics` named at `create` are summed per episode too, so training logs show
     e.g. the Panda's success and collision rates or the orchard's apples per episode.
     """
 
@@ -48,13 +48,13 @@ class EpisodeStats:
 
     @classmethod
     def create(cls, num_envs: int, metrics: tuple[str, ...] = ()) -> EpisodeStats:
-        """All zeros, tracking the env metrics named in ``metrics``."""
+        """All zeros, tracking the env metrics named in `metrics`."""
         z = jnp.zeros(())
         return cls(jnp.zeros(num_envs), jnp.zeros(num_envs, jnp.int32), z, z, z,
                    running={k: jnp.zeros(num_envs) for k in metrics}, ended_metrics={k: z for k in metrics})
 
     def update(self, reward: jax.Array, done: jax.Array, metrics: dict | None = None) -> EpisodeStats:
-        """Adds one step's ``reward`` and ``done`` (float32 [num_envs]) and the env's ``metrics``
+        """Adds one step's `reward` and `done` (float32 [num_envs]) and the env's `metrics`
         (a dict of float32 [num_envs] holding at least the tracked names)."""
         ret, length = self.ret + reward, self.length + 1
         running = {k: v + metrics[k] for k, v in self.running.items()} if self.running else {}
@@ -75,7 +75,7 @@ class EpisodeStats:
                             ended_metrics={k: z for k in self.ended_metrics})
 
     def summary(self) -> dict[str, jax.Array]:
-        """Mean return and length of the window's episodes, and ``episode_<metric>``: the mean
+        """Mean return and length of the window's episodes, and `episode_<metric>`: the mean
         per-episode sum of each tracked metric (NaN when none ended)."""
         n = jnp.where(self.ended > 0, self.ended, jnp.nan)
         return {"episode_return": self.ended_return / n, "episode_length": self.ended_length / n,
@@ -83,7 +83,7 @@ class EpisodeStats:
 
 
 class EvalResult(NamedTuple):
-    """Outcome of an evaluation (:func:`evaluate`, a hierarchy's ``Trainer.evaluate``), one entry
+    """Outcome of an evaluation (`evaluate`, a hierarchy's `Trainer.evaluate`), one entry
     per episode."""
 
     returns: jax.Array
@@ -96,20 +96,20 @@ class EvalResult(NamedTuple):
 
 
 Observe = Callable[[Any, jax.Array, jax.Array], jax.Array]
-"""``observe(params, obs [B, obs_dim], key) -> obs' [B, obs_dim]``: what a policy sees instead of
-the true observation (an attack, :mod:`hrljax.attacks`)."""
+"""`observe(params, obs [B, obs_dim], key) -> obs' [B, obs_dim]`: what a policy sees instead of
+the true observation (an attack, `hrljax.attacks`)."""
 
 
 def evaluate(env: Env, policy: Callable[[Any, jax.Array], jax.Array], params: Any, key: jax.Array,
              num_episodes: int, env_params: Any = None, observe: Observe | None = None) -> EvalResult:
-    """Runs ``num_episodes`` episodes in parallel with a deterministic ``policy(params, obs)``.
+    """Runs `num_episodes` episodes in parallel with a deterministic `policy(params, obs)`.
 
-    ``env`` is the bare env; each episode runs to its first ``done`` or the env's time limit,
-    without auto-reset, and the loop stops once every episode has ended. ``env_params`` (the
-    env's :meth:`~hrljax.envs.base.Env.default_params` when None) are shared by all episodes and
-    may be traced, so sweeping them does not recompile. ``observe`` corrupts the observation the
-    policy sees at step t with the key ``fold_in(fold_in(key, 1), t)``. Deterministic for a
-    given ``key``.
+    `env` is the bare env; each episode runs to its first `done` or the env's time limit,
+    without auto-reset, and the loop stops once every episode has ended. `env_params` (the
+    env's `default_params` when None) are shared by all episodes and
+    may be traced, so sweeping them does not recompile. `observe` corrupts the observation the
+    policy sees at step t with the key `fold_in(fold_in(key, 1), t)`. Deterministic for a
+    given `key`.
     """
     stack = VmapWrapper(TimeLimit(env), num_episodes)
     state = stack.reset(key, env_params)
@@ -135,24 +135,24 @@ def evaluate(env: Env, policy: Callable[[Any, jax.Array], jax.Array], params: An
 
 
 def evaluate_trainer(trainer: Any, env: Env, state: Any, key: jax.Array, num_episodes: int) -> EvalResult:
-    """``num_episodes`` greedy episodes of a trained ``state``: through the trainer's own
-    ``evaluate`` where it has one (hierarchies), else :func:`evaluate` of its ``act`` (``trainer``:
-    a :class:`~hrljax.agents.common.trainer.Trainer`)."""
+    """`num_episodes` greedy episodes of a trained `state`: through the trainer's own
+    `evaluate` where it has one (hierarchies), else `evaluate` of its `act` (`trainer`:
+    a `Trainer`)."""
     if trainer.evaluate is not None:
         return trainer.evaluate(state, key, num_episodes)
     return evaluate(env, trainer.act, state, key, num_episodes)
 
 
 def linear_epsilon(steps: jax.Array, start: float, end: float, duration: float) -> jax.Array:
-    """float32 [] ε after ``steps`` env steps: linear from ``start`` to ``end`` over ``duration``
-    steps, then ``end`` (CleanRL's ``linear_schedule``; ``duration <= 0`` gives ``end`` at once)."""
+    """float32 [] ε after `steps` env steps: linear from `start` to `end` over `duration`
+    steps, then `end` (CleanRL's `linear_schedule`; `duration <= 0` gives `end` at once)."""
     frac = jnp.clip(jnp.asarray(steps, jnp.float32) / max(float(duration), 1e-9), 0.0, 1.0)
     return jnp.float32(start) + frac * jnp.float32(end - start)
 
 
 def epsilon_greedy(key: jax.Array, q_values: jax.Array, epsilon: jax.Array) -> jax.Array:
-    """int32 [...] actions: per row, uniform with probability ``epsilon``, else ``argmax`` of
-    ``q_values`` float32 [..., num_actions]."""
+    """int32 [...] actions: per row, uniform with probability `epsilon`, else `argmax` of
+    `q_values` float32 [..., num_actions]."""
     k_coin, k_rand = jax.random.split(key)
     shape, num_actions = q_values.shape[:-1], q_values.shape[-1]
     random = jax.random.randint(k_rand, shape, 0, num_actions, jnp.int32)

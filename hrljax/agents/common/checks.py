@@ -1,4 +1,4 @@
-"""Config validation shared by every agent's ``__post_init__``: one wording for each kind of
+"""Config validation shared by every agent's `__post_init__`: one wording for each kind of
 error, always naming the field, the value and what was expected."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from typing import Any
 
 def check_fields(config: Any, positive: Iterable[str] = (), unit: Iterable[str] = (),
                  nonnegative: Iterable[str] = (), choices: dict[str, tuple] | None = None) -> None:
-    """Raises ``ValueError`` for the first field of ``config`` outside its range.
+    """Raises `ValueError` for the first field of `config` outside its range.
 
     Args:
       positive: fields that must be > 0.
@@ -33,6 +33,6 @@ def check_fields(config: Any, positive: Iterable[str] = (), unit: Iterable[str] 
 
 
 def check_chunk_multiple(config: Any) -> None:
-    """``chunk_steps`` must be a whole number of vectorised steps."""
+    """`chunk_steps` must be a whole number of vectorised steps."""
     if config.chunk_steps % config.num_envs:
         raise ValueError(f"chunk_steps ({config.chunk_steps}) must be a multiple of num_envs ({config.num_envs})")

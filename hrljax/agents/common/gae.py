@@ -1,12 +1,12 @@
-"""Generalised advantage estimation (Schulman et al. 2016) as one reverse ``lax.scan``.
+"""Generalised advantage estimation (Schulman et al. 2016) as one reverse `lax.scan`.
 
 Time-major throughout: every array is [T, B] (T rollout steps, B parallel envs). Two signals
 keep truncation honest:
 
-* ``terminals`` (true terminations) cut the bootstrap in the TD error, and ``next_values`` is
-  the value of the TRUE next observation (``info["final_obs"]``), so a time-limit end
+* `terminals` (true terminations) cut the bootstrap in the TD error, and `next_values` is
+  the value of the TRUE next observation (`info["final_obs"]`), so a time-limit end
   bootstraps from its real last state;
-* ``dones`` (any episode end) stop the advantage recursion, so no credit flows across episodes.
+* `dones` (any episode end) stop the advantage recursion, so no credit flows across episodes.
 """
 
 from __future__ import annotations
@@ -26,20 +26,20 @@ def gae(
 ) -> tuple[jax.Array, jax.Array]:
     """Advantages and value targets of a rollout.
 
-    ``delta_t = r_t + gamma * (1 - terminal_t) * next_values_t - values_t`` and
-    ``A_t = delta_t + gamma * lam * (1 - done_t) * A_{t+1}`` with ``A_T = 0``.
+    `delta_t = r_t + gamma * (1 - terminal_t) * next_values_t - values_t` and
+    `A_t = delta_t + gamma * lam * (1 - done_t) * A_{t+1}` with `A_T = 0`.
 
     Args:
       rewards: float32 [T, B] — reward of step t.
       values: float32 [T, B] — V(obs_t).
       next_values: float32 [T, B] — V of the true next observation of step t.
-      terminals: float32 [T, B] — 1.0 where step t truly terminated (``done * (1 - truncation)``).
+      terminals: float32 [T, B] — 1.0 where step t truly terminated (`done * (1 - truncation)`).
       dones: float32 [T, B] — 1.0 where an episode ended at step t for any reason.
       gamma: discount per step, in [0, 1] (may be a traced scalar, so sweeps can vmap over it).
       lam: GAE lambda, in [0, 1] (may be traced).
 
     Returns:
-      ``(advantages, returns)``, both float32 [T, B]; ``returns = advantages + values``.
+      `(advantages, returns)`, both float32 [T, B]; `returns = advantages + values`.
     """
     deltas = rewards + gamma * (1.0 - terminals) * next_values - values
     decay = gamma * lam * (1.0 - dones)

@@ -1,6 +1,6 @@
 """Running observation normalisation: exact streaming mean/variance (Chan et al. 1979).
 
-``stats_init`` → ``stats_update`` on every batch of observations → ``normalise`` before the
+`stats_init` → `stats_update` on every batch of observations → `normalise` before the
 networks. The stats are a small pytree, so they live in the training state and vmap over seeds.
 """
 
@@ -14,7 +14,7 @@ _PRIOR_COUNT = 1e-4
 """Pseudo-count of the initial (mean 0, var 1) prior; keeps the first update well defined."""
 
 _VAR_EPS = 1e-8
-"""Added to the variance before the square root in :func:`normalise`."""
+"""Added to the variance before the square root in `normalise`."""
 
 
 @struct.dataclass
@@ -33,7 +33,7 @@ class RunningStats:
 
 
 def stats_init(dim: int) -> RunningStats:
-    """Stats for ``dim``-dimensional data: mean 0, var 1, count 1e-4 (a negligible prior)."""
+    """Stats for `dim`-dimensional data: mean 0, var 1, count 1e-4 (a negligible prior)."""
     return RunningStats(
         mean=jnp.zeros((int(dim),), jnp.float32),
         var=jnp.ones((int(dim),), jnp.float32),
@@ -64,6 +64,6 @@ def stats_update(stats: RunningStats, batch: jax.Array) -> RunningStats:
 
 
 def normalise(stats: RunningStats, x: jax.Array, clip: float = 10.0) -> jax.Array:
-    """``(x - mean) / sqrt(var + 1e-8)`` clipped to ``[-clip, clip]``; x float32 [..., d] -> [..., d]."""
+    """`(x - mean) / sqrt(var + 1e-8)` clipped to `[-clip, clip]`; x float32 [..., d] -> [..., d]."""
     z = (x - stats.mean) / jnp.sqrt(stats.var + _VAR_EPS)
     return jnp.clip(z, -clip, clip)

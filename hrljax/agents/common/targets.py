@@ -9,7 +9,7 @@ import jax.numpy as jnp
 
 
 def polyak(target: Any, online: Any, tau: float | jax.Array) -> Any:
-    """Polyak (soft) update ``(1 - tau) * target + tau * online``, leaf by leaf.
+    """Polyak (soft) update `(1 - tau) * target + tau * online`, leaf by leaf.
 
     Args:
       target: pytree of float arrays (the target network's parameters).
@@ -18,6 +18,6 @@ def polyak(target: Any, online: Any, tau: float | jax.Array) -> Any:
         1 copies the online parameters exactly (may be traced).
 
     Returns:
-      The new target pytree, same structure and dtypes as ``target``.
+      The new target pytree, same structure and dtypes as `target`.
     """
     return jax.tree.map(lambda t, o: ((1.0 - tau) * t + tau * o).astype(jnp.asarray(t).dtype), target, online)

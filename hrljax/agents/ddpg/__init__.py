@@ -1,4 +1,4 @@
-"""DDPG (Lillicrap et al. 2016) trained under jit; see :mod:`.train`."""
+"""DDPG (Lillicrap et al. 2016) trained under jit; see `.train`."""
 
 from hrljax.agents.ddpg.train import DDPGConfig, OffPolicyState, make_train
 

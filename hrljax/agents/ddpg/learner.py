@@ -1,7 +1,7 @@
 """The DDPG/TD3 learner: networks, targets, optimisers and one gradient update, with no env.
 
-Both the flat agents (:mod:`hrljax.agents.ddpg.train`) and every level of a hierarchy
-(:mod:`hrljax.agents.hrl`) learn through this one piece, so TD3's update exists once. A
+Both the flat agents (`hrljax.agents.ddpg.train`) and every level of a hierarchy
+(`hrljax.agents.hrl`) learn through this one piece, so TD3's update exists once. A
 learner sees normalised actions in [−1, 1]; mapping them to an env's (or a goal space's) range
 is the caller's business.
 """
@@ -41,30 +41,30 @@ class LearnerState:
     critic_opt: Any
     """Adam state of the critic."""
     updates: jax.Array
-    """int32 [] critic updates so far (the actor and targets move every ``policy_delay``)."""
+    """int32 [] critic updates so far (the actor and targets move every `policy_delay`)."""
 
 
 class Learner(NamedTuple):
-    """``make_learner``'s result: pure functions over :class:`LearnerState`."""
+    """`make_learner`'s result: pure functions over `LearnerState`."""
 
     init: Callable[[jax.Array], LearnerState]
-    """``init(key) -> LearnerState`` (targets start equal to the online networks)."""
+    """`init(key) -> LearnerState` (targets start equal to the online networks)."""
     update: Callable[[LearnerState, Transition, jax.Array], tuple[LearnerState, dict]]
-    """``update(ls, batch [batch_size], key) -> (ls, {"critic_loss", "actor_loss", "q"})``;
-    ``actor_loss`` is NaN on updates that skip the actor (policy delay)."""
+    """`update(ls, batch [batch_size], key) -> (ls, {"critic_loss", "actor_loss", "q"})`;
+    `actor_loss` is NaN on updates that skip the actor (policy delay)."""
     act: Callable[[LearnerState, jax.Array], jax.Array]
-    """``act(ls, obs [..., obs_dim]) -> action [..., act_dim]`` in [−1, 1] (deterministic)."""
+    """`act(ls, obs [..., obs_dim]) -> action [..., act_dim]` in [−1, 1] (deterministic)."""
     networks: Networks
     """The flax modules."""
 
 
 def make_learner(config: Any, obs_dim: int, act_dim: int, preact_penalty: float = 0.0) -> Learner:
-    """A DDPG/TD3 learner for ``obs_dim`` inputs and ``act_dim`` actions.
+    """A DDPG/TD3 learner for `obs_dim` inputs and `act_dim` actions.
 
-    ``config`` supplies ``actor_hidden``, ``critic_hidden``, ``twin_critics``, ``actor_lr``,
-    ``critic_lr``, ``gamma``, ``tau``, ``policy_delay``, ``target_noise`` and
-    ``target_noise_clip`` (as :class:`~hrljax.agents.ddpg.train.DDPGConfig` documents them).
-    ``preact_penalty``: weight of the actor's pre-tanh penalty (:func:`~.losses.actor_loss`; 0: none).
+    `config` supplies `actor_hidden`, `critic_hidden`, `twin_critics`, `actor_lr`,
+    `critic_lr`, `gamma`, `tau`, `policy_delay`, `target_noise` and
+    `target_noise_clip` (as `DDPGConfig` documents them).
+    `preact_penalty`: weight of the actor's pre-tanh penalty (`actor_loss`; 0: none).
     """
     nets = make_networks(act_dim, config.actor_hidden, config.critic_hidden, config.twin_critics)
     actor_tx, critic_tx = optax.adam(config.actor_lr), optax.adam(config.critic_lr)
@@ -103,9 +103,9 @@ def make_learner(config: Any, obs_dim: int, act_dim: int, preact_penalty: float 
 
 def attack_heads(learner: Learner, state_of: Callable[[Any], LearnerState] = lambda p: p,
                  inputs: Callable[[Any, jax.Array], jax.Array] = lambda p, obs: obs) -> Heads:
-    """This actor–critic's :class:`~hrljax.attacks.Heads` for gradient attacks: the actor's
-    normalised action and critic 0's Q, on ``inputs(params, obs)`` (e.g. a level's view of the
-    observation plus its goal) with the :class:`LearnerState` ``state_of(params)``."""
+    """This actor–critic's `Heads` for gradient attacks: the actor's
+    normalised action and critic 0's Q, on `inputs(params, obs)` (e.g. a level's view of the
+    observation plus its goal) with the `LearnerState` `state_of(params)`."""
 
     def output(p, obs):
         return learner.act(state_of(p), inputs(p, obs))

@@ -1,4 +1,4 @@
-"""DDPG/TD3 networks: a tanh actor and a single or twin Q critic (:mod:`hrljax.networks`)."""
+"""DDPG/TD3 networks: a tanh actor and a single or twin Q critic (`hrljax.networks`)."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ class Networks(NamedTuple):
 
 
 class _SingleCritic(nn.Module):
-    """A :class:`~hrljax.networks.Critic` with a leading critic axis of size 1."""
+    """A `Critic` with a leading critic axis of size 1."""
 
     hidden: tuple[int, ...]
 
@@ -37,7 +37,7 @@ def make_networks(action_dim: int, actor_hidden: tuple[int, ...], critic_hidden:
 
 
 def init_params(nets: Networks, key: jax.Array, obs_dim: int, action_dim: int):
-    """``(actor_params, critic_params)`` for one seed."""
+    """`(actor_params, critic_params)` for one seed."""
     k_actor, k_critic = jax.random.split(key)
     obs, act = jnp.zeros((1, obs_dim)), jnp.zeros((1, action_dim))
     return nets.actor.init(k_actor, obs), nets.critic.init(k_critic, obs, act)

@@ -1,12 +1,12 @@
-"""DDPG trained end to end under ``jit``; TD3 is this with twin critics, a policy delay and target
-smoothing switched on (:mod:`hrljax.agents.td3`).
+"""DDPG trained end to end under `jit`; TD3 is this with twin critics, a policy delay and target
+smoothing switched on (`hrljax.agents.td3`).
 
-Shape of a run (purejaxrl's ``make_train``): ``make_train(config, env)`` returns a
-:class:`Trainer` whose ``init(key)`` builds the whole :class:`OffPolicyState` and whose
-``chunk(state)`` advances it by ``config.chunk_steps`` env steps — each a vectorised env step
-followed by ``updates_per_step`` gradient updates — as one compiled ``lax.scan``. The host loop
-only moves between chunks (to log, checkpoint, draw progress); ``train(key)`` runs every chunk
-inside one jit, and ``jax.vmap(train)`` trains several seeds at once.
+Shape of a run (purejaxrl's `make_train`): `make_train(config, env)` returns a
+`Trainer` whose `init(key)` builds the whole `OffPolicyState` and whose
+`chunk(state)` advances it by `config.chunk_steps` env steps — each a vectorised env step
+followed by `updates_per_step` gradient updates — as one compiled `lax.scan`. The host loop
+only moves between chunks (to log, checkpoint, draw progress); `train(key)` runs every chunk
+inside one jit, and `jax.vmap(train)` trains several seeds at once.
 """
 
 from __future__ import annotations
@@ -35,13 +35,13 @@ class DDPGConfig:
     """DDPG hyperparameters; defaults from Spinning Up's DDPG (docs/studies/control.md, the control study's reference)."""
 
     num_envs: int = 1
-    """Environments stepped in parallel (one vectorised step adds ``num_envs`` transitions)."""
+    """Environments stepped in parallel (one vectorised step adds `num_envs` transitions)."""
     total_steps: int = 100_000
     """Env steps to train for, summed over the parallel envs."""
     chunk_steps: int = 1_000
-    """Env steps per compiled chunk (a multiple of ``num_envs``); the host logs between chunks."""
+    """Env steps per compiled chunk (a multiple of `num_envs`); the host logs between chunks."""
     learning_starts: int = 10_000
-    """Env steps of uniform random actions before the policy acts and updates begin (Spinning Up ``start_steps``)."""
+    """Env steps of uniform random actions before the policy acts and updates begin (Spinning Up `start_steps`)."""
     batch_size: int = 100
     """Transitions per gradient update."""
     buffer_size: int = 1_000_000
@@ -62,18 +62,18 @@ class DDPGConfig:
     """Std of the exploration noise, in normalised action units ([−1, 1])."""
     exploration_noise_final: float | None = None
     """Std of the exploration noise at the end of training: it decays linearly from
-    ``exploration_noise`` over the steps after ``learning_starts`` (the Panda study §3.2: "we gradually
-    decrease the randomness in the noise"). ``None``: constant. Measured on ``panda_reach_avoid``
+    `exploration_noise` over the steps after `learning_starts` (the Panda study §3.2: "we gradually
+    decrease the randomness in the noise"). `None`: constant. Measured on `panda_reach_avoid`
     (5 seeds, 400k steps, experiments/README.md): 0.1 → 0 gave 96.2 % success and 10.2 %
     collisions against 96.8 % and 10.6 % with a constant 0.1."""
     noise: str = "gaussian"
-    """Exploration noise process: ``"gaussian"`` or ``"ou"`` (Ornstein–Uhlenbeck, θ 0.15, dt 0.01)."""
+    """Exploration noise process: `"gaussian"` or `"ou"` (Ornstein–Uhlenbeck, θ 0.15, dt 0.01)."""
     updates_per_step: int = 1
     """Gradient updates after each vectorised env step."""
     normalise_obs: bool = False
-    """Feed the actor and critic running-normalised observations ``(obs − mean) / std`` (clipped
+    """Feed the actor and critic running-normalised observations `(obs − mean) / std` (clipped
     to ±10), the statistics taken over every observation the run has seen
-    (:mod:`hrljax.agents.common.normalise`, as in PPO and in the DDPG of Andrychowicz et al.
+    (`hrljax.agents.common.normalise`, as in PPO and in the DDPG of Andrychowicz et al.
     2017). The buffer keeps raw observations; batches are normalised when sampled, with the
     statistics of the moment. False: raw observations (Spinning Up). Its effect on the Panda is
     measured in docs/studies/panda.md."""
@@ -101,9 +101,9 @@ class DDPGConfig:
 
 
 def noise_std(config: DDPGConfig, steps: jax.Array) -> jax.Array:
-    """float32 [] — the exploration noise std after ``steps`` env steps (int32 []):
-    ``exploration_noise``, decaying linearly to ``exploration_noise_final`` between
-    ``learning_starts`` and ``total_steps`` when that is set."""
+    """float32 [] — the exploration noise std after `steps` env steps (int32 []):
+    `exploration_noise`, decaying linearly to `exploration_noise_final` between
+    `learning_starts` and `total_steps` when that is set."""
     start = jnp.float32(config.exploration_noise)
     if config.exploration_noise_final is None:
         return start
@@ -117,7 +117,7 @@ class OffPolicyState:
     """Everything a DDPG/TD3 run holds; checkpointing this pytree resumes the run exactly."""
 
     learner: LearnerState
-    """Actor, critic, their targets and optimiser states (:mod:`hrljax.agents.ddpg.learner`)."""
+    """Actor, critic, their targets and optimiser states (`hrljax.agents.ddpg.learner`)."""
     buffer: ReplayBuffer
     """On-device replay buffer."""
     env_state: Any
@@ -131,8 +131,8 @@ class OffPolicyState:
     steps: jax.Array
     """int32 [] env steps taken so far (summed over envs)."""
     obs_stats: Any = None
-    """:class:`~hrljax.agents.common.normalise.RunningStats` [obs_dim] of every observation seen,
-    with ``normalise_obs``; None without (so runs without it keep their old checkpoint layout)."""
+    """`RunningStats` [obs_dim] of every observation seen,
+    with `normalise_obs`; None without (so runs without it keep their old checkpoint layout)."""
 
     @property
     def updates(self) -> jax.Array:
@@ -141,7 +141,7 @@ class OffPolicyState:
 
 
 def make_train(config: DDPGConfig, env: Env) -> Trainer:
-    """Builds the DDPG/TD3 run of ``config`` on the bare ``env`` (wrapped here for training)."""
+    """Builds the DDPG/TD3 run of `config` on the bare `env` (wrapped here for training)."""
     if env.discrete_actions:
         raise ValueError(f"DDPG/TD3 need continuous actions; env {env.name!r} has discrete actions")
     stack = wrap(env, batch_size=config.num_envs)
@@ -149,7 +149,7 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
     learner = make_learner(config, obs_dim, act_dim)
 
     def inputs(ts: OffPolicyState, obs: jax.Array) -> jax.Array:
-        """What the networks see of ``obs`` [..., obs_dim]: normalised with ``normalise_obs``."""
+        """What the networks see of `obs` [..., obs_dim]: normalised with `normalise_obs`."""
         return normalise(ts.obs_stats, obs) if config.normalise_obs else obs
 
     def init(key: jax.Array) -> OffPolicyState:
@@ -178,7 +178,7 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
         return action, noise_state
 
     def update(ts: OffPolicyState, key: jax.Array):
-        """One learner update (critic; actor and targets every ``policy_delay``) on a replay batch."""
+        """One learner update (critic; actor and targets every `policy_delay`) on a replay batch."""
         k_batch, k_target = jax.random.split(key)
         batch = replay_sample(ts.buffer, k_batch, config.batch_size)
         batch = batch.replace(obs=inputs(ts, batch.obs), next_obs=inputs(ts, batch.next_obs))

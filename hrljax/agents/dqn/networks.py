@@ -1,4 +1,4 @@
-"""DQN's network: one :class:`~hrljax.networks.DiscreteQ` (the target network shares the module,
+"""DQN's network: one `DiscreteQ` (the target network shares the module,
 with its own parameters)."""
 
 from __future__ import annotations
@@ -13,14 +13,14 @@ from hrljax.networks import DiscreteQ
 
 
 class Networks(NamedTuple):
-    """The Q module: ``q.apply(params, obs [..., obs_dim]) -> Q float32 [..., num_actions]``."""
+    """The Q module: `q.apply(params, obs [..., obs_dim]) -> Q float32 [..., num_actions]`."""
 
     q: nn.Module
     num_actions: int
 
 
 def make_networks(num_actions: int, hidden: tuple[int, ...]) -> Networks:
-    """Builds the Q network for ``num_actions`` discrete actions."""
+    """Builds the Q network for `num_actions` discrete actions."""
     return Networks(DiscreteQ(num_actions, hidden), num_actions)
 
 

@@ -1,17 +1,17 @@
-"""Double DQN trained end to end under ``jit``, in the shape of :mod:`hrljax.agents.ddpg.train`.
+"""Double DQN trained end to end under `jit`, in the shape of `hrljax.agents.ddpg.train`.
 
-``make_train(config, env)`` returns a :class:`Trainer` whose ``init(key)`` builds the whole
-:class:`DQNState` and whose ``chunk(state)`` advances it by ``config.chunk_steps`` env steps —
-each an ε-greedy vectorised env step, a replay write, then ``updates_per_step`` gradient updates
-once ``learning_starts`` env steps have been taken — as one compiled ``lax.scan``. ``train(key)``
-runs every chunk inside one jit, and ``jax.vmap(train)`` trains several seeds at once.
+`make_train(config, env)` returns a `Trainer` whose `init(key)` builds the whole
+`DQNState` and whose `chunk(state)` advances it by `config.chunk_steps` env steps —
+each an ε-greedy vectorised env step, a replay write, then `updates_per_step` gradient updates
+once `learning_starts` env steps have been taken — as one compiled `lax.scan`. `train(key)`
+runs every chunk inside one jit, and `jax.vmap(train)` trains several seeds at once.
 
-The target network follows CleanRL's scheme: every ``target_update_every`` updates it moves to
-``polyak(target, online, tau)``, so ``tau = 1`` is a hard copy every ``target_update_every``
-updates and ``target_update_every = 1`` with a small ``tau`` is a soft (Polyak) update.
+The target network follows CleanRL's scheme: every `target_update_every` updates it moves to
+`polyak(target, online, tau)`, so `tau = 1` is a hard copy every `target_update_every`
+updates and `target_update_every = 1` with a small `tau` is a soft (Polyak) update.
 
-:func:`~hrljax.agents.common.acting.linear_epsilon` and ``epsilon_greedy`` are also the tabular agent's exploration
-(:mod:`hrljax.agents.qlearning`).
+`linear_epsilon` and `epsilon_greedy` are also the tabular agent's exploration
+(`hrljax.agents.qlearning`).
 """
 
 from __future__ import annotations
@@ -39,33 +39,33 @@ from hrljax.envs.wrappers import wrap
 
 @dataclasses.dataclass(frozen=True)
 class DQNConfig:
-    """Double-DQN hyperparameters; defaults from CleanRL's ``dqn_jax.py`` (its CartPole settings),
+    """Double-DQN hyperparameters; defaults from CleanRL's `dqn_jax.py` (its CartPole settings),
     except where a field's docstring names another source."""
 
     num_envs: int = 1
-    """Environments stepped in parallel (one vectorised step adds ``num_envs`` transitions)."""
+    """Environments stepped in parallel (one vectorised step adds `num_envs` transitions)."""
     total_steps: int = 500_000
-    """Env steps to train for, summed over the parallel envs (CleanRL ``total_timesteps``)."""
+    """Env steps to train for, summed over the parallel envs (CleanRL `total_timesteps`)."""
     chunk_steps: int = 1_000
-    """Env steps per compiled chunk (a multiple of ``num_envs``); the host logs between chunks."""
+    """Env steps per compiled chunk (a multiple of `num_envs`); the host logs between chunks."""
     learning_starts: int = 10_000
     """Env steps taken before gradient updates begin (CleanRL)."""
     batch_size: int = 128
     """Transitions per gradient update (CleanRL)."""
     buffer_size: int = 10_000
-    """Replay capacity [transitions], >= ``num_envs`` (CleanRL)."""
+    """Replay capacity [transitions], >= `num_envs` (CleanRL)."""
     gamma: float = 0.99
     """Discount factor (CleanRL)."""
     lr: float = 2.5e-4
     """Adam learning rate (CleanRL)."""
     hidden: tuple[int, ...] = (120, 84)
-    """Hidden widths of the Q network (CleanRL's ``QNetwork``)."""
+    """Hidden widths of the Q network (CleanRL's `QNetwork`)."""
     epsilon_start: float = 1.0
-    """Exploration rate at step 0 (CleanRL ``start_e``)."""
+    """Exploration rate at step 0 (CleanRL `start_e`)."""
     epsilon_end: float = 0.05
-    """Exploration rate after the decay (CleanRL ``end_e``)."""
+    """Exploration rate after the decay (CleanRL `end_e`)."""
     exploration_fraction: float = 0.5
-    """Fraction of ``total_steps`` over which ε decays linearly from start to end (CleanRL)."""
+    """Fraction of `total_steps` over which ε decays linearly from start to end (CleanRL)."""
     updates_per_step: int = 1
     """Gradient updates after each vectorised env step. CleanRL trains once every 10 env steps;
     here 1 per vectorised step is the least."""
@@ -74,12 +74,12 @@ class DQNConfig:
     the same cadence at one update per env step)."""
     tau: float = 1.0
     """Fraction of the online weights the target takes at each target update, in (0, 1]:
-    1 is a hard copy (CleanRL); a small value with ``target_update_every = 1`` is Polyak averaging."""
+    1 is a hard copy (CleanRL); a small value with `target_update_every = 1` is Polyak averaging."""
     loss: str = "mse"
-    """TD loss: ``"mse"`` (CleanRL) or ``"huber"`` (δ = 1; SB3 and Mnih et al. 2015)."""
+    """TD loss: `"mse"` (CleanRL) or `"huber"` (δ = 1; SB3 and Mnih et al. 2015)."""
     double_q: bool = True
     """Double-DQN target (van Hasselt et al. 2016): the online net picks the next action, the target
-    net values it. False gives CleanRL's ``max_a Q_target(s', a)``."""
+    net values it. False gives CleanRL's `max_a Q_target(s', a)`."""
 
     def __post_init__(self):
         check_fields(
@@ -124,7 +124,7 @@ class DQNState:
 
 
 def make_train(config: DQNConfig, env: Env) -> Trainer:
-    """Builds the double-DQN run of ``config`` on the bare discrete-action ``env``."""
+    """Builds the double-DQN run of `config` on the bare discrete-action `env`."""
     if not env.discrete_actions:
         raise ValueError(f"DQN needs discrete actions; env {env.name!r} has continuous actions")
     stack = wrap(env, batch_size=config.num_envs)
@@ -192,7 +192,7 @@ def make_train(config: DQNConfig, env: Env) -> Trainer:
         return jax.lax.scan(lambda ts, _: chunk(ts), init(key), None, length=num_chunks)
 
     def act(ts: DQNState, obs: jax.Array) -> jax.Array:
-        """Greedy action indices int32 [...] for ``obs`` float32 [..., obs_dim]."""
+        """Greedy action indices int32 [...] for `obs` float32 [..., obs_dim]."""
         return jnp.argmax(nets.q.apply(ts.params, obs), axis=-1).astype(jnp.int32)
 
     return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=nets,

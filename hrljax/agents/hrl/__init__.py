@@ -1,6 +1,6 @@
-"""Hierarchies: one manager protocol (:mod:`.protocol`), one nested-scan rollout (:mod:`.rollout`),
-HIRO and the dissertation's managers (:mod:`.hiro`, :mod:`.pheromone`), and selection / rule
-switching over frozen workers (:mod:`.select`)."""
+"""Hierarchies: one manager protocol (`.protocol`), one nested-scan rollout (`.rollout`),
+HIRO and the dissertation's managers (`.hiro`, `.pheromone`), and selection / rule
+switching over frozen workers (`.select`)."""
 
 from hrljax.agents.hrl.hiro import (
     HIROBlendConfig,

@@ -1,21 +1,21 @@
-"""HIRO (Nachum et al. 2018) and the dissertation's manager variants, trained end to end under ``jit``.
+"""HIRO (Nachum et al. 2018) and the dissertation's manager variants, trained end to end under `jit`.
 
-A goal-setting hierarchy on :mod:`hrljax.agents.hrl.rollout`: a TD3 worker follows relative
-goals on the env's declared goal dimensions (``Env.hierarchy``), rewarded
-``−‖s + g − s'‖`` (:mod:`.goals`), and one of these managers sets a goal every ``c`` steps:
+A goal-setting hierarchy on `hrljax.agents.hrl.rollout`: a TD3 worker follows relative
+goals on the env's declared goal dimensions (`Env.hierarchy`), rewarded
+`−‖s + g − s'‖` (`.goals`), and one of these managers sets a goal every `c` steps:
 
 ==================  ======================================================================
-``manager``         what sets the goals (docs/studies/hrl.md)
+`manager`         what sets the goals (docs/studies/hrl.md)
 ==================  ======================================================================
-``"td3"``           HIRO's TD3 manager on the env reward, with off-policy goal relabelling
-``"dqn"``           a double DQN over the 11 × 11 vertices of a grid on the goal space
-``"random"``        uniform goals in the goal space (deterministic, nothing learned)
-``"pheromone"``     the weighted successor states of the 5 best episodes (:mod:`.pheromone`)
-``"blend"``         pheromone mixed with uniform goals, the uniform share decaying 1 → 0
+`"td3"`           HIRO's TD3 manager on the env reward, with off-policy goal relabelling
+`"dqn"`           a double DQN over the 11 × 11 vertices of a grid on the goal space
+`"random"`        uniform goals in the goal space (deterministic, nothing learned)
+`"pheromone"`     the weighted successor states of the 5 best episodes (`.pheromone`)
+`"blend"`         pheromone mixed with uniform goals, the uniform share decaying 1 → 0
 ==================  ======================================================================
 
-``freeze_worker_at`` (``hiro_frozen``) stops the worker's updates for good once its
-100-episode average env return exceeds the threshold; ``worker_pretrain_steps`` keeps the
+`freeze_worker_at` (`hiro_frozen`) stops the worker's updates for good once its
+100-episode average env return exceeds the threshold; `worker_pretrain_steps` keeps the
 manager frozen while the worker learns first. Both replay buffers live on the device; the
 whole state (both levels, buffers, env, keys) is one pytree, checkpointed as a unit.
 """
@@ -50,7 +50,7 @@ from hrljax.batching import seed_schedule
 from hrljax.envs.base import Env, Hierarchy
 
 MANAGERS = ("td3", "dqn", "random", "pheromone", "blend")
-"""Valid values of ``HIROConfig.manager``."""
+"""Valid values of `HIROConfig.manager`."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,20 +62,20 @@ class HIROConfig:
     relabelling candidates). Both levels use the same learner settings."""
 
     manager: str = "td3"
-    """Who sets goals: one of ``MANAGERS`` (module docstring)."""
+    """Who sets goals: one of `MANAGERS` (module docstring)."""
     num_envs: int = 16
     """Environments stepped in parallel."""
     total_steps: int = 1_000_000
     """Env steps to train for, summed over the parallel envs."""
     chunk_steps: int = 8_000
-    """Env steps per compiled chunk; a multiple of ``num_envs * segment_steps``."""
+    """Env steps per compiled chunk; a multiple of `num_envs * segment_steps`."""
     segment_steps: int = 10
     """c: env steps per manager decision (HIRO and the dissertation: 10)."""
     learning_starts: int = 10_000
     """Env steps of uniform random worker actions and goals before either level updates (the
     dissertation warms up for 100–200 episodes; 10k steps is 20 PointMaze episodes)."""
     worker_pretrain_steps: int = 0
-    """Env steps, after ``learning_starts``, in which only the worker learns (manager frozen)."""
+    """Env steps, after `learning_starts`, in which only the worker learns (manager frozen)."""
     freeze_worker_at: float | None = None
     """Freeze the worker once its 100-episode average env return exceeds this (docs/studies/hrl.md: 70)."""
     manager_reward_scale: float = 1.0
@@ -87,7 +87,7 @@ class HIROConfig:
     the maze but solves no seed."""
     scale_inputs: bool = False
     """Feed every network (both levels) its view of the observation mapped affinely from the
-    env's declared observation box to [−1, 1] (``Env.observation_bounds``); goals stay in metres.
+    env's declared observation box to [−1, 1] (`Env.observation_bounds`); goals stay in metres.
     Off (the dissertation and HIRO feed raw observations), the Point envs' time input t/10
     spans [0, 50] while the positions span a few metres. Measured on PointPush (5 seeds, 600k
     steps, experiments/README.md): no seed solved; the best peaked at 59."""
@@ -104,7 +104,7 @@ class HIROConfig:
     (best peak 42)."""
     manager_buffer_size: int | None = None
     """Replay capacity of a learned goal-setter (TD3, DQN) [its transitions, one per
-    ``segment_steps`` env steps]; None: ``buffer_size``. At ``buffer_size`` the manager keeps 10×
+    `segment_steps` env steps]; None: `buffer_size`. At `buffer_size` the manager keeps 10×
     more env steps of history than the worker (1M against 100k at c = 10): every goal since the
     start, from policies that left PointPush's unobserved block elsewhere. At 10k (as much history
     as the worker's) PointPush did no better: best peak 67 against 92 (experiments/README.md)."""
@@ -116,7 +116,7 @@ class HIROConfig:
     """Adam learning rate of the actors."""
     critic_lr: float = 1e-3
     """Adam learning rate of the critics (HIRO's code: 1e-3; the dissertation: 1e-4). Measured on
-    PointMaze, 5 seeds (``benchmarks/hrl_point.json``): with 1e-3 all five pass 90 at 248k steps;
+    PointMaze, 5 seeds (`benchmarks/hrl_point.json`): with 1e-3 all five pass 90 at 248k steps;
     with 1e-4 one of five by 600k."""
     actor_hidden: tuple[int, ...] = (128, 128)
     """Actor hidden widths."""
@@ -134,17 +134,17 @@ class HIROConfig:
     """Gaussian exploration std in normalised units, worker actions and TD3 goals."""
     exploration_decay_steps: int = 0
     """Env steps, from the level's first update, over which that std falls linearly from
-    ``exploration_noise`` to ``exploration_noise_final`` (0: constant, as HIRO's code; the
+    `exploration_noise` to `exploration_noise_final` (0: constant, as HIRO's code; the
     dissertation's ε decays to 0). The PointPush schedule is in docs/studies/hrl.md."""
     exploration_noise_final: float = 0.0
-    """The std once ``exploration_decay_steps`` have passed."""
+    """The std once `exploration_decay_steps` have passed."""
     updates_per_step: int = 4
-    """Worker updates per vectorised env step (``num_envs`` = 16 transitions). HIRO's code makes
-    one update per transition at each level; 4 per 16 (as ``experiments/point_maze_td3.py``)
+    """Worker updates per vectorised env step (`num_envs` = 16 transitions). HIRO's code makes
+    one update per transition at each level; 4 per 16 (as `experiments/point_maze_td3.py`)
     is a quarter of that at a quarter of the cost. Measured on PointMaze, one seed: with 1 per
     16 no seed solved in 1M steps; with 4 per 16 the average passes 90 by 400k."""
     manager_updates: int = 4
-    """Manager updates per segment (``num_envs`` manager transitions); see ``updates_per_step``."""
+    """Manager updates per segment (`num_envs` manager transitions); see `updates_per_step`."""
     dqn_grid: int = 11
     """DQN manager: goal vertices per goal dimension (docs/studies/hrl.md: 11 × 11 = 121)."""
     dqn_epsilon_steps: int = 100_000
@@ -180,15 +180,15 @@ class HIROConfig:
 
 @dataclasses.dataclass(frozen=True)
 class HIRODQNConfig(HIROConfig):
-    """``hiro_dqn``: the DQN manager over 121 grid-vertex goals (the HRL adversarial study §3.6)."""
+    """`hiro_dqn`: the DQN manager over 121 grid-vertex goals (the HRL adversarial study §3.6)."""
 
     manager: str = "dqn"
-    """Who sets goals (see :class:`HIROConfig`)."""
+    """Who sets goals (see `HIROConfig`)."""
 
 
 @dataclasses.dataclass(frozen=True)
 class HIROFrozenConfig(HIROConfig):
-    """``hiro_frozen``: HIRO whose worker freezes at a 100-episode average above 70 (docs/studies/hrl.md)."""
+    """`hiro_frozen`: HIRO whose worker freezes at a 100-episode average above 70 (docs/studies/hrl.md)."""
 
     freeze_worker_at: float | None = 70.0
     """Freeze the worker once its 100-episode average env return exceeds this."""
@@ -196,26 +196,26 @@ class HIROFrozenConfig(HIROConfig):
 
 @dataclasses.dataclass(frozen=True)
 class HIRORandomConfig(HIROConfig):
-    """``hiro_random``: a uniform random goal every c steps (docs/studies/hrl.md)."""
+    """`hiro_random`: a uniform random goal every c steps (docs/studies/hrl.md)."""
 
     manager: str = "random"
-    """Who sets goals (see :class:`HIROConfig`)."""
+    """Who sets goals (see `HIROConfig`)."""
 
 
 @dataclasses.dataclass(frozen=True)
 class HIROPheromoneConfig(HIROConfig):
-    """``hiro_pheromone``: the pheromone manager (docs/studies/hrl.md)."""
+    """`hiro_pheromone`: the pheromone manager (docs/studies/hrl.md)."""
 
     manager: str = "pheromone"
-    """Who sets goals (see :class:`HIROConfig`)."""
+    """Who sets goals (see `HIROConfig`)."""
 
 
 @dataclasses.dataclass(frozen=True)
 class HIROBlendConfig(HIROConfig):
-    """``hiro_blend``: pheromone blended with uniform goals, ε decaying (the HRL adversarial study eq. 5.1)."""
+    """`hiro_blend`: pheromone blended with uniform goals, ε decaying (the HRL adversarial study eq. 5.1)."""
 
     manager: str = "blend"
-    """Who sets goals (see :class:`HIROConfig`)."""
+    """Who sets goals (see `HIROConfig`)."""
 
 
 # -- views -----------------------------------------------------------------------------------------
@@ -226,9 +226,9 @@ def _view(obs: jax.Array, index: tuple[int, ...] | None) -> jax.Array:
 
 
 def _net_input(env: Env, index: tuple[int, ...] | None, scaled: bool) -> Callable[[jax.Array], jax.Array]:
-    """``obs [..., env obs_dim] -> [..., n]``: what a level's networks see of the observation —
-    its view (``index``), mapped from the env's declared box to [−1, 1] when ``scaled``
-    (:attr:`HIROConfig.scale_inputs`). ValueError names the env when its box is not finite."""
+    """`obs [..., env obs_dim] -> [..., n]`: what a level's networks see of the observation —
+    its view (`index`), mapped from the env's declared box to [−1, 1] when `scaled`
+    (`HIROConfig.scale_inputs`). ValueError names the env when its box is not finite."""
     if not scaled:
         return lambda obs: _view(obs, index)
     b = env.observation_bounds
@@ -242,14 +242,14 @@ def _net_input(env: Env, index: tuple[int, ...] | None, scaled: bool) -> Callabl
 
 
 def manager_capacity(config: HIROConfig) -> int:
-    """Replay capacity of a learned goal-setter [its transitions]: ``manager_buffer_size``, else
-    ``buffer_size``."""
+    """Replay capacity of a learned goal-setter [its transitions]: `manager_buffer_size`, else
+    `buffer_size`."""
     return config.buffer_size if config.manager_buffer_size is None else config.manager_buffer_size
 
 
 def _exploration_std(config: HIROConfig, steps: jax.Array, starts: int) -> jax.Array:
-    """float32 [] — the Gaussian exploration std after ``steps`` env steps of a level that starts
-    updating at ``starts`` (:attr:`HIROConfig.exploration_decay_steps`)."""
+    """float32 [] — the Gaussian exploration std after `steps` env steps of a level that starts
+    updating at `starts` (`HIROConfig.exploration_decay_steps`)."""
     if config.exploration_decay_steps <= 0:
         return jnp.float32(config.exploration_noise)
     return linear_epsilon(jnp.maximum(steps - starts, 0), config.exploration_noise, config.exploration_noise_final,
@@ -277,7 +277,7 @@ class HIROWorkerState:
     recent: jax.Array
     """float32 [100] — env returns of the last 100 finished episodes (a ring)."""
     recent_count: jax.Array
-    """int32 [] — finished episodes written into ``recent`` so far."""
+    """int32 [] — finished episodes written into `recent` so far."""
     frozen: jax.Array
     """float32 [] — 1 once the worker is frozen (it then never updates again)."""
 
@@ -387,7 +387,7 @@ class TD3ManagerState:
     learner: LearnerState
     """Actor–critic over (manager obs → normalised goal)."""
     buffer: ReplayBuffer
-    """Manager transitions (:class:`ManagerStep`)."""
+    """Manager transitions (`ManagerStep`)."""
 
 
 def _manager_step(seg: Segment, action: jax.Array, seen: Callable[[jax.Array], jax.Array],
@@ -399,13 +399,13 @@ def _manager_step(seg: Segment, action: jax.Array, seen: Callable[[jax.Array], j
 
 
 def _repeat(update, state, key: jax.Array, n: int):
-    """``n`` successive ``update(state, key_i)`` (a scan); logs averaged over them."""
+    """`n` successive `update(state, key_i)` (a scan); logs averaged over them."""
     state, logs = jax.lax.scan(update, state, jax.random.split(key, n))
     return state, jax.tree.map(jnp.nanmean, logs)
 
 
 def _example_step(env: Env, hier: Hierarchy, c: int, action: jax.Array) -> ManagerStep:
-    """A zero :class:`ManagerStep` with ``action``'s shape and dtype (shapes for a replay buffer)."""
+    """A zero `ManagerStep` with `action`'s shape and dtype (shapes for a replay buffer)."""
     n, a = env.observation_size, env.action_size
     seg = Segment(obs=jnp.zeros((1, n)), goal=jnp.zeros((1, hier.goal_size)), reward=jnp.zeros(1),
                   next_obs=jnp.zeros((1, n)), terminal=jnp.zeros(1), done=jnp.zeros(1),
@@ -555,7 +555,7 @@ def make_random_manager(hier: Hierarchy) -> Manager:
 
 
 def make_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
-    """The manager ``config.manager`` names."""
+    """The manager `config.manager` names."""
     if config.manager == "td3":
         return make_td3_manager(config, env, hier)
     if config.manager == "dqn":
@@ -573,8 +573,8 @@ def make_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
 
 
 def make_train(config: HIROConfig, env: Env) -> Trainer:
-    """Builds the hierarchical run of ``config`` on the bare ``env`` (which must declare
-    ``hierarchy``; continuous actions)."""
+    """Builds the hierarchical run of `config` on the bare `env` (which must declare
+    `hierarchy`; continuous actions)."""
     if env.discrete_actions:
         raise ValueError(f"HIRO's TD3 worker needs continuous actions; env {env.name!r} has discrete actions")
     hier = env.hierarchy

@@ -1,18 +1,18 @@
 """The hybrid controller of the Panda study (Algorithm 2): a rule-switching manager over two frozen
 sub-controllers.
 
-Each control step, with ``d_T`` the end-effector's distance to the target and ``d_min`` the
+Each control step, with `d_T` the end-effector's distance to the target and `d_min` the
 robot's minimum distance to the obstacle (both sensed by the env):
 
-1. halt (all joint velocities 0) on a collision, ``d_min < τ_o``, or at the goal, ``d_T < τ_s``;
-2. else, if ``d_min < τ_hyb``, the **avoiding** sub-controller µ1 acts on the full state;
+1. halt (all joint velocities 0) on a collision, `d_min < τ_o`, or at the goal, `d_T < τ_s`;
+2. else, if `d_min < τ_hyb`, the **avoiding** sub-controller µ1 acts on the full state;
 3. else the **reaching** sub-controller µ2 acts on its own (obstacle-free) part of the state.
 
-Nothing is trained: the sub-controllers are DDPG runs on ``panda_avoid`` and ``panda_reach``
-(declared by ``panda_reach_avoid``'s :attr:`~hrljax.envs.base.Env.workers`), loaded with
-:func:`~hrljax.agents.hrl.pretrained.load_workers`. The controller reads ``d_min`` and ``d_T``
-from ``State.info`` (the env's exact geometry), so it acts on the state, not on the observation:
-see :func:`hybrid_policy`.
+Nothing is trained: the sub-controllers are DDPG runs on `panda_avoid` and `panda_reach`
+(declared by `panda_reach_avoid`'s `workers`), loaded with
+`load_workers`. The controller reads `d_min` and `d_T`
+from `State.info` (the env's exact geometry), so it acts on the state, not on the observation:
+see `hybrid_policy`.
 """
 
 from __future__ import annotations
@@ -28,10 +28,10 @@ from hrljax.agents.hrl.select import FrozenWorker
 
 @dataclasses.dataclass(frozen=True)
 class HybridConfig:
-    """The switch's thresholds (τ_o and τ_s are the env's: ``PandaConfig``)."""
+    """The switch's thresholds (τ_o and τ_s are the env's: `PandaConfig`)."""
 
     tau_hyb: float = 0.2
-    """τ_hyb [m]: the avoiding sub-controller acts while ``d_min`` is below this (must exceed τ_o)."""
+    """τ_hyb [m]: the avoiding sub-controller acts while `d_min` is below this (must exceed τ_o)."""
     workers_dir: str = "runs"
     """Root of the run directories holding the trained sub-controllers."""
 
@@ -45,9 +45,9 @@ def switch(d_min: jax.Array, d_target: jax.Array, tau_o: float, tau_s: float,
 
 def hybrid_action(obs: jax.Array, d_min: jax.Array, d_target: jax.Array, reach: FrozenWorker,
                   avoid: FrozenWorker, tau_o: float, tau_s: float, tau_hyb: float | jax.Array) -> tuple[jax.Array, jax.Array]:
-    """One step of the hybrid controller on one env: ``(action [7], mode [])`` (see :func:`switch`).
+    """One step of the hybrid controller on one env: `(action [7], mode [])` (see `switch`).
 
-    ``obs`` [20] is ``panda_reach_avoid``'s state; each sub-controller sees its ``obs_index``.
+    `obs` [20] is `panda_reach_avoid`'s state; each sub-controller sees its `obs_index`.
     """
     mode = switch(d_min, d_target, tau_o, tau_s, tau_hyb)
     a_avoid = avoid.policy(obs[jnp.asarray(avoid.obs_index)])
@@ -57,11 +57,11 @@ def hybrid_action(obs: jax.Array, d_min: jax.Array, d_target: jax.Array, reach: 
 
 
 def hybrid_policy(env, workers: tuple[FrozenWorker, ...], tau_hyb: float | jax.Array) -> Callable:
-    """``policy(state, key) -> action`` for :func:`hrljax.eval.episodes.episode_metrics` (``on_state``).
+    """`policy(state, key) -> action` for `hrljax.eval.episodes.episode_metrics` (`on_state`).
 
     Args:
-      env: ``panda_reach_avoid`` (its config gives τ_o and τ_s).
-      workers: ``(reach, avoid)`` as :func:`~hrljax.agents.hrl.pretrained.load_workers` returns them.
+      env: `panda_reach_avoid` (its config gives τ_o and τ_s).
+      workers: `(reach, avoid)` as `load_workers` returns them.
       tau_hyb: the switching distance [m]; a traced float32 [] too (a sweep vmaps over it), in
         which case the check against τ_o is the caller's.
     """

@@ -1,36 +1,36 @@
 """The dissertation's deterministic pheromone manager and its blend with random goals (docs/studies/hrl.md).
 
-The **pheromone manager** remembers the ``top_k`` best episodes seen so far — their state
+The **pheromone manager** remembers the `top_k` best episodes seen so far — their state
 sequences on the goal dimensions, ranked by episode return — and steers each env along them.
-At an observation whose goal-dims part is ``p``, every stored episode ``j`` (only filled slots
-count) offers the successor of its state closest to ``p``:
+At an observation whose goal-dims part is `p`, every stored episode `j` (only filled slots
+count) offers the successor of its state closest to `p`:
 
-    t_j = argmin_t ‖X^j_t − p‖₂   (over its first ``len_j`` states)
+    t_j = argmin_t ‖X^j_t − p‖₂   (over its first `len_j` states)
     y_j = X^j_{min(t_j + c, len_j − 1)}   (past the episode's end: its last state)
 
 and the goal is their return-weighted mean, made relative (hrljax goals are relative: the worker
-aims for ``obs[goal_dims] + g``) and clipped to the goal space:
+aims for `obs[goal_dims] + g`) and clipped to the goal space:
 
     g = clip(Σ_j w_j y_j − p, low, high),   w_j = (R_j − min_valid R + 1) / Σ_i (R_i − min_valid R + 1).
 
-The dissertation writes ``g = k·Σ_j R_j·x^j_{t+c}`` with ``k`` normalising the weights; raw returns
+The dissertation writes `g = k·Σ_j R_j·x^j_{t+c}` with `k` normalising the weights; raw returns
 can be negative or of mixed sign (Point rewards are negative distances), which would make such
 weights meaningless, so the returns are shifted to start at 1: the worst stored episode gets
 weight ∝ 1 and better ones proportionally more (equal returns give the plain mean). With an
 empty memory the goal is uniform in the goal space.
 
 The **blend** (the dissertation's future work, eq. 5.1) explores early and follows the memory
-later: ``g = clip((1 − ε_t)·pheromone + ε_t·U(low, high))`` with ``ε_t = max(0, 1 − t / T)``
-decaying linearly from 1 to 0 over ``T = blend_decay_steps`` env steps. Evaluation (``act``)
+later: `g = clip((1 − ε_t)·pheromone + ε_t·U(low, high))` with `ε_t = max(0, 1 − t / T)`
+decaying linearly from 1 to 0 over `T = blend_decay_steps` env steps. Evaluation (`act`)
 uses ε = 0, the pure pheromone goal.
 
-The memory is updated by ``learn`` after every manager :class:`~hrljax.agents.hrl.protocol.Segment`:
+The memory is updated by `learn` after every manager `Segment`:
 each env's running trajectory is extended by the segment's steps; when its episode ends, the
 final state is appended and the trajectory offered to the top-k memory. Nothing is trained
-(``learns=False``). All functions are pure and safe under ``jit``, ``vmap`` and ``lax.scan``.
+(`learns=False`). All functions are pure and safe under `jit`, `vmap` and `lax.scan`.
 
-Shapes: B envs, K = ``top_k``, L = ``max_episode_length + 1`` stored states per episode (an
-episode of T steps visits T + 1 states), G = ``goal_size``, c = ``segment_steps``.
+Shapes: B envs, K = `top_k`, L = `max_episode_length + 1` stored states per episode (an
+episode of T steps visits T + 1 states), G = `goal_size`, c = `segment_steps`.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ class PheromoneConfig:
     segment_steps: int
     """c: env steps per manager decision; the goal is the stored state c steps ahead."""
     max_episode_length: int
-    """Longest episode [env steps]; each trajectory stores up to ``max_episode_length + 1``
+    """Longest episode [env steps]; each trajectory stores up to `max_episode_length + 1`
     states and drops any beyond that."""
     top_k: int = 5
     """K: best episodes kept in memory (dissertation: 5)."""
@@ -73,7 +73,7 @@ class PheromoneConfig:
 
     @property
     def max_len(self) -> int:
-        """L: stored states per episode, ``max_episode_length + 1``."""
+        """L: stored states per episode, `max_episode_length + 1`."""
         return self.max_episode_length + 1
 
 
@@ -83,7 +83,7 @@ class PheromoneState:
     dimensions, in observation units)."""
 
     memory: jax.Array
-    """float32 [K, L, G] — stored episodes' states; rows at and past ``memory_len`` are unused."""
+    """float32 [K, L, G] — stored episodes' states; rows at and past `memory_len` are unused."""
     memory_len: jax.Array
     """int32 [K] — number of valid states of each stored episode (0 for an empty slot)."""
     memory_return: jax.Array
@@ -93,7 +93,7 @@ class PheromoneState:
     current: jax.Array
     """float32 [B, L, G] — each env's trajectory of the episode in progress."""
     current_len: jax.Array
-    """int32 [B] — number of valid states in ``current``."""
+    """int32 [B] — number of valid states in `current`."""
 
 
 def init_state(config: PheromoneConfig, goal_size: int) -> PheromoneState:
@@ -110,12 +110,12 @@ def init_state(config: PheromoneConfig, goal_size: int) -> PheromoneState:
 
 
 def uniform_goal(key: jax.Array, shape: tuple[int, ...], bounds: Bounds) -> jax.Array:
-    """Goals float32 [*shape] (last axis G) drawn uniformly in ``bounds``."""
+    """Goals float32 [*shape] (last axis G) drawn uniformly in `bounds`."""
     return jax.random.uniform(key, shape, jnp.float32, bounds.low, bounds.high)
 
 
 def pheromone_weights(state: PheromoneState) -> jax.Array:
-    """Weights float32 [K] of the stored episodes: ``R_j − min_valid R + 1`` normalised to sum 1
+    """Weights float32 [K] of the stored episodes: `R_j − min_valid R + 1` normalised to sum 1
     over the valid (filled, non-empty) slots, 0 elsewhere; all 0 when none is valid."""
     valid = state.filled & (state.memory_len > 0)
     lowest = jnp.min(jnp.where(valid, state.memory_return, jnp.inf))
@@ -129,15 +129,15 @@ def pheromone_goal(state: PheromoneState, position: jax.Array, segment_steps: in
     """The pheromone manager's relative goal float32 [..., G] (see the module docstring).
 
     Args:
-      state: the memory (only ``memory``, ``memory_len``, ``memory_return``, ``filled`` are read).
-      position: float32 [..., G] — current positions ``p`` on the goal dims [observation units].
+      state: the memory (only `memory`, `memory_len`, `memory_return`, `filled` are read).
+      position: float32 [..., G] — current positions `p` on the goal dims [observation units].
       segment_steps: c, how far along a stored episode the successor is taken [env steps].
       bounds: the goal space the goal is clipped to.
       key: draws the uniform goal used while the memory is empty; None gives the zero goal
-        (clipped to ``bounds``) instead.
+        (clipped to `bounds`) instead.
 
     Returns:
-      ``clip(Σ_j w_j X^j[min(t_j + c, len_j − 1)] − p, low, high)``, or the empty-memory goal.
+      `clip(Σ_j w_j X^j[min(t_j + c, len_j − 1)] − p, low, high)`, or the empty-memory goal.
     """
     position = jnp.asarray(position, jnp.float32)
     length = state.memory.shape[1]
@@ -158,21 +158,21 @@ def pheromone_goal(state: PheromoneState, position: jax.Array, segment_steps: in
 
 
 def blend_epsilon(steps: jax.Array, decay_steps: int) -> jax.Array:
-    """The blend's ε float32 []: ``max(0, 1 − steps / decay_steps)``, 1 at step 0."""
+    """The blend's ε float32 []: `max(0, 1 − steps / decay_steps)`, 1 at step 0."""
     return jnp.clip(1.0 - jnp.asarray(steps, jnp.float32) / decay_steps, 0.0, 1.0)
 
 
 def blend_goal(pheromone: jax.Array, epsilon: jax.Array, key: jax.Array, bounds: Bounds) -> jax.Array:
-    """``clip((1 − ε)·pheromone + ε·U(low, high), low, high)`` float32 [..., G] (eq. 5.1); exactly
-    ``pheromone`` (already in ``bounds``) once ε = 0."""
+    """`clip((1 − ε)·pheromone + ε·U(low, high), low, high)` float32 [..., G] (eq. 5.1); exactly
+    `pheromone` (already in `bounds`) once ε = 0."""
     noise = uniform_goal(key, pheromone.shape, bounds)
     mixed = jnp.clip((1.0 - epsilon) * pheromone + epsilon * noise, bounds.low, bounds.high)
     return jnp.where(epsilon > 0, mixed, pheromone)
 
 
 def _append(buffer: jax.Array, length: jax.Array, rows: jax.Array, mask: jax.Array):
-    """Appends the masked ``rows`` [n, G] to one trajectory ``buffer`` [L, G] of ``length`` int32 [],
-    in order, dropping those past L; returns the new ``(buffer, length)``."""
+    """Appends the masked `rows` [n, G] to one trajectory `buffer` [L, G] of `length` int32 [],
+    in order, dropping those past L; returns the new `(buffer, length)`."""
     capacity = buffer.shape[0]
     keep = mask > 0
     index = length + jnp.cumsum(keep.astype(jnp.int32)) - 1
@@ -183,8 +183,8 @@ def _append(buffer: jax.Array, length: jax.Array, rows: jax.Array, mask: jax.Arr
 
 def _offer(state: PheromoneState, trajectory: jax.Array, length: jax.Array, ret: jax.Array,
            done: jax.Array) -> PheromoneState:
-    """Puts one finished episode (``trajectory`` [L, G], ``length`` int32 [], return ``ret`` []) in
-    the worst slot if ``done`` and the slot is empty or holds a strictly lower return."""
+    """Puts one finished episode (`trajectory` [L, G], `length` int32 [], return `ret` []) in
+    the worst slot if `done` and the slot is empty or holds a strictly lower return."""
     worst = jnp.argmin(jnp.where(state.filled, state.memory_return, -jnp.inf))
     replace = done & (~state.filled[worst] | (ret > state.memory_return[worst]))
     return state.replace(
@@ -197,12 +197,12 @@ def _offer(state: PheromoneState, trajectory: jax.Array, length: jax.Array, ret:
 
 
 def update_memory(state: PheromoneState, segment: Segment, goal_dims: tuple[int, ...]) -> PheromoneState:
-    """Extends every env's trajectory by ``segment`` and files the episodes that ended in it.
+    """Extends every env's trajectory by `segment` and files the episodes that ended in it.
 
-    The masked steps of ``segment.worker_obs`` [B, c, obs_dim] are appended (their goal dims);
-    where ``segment.done`` [B] the final position (``segment.next_obs`` [B, obs_dim]) is appended
-    too and the trajectory, with ``segment.episode_return`` [B], is offered to the top-k memory —
-    env by env in a ``lax.scan``, so several episodes ending together all compete — before that
+    The masked steps of `segment.worker_obs` [B, c, obs_dim] are appended (their goal dims);
+    where `segment.done` [B] the final position (`segment.next_obs` [B, obs_dim]) is appended
+    too and the trajectory, with `segment.episode_return` [B], is offered to the top-k memory —
+    env by env in a `lax.scan`, so several episodes ending together all compete — before that
     env's trajectory is emptied. Trajectories longer than L keep their first L states.
     """
     d = np.asarray(goal_dims)
@@ -225,7 +225,7 @@ def update_memory(state: PheromoneState, segment: Segment, goal_dims: tuple[int,
 
 
 def memory_logs(state: PheromoneState) -> dict[str, jax.Array]:
-    """``pheromone_best_return`` (0 while empty) and ``pheromone_filled`` (slots in use), float32 []."""
+    """`pheromone_best_return` (0 while empty) and `pheromone_filled` (slots in use), float32 []."""
     best = jnp.max(jnp.where(state.filled, state.memory_return, -jnp.inf))
     return {
         "pheromone_best_return": jnp.where(jnp.any(state.filled), best, 0.0).astype(jnp.float32),
@@ -235,13 +235,13 @@ def memory_logs(state: PheromoneState) -> dict[str, jax.Array]:
 
 def make_pheromone_manager(hierarchy: Hierarchy, num_envs: int, segment_steps: int, max_episode_length: int,
                            top_k: int = 5, blend_decay_steps: int | None = None) -> Manager:
-    """The pheromone :class:`~hrljax.agents.hrl.protocol.Manager`, or the pheromone–random blend
-    when ``blend_decay_steps`` is given (see :class:`PheromoneConfig` for the arguments).
+    """The pheromone `Manager`, or the pheromone–random blend
+    when `blend_decay_steps` is given (see `PheromoneConfig` for the arguments).
 
-    ``propose`` gives the pheromone goal (the blend: mixed with a uniform goal, ε decaying with
-    ``steps``); ``act`` always gives the pure pheromone goal (ε = 0). Both draw a uniform goal
-    while the memory is empty. ``learn`` updates the memory and logs ``pheromone_best_return``
-    and ``pheromone_filled``.
+    `propose` gives the pheromone goal (the blend: mixed with a uniform goal, ε decaying with
+    `steps`); `act` always gives the pure pheromone goal (ε = 0). Both draw a uniform goal
+    while the memory is empty. `learn` updates the memory and logs `pheromone_best_return`
+    and `pheromone_filled`.
     """
     if not isinstance(hierarchy, Hierarchy):
         raise ValueError(f"hierarchy must be a Hierarchy (the env's goal space), got {hierarchy!r}")

@@ -1,11 +1,11 @@
 """HDDPG and HPPO as registered algorithms: a selecting manager over the env's pre-trained workers.
 
-``make train ENV=orchard ALGO=hddpg`` (or ``hppo``) needs the env to declare its workers
-(:attr:`hrljax.envs.base.Env.workers`, e.g. the orchard's W1–W4) and each worker to have been
-trained already (``make train ENV=orchard_arm_reach ALGO=ddpg`` …). :func:`make_train` loads the
-newest run of each worker under ``workers_dir`` (its first seed), wraps its greedy policy as a
-:class:`~hrljax.agents.hrl.select.FrozenWorker` and builds :func:`~hrljax.agents.hrl.select.make_select`.
-The pipeline :mod:`hrljax.pipelines.orchard` does both steps in order.
+`make train ENV=orchard ALGO=hddpg` (or `hppo`) needs the env to declare its workers
+(`hrljax.envs.base.Env.workers`, e.g. the orchard's W1–W4) and each worker to have been
+trained already (`make train ENV=orchard_arm_reach ALGO=ddpg` …). `make_train` loads the
+newest run of each worker under `workers_dir` (its first seed), wraps its greedy policy as a
+`FrozenWorker` and builds `make_select`.
+The pipeline `hrljax.pipelines.orchard` does both steps in order.
 """
 
 from __future__ import annotations
@@ -24,12 +24,12 @@ from hrljax.envs.base import Env
 @dataclasses.dataclass(frozen=True)
 class HDDPGConfig(SelectConfig):
     """HDDPG (the orchard study): a DDPG manager whose output range picks one of the env's pre-trained
-    workers. Fields as :class:`~hrljax.agents.hrl.select.SelectConfig`, plus ``workers_dir``."""
+    workers. Fields as `SelectConfig`, plus `workers_dir`."""
 
     manager: str = "ddpg"
-    """``"ddpg"`` (see :class:`SelectConfig`)."""
+    """`"ddpg"` (see `SelectConfig`)."""
     workers_dir: str = "runs"
-    """Root of run directories holding the trained workers (``<workers_dir>/<worker env>/<algo>/*``)."""
+    """Root of run directories holding the trained workers (`<workers_dir>/<worker env>/<algo>/*`)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,7 +37,7 @@ class HPPOConfig(HDDPGConfig):
     """HPPO (the orchard study): a PPO manager with a categorical over the env's pre-trained workers."""
 
     manager: str = "ppo"
-    """``"ppo"`` (see :class:`SelectConfig`)."""
+    """`"ppo"` (see `SelectConfig`)."""
 
 
 def load_workers(env: Env, workers_dir: str) -> tuple[FrozenWorker, ...]:
@@ -84,10 +84,10 @@ def load_workers(env: Env, workers_dir: str) -> tuple[FrozenWorker, ...]:
 
 @functools.lru_cache(maxsize=16)
 def _frozen_policy(run_dir: str, checkpoint: tuple[str, int]) -> tuple[tuple[int, int], Callable, Any]:
-    """``((obs size, action size), act, first seed's params)`` of a trained worker run, loaded
+    """`((obs size, action size), act, first seed's params)` of a trained worker run, loaded
     once per process and checkpoint: the orchard pipeline needs the same four workers six times
-    (two trainings, three evaluations, the video), and each load traces the worker's init (~6 s). ``checkpoint``
-    (:func:`~hrljax.eval.runs.newest_checkpoint`) is in the cache key: a resumed or retrained run
+    (two trainings, three evaluations, the video), and each load traces the worker's init (~6 s). `checkpoint`
+    (`newest_checkpoint`) is in the cache key: a resumed or retrained run
     loads again."""
     from hrljax.eval.runs import first_instance, load_run
 
@@ -97,6 +97,6 @@ def _frozen_policy(run_dir: str, checkpoint: tuple[str, int]) -> tuple[tuple[int
 
 
 def make_train(config: HDDPGConfig, env: Env) -> Trainer:
-    """The selector run over ``env``'s pre-trained workers (see the module docstring)."""
+    """The selector run over `env`'s pre-trained workers (see the module docstring)."""
     run = make_select(config, env, load_workers(env, config.workers_dir))
     return run.trainer

@@ -1,20 +1,20 @@
-"""The hierarchical rollout: any :class:`~hrljax.agents.hrl.protocol.Manager` over any :class:`Worker`.
+"""The hierarchical rollout: any `Manager` over any `Worker`.
 
-One segment is one manager decision per env followed by ``c`` worker steps (the inner
-``lax.scan``); a chunk is a ``lax.scan`` over segments. Within a segment:
+One segment is one manager decision per env followed by `c` worker steps (the inner
+`lax.scan`); a chunk is a `lax.scan` over segments. Within a segment:
 
 1. the manager proposes a goal (or a worker index) for every env;
-2. each step the worker acts on ``(obs, goal)``, the batched env steps, the worker learns from
-   the step (:class:`WorkerStep`), and the goal moves on by the worker's ``next_goal`` (HIRO's
-   ``h``; the identity for selectors);
+2. each step the worker acts on `(obs, goal)`, the batched env steps, the worker learns from
+   the step (`WorkerStep`), and the goal moves on by the worker's `next_goal` (HIRO's
+   `h`; the identity for selectors);
 3. an env whose episode ends resets (auto-reset) and the manager is asked again for the new
    episode's goal at once; the rest of that segment belongs to no manager transition;
-4. after ``c`` steps the manager learns from the :class:`Segment`.
+4. after `c` steps the manager learns from the `Segment`.
 
-The same functions drive evaluation (:func:`make_evaluate`: no learning, greedy choices), so a
-trained hierarchy is tested exactly as it acted. An :data:`Observe` hook decides what each level
-sees (the attacks of :mod:`hrljax.attacks` corrupt the two views together or apart); learning
-and the goal transition ``h`` always use the true observations.
+The same functions drive evaluation (`make_evaluate`: no learning, greedy choices), so a
+trained hierarchy is tested exactly as it acted. An `Observe` hook decides what each level
+sees (the attacks of `hrljax.attacks` corrupt the two views together or apart); learning
+and the goal transition `h` always use the true observations.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ class WorkerStep:
     next_obs: jax.Array
     """float32 [B, obs_dim] — true next observation (the final one when the episode ended)."""
     next_goal: jax.Array
-    """float32 [B, goal_size] — the goal carried on to ``next_obs`` (``Worker.next_goal``)."""
+    """float32 [B, goal_size] — the goal carried on to `next_obs` (`Worker.next_goal`)."""
     terminal: jax.Array
     """float32 [B] — 1 on true termination (not truncation)."""
     done: jax.Array
@@ -60,30 +60,30 @@ class Worker(NamedTuple):
     """The acting level as pure functions over its state pytree."""
 
     init: Callable[[jax.Array], Any]
-    """``init(key) -> worker state``."""
+    """`init(key) -> worker state`."""
     explore: Callable[[Any, jax.Array, jax.Array, jax.Array, jax.Array], jax.Array]
-    """``explore(wstate, obs [B, obs_dim], goal [B, g], key, steps) -> action [B, act_dim]`` in [−1, 1]."""
+    """`explore(wstate, obs [B, obs_dim], goal [B, g], key, steps) -> action [B, act_dim]` in [−1, 1]."""
     act: Callable[[Any, jax.Array, jax.Array], jax.Array]
-    """``act(wstate, obs [..., obs_dim], goal [..., g]) -> action [..., act_dim]``, deterministic."""
+    """`act(wstate, obs [..., obs_dim], goal [..., g]) -> action [..., act_dim]`, deterministic."""
     learn: Callable[[Any, WorkerStep, jax.Array, jax.Array], tuple[Any, dict]]
-    """``learn(wstate, step, key, steps) -> (wstate, logs)`` after every env step."""
+    """`learn(wstate, step, key, steps) -> (wstate, logs)` after every env step."""
     next_goal: Callable[[jax.Array, jax.Array, jax.Array], jax.Array]
-    """``next_goal(obs, goal, next_obs) -> goal`` [B, g]: HIRO's ``h``, or the identity."""
+    """`next_goal(obs, goal, next_obs) -> goal` [B, g]: HIRO's `h`, or the identity."""
     env_action: Callable[[jax.Array], jax.Array]
     """Normalised action [B, act_dim] → the env's action [B, env act_dim]."""
     heads: Any = None
-    """:class:`hrljax.attacks.Heads` over ``(wstate, goal)`` for gradient attacks (e.g. HIRO's
-    actor and critic); None: attacks differentiate ``act`` alone (targeted only)."""
+    """`hrljax.attacks.Heads` over `(wstate, goal)` for gradient attacks (e.g. HIRO's
+    actor and critic); None: attacks differentiate `act` alone (targeted only)."""
 
 
 class Levels(NamedTuple):
-    """A hierarchy's two levels as :class:`~hrljax.agents.common.trainer.Trainer` carries them
-    (``Trainer.levels``), for evaluations that change what each level sees."""
+    """A hierarchy's two levels as `Trainer` carries them
+    (`Trainer.levels`), for evaluations that change what each level sees."""
 
     manager: Manager
-    """The manager's functions (``manager.heads`` for gradient attacks)."""
+    """The manager's functions (`manager.heads` for gradient attacks)."""
     worker: Worker
-    """The worker's functions (``worker.act`` is differentiable in the observation)."""
+    """The worker's functions (`worker.act` is differentiable in the observation)."""
     segment_steps: int
     """c: env steps per manager decision."""
 
@@ -109,14 +109,14 @@ class HierarchyState:
 
 
 Observe = Callable[["HierarchyState", jax.Array, jax.Array], tuple[jax.Array, jax.Array]]
-"""``observe(hs, obs [B, obs_dim], goal [B, goal_size]) -> (manager_view, worker_view)``, both
-[B, obs_dim]: what the manager and the worker see at the current step (``hs.steps`` is the same
+"""`observe(hs, obs [B, obs_dim], goal [B, goal_size]) -> (manager_view, worker_view)`, both
+[B, obs_dim]: what the manager and the worker see at the current step (`hs.steps` is the same
 for the manager's decision and the worker's first step, so a hook that draws its noise from
-``hs.steps`` gives both the same draw). ``goal`` is the goal the worker holds at that moment."""
+`hs.steps` gives both the same draw). `goal` is the goal the worker holds at that moment."""
 
 
 def see_true(hs: HierarchyState, obs: jax.Array, goal: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """The default :data:`Observe`: both levels see the true observation."""
+    """The default `Observe`: both levels see the true observation."""
     return obs, obs
 
 
@@ -126,11 +126,11 @@ def _where_rows(mask: jax.Array, new: jax.Array, old: jax.Array) -> jax.Array:
 
 def make_segment(manager: Manager, worker: Worker, stack: Env, c: int, learn: bool = True,
                  observe: Observe = see_true, fresh_goals: bool = True):
-    """``segment(hs) -> (hs, logs)``: one manager decision and ``c`` worker steps (module doc).
+    """`segment(hs) -> (hs, logs)`: one manager decision and `c` worker steps (module doc).
 
-    ``stack`` is the batched env (:func:`hrljax.envs.wrappers.wrap`; auto-resetting in training).
-    With ``learn=False`` nothing learns and both levels act greedily (evaluation); ``observe``
-    gives each level's view of the observation (:data:`Observe`). ``fresh_goals=False`` skips
+    `stack` is the batched env (`hrljax.envs.wrappers.wrap`; auto-resetting in training).
+    With `learn=False` nothing learns and both levels act greedily (evaluation); `observe`
+    gives each level's view of the observation (`Observe`). `fresh_goals=False` skips
     step 3's new goal after an episode ends (right without auto-reset, where an ended episode
     never acts again; it saves a manager query per step).
     """
@@ -200,28 +200,28 @@ def make_segment(manager: Manager, worker: Worker, stack: Env, c: int, learn: bo
 
 
 def _no_act(hs, obs):
-    """A hierarchy's ``Trainer.act`` unless it gives one: its action depends on its current goal."""
+    """A hierarchy's `Trainer.act` unless it gives one: its action depends on its current goal."""
     raise NotImplementedError("a hierarchy acts with internal goals: use greedy_policy(trainer.levels, ...) "
                               "or Trainer.evaluate")
 
 
 def acts_on_observation(trainer: Trainer) -> bool:
-    """Whether ``trainer.act(state, obs)`` is the whole greedy policy: a flat agent, or a
-    selector that decides every step. Otherwise act through :func:`greedy_policy`."""
+    """Whether `trainer.act(state, obs)` is the whole greedy policy: a flat agent, or a
+    selector that decides every step. Otherwise act through `greedy_policy`."""
     levels = trainer.levels
     return levels is None or (levels.segment_steps == 1 and trainer.act is not _no_act)
 
 
 def greedy_policy(levels: Levels, obs_size: int, goal_size: int):
     """A hierarchy's greedy policy one env step at a time, as a
-    :class:`~hrljax.eval.episodes.WithMemory` for :func:`~hrljax.eval.episodes.seeds_episode_metrics`
-    (``step(hs, obs [obs_dim], key, memory)``, ``hs`` one seed's :class:`HierarchyState`).
+    `WithMemory` for `seeds_episode_metrics`
+    (`step(hs, obs [obs_dim], key, memory)`, `hs` one seed's `HierarchyState`).
 
-    It acts as :func:`make_evaluate` does: the manager decides (``manager.act``, given the step's
+    It acts as `make_evaluate` does: the manager decides (`manager.act`, given the step's
     key) at an episode's steps 0, c, 2c, …; in between the goal moves on by the worker's
-    ``next_goal`` (HIRO's h; the identity for selectors); the worker acts greedily on
-    ``(obs, goal)``. The memory is ``(goal [goal_size], t, previous obs [obs_size])``, so per-step
-    evaluations (the orchard's metrics, videos) take HIRO and selectors with ``c > 1``."""
+    `next_goal` (HIRO's h; the identity for selectors); the worker acts greedily on
+    `(obs, goal)`. The memory is `(goal [goal_size], t, previous obs [obs_size])`, so per-step
+    evaluations (the orchard's metrics, videos) take HIRO and selectors with `c > 1`."""
     from hrljax.eval.episodes import WithMemory
 
     manager, worker, c = levels
@@ -241,14 +241,14 @@ def greedy_policy(levels: Levels, obs_size: int, goal_size: int):
 def make_trainer(manager: Manager, worker: Worker, env: Env, num_envs: int, c: int, goal_size: int,
                  chunk_steps: int, total_steps: int, act: Callable | None = None,
                  segment_metrics: Callable[[Segment], dict] | None = None) -> Trainer:
-    """The :class:`~hrljax.agents.common.trainer.Trainer` of any hierarchy on the bare ``env``.
+    """The `Trainer` of any hierarchy on the bare `env`.
 
-    ``init`` builds a :class:`HierarchyState` (goals start at 0), ``chunk`` is a ``lax.scan`` of
-    ``chunk_steps / (num_envs · c)`` segments returning float32 [] metrics (the levels' logs
-    averaged over the chunk, NaN-skipping; ``episode_return``, ``episode_length``, ``episodes``,
-    ``steps``; plus ``segment_metrics(segments [S, B])`` if given), ``evaluate`` is
-    :func:`make_evaluate`. ``act(hs, obs)`` defaults to raising: a hierarchy's action depends on
-    its current goal, so evaluate through ``Trainer.evaluate`` or :func:`greedy_policy`.
+    `init` builds a `HierarchyState` (goals start at 0), `chunk` is a `lax.scan` of
+    `chunk_steps / (num_envs · c)` segments returning float32 [] metrics (the levels' logs
+    averaged over the chunk, NaN-skipping; `episode_return`, `episode_length`, `episodes`,
+    `steps`; plus `segment_metrics(segments [S, B])` if given), `evaluate` is
+    `make_evaluate`. `act(hs, obs)` defaults to raising: a hierarchy's action depends on
+    its current goal, so evaluate through `Trainer.evaluate` or `greedy_policy`.
     """
     stack = wrap(env, batch_size=num_envs)
     segment = make_segment(manager, worker, stack, c)
@@ -278,11 +278,11 @@ def make_trainer(manager: Manager, worker: Worker, env: Env, num_envs: int, c: i
 
 
 def make_evaluate(manager: Manager, worker: Worker, env: Env, c: int):
-    """``evaluate(hs, key, num_episodes, env_params=None, observe=see_true) -> EvalResult``:
-    greedy episodes of the hierarchy in ``hs`` on fresh copies of the bare ``env`` (time limit,
+    """`evaluate(hs, key, num_episodes, env_params=None, observe=see_true) -> EvalResult`:
+    greedy episodes of the hierarchy in `hs` on fresh copies of the bare `env` (time limit,
     no auto-reset; an episode counts its steps until it first ends; the loop stops once all have
-    ended). ``env_params`` (shared, may be traced: sweeping them does not recompile) default to
-    the env's; ``observe`` (:data:`Observe`) corrupts what the levels see. Deterministic for a
+    ended). `env_params` (shared, may be traced: sweeping them does not recompile) default to
+    the env's; `observe` (`Observe`) corrupts what the levels see. Deterministic for a
     given key."""
 
     def evaluate(hs: HierarchyState, key: jax.Array, num_episodes: int, env_params: Any = None,

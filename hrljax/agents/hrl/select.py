@@ -1,37 +1,37 @@
 """Manager–worker *selection* (HDDPG, HPPO; docs/studies/orchard.md, the orchard study) and rule switching (docs/studies/panda.md).
 
 A selector does not set goals: every decision it picks which of K frozen, pre-trained workers
-acts, and the chosen worker's action is executed until the next decision (``segment_steps``
+acts, and the chosen worker's action is executed until the next decision (`segment_steps`
 env steps later, 1 by default: a decision every step). The choice travels through the generic
-hierarchical rollout (:mod:`hrljax.agents.hrl.rollout`) as a float32 [B, 1] "goal" holding the
-worker index (:func:`~hrljax.agents.hrl.protocol.selection`).
+hierarchical rollout (`hrljax.agents.hrl.rollout`) as a float32 [B, 1] "goal" holding the
+worker index (`selection`).
 
-* :func:`ensemble_worker` turns K :class:`FrozenWorker` policies into one rollout
-  :class:`~hrljax.agents.hrl.rollout.Worker`: the selected worker drives its own action
+* `ensemble_worker` turns K `FrozenWorker` policies into one rollout
+  `Worker`: the selected worker drives its own action
   dimensions, every other dimension gets the normalised action 0 (the centre of the env's box).
-* :func:`make_ddpg_selector` (HDDPG): a DDPG manager with one output ``u ∈ [−1, 1]``; the
+* `make_ddpg_selector` (HDDPG): a DDPG manager with one output `u ∈ [−1, 1]`; the
   interval is cut into K consecutive ranges and range k executes worker k
-  (:func:`select_from_output`). Range widths are proportional to the **preference factors**
-  ``p_k``: ``width_k = 2 p_k / Σ_j p_j`` (equal ranges when all ``p_k = 1``). Seed 000 only
+  (`select_from_output`). Range widths are proportional to the **preference factors**
+  `p_k`: `width_k = 2 p_k / Σ_j p_j` (equal ranges when all `p_k = 1`). Seed 000 only
   says "if in given action probability range: range k: execute worker_k" and names the workers
   by their "preferred task" (the task each was trained for); it gives no formula for the bias,
   so proportional widths are this module's reading of the orchard study's "preference factors can bias
-  it towards a worker": with uniform ``u`` (warm-up) worker k runs with probability
-  ``p_k / Σ p``, and a wider range keeps more of the actor's noisy outputs.
-* :func:`make_ppo_selector` (HPPO): a PPO manager with a categorical over the K workers,
-  on-policy over a rollout of its own last ``num_segments`` decisions; the preferences enter as
-  a fixed prior on the logits, ``log p_k / Σ p``, so the initial policy picks worker k with
-  probability ``p_k / Σ p`` as the DDPG warm-up does.
-* :func:`rule_manager` / :func:`threshold_rule`: a deterministic switch, e.g. the Panda hybrid
-  controller's "``d_min < τ_hyb`` → the avoiding worker, else the reaching one" (docs/studies/panda.md).
+  it towards a worker": with uniform `u` (warm-up) worker k runs with probability
+  `p_k / Σ p`, and a wider range keeps more of the actor's noisy outputs.
+* `make_ppo_selector` (HPPO): a PPO manager with a categorical over the K workers,
+  on-policy over a rollout of its own last `num_segments` decisions; the preferences enter as
+  a fixed prior on the logits, `log p_k / Σ p`, so the initial policy picks worker k with
+  probability `p_k / Σ p` as the DDPG warm-up does.
+* `rule_manager` / `threshold_rule`: a deterministic switch, e.g. the Panda hybrid
+  controller's "`d_min < τ_hyb` → the avoiding worker, else the reaching one" (docs/studies/panda.md).
 
-:func:`make_select` builds the training run (a :class:`~hrljax.agents.common.trainer.Trainer`
-over :func:`~hrljax.agents.hrl.rollout.make_segment`) and its greedy evaluator
-(:func:`~hrljax.agents.hrl.rollout.make_evaluate`). Everything is pure JAX, safe under ``jit``,
-``vmap`` and ``lax.scan``.
+`make_select` builds the training run (a `Trainer`
+over `make_segment`) and its greedy evaluator
+(`make_evaluate`). Everything is pure JAX, safe under `jit`,
+`vmap` and `lax.scan`.
 
-Shapes: B = ``num_envs``, K workers, ``obs_dim`` the env's observation size, ``act_dim`` its
-action size, N = ``num_segments`` (PPO), c = ``segment_steps``.
+Shapes: B = `num_envs`, K workers, `obs_dim` the env's observation size, `act_dim` its
+action size, N = `num_segments` (PPO), c = `segment_steps`.
 """
 
 from __future__ import annotations
@@ -70,9 +70,9 @@ class FrozenWorker(NamedTuple):
     """One pre-trained worker whose parameters no longer change."""
 
     name: str
-    """Label used in logs (``selected_<name>``); unique among a selector's workers."""
+    """Label used in logs (`selected_<name>`); unique among a selector's workers."""
     policy: Callable[[jax.Array], jax.Array]
-    """``policy(obs_slice [..., len(obs_index)]) -> action [..., len(action_index)]``, the
+    """`policy(obs_slice [..., len(obs_index)]) -> action [..., len(action_index)]`, the
     worker's normalised action in [−1, 1]; a closure over fixed parameters."""
     obs_index: tuple[int, ...]
     """Indices of the env observation the worker sees, in the order its policy expects."""
@@ -84,7 +84,7 @@ class FrozenWorker(NamedTuple):
 
 def _check_workers(workers: Sequence[FrozenWorker], obs_dim: int | None = None,
                    act_dim: int | None = None) -> tuple[FrozenWorker, ...]:
-    """``workers`` as a tuple after checking names, indices and preferences."""
+    """`workers` as a tuple after checking names, indices and preferences."""
     workers = tuple(workers)
     if not workers:
         raise ValueError("workers must hold at least one FrozenWorker, got none")
@@ -109,9 +109,9 @@ def _check_workers(workers: Sequence[FrozenWorker], obs_dim: int | None = None,
 
 
 def worker_action(worker: FrozenWorker, obs: jax.Array, act_dim: int) -> jax.Array:
-    """The normalised env action [..., act_dim] that ``worker`` alone produces from the env
-    observation ``obs`` [..., obs_dim]: its clipped policy output in its ``action_index`` slots,
-    0 elsewhere (what :func:`ensemble_worker` executes when it is selected)."""
+    """The normalised env action [..., act_dim] that `worker` alone produces from the env
+    observation `obs` [..., obs_dim]: its clipped policy output in its `action_index` slots,
+    0 elsewhere (what `ensemble_worker` executes when it is selected)."""
     out = jnp.asarray(worker.policy(obs[..., np.asarray(worker.obs_index, np.int32)]), jnp.float32)
     if out.shape[-1:] != (len(worker.action_index),):
         raise ValueError(f"worker {worker.name!r}: policy must return [..., {len(worker.action_index)}] "
@@ -121,15 +121,15 @@ def worker_action(worker: FrozenWorker, obs: jax.Array, act_dim: int) -> jax.Arr
 
 
 def ensemble_worker(workers: Sequence[FrozenWorker], env: Env) -> Worker:
-    """The rollout :class:`~hrljax.agents.hrl.rollout.Worker` that executes the selected worker.
+    """The rollout `Worker` that executes the selected worker.
 
-    ``act(wstate, obs [..., obs_dim], goal [..., 1])``: with ``k = selected(goal)`` (clipped to
-    ``[0, K − 1]``), the normalised action [..., act_dim] is 0 everywhere except
-    ``action[..., workers[k].action_index] = clip(workers[k].policy(obs[..., obs_index]), −1, 1)``.
-    Every worker's policy is evaluated and the selected one kept (a ``where``, which is what a
-    per-env branch becomes under ``vmap`` anyway). ``explore`` is ``act`` (the workers are
-    frozen), ``learn`` does nothing, ``next_goal`` is the identity (the choice holds for the
-    segment) and ``env_action`` is :func:`~hrljax.agents.common.acting.to_env_action`, so the
+    `act(wstate, obs [..., obs_dim], goal [..., 1])`: with `k = selected(goal)` (clipped to
+    `[0, K − 1]`), the normalised action [..., act_dim] is 0 everywhere except
+    `action[..., workers[k].action_index] = clip(workers[k].policy(obs[..., obs_index]), −1, 1)`.
+    Every worker's policy is evaluated and the selected one kept (a `where`, which is what a
+    per-env branch becomes under `vmap` anyway). `explore` is `act` (the workers are
+    frozen), `learn` does nothing, `next_goal` is the identity (the choice holds for the
+    segment) and `env_action` is `to_env_action`, so the
     unselected dims get the centre of the env's action box (0 for a symmetric box).
     """
     if env.discrete_actions:
@@ -160,7 +160,7 @@ def ensemble_worker(workers: Sequence[FrozenWorker], env: Env) -> Worker:
 
 
 def check_preferences(preferences: Sequence[float]) -> tuple[float, ...]:
-    """``preferences`` as a tuple of floats; ValueError unless non-empty, finite and all > 0."""
+    """`preferences` as a tuple of floats; ValueError unless non-empty, finite and all > 0."""
     prefs = tuple(float(p) for p in preferences)
     if not prefs or any(not (math.isfinite(p) and p > 0) for p in prefs):
         raise ValueError(f"preferences must be one finite factor > 0 per worker, got {tuple(preferences)!r}")
@@ -168,10 +168,10 @@ def check_preferences(preferences: Sequence[float]) -> tuple[float, ...]:
 
 
 def range_edges(preferences: Sequence[float]) -> np.ndarray:
-    """float32 [K + 1] edges ``e_0 = −1 < e_1 < … < e_K = 1`` of the K output ranges.
+    """float32 [K + 1] edges `e_0 = −1 < e_1 < … < e_K = 1` of the K output ranges.
 
-    ``e_k = −1 + 2 Σ_{j<k} p_j / Σ_j p_j``: range k is ``[e_k, e_{k+1})`` (the last one also holds
-    ``u = 1``), of width ``2 p_k / Σ p``.
+    `e_k = −1 + 2 Σ_{j<k} p_j / Σ_j p_j`: range k is `[e_k, e_{k+1})` (the last one also holds
+    `u = 1`), of width `2 p_k / Σ p`.
     """
     p = np.asarray(check_preferences(preferences), np.float64)
     edges = -1.0 + 2.0 * np.concatenate([[0.0], np.cumsum(p)]) / np.sum(p)
@@ -180,10 +180,10 @@ def range_edges(preferences: Sequence[float]) -> np.ndarray:
 
 
 def select_from_output(u: jax.Array, preferences: Sequence[float]) -> jax.Array:
-    """The worker index int32 [...] that a manager output ``u`` float32 [...] selects.
+    """The worker index int32 [...] that a manager output `u` float32 [...] selects.
 
-    ``k`` such that ``e_k <= u < e_{k+1}`` (:func:`range_edges`); ``u`` below −1 gives 0, ``u``
-    at or above the inner edge ``e_{K−1}`` (including 1 and beyond) gives K − 1.
+    `k` such that `e_k <= u < e_{k+1}` (`range_edges`); `u` below −1 gives 0, `u`
+    at or above the inner edge `e_{K−1}` (including 1 and beyond) gives K − 1.
     """
     inner = jnp.asarray(range_edges(preferences)[1:-1])                          # [K - 1]
     u = jnp.asarray(u, jnp.float32)
@@ -191,8 +191,8 @@ def select_from_output(u: jax.Array, preferences: Sequence[float]) -> jax.Array:
 
 
 def resolve_preferences(preferences: Sequence[float] | None, workers: Sequence[FrozenWorker] | int):
-    """The preference factors a selector uses: ``preferences`` when given (one per worker), else
-    the workers' own (``FrozenWorker.preference``; all 1 for ``workers`` given as a count K)."""
+    """The preference factors a selector uses: `preferences` when given (one per worker), else
+    the workers' own (`FrozenWorker.preference`; all 1 for `workers` given as a count K)."""
     if isinstance(workers, int | np.integer):
         count, own = int(workers), (1.0,) * int(workers)
     else:
@@ -212,22 +212,22 @@ def resolve_preferences(preferences: Sequence[float] | None, workers: Sequence[F
 @dataclasses.dataclass(frozen=True)
 class SelectConfig:
     """A selector run's hyperparameters. The DDPG manager's defaults are Spinning Up's DDPG
-    (as :class:`~hrljax.agents.ddpg.train.DDPGConfig`); the PPO manager's are CleanRL's discrete
-    ``ppo.py`` (Huang et al. 2022). Seed 000 gives no manager hyperparameters."""
+    (as `DDPGConfig`); the PPO manager's are CleanRL's discrete
+    `ppo.py` (Huang et al. 2022). Seed 000 gives no manager hyperparameters."""
 
     num_envs: int = 1
     """B: environments stepped in parallel (the orchard study trains on one)."""
     total_steps: int = 100_000
     """Env steps to train for, summed over the parallel envs."""
     chunk_steps: int = 1_000
-    """Env steps per compiled chunk, a multiple of ``num_envs * segment_steps``."""
+    """Env steps per compiled chunk, a multiple of `num_envs * segment_steps`."""
     segment_steps: int = 1
     """c: env steps per manager decision (1: the manager picks a worker every step, as the orchard study's
     HDDPG algorithm does)."""
     manager: str = "ddpg"
-    """``"ddpg"`` (HDDPG: output ranges) or ``"ppo"`` (HPPO: a categorical over the workers)."""
+    """`"ddpg"` (HDDPG: output ranges) or `"ppo"` (HPPO: a categorical over the workers)."""
     preferences: tuple[float, ...] | None = None
-    """Preference factor per worker (> 0), overriding the workers' own ``preference``; None uses
+    """Preference factor per worker (> 0), overriding the workers' own `preference`; None uses
     theirs (default 1 each: equal ranges / a uniform prior)."""
     gamma: float = 0.99
     """Manager discount per decision."""
@@ -235,15 +235,15 @@ class SelectConfig:
     """Manager actor (policy) hidden widths; None: (256, 256) for DDPG (Spinning Up), (64, 64)
     tanh for PPO (CleanRL)."""
     critic_hidden: tuple[int, ...] | None = None
-    """Manager critic hidden widths; None as ``actor_hidden``."""
+    """Manager critic hidden widths; None as `actor_hidden`."""
     # -- DDPG manager
     learning_starts: int = 10_000
-    """DDPG: env steps of uniform ``u`` before the actor chooses and updates begin (Spinning Up
-    ``start_steps``)."""
+    """DDPG: env steps of uniform `u` before the actor chooses and updates begin (Spinning Up
+    `start_steps`)."""
     batch_size: int = 100
     """DDPG: decisions per gradient update."""
     buffer_size: int = 1_000_000
-    """DDPG: replay capacity [decisions], at least ``num_envs``."""
+    """DDPG: replay capacity [decisions], at least `num_envs`."""
     actor_lr: float = 1e-3
     """DDPG: Adam learning rate of the actor."""
     critic_lr: float = 1e-3
@@ -251,18 +251,18 @@ class SelectConfig:
     tau: float = 0.005
     """DDPG: Polyak rate of the target networks (Spinning Up polyak 0.995)."""
     exploration_noise: float = 0.1
-    """DDPG: std of the Gaussian noise on ``u`` after warm-up [output units, ``u ∈ [−1, 1]``]."""
+    """DDPG: std of the Gaussian noise on `u` after warm-up [output units, `u ∈ [−1, 1]`]."""
     updates_per_segment: int = 1
     """DDPG: gradient updates after each decision (each segment)."""
     # -- PPO manager
     ppo_lr: float = 2.5e-4
-    """PPO: Adam learning rate (CleanRL ``ppo.py``; not annealed here)."""
+    """PPO: Adam learning rate (CleanRL `ppo.py`; not annealed here)."""
     num_segments: int = 128
-    """PPO: N, decisions per env in one on-policy rollout (CleanRL ``num_steps``)."""
+    """PPO: N, decisions per env in one on-policy rollout (CleanRL `num_steps`)."""
     update_epochs: int = 4
     """PPO: passes over each rollout."""
     num_minibatches: int = 4
-    """PPO: minibatches per pass; must divide ``num_segments * num_envs``."""
+    """PPO: minibatches per pass; must divide `num_segments * num_envs`."""
     clip_eps: float = 0.2
     """PPO: surrogate (and value) clip ε."""
     gae_lambda: float = 0.95
@@ -270,13 +270,13 @@ class SelectConfig:
     vf_coef: float = 0.5
     """PPO: value-loss coefficient."""
     ent_coef: float = 0.01
-    """PPO: entropy-bonus coefficient (CleanRL's discrete ``ppo.py``)."""
+    """PPO: entropy-bonus coefficient (CleanRL's discrete `ppo.py`)."""
     max_grad_norm: float = 0.5
     """PPO: global gradient-norm clip."""
     clip_value: bool = True
-    """PPO: clip the value update around the collection-time value (CleanRL ``clip_vloss``)."""
+    """PPO: clip the value update around the collection-time value (CleanRL `clip_vloss`)."""
     normalise_advantage: bool = True
-    """PPO: standardise advantages within each minibatch (CleanRL ``norm_adv``)."""
+    """PPO: standardise advantages within each minibatch (CleanRL `norm_adv`)."""
 
     def __post_init__(self):
         check_fields(
@@ -305,11 +305,11 @@ class SelectConfig:
 
     @property
     def steps_per_segment(self) -> int:
-        """Env steps of one segment over all envs, ``num_envs * segment_steps``."""
+        """Env steps of one segment over all envs, `num_envs * segment_steps`."""
         return self.num_envs * self.segment_steps
 
     def hidden(self, which: str) -> tuple[int, ...]:
-        """The resolved ``actor_hidden`` / ``critic_hidden`` of the configured manager."""
+        """The resolved `actor_hidden` / `critic_hidden` of the configured manager."""
         widths = getattr(self, f"{which}_hidden")
         if widths is not None:
             return tuple(int(w) for w in widths)
@@ -321,7 +321,7 @@ class SelectConfig:
 
 
 class _LearnerConfig(NamedTuple):
-    """What :func:`~hrljax.agents.ddpg.learner.make_learner` reads: plain DDPG (one critic, no
+    """What `make_learner` reads: plain DDPG (one critic, no
     policy delay, no target smoothing)."""
 
     actor_hidden: tuple[int, ...]
@@ -341,26 +341,26 @@ class DDPGSelectorState:
     """The HDDPG manager's networks and replay of decisions."""
 
     learner: LearnerState
-    """Actor, critic, targets and optimiser states (act_dim 1: the output ``u``)."""
+    """Actor, critic, targets and optimiser states (act_dim 1: the output `u`)."""
     buffer: ReplayBuffer
-    """Replay of :class:`~hrljax.agents.common.replay.Transition`: obs float32 [obs_dim], action
-    ``u`` float32 [1], segment reward float32 [], terminal float32 [], next_obs float32 [obs_dim]."""
+    """Replay of `Transition`: obs float32 [obs_dim], action
+    `u` float32 [1], segment reward float32 [], terminal float32 [], next_obs float32 [obs_dim]."""
 
 
 def make_ddpg_selector(config: SelectConfig, obs_dim: int, workers: Sequence[FrozenWorker] | int) -> Manager:
-    """The HDDPG manager over ``workers`` (or a count K): a DDPG actor ``u = μ(obs) ∈ [−1, 1]``
-    whose range (:func:`select_from_output`) picks the worker.
+    """The HDDPG manager over `workers` (or a count K): a DDPG actor `u = μ(obs) ∈ [−1, 1]`
+    whose range (`select_from_output`) picks the worker.
 
-    ``propose``: ``u ~ U(−1, 1)`` while ``steps < learning_starts``, else
-    ``clip(μ(obs) + N(0, exploration_noise²), −1, 1)``. ``act``: ``u = μ(obs)``.
+    `propose`: `u ~ U(−1, 1)` while `steps < learning_starts`, else
+    `clip(μ(obs) + N(0, exploration_noise²), −1, 1)`. `act`: `u = μ(obs)`.
 
-    ``learn`` stores each env's decision ``(obs, u, segment reward, next_obs, terminal)`` and,
-    from ``learning_starts`` on, makes ``updates_per_segment`` DDPG updates on replay batches.
-    The :class:`~hrljax.agents.hrl.protocol.Segment` carries only the selected index k, not the
-    ``u`` that chose it; since every ``u`` in range k executes the same worker, the stored ``u``
+    `learn` stores each env's decision `(obs, u, segment reward, next_obs, terminal)` and,
+    from `learning_starts` on, makes `updates_per_segment` DDPG updates on replay batches.
+    The `Segment` carries only the selected index k, not the
+    `u` that chose it; since every `u` in range k executes the same worker, the stored `u`
     is drawn uniformly in range k — an equally true transition of the manager's MDP, which
     covers the whole range so the critic is fitted wherever the actor (and the bootstrap target
-    ``μ'(s')``) query it. Logs ``manager_critic_loss``, ``manager_actor_loss``, ``manager_q``
+    `μ'(s')`) query it. Logs `manager_critic_loss`, `manager_actor_loss`, `manager_q`
     (NaN before learning starts).
     """
     prefs = resolve_preferences(config.preferences, workers)
@@ -416,15 +416,15 @@ def make_ddpg_selector(config: SelectConfig, obs_dim: int, workers: Sequence[Fro
 
 
 class PreferenceCategorical(nn.Module):
-    """:class:`~hrljax.agents.ppo.networks.CategoricalActor` plus a fixed log-prior:
-    ``obs [..., obs_dim] → logits [..., K] + log_prior [K]``."""
+    """`CategoricalActor` plus a fixed log-prior:
+    `obs [..., obs_dim] → logits [..., K] + log_prior [K]`."""
 
     num_actions: int
     """K, the number of workers."""
     hidden: tuple[int, ...]
     """Hidden widths (tanh)."""
     log_prior: tuple[float, ...]
-    """``log(p_k / Σ p)`` per worker (all equal: no effect on the policy)."""
+    """`log(p_k / Σ p)` per worker (all equal: no effect on the policy)."""
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
@@ -460,11 +460,11 @@ class PPOSelectorState:
     """The HPPO manager's parameters, optimiser and rollout."""
 
     actor: Any
-    """Policy (:class:`PreferenceCategorical`) parameters."""
+    """Policy (`PreferenceCategorical`) parameters."""
     critic: Any
-    """Value (:class:`~hrljax.agents.ppo.networks.ValueCritic`) parameters."""
+    """Value (`ValueCritic`) parameters."""
     opt: Any
-    """Optimiser (grad clip + Adam) state over ``{"actor": actor, "critic": critic}``."""
+    """Optimiser (grad clip + Adam) state over `{"actor": actor, "critic": critic}`."""
     rollout: SegmentRollout
     """Decisions since the last update."""
     updates: jax.Array
@@ -475,21 +475,21 @@ _PPO_LOGS = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction
 
 
 def make_ppo_selector(config: SelectConfig, obs_dim: int, num_workers: int) -> Manager:
-    """The HPPO manager: a categorical policy over ``num_workers`` workers, trained by PPO.
+    """The HPPO manager: a categorical policy over `num_workers` workers, trained by PPO.
 
-    ``propose`` samples the worker, ``act`` takes the most probable one. ``learn`` appends the
-    segment's decisions of the ``num_envs`` envs to the rollout and, once it holds
-    ``num_segments`` of them, runs GAE over the decisions (``gamma``, ``gae_lambda``; a ``done``
-    segment stops the recursion, a ``terminal`` one also the bootstrap) and ``update_epochs``
-    shuffled epochs of ``num_minibatches`` clipped-surrogate updates
-    (:func:`~hrljax.agents.ppo.losses.ppo_loss`) under ``lax.cond``, then empties the rollout.
+    `propose` samples the worker, `act` takes the most probable one. `learn` appends the
+    segment's decisions of the `num_envs` envs to the rollout and, once it holds
+    `num_segments` of them, runs GAE over the decisions (`gamma`, `gae_lambda`; a `done`
+    segment stops the recursion, a `terminal` one also the bootstrap) and `update_epochs`
+    shuffled epochs of `num_minibatches` clipped-surrogate updates
+    (`ppo_loss`) under `lax.cond`, then empties the rollout.
 
-    The log-probabilities and values are computed in ``learn`` from the segment's observation
+    The log-probabilities and values are computed in `learn` from the segment's observation
     and index: the parameters change only in the update that empties the rollout, so they are
-    exactly those that chose (``propose``) every decision the rollout holds. Observations are
-    not normalised. Logs ``manager_policy_loss``, ``manager_value_loss``, ``manager_entropy``,
-    ``manager_approx_kl``, ``manager_clip_fraction`` (NaN on calls without an update) and
-    ``manager_updated`` (1 on calls that updated).
+    exactly those that chose (`propose`) every decision the rollout holds. Observations are
+    not normalised. Logs `manager_policy_loss`, `manager_value_loss`, `manager_entropy`,
+    `manager_approx_kl`, `manager_clip_fraction` (NaN on calls without an update) and
+    `manager_updated` (1 on calls that updated).
     """
     prefs = resolve_preferences(config.preferences, num_workers)
     total = sum(prefs)
@@ -536,7 +536,7 @@ def make_ppo_selector(config: SelectConfig, obs_dim: int, num_workers: int) -> M
         return jax.lax.scan(minibatch_update, ms, shuffled)
 
     def update(ms: PPOSelectorState, key: jax.Array):
-        """GAE over the full rollout, then ``update_epochs`` epochs; empties the rollout."""
+        """GAE over the full rollout, then `update_epochs` epochs; empties the rollout."""
         r = ms.rollout
         next_value = nets.critic.apply(ms.critic, r.next_obs)
         advantage, target = gae(r.reward, r.value, next_value, r.terminal, r.done, config.gamma,
@@ -580,8 +580,8 @@ def make_ppo_selector(config: SelectConfig, obs_dim: int, num_workers: int) -> M
 
 
 def rule_manager(predicate: Callable[[jax.Array], jax.Array]) -> Manager:
-    """A deterministic selector: ``predicate(obs [B, obs_dim]) -> int32 [B]`` worker index, the
-    same in training (``propose``) and evaluation (``act``); no state, nothing learns."""
+    """A deterministic selector: `predicate(obs [B, obs_dim]) -> int32 [B]` worker index, the
+    same in training (`propose`) and evaluation (`act`); no state, nothing learns."""
 
     def act(ms: Any, obs: jax.Array, key: jax.Array) -> jax.Array:
         return selection(jnp.asarray(predicate(obs), jnp.int32))
@@ -592,11 +592,11 @@ def rule_manager(predicate: Callable[[jax.Array], jax.Array]) -> Manager:
 
 def threshold_rule(feature: Callable[[jax.Array], jax.Array] | int, tau: float, below: int,
                    above: int) -> Callable[[jax.Array], jax.Array]:
-    """The predicate ``where(feature(obs) < tau, below, above)`` int32 [B] for :func:`rule_manager`.
+    """The predicate `where(feature(obs) < tau, below, above)` int32 [B] for `rule_manager`.
 
-    ``feature`` maps obs [B, obs_dim] to float32 [B] (e.g. the distance from the robot to the
-    obstacle, d_min [m]); an int i means ``obs[..., i]``. The Panda study's hybrid controller is
-    ``threshold_rule(d_min, τ_hyb, below=avoiding worker, above=reaching worker)``: strictly
+    `feature` maps obs [B, obs_dim] to float32 [B] (e.g. the distance from the robot to the
+    obstacle, d_min [m]); an int i means `obs[..., i]`. The Panda study's hybrid controller is
+    `threshold_rule(d_min, τ_hyb, below=avoiding worker, above=reaching worker)`: strictly
     below τ it avoids, at or above τ it reaches.
     """
     for name, value in (("below", below), ("above", above)):
@@ -618,29 +618,29 @@ def threshold_rule(feature: Callable[[jax.Array], jax.Array] | int, tau: float, 
 
 
 class SelectRun(NamedTuple):
-    """:func:`make_select`'s result (unpacks as ``trainer, evaluate``)."""
+    """`make_select`'s result (unpacks as `trainer, evaluate`)."""
 
     trainer: Trainer
-    """The run: ``init``, ``chunk``, ``train``, ``act``, ``num_chunks``."""
+    """The run: `init`, `chunk`, `train`, `act`, `num_chunks`."""
     evaluate: Callable[..., Any]
-    """``evaluate(hs, key, num_episodes, env_params=None, observe=…) -> EvalResult``: greedy
-    episodes (:func:`~hrljax.agents.hrl.rollout.make_evaluate`)."""
+    """`evaluate(hs, key, num_episodes, env_params=None, observe=…) -> EvalResult`: greedy
+    episodes (`make_evaluate`)."""
 
 
 def make_select(config: SelectConfig, env: Env, workers: Sequence[FrozenWorker],
                 manager: Manager | None = None) -> SelectRun:
-    """A selector run over the frozen ``workers`` on the bare ``env`` and its evaluator.
+    """A selector run over the frozen `workers` on the bare `env` and its evaluator.
 
-    The manager is ``manager`` when given (e.g. a :func:`rule_manager`), else the one
-    ``config.manager`` names, built with ``config.preferences`` or the workers' own. The state is
-    a :class:`~hrljax.agents.hrl.rollout.HierarchyState`; ``chunk`` is a ``lax.scan`` of
-    ``chunk_steps / (num_envs · segment_steps)`` segments (:func:`~hrljax.agents.hrl.rollout.make_segment`)
-    and returns float32 [] metrics: ``episode_return``, ``episode_length``, ``episodes`` (of the
-    episodes that ended in the chunk; NaN return when none did), ``steps``, the manager's logs
-    averaged over the chunk (NaN-skipping) and ``selected_<name>``, the fraction of the chunk's
-    decisions that picked each worker. ``act(hs, obs)`` is the greedy env action when
-    ``segment_steps == 1`` (a decision every step; stochastic managers get a fixed key) and
-    raises NotImplementedError otherwise (use ``evaluate``, also ``Trainer.evaluate``).
+    The manager is `manager` when given (e.g. a `rule_manager`), else the one
+    `config.manager` names, built with `config.preferences` or the workers' own. The state is
+    a `HierarchyState`; `chunk` is a `lax.scan` of
+    `chunk_steps / (num_envs · segment_steps)` segments (`make_segment`)
+    and returns float32 [] metrics: `episode_return`, `episode_length`, `episodes` (of the
+    episodes that ended in the chunk; NaN return when none did), `steps`, the manager's logs
+    averaged over the chunk (NaN-skipping) and `selected_<name>`, the fraction of the chunk's
+    decisions that picked each worker. `act(hs, obs)` is the greedy env action when
+    `segment_steps == 1` (a decision every step; stochastic managers get a fixed key) and
+    raises NotImplementedError otherwise (use `evaluate`, also `Trainer.evaluate`).
     """
     workers = _check_workers(workers, env.observation_size, env.action_size)
     worker = ensemble_worker(workers, env)
@@ -670,6 +670,6 @@ def make_select(config: SelectConfig, env: Env, workers: Sequence[FrozenWorker],
 
 def make_select_train(config: SelectConfig, env: Env, workers: Sequence[FrozenWorker],
                       manager: Manager | None = None) -> Trainer:
-    """The :class:`~hrljax.agents.common.trainer.Trainer` of :func:`make_select` (its evaluator
-    is ``make_select(...).evaluate``)."""
+    """The `Trainer` of `make_select` (its evaluator
+    is `make_select(...).evaluate`)."""
     return make_select(config, env, workers, manager).trainer

@@ -1,4 +1,4 @@
-"""PPO (Schulman et al. 2017) for continuous and discrete actions, trained under jit; see :mod:`.train`."""
+"""PPO (Schulman et al. 2017) for continuous and discrete actions, trained under jit; see `.train`."""
 
 from hrljax.agents.ppo.train import PPOConfig, PPOState, make_train, value
 

@@ -1,9 +1,9 @@
-"""The PPO objective (Schulman et al. 2017, as in CleanRL's ``ppo_continuous_action.py``):
+"""The PPO objective (Schulman et al. 2017, as in CleanRL's `ppo_continuous_action.py`):
 
-``L = −mean min(ρ A, clip(ρ, 1 ± ε) A) + c_v · L_V − c_e · mean H(π)`` with
-``ρ = π(a|s) / π_old(a|s)``, advantages optionally normalised per minibatch, and
-``L_V = ½ mean max((V − R)², (V_old + clip(V − V_old, ±ε) − R)²)`` when the value loss is
-clipped (``½ mean (V − R)²`` otherwise).
+`L = −mean min(ρ A, clip(ρ, 1 ± ε) A) + c_v · L_V − c_e · mean H(π)` with
+`ρ = π(a|s) / π_old(a|s)`, advantages optionally normalised per minibatch, and
+`L_V = ½ mean max((V − R)², (V_old + clip(V − V_old, ±ε) − R)²)` when the value loss is
+clipped (`½ mean (V − R)²` otherwise).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ class Batch:
     advantage: jax.Array
     """float32 [N] — GAE advantage."""
     target: jax.Array
-    """float32 [N] — value target ``advantage + value`` (the λ-return)."""
+    """float32 [N] — value target `advantage + value` (the λ-return)."""
 
 
 def ppo_loss(params: dict[str, Any], batch: Batch, nets: Networks, clip_eps: float, vf_coef: float,
@@ -40,7 +40,7 @@ def ppo_loss(params: dict[str, Any], batch: Batch, nets: Networks, clip_eps: flo
     """The total loss of one minibatch and its parts.
 
     Args:
-      params: ``{"actor": ..., "critic": ...}``.
+      params: `{"actor": ..., "critic": ...}`.
       batch: one minibatch, leading axis [M].
       nets: the modules.
       clip_eps: surrogate (and value) clip ε.
@@ -50,7 +50,7 @@ def ppo_loss(params: dict[str, Any], batch: Batch, nets: Networks, clip_eps: flo
       normalise_advantage: standardise advantages within the minibatch.
 
     Returns:
-      ``(loss, metrics)``; metrics are float32 [] (policy_loss, value_loss, entropy,
+      `(loss, metrics)`; metrics are float32 [] (policy_loss, value_loss, entropy,
       approx_kl, clip_fraction).
     """
     log_prob, entropy = log_prob_entropy(nets, params["actor"], batch.obs, batch.action)

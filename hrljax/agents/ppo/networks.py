@@ -1,12 +1,12 @@
 """PPO networks and their action distributions: separate actor and critic MLPs
-(:class:`hrljax.networks.MLP`, tanh as in CleanRL and purejaxrl).
+(`hrljax.networks.MLP`, tanh as in CleanRL and purejaxrl).
 
-* continuous: a diagonal Gaussian ``N(μ(s), exp(log_std)²)`` with a state-independent
-  ``log_std`` parameter [act_dim]; samples are unbounded (the log-prob is of the raw sample) and
+* continuous: a diagonal Gaussian `N(μ(s), exp(log_std)²)` with a state-independent
+  `log_std` parameter [act_dim]; samples are unbounded (the log-prob is of the raw sample) and
   clipped to [−1, 1] only when sent to the env;
-* discrete: a categorical over ``num_actions`` logits; actions are int32 indices.
+* discrete: a categorical over `num_actions` logits; actions are int32 indices.
 
-Observations reaching these functions are already normalised (see :meth:`Networks.inputs`).
+Observations reaching these functions are already normalised (see `Networks.inputs`).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ _LOG_2PI = math.log(2.0 * math.pi)
 
 
 class GaussianActor(nn.Module):
-    """``obs [..., obs_dim] → (mean [..., act_dim], log_std [act_dim])``."""
+    """`obs [..., obs_dim] → (mean [..., act_dim], log_std [act_dim])`."""
 
     action_dim: int
     """Action dimensions."""
@@ -42,7 +42,7 @@ class GaussianActor(nn.Module):
 
 
 class CategoricalActor(nn.Module):
-    """``obs [..., obs_dim] → logits [..., num_actions]``."""
+    """`obs [..., obs_dim] → logits [..., num_actions]`."""
 
     num_actions: int
     """Number of discrete actions."""
@@ -55,7 +55,7 @@ class CategoricalActor(nn.Module):
 
 
 class ValueCritic(nn.Module):
-    """State value ``V(s) = MLP(s)``: ``obs [..., obs_dim] → float32 [...]``."""
+    """State value `V(s) = MLP(s)`: `obs [..., obs_dim] → float32 [...]`."""
 
     hidden: tuple[int, ...] = (64, 64)
     """Hidden widths."""
@@ -69,30 +69,30 @@ class Networks(NamedTuple):
     """The PPO modules and the static facts needed to use them."""
 
     actor: nn.Module
-    """:class:`GaussianActor` (continuous) or :class:`CategoricalActor` (discrete)."""
+    """`GaussianActor` (continuous) or `CategoricalActor` (discrete)."""
     critic: nn.Module
-    """:class:`ValueCritic`."""
+    """`ValueCritic`."""
     discrete: bool
     """True for a categorical policy over int32 action indices."""
     normalise_obs: bool
-    """True when observations pass through the run's :class:`RunningStats` first."""
+    """True when observations pass through the run's `RunningStats` first."""
 
     def inputs(self, stats: RunningStats, obs: jax.Array) -> jax.Array:
-        """The network input for raw ``obs`` [..., obs_dim]: normalised by ``stats`` if enabled."""
+        """The network input for raw `obs` [..., obs_dim]: normalised by `stats` if enabled."""
         obs = jnp.asarray(obs, jnp.float32)
         return normalise(stats, obs) if self.normalise_obs else obs
 
 
 def make_networks(action_size: int, discrete: bool, actor_hidden: tuple[int, ...],
                   critic_hidden: tuple[int, ...], init_log_std: float, normalise_obs: bool) -> Networks:
-    """Builds the actor (Gaussian or categorical over ``action_size`` choices) and the critic."""
+    """Builds the actor (Gaussian or categorical over `action_size` choices) and the critic."""
     actor = (CategoricalActor(action_size, actor_hidden) if discrete
              else GaussianActor(action_size, actor_hidden, init_log_std))
     return Networks(actor, ValueCritic(critic_hidden), discrete, normalise_obs)
 
 
 def init_params(nets: Networks, key: jax.Array, obs_dim: int) -> tuple[Any, Any]:
-    """``(actor_params, critic_params)`` for one seed."""
+    """`(actor_params, critic_params)` for one seed."""
     k_actor, k_critic = jax.random.split(key)
     obs = jnp.zeros((1, obs_dim))
     return nets.actor.init(k_actor, obs), nets.critic.init(k_critic, obs)
@@ -101,7 +101,7 @@ def init_params(nets: Networks, key: jax.Array, obs_dim: int) -> tuple[Any, Any]
 def sample(nets: Networks, params: Any, obs: jax.Array, key: jax.Array) -> tuple[jax.Array, jax.Array]:
     """A stochastic action and its log-probability.
 
-    Returns ``(action, log_prob)``: action float32 [..., act_dim] unbounded (continuous) or int32
+    Returns `(action, log_prob)`: action float32 [..., act_dim] unbounded (continuous) or int32
     [...] (discrete); log_prob float32 [...].
     """
     if nets.discrete:
@@ -114,7 +114,7 @@ def sample(nets: Networks, params: Any, obs: jax.Array, key: jax.Array) -> tuple
 
 
 def log_prob_entropy(nets: Networks, params: Any, obs: jax.Array, action: jax.Array):
-    """``(log π(action | obs), entropy of π(· | obs))``, both float32 [...]."""
+    """`(log π(action | obs), entropy of π(· | obs))`, both float32 [...]."""
     if nets.discrete:
         logp = jax.nn.log_softmax(nets.actor.apply(params, obs))
         chosen = jnp.take_along_axis(logp, action[..., None].astype(jnp.int32), axis=-1)[..., 0]

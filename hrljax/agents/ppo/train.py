@@ -1,20 +1,20 @@
-"""PPO (Schulman et al. 2017) trained end to end under ``jit``, for continuous and discrete actions.
+"""PPO (Schulman et al. 2017) trained end to end under `jit`, for continuous and discrete actions.
 
-Shape of a run (purejaxrl's ``make_train``): ``make_train(config, env)`` returns a
-:class:`Trainer` whose ``init(key)`` builds the whole :class:`PPOState` and whose
-``chunk(state)`` advances it by ``config.chunk_steps`` env steps, i.e. one or more PPO
-iterations, each three nested ``lax.scan`` stages:
+Shape of a run (purejaxrl's `make_train`): `make_train(config, env)` returns a
+`Trainer` whose `init(key)` builds the whole `PPOState` and whose
+`chunk(state)` advances it by `config.chunk_steps` env steps, i.e. one or more PPO
+iterations, each three nested `lax.scan` stages:
 
-1. rollout: ``num_steps`` vectorised steps of ``num_envs`` envs under the stochastic policy;
-2. GAE (:func:`hrljax.agents.common.gae.gae`): the value of every step's TRUE next observation
-   (``info["final_obs"]``) bootstraps it unless it truly terminated, so time-limit ends
+1. rollout: `num_steps` vectorised steps of `num_envs` envs under the stochastic policy;
+2. GAE (`hrljax.agents.common.gae.gae`): the value of every step's TRUE next observation
+   (`info["final_obs"]`) bootstraps it unless it truly terminated, so time-limit ends
    bootstrap;
-3. ``update_epochs`` epochs, each a fresh shuffle split into ``num_minibatches`` minibatches, of
-   clipped-surrogate updates (:mod:`.losses`) through ``clip_by_global_norm → adam``.
+3. `update_epochs` epochs, each a fresh shuffle split into `num_minibatches` minibatches, of
+   clipped-surrogate updates (`.losses`) through `clip_by_global_norm → adam`.
 
-The host loop only moves between chunks; ``train(key)`` runs every chunk inside one jit, and
-``jax.vmap(train)`` trains several seeds at once. All randomness comes from the key given to
-``init`` / ``train``, split at every use.
+The host loop only moves between chunks; `train(key)` runs every chunk inside one jit, and
+`jax.vmap(train)` trains several seeds at once. All randomness comes from the key given to
+`init` / `train`, split at every use.
 """
 
 from __future__ import annotations
@@ -42,23 +42,23 @@ from hrljax.envs.wrappers import wrap
 
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
-    """PPO hyperparameters; defaults from CleanRL's ``ppo_continuous_action.py`` (Huang et al.
+    """PPO hyperparameters; defaults from CleanRL's `ppo_continuous_action.py` (Huang et al.
     2022, "The 37 implementation details of PPO"), except that its 2048-step rollout of one env
     is spread over 16 envs × 128 steps (the same 2048 transitions per iteration) so the env
-    batch vectorises. For discrete actions CleanRL's ``ppo.py`` uses ``ent_coef`` 0.01."""
+    batch vectorises. For discrete actions CleanRL's `ppo.py` uses `ent_coef` 0.01."""
 
     num_envs: int = 16
     """Environments stepped in parallel."""
     num_steps: int = 128
-    """Vectorised steps per rollout; an iteration collects ``num_envs * num_steps`` transitions."""
+    """Vectorised steps per rollout; an iteration collects `num_envs * num_steps` transitions."""
     total_steps: int = 1_000_000
-    """Env steps to train for, summed over the parallel envs (CleanRL ``total_timesteps``)."""
+    """Env steps to train for, summed over the parallel envs (CleanRL `total_timesteps`)."""
     chunk_steps: int = 20_480
-    """Env steps per compiled chunk, a multiple of ``num_envs * num_steps`` (default: 10 iterations)."""
+    """Env steps per compiled chunk, a multiple of `num_envs * num_steps` (default: 10 iterations)."""
     lr: float = 3e-4
     """Adam learning rate (the initial one when annealed)."""
     anneal_lr: bool = True
-    """Decay the learning rate linearly to 0 over the run's iterations (CleanRL ``anneal_lr``)."""
+    """Decay the learning rate linearly to 0 over the run's iterations (CleanRL `anneal_lr`)."""
     adam_eps: float = 1e-5
     """Adam epsilon (CleanRL and purejaxrl use 1e-5)."""
     gamma: float = 0.99
@@ -68,23 +68,23 @@ class PPOConfig:
     update_epochs: int = 10
     """Passes over each rollout."""
     num_minibatches: int = 32
-    """Minibatches per pass; must divide ``num_envs * num_steps``."""
+    """Minibatches per pass; must divide `num_envs * num_steps`."""
     clip_eps: float = 0.2
-    """Surrogate clip ε (also the value clip when ``clip_value``)."""
+    """Surrogate clip ε (also the value clip when `clip_value`)."""
     clip_value: bool = True
-    """Clip the value update around the collection-time value (CleanRL ``clip_vloss``; Brax does
-    not). Slows value learning on large sparse rewards (see ``max_grad_norm``)."""
+    """Clip the value update around the collection-time value (CleanRL `clip_vloss`; Brax does
+    not). Slows value learning on large sparse rewards (see `max_grad_norm`)."""
     normalise_advantage: bool = True
-    """Standardise advantages within each minibatch (CleanRL ``norm_adv``)."""
+    """Standardise advantages within each minibatch (CleanRL `norm_adv`)."""
     vf_coef: float = 0.5
     """Value-loss coefficient."""
     ent_coef: float = 0.0
-    """Entropy-bonus coefficient (0 for continuous control; CleanRL's discrete ``ppo.py`` uses 0.01)."""
+    """Entropy-bonus coefficient (0 for continuous control; CleanRL's discrete `ppo.py` uses 0.01)."""
     max_grad_norm: float | None = 0.5
     """Global gradient-norm clip over actor and critic together (None: no clip, as Brax's PPO).
-    Measured on PointMaze (``benchmarks/ppo_vs_brax.json``): with +100 goal rewards the value
+    Measured on PointMaze (`benchmarks/ppo_vs_brax.json`): with +100 goal rewards the value
     gradient dominates the joint norm, so a 0.5 clip all but stops the actor; either no clip or
-    ``clip_value=False`` lets PPO solve it."""
+    `clip_value=False` lets PPO solve it."""
     actor_hidden: tuple[int, ...] = (64, 64)
     """Actor hidden widths (tanh)."""
     critic_hidden: tuple[int, ...] = (64, 64)
@@ -92,7 +92,7 @@ class PPOConfig:
     init_log_std: float = 0.0
     """Initial log-std of the Gaussian policy, in normalised action units (continuous only)."""
     normalise_obs: bool = True
-    """Normalise observations with running statistics (CleanRL's ``NormalizeObservation``)."""
+    """Normalise observations with running statistics (CleanRL's `NormalizeObservation`)."""
 
     def __post_init__(self):
         check_fields(
@@ -117,7 +117,7 @@ class PPOConfig:
 
     @property
     def batch_size(self) -> int:
-        """Transitions per iteration, ``num_envs * num_steps``."""
+        """Transitions per iteration, `num_envs * num_steps`."""
         return self.num_envs * self.num_steps
 
     @property
@@ -136,15 +136,15 @@ class PPOState:
     """Everything a PPO run holds; checkpointing this pytree resumes the run exactly."""
 
     actor: Any
-    """Actor parameters (with ``log_std`` for continuous actions)."""
+    """Actor parameters (with `log_std` for continuous actions)."""
     critic: Any
     """Critic parameters."""
     opt: Any
-    """Optimiser (grad clip + Adam) state over ``{"actor": actor, "critic": critic}``."""
+    """Optimiser (grad clip + Adam) state over `{"actor": actor, "critic": critic}`."""
     env_state: Any
     """Batched env State [num_envs]."""
     obs_stats: RunningStats
-    """Running observation statistics [obs_dim] (left at the prior when ``normalise_obs`` is off)."""
+    """Running observation statistics [obs_dim] (left at the prior when `normalise_obs` is off)."""
     episodes: EpisodeStats
     """Running episode statistics for logging."""
     key: jax.Array
@@ -172,18 +172,18 @@ class Step:
     done: jax.Array
     """float32 [B] — 1.0 where the episode ended for any reason."""
     terminal: jax.Array
-    """float32 [B] — 1.0 where it truly terminated, ``done * (1 - truncation)``."""
+    """float32 [B] — 1.0 where it truly terminated, `done * (1 - truncation)`."""
     next_value: jax.Array
-    """float32 [B] — V of the true next observation (``info["final_obs"]``)."""
+    """float32 [B] — V of the true next observation (`info["final_obs"]`)."""
 
 
 def value(nets: Networks, state: PPOState, obs: jax.Array) -> jax.Array:
-    """The critic's V float32 [...] at raw observations ``obs`` [..., obs_dim] (normalised as in training)."""
+    """The critic's V float32 [...] at raw observations `obs` [..., obs_dim] (normalised as in training)."""
     return nets.critic.apply(state.critic, nets.inputs(state.obs_stats, obs))
 
 
 def make_train(config: PPOConfig, env: Env) -> Trainer:
-    """Builds the PPO run of ``config`` on the bare ``env`` (wrapped here for training)."""
+    """Builds the PPO run of `config` on the bare `env` (wrapped here for training)."""
     stack = wrap(env, batch_size=config.num_envs)
     obs_dim = env.observation_size
     nets = make_networks(env.action_size, env.discrete_actions, config.actor_hidden, config.critic_hidden,
@@ -242,7 +242,7 @@ def make_train(config: PPOConfig, env: Env) -> Trainer:
         return ts, {**logs, "loss": loss, "grad_norm": optax.global_norm(grads)}
 
     def epoch(ts: PPOState, batch: Batch):
-        """One shuffled pass over the iteration's ``batch`` [batch_size, ...]."""
+        """One shuffled pass over the iteration's `batch` [batch_size, ...]."""
         key, k_perm = jax.random.split(ts.key)
         perm = jax.random.permutation(k_perm, config.batch_size)
         shuffled = jax.tree.map(
@@ -250,7 +250,7 @@ def make_train(config: PPOConfig, env: Env) -> Trainer:
         return jax.lax.scan(minibatch_update, ts.replace(key=key), shuffled)
 
     def iteration(ts: PPOState, _):
-        """Rollout → GAE → ``update_epochs`` epochs; logs averaged over the minibatch updates."""
+        """Rollout → GAE → `update_epochs` epochs; logs averaged over the minibatch updates."""
         ts, steps = jax.lax.scan(env_step, ts, None, length=config.num_steps)
         advantage, target = gae(steps.reward, steps.value, steps.next_value, steps.terminal, steps.done,
                                 config.gamma, config.gae_lambda)

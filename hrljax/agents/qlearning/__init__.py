@@ -1,5 +1,5 @@
 """Tabular Q-learning (Watkins 1989) over a uniform grid of observation buckets, trained under
-jit; the navigation study's MountainCar baseline (12×12 buckets). See :mod:`.train`."""
+jit; the navigation study's MountainCar baseline (12×12 buckets). See `.train`."""
 
 from hrljax.agents.qlearning.train import (
     Discretiser,

@@ -1,18 +1,18 @@
-"""Tabular Q-learning trained end to end under ``jit``, with the same :class:`Trainer` interface
-as the deep agents (:mod:`hrljax.agents.dqn.train`).
+"""Tabular Q-learning trained end to end under `jit`, with the same `Trainer` interface
+as the deep agents (`hrljax.agents.dqn.train`).
 
-Observations are discretised into ``config.buckets`` cells per dimension over the env's declared
-``observation_bounds`` (:class:`Discretiser`); the table ``Q`` is float32 [*buckets, num_actions].
-Each env step of ``chunk`` is an ε-greedy vectorised step of ``num_envs`` envs followed by the
-update ``Q[s, a] += α (r + γ (1 − terminal) max_a' Q[s', a'] − Q[s, a])`` for each env, where
-``s'`` is the cell of the TRUE next observation (``info["final_obs"]``), so time-limit ends
+Observations are discretised into `config.buckets` cells per dimension over the env's declared
+`observation_bounds` (`Discretiser`); the table `Q` is float32 [*buckets, num_actions].
+Each env step of `chunk` is an ε-greedy vectorised step of `num_envs` envs followed by the
+update `Q[s, a] += α (r + γ (1 − terminal) max_a' Q[s', a'] − Q[s, a])` for each env, where
+`s'` is the cell of the TRUE next observation (`info["final_obs"]`), so time-limit ends
 bootstrap and only real terminations cut the target.
 
-The ``num_envs`` updates of one vectorised step are applied **sequentially** (a ``lax.scan`` over
+The `num_envs` updates of one vectorised step are applied **sequentially** (a `lax.scan` over
 the envs, in env order), exactly as if one agent had seen the transitions one after another. A
 scatter-add of TD errors all computed from the same table would instead multiply the step size
 by the number of envs that share a cell (all of them, on the probes), which overshoots for
-``α · num_envs > 1``.
+`α · num_envs > 1`.
 """
 
 from __future__ import annotations
@@ -43,14 +43,14 @@ class QLearningConfig:
     total_steps: int = 5_000_000
     """Env steps to train for, summed over the parallel envs."""
     chunk_steps: int = 10_000
-    """Env steps per compiled chunk (a multiple of ``num_envs``); the host logs between chunks."""
+    """Env steps per compiled chunk (a multiple of `num_envs`); the host logs between chunks."""
     buckets: tuple[int, ...] = (12, 12)
     """Cells per observation dimension (the navigation study: 12×12 over MountainCar's (position, velocity));
     its length must equal the env's observation size."""
     bucket_rule: str = "uniform"
-    """``"uniform"``: equal-width cells ``floor(n·(x − low)/(high − low))``; ``"round"``: the navigation study's
-    ``round((n − 1)·(x − low)/(high − low))`` (grid points, half-width end cells). Both clip to
-    ``[0, n − 1]``."""
+    """`"uniform"`: equal-width cells `floor(n·(x − low)/(high − low))`; `"round"`: the navigation study's
+    `round((n − 1)·(x − low)/(high − low))` (grid points, half-width end cells). Both clip to
+    `[0, n − 1]`."""
     alpha: float = 0.1
     """Step size α in (0, 1] (common MountainCar practice)."""
     gamma: float = 0.99
@@ -60,7 +60,7 @@ class QLearningConfig:
     epsilon_end: float = 0.01
     """Exploration rate after the decay (the navigation study's log ends at ε 0.01)."""
     exploration_fraction: float = 0.5
-    """Fraction of ``total_steps`` over which ε decays linearly from start to end."""
+    """Fraction of `total_steps` over which ε decays linearly from start to end."""
     initial_q: float = 0.0
     """Initial value of every table entry (0 is optimistic for MountainCar's −1 rewards)."""
 
@@ -80,16 +80,16 @@ class Discretiser:
     """Maps observations float32 [..., d] to grid cells int32 [..., d] over the box [low, high]."""
 
     low: np.ndarray
-    """float32 [d] lower bounds (the env's ``observation_bounds.low``)."""
+    """float32 [d] lower bounds (the env's `observation_bounds.low`)."""
     high: np.ndarray
     """float32 [d] upper bounds."""
     buckets: tuple[int, ...]
     """Cells per dimension, length d."""
     rule: str = "uniform"
-    """``"uniform"`` or ``"round"`` (see :attr:`QLearningConfig.bucket_rule`)."""
+    """`"uniform"` or `"round"` (see `QLearningConfig.bucket_rule`)."""
 
     def __call__(self, obs: jax.Array) -> jax.Array:
-        """int32 [..., d] cell indices, each in ``[0, buckets[i] − 1]`` (out-of-box values clip)."""
+        """int32 [..., d] cell indices, each in `[0, buckets[i] − 1]` (out-of-box values clip)."""
         n = jnp.asarray(self.buckets, jnp.float32)
         span = np.where(self.high > self.low, self.high - self.low, 1.0).astype(np.float32)
         scaled = (jnp.asarray(obs, jnp.float32) - self.low) / span
@@ -97,7 +97,7 @@ class Discretiser:
         return jnp.clip(cell, 0.0, n - 1.0).astype(jnp.int32)
 
     def index(self, obs: jax.Array) -> tuple[jax.Array, ...]:
-        """The cell as a tuple of d int32 [...] arrays, for indexing a table ``Q[index]``."""
+        """The cell as a tuple of d int32 [...] arrays, for indexing a table `Q[index]`."""
         cell = self(obs)
         return tuple(cell[..., i] for i in range(len(self.buckets)))
 
@@ -129,8 +129,8 @@ def q_update(q: jax.Array, cell: jax.Array, action: jax.Array, reward: jax.Array
       alpha, gamma: step size and discount (may be traced).
 
     Returns:
-      ``(q, td)``: the updated table and float32 [B] TD errors
-      ``r + γ (1 − terminal) max_a' Q[s', a'] − Q[s, a]``, each against the table as left by the
+      `(q, td)`: the updated table and float32 [B] TD errors
+      `r + γ (1 − terminal) max_a' Q[s', a'] − Q[s, a]`, each against the table as left by the
       updates before it.
     """
     def one(q, item):
@@ -143,8 +143,8 @@ def q_update(q: jax.Array, cell: jax.Array, action: jax.Array, reward: jax.Array
 
 
 def make_train(config: QLearningConfig, env: Env) -> Trainer:
-    """Builds the tabular Q-learning run of ``config`` on the bare discrete-action ``env``;
-    ``Trainer.networks`` is the :class:`Discretiser`."""
+    """Builds the tabular Q-learning run of `config` on the bare discrete-action `env`;
+    `Trainer.networks` is the `Discretiser`."""
     if not env.discrete_actions:
         raise ValueError(f"tabular Q-learning needs discrete actions; env {env.name!r} has continuous actions")
     if len(config.buckets) != env.observation_size:
@@ -187,7 +187,7 @@ def make_train(config: QLearningConfig, env: Env) -> Trainer:
         return jax.lax.scan(lambda ts, _: chunk(ts), init(key), None, length=num_chunks)
 
     def act(ts: QLearningState, obs: jax.Array) -> jax.Array:
-        """Greedy action indices int32 [...] for ``obs`` float32 [..., obs_dim]."""
+        """Greedy action indices int32 [...] for `obs` float32 [..., obs_dim]."""
         return jnp.argmax(ts.q[grid.index(obs)], axis=-1).astype(jnp.int32)
 
     return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=grid)

@@ -1,5 +1,5 @@
 """TD3 (Fujimoto et al. 2018): DDPG's pieces with twin critics, a policy delay of 2 and target
-policy smoothing. No code of its own beyond these defaults — :func:`make_train` is DDPG's."""
+policy smoothing. No code of its own beyond these defaults — `make_train` is DDPG's."""
 
 from __future__ import annotations
 

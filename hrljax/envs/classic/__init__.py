@@ -1,8 +1,8 @@
 """Pure-JAX classic environments: MountainCar (docs/studies/mountain_car.md) and the RL debugging probes.
 
-Registers ``mountain_car``, ``mountain_car_continuous``, ``probe_constant``,
-``probe_obs_reward``, ``probe_two_step``, ``probe_action_reward`` and the hierarchy probe
-``probe_goal`` (all ``mjx=False``).
+Registers `mountain_car`, `mountain_car_continuous`, `probe_constant`,
+`probe_obs_reward`, `probe_two_step`, `probe_action_reward` and the hierarchy probe
+`probe_goal` (all `mjx=False`).
 """
 
 from hrljax.envs.classic.goal_probe import GoalProbe, GoalProbeConfig, GoalProbeParams

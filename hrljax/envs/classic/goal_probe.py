@@ -1,14 +1,14 @@
-"""``probe_goal``: a probe where only a worker that follows its manager's goals can score.
+"""`probe_goal`: a probe where only a worker that follows its manager's goals can score.
 
 A point in the plane starts at the origin; a target is drawn uniformly in
-``[−target_range, target_range]²`` at reset. Observation float32 [4]: ``(x, y, tx, ty)``.
-Action float32 [2] ∈ [−1, 1]²: the point moves by ``step_size · a`` (clipped to the arena
-``[−1, 1]²``). Reward every step: ``−‖p' − t‖₂`` (dense, 0 at the target). Episodes are cut by
-the time limit only (``episode_length`` steps, truncation).
+`[−target_range, target_range]²` at reset. Observation float32 [4]: `(x, y, tx, ty)`.
+Action float32 [2] ∈ [−1, 1]²: the point moves by `step_size · a` (clipped to the arena
+`[−1, 1]²`). Reward every step: `−‖p' − t‖₂` (dense, 0 at the target). Episodes are cut by
+the time limit only (`episode_length` steps, truncation).
 
-Its :class:`~hrljax.envs.base.Hierarchy` lets the manager see everything but the WORKER see
-only ``(x, y)`` and its goal: the worker cannot know where the target is, so the hierarchy
-scores only if the manager learns to set goals towards the target (``g ≈ t − p``) and the worker
+Its `Hierarchy` lets the manager see everything but the WORKER see
+only `(x, y)` and its goal: the worker cannot know where the target is, so the hierarchy
+scores only if the manager learns to set goals towards the target (`g ≈ t − p`) and the worker
 learns to follow them. A random goal-setter gives a return near that of random motion.
 """
 
@@ -25,14 +25,14 @@ from hrljax.envs.base import Bounds, Env, Hierarchy, State
 
 @dataclasses.dataclass(frozen=True)
 class GoalProbeConfig:
-    """Construction-time settings of ``probe_goal``."""
+    """Construction-time settings of `probe_goal`."""
 
     episode_length: int = 30
     """Time limit [steps]."""
     step_size: float = 0.2
     """Largest move per step per axis [units] (action ±1)."""
     target_range: float = 0.8
-    """Targets are uniform in ``[−target_range, target_range]²`` [units]."""
+    """Targets are uniform in `[−target_range, target_range]²` [units]."""
 
     def __post_init__(self):
         if self.episode_length < 1:
@@ -59,12 +59,12 @@ class GoalProbe(Env):
 
     @property
     def observation_bounds(self) -> Bounds:
-        """Position and target, each in the arena ``[−1, 1]``."""
+        """Position and target, each in the arena `[−1, 1]`."""
         return Bounds(low=[-1.0] * 4, high=[1.0] * 4)
 
     @property
     def action_bounds(self) -> Bounds:
-        """``a ∈ [−1, 1]²``."""
+        """`a ∈ [−1, 1]²`."""
         return Bounds(low=[-1.0, -1.0], high=[1.0, 1.0])
 
     @property
@@ -92,7 +92,7 @@ class GoalProbe(Env):
                      info={}, params=self._params(params))
 
     def step(self, state: State, action: jax.Array) -> State:
-        """Move, then reward ``−distance``."""
+        """Move, then reward `−distance`."""
         a = jnp.clip(jnp.asarray(action, jnp.float32), -1.0, 1.0)
         pos = jnp.clip(state.obs[:2] + state.params.step_size * a, -1.0, 1.0)
         obs = jnp.concatenate([pos, state.obs[2:]])

@@ -1,20 +1,20 @@
 """MountainCar-v0 and MountainCarContinuous-v0 in pure JAX (docs/studies/mountain_car.md, the navigation study).
 
-Gym's published dynamics, one control step with push ``u ∈ [−1, 1]`` (discrete: ``u = a − 1``
-for ``a ∈ {0, 1, 2}``; continuous: ``u = clip(a₀, −1, 1)``), in this order:
+Gym's published dynamics, one control step with push `u ∈ [−1, 1]` (discrete: `u = a − 1`
+for `a ∈ {0, 1, 2}`; continuous: `u = clip(a₀, −1, 1)`), in this order:
 
-1. ``v ← clip(v + u·force − gravity·cos(3p), −0.07, 0.07)``;
-2. ``p ← clip(p + v, −1.2, 0.6)``;
-3. the left wall is inelastic: if ``p = −1.2`` and ``v < 0`` then ``v ← 0``;
-4. the goal is reached (termination, ``done = 1``) when ``p ≥ goal`` and ``v ≥ 0`` (goal 0.5
+1. `v ← clip(v + u·force − gravity·cos(3p), −0.07, 0.07)`;
+2. `p ← clip(p + v, −1.2, 0.6)`;
+3. the left wall is inelastic: if `p = −1.2` and `v < 0` then `v ← 0`;
+4. the goal is reached (termination, `done = 1`) when `p ≥ goal` and `v ≥ 0` (goal 0.5
    discrete, 0.45 continuous; goal velocity 0).
 
-Reward: discrete −1 every step; continuous ``100·goal − 0.1·u²``. Start ``p ~ U(−0.6, −0.4)``,
-``v = 0``. Observation float32 [2] ``(p, v)`` (position in Gym's unitless metres, velocity per
-step). The time limits (200 / 999 steps) are the ``episode_length`` the
-:class:`~hrljax.envs.wrappers.TimeLimit` wrapper applies; the env itself never truncates.
+Reward: discrete −1 every step; continuous `100·goal − 0.1·u²`. Start `p ~ U(−0.6, −0.4)`,
+`v = 0`. Observation float32 [2] `(p, v)` (position in Gym's unitless metres, velocity per
+step). The time limits (200 / 999 steps) are the `episode_length` the
+`TimeLimit` wrapper applies; the env itself never truncates.
 
-``force`` and ``gravity`` are sweepable (:class:`MountainCarParams`, float32 [] leaves), so a
+`force` and `gravity` are sweepable (`MountainCarParams`, float32 [] leaves), so a
 dynamics sweep neither retraces nor recompiles.
 """
 
@@ -37,17 +37,17 @@ MAX_POSITION = 0.6
 MAX_SPEED = 0.07
 """Velocity clip [position units per step]."""
 START_LOW, START_HIGH = -0.6, -0.4
-"""Start position range ``U(START_LOW, START_HIGH)``."""
+"""Start position range `U(START_LOW, START_HIGH)`."""
 GOAL_VELOCITY = 0.0
-"""The goal also needs ``v >= GOAL_VELOCITY`` (Gym's default 0)."""
+"""The goal also needs `v >= GOAL_VELOCITY` (Gym's default 0)."""
 
 
 def discrete_index(action: jax.Array, n: int) -> jax.Array:
-    """int32 [] — the choice in ``{0, …, n−1}`` that ``action`` selects.
+    """int32 [] — the choice in `{0, …, n−1}` that `action` selects.
 
     Accepts an index, int or float [] or [1] (floats rounded; clipped to the valid range), or
     float [n] scores (one-hot or logits; the argmax is taken), so generic code that feeds every
-    env a float vector of ``action_size`` entries still drives a discrete env.
+    env a float vector of `action_size` entries still drives a discrete env.
     """
     action = jnp.asarray(action)
     if action.shape in ((), (1,)):
@@ -65,10 +65,10 @@ def discrete_index(action: jax.Array, n: int) -> jax.Array:
 
 @dataclasses.dataclass(frozen=True)
 class MountainCarConfig:
-    """Construction-time settings (``hrljax.make("mountain_car", force=0.002, ...)``).
+    """Construction-time settings (`hrljax.make("mountain_car", force=0.002, ...)`).
 
-    The defaults are MountainCar-v0's; ``mountain_car_continuous`` registers
-    :data:`CONTINUOUS_CONFIG` (999 steps, force 0.0015) as its default instead.
+    The defaults are MountainCar-v0's; `mountain_car_continuous` registers
+    `CONTINUOUS_CONFIG` (999 steps, force 0.0015) as its default instead.
     """
 
     episode_length: int = 200
@@ -76,7 +76,7 @@ class MountainCarConfig:
     force: float = 0.001
     """Default action gain [velocity per step per unit push] (docs/studies/mountain_car.md: 0.001 discrete, 0.0015 continuous)."""
     gravity: float = 0.0025
-    """Default gravity term [velocity per step]; the slope adds ``−gravity·cos(3p)`` (docs/studies/mountain_car.md: 0.0025)."""
+    """Default gravity term [velocity per step]; the slope adds `−gravity·cos(3p)` (docs/studies/mountain_car.md: 0.0025)."""
 
     def __post_init__(self):
         if self.episode_length < 1:
@@ -103,7 +103,7 @@ class MountainCarParams:
 
 @struct.dataclass
 class MountainCarData:
-    """The car's physical state (``State.data``)."""
+    """The car's physical state (`State.data`)."""
 
     position: jax.Array
     """float32 [] — position p ∈ [−1.2, 0.6]."""
@@ -112,7 +112,7 @@ class MountainCarData:
 
 
 def physics_step(data: MountainCarData, push: jax.Array, params: MountainCarParams) -> MountainCarData:
-    """Gym's update for push ``u`` float32 [] ∈ [−1, 1]: velocity, clip, position, clip, left wall."""
+    """Gym's update for push `u` float32 [] ∈ [−1, 1]: velocity, clip, position, clip, left wall."""
     v = data.velocity + push * params.force - params.gravity * jnp.cos(3.0 * data.position)
     v = jnp.clip(v, -MAX_SPEED, MAX_SPEED)
     p = jnp.clip(data.position + v, MIN_POSITION, MAX_POSITION)
@@ -124,14 +124,14 @@ class _MountainCar(Env):
     """Shared reset, step and spaces; subclasses define the push, the goal and the reward."""
 
     goal_position: float
-    """Position at or beyond which (with ``v >= 0``) the episode terminates."""
+    """Position at or beyond which (with `v >= 0`) the episode terminates."""
 
     def __init__(self, config: MountainCarConfig):
         self.config = config
 
     @property
     def observation_bounds(self) -> Bounds:
-        """``(p, v) ∈ [−1.2, 0.6] × [−0.07, 0.07]``."""
+        """`(p, v) ∈ [−1.2, 0.6] × [−0.07, 0.07]`."""
         return Bounds(low=[MIN_POSITION, -MAX_SPEED], high=[MAX_POSITION, MAX_SPEED])
 
     @property
@@ -147,14 +147,14 @@ class _MountainCar(Env):
 
     @abc.abstractmethod
     def _push(self, action: jax.Array) -> jax.Array:
-        """float32 [] push ``u ∈ [−1, 1]`` for ``action``."""
+        """float32 [] push `u ∈ [−1, 1]` for `action`."""
 
     @abc.abstractmethod
     def _reward(self, push: jax.Array, goal: jax.Array) -> jax.Array:
-        """float32 [] reward of a step with push ``u`` that reached the goal iff ``goal`` = 1."""
+        """float32 [] reward of a step with push `u` that reached the goal iff `goal` = 1."""
 
     def reset(self, key: jax.Array, params: MountainCarParams | None = None) -> State:
-        """``p ~ U(−0.6, −0.4)``, ``v = 0``; reward, done and ``metrics["goal"]`` 0."""
+        """`p ~ U(−0.6, −0.4)`, `v = 0`; reward, done and `metrics["goal"]` 0."""
         params = self._params(params)
         position = jax.random.uniform(key, (), jnp.float32, START_LOW, START_HIGH)
         data = MountainCarData(position=position, velocity=jnp.zeros((), jnp.float32))
@@ -165,7 +165,7 @@ class _MountainCar(Env):
         )
 
     def step(self, state: State, action: jax.Array) -> State:
-        """One Gym step (module docstring); ``done = metrics["goal"] = 1`` on reaching the goal."""
+        """One Gym step (module docstring); `done = metrics["goal"] = 1` on reaching the goal."""
         push = self._push(action)
         data = physics_step(state.data, push, state.params)
         goal = ((data.position >= self.goal_position) & (data.velocity >= GOAL_VELOCITY)).astype(jnp.float32)
@@ -176,16 +176,16 @@ class _MountainCar(Env):
 
     @staticmethod
     def _obs(data: MountainCarData) -> jax.Array:
-        """float32 [2] ``(p, v)``."""
+        """float32 [2] `(p, v)`."""
         return jnp.stack([data.position, data.velocity]).astype(jnp.float32)
 
 
 class MountainCarEnv(_MountainCar):
     """MountainCar-v0: 3 actions (0 push left, 1 no push, 2 push right), reward −1 per step.
 
-    ``step`` takes an int32 [] action index (see :func:`discrete_index` for the other accepted
-    forms). ``action_size`` is the number of choices, 3; ``action_bounds`` is the index range
-    ``[0, 2]`` (one dimension).
+    `step` takes an int32 [] action index (see `discrete_index` for the other accepted
+    forms). `action_size` is the number of choices, 3; `action_bounds` is the index range
+    `[0, 2]` (one dimension).
     """
 
     goal_position = 0.5
@@ -195,7 +195,7 @@ class MountainCarEnv(_MountainCar):
 
     @property
     def action_bounds(self) -> Bounds:
-        """The index range ``[0, 2]`` (a single dimension; ``action_size`` is the 3 choices)."""
+        """The index range `[0, 2]` (a single dimension; `action_size` is the 3 choices)."""
         return Bounds(low=[0.0], high=[2.0])
 
     @property
@@ -205,7 +205,7 @@ class MountainCarEnv(_MountainCar):
 
     @property
     def discrete_actions(self) -> bool:
-        """True: ``step`` takes an action index."""
+        """True: `step` takes an action index."""
         return True
 
     def _push(self, action: jax.Array) -> jax.Array:
@@ -216,7 +216,7 @@ class MountainCarEnv(_MountainCar):
 
 
 class MountainCarContinuousEnv(_MountainCar):
-    """MountainCarContinuous-v0: action float32 [1] ∈ [−1, 1] (clipped); reward ``100·goal − 0.1·a²``.
+    """MountainCarContinuous-v0: action float32 [1] ∈ [−1, 1] (clipped); reward `100·goal − 0.1·a²`.
 
     The action cost uses the clipped action, so out-of-box actions cost no more than ±1.
     """
@@ -228,7 +228,7 @@ class MountainCarContinuousEnv(_MountainCar):
 
     @property
     def action_bounds(self) -> Bounds:
-        """``a ∈ [−1, 1]``: push as a fraction of ``force``."""
+        """`a ∈ [−1, 1]`: push as a fraction of `force`."""
         return Bounds(low=[-1.0], high=[1.0])
 
     def _push(self, action: jax.Array) -> jax.Array:

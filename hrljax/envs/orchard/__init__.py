@@ -1,4 +1,4 @@
-"""The orchard of the orchard study: ``orchard`` and the four workers' training envs ``orchard_<task>``."""
+"""The orchard of the orchard study: `orchard` and the four workers' training envs `orchard_<task>`."""
 
 from hrljax.envs.orchard.orchard import (
     ARM_ACTIONS,
@@ -17,7 +17,7 @@ from hrljax.envs.wrappers import ObservationHistory
 
 
 def make_orchard(task: str, config: OrchardConfig):
-    """The orchard task ``task``; inside :class:`ObservationHistory` when ``config.obs_lags``
+    """The orchard task `task`; inside `ObservationHistory` when `config.obs_lags`
     asks for past observations."""
     env = OrchardEnv(task, config)
     return ObservationHistory(env, config.obs_lags) if config.obs_lags else env

@@ -1,39 +1,39 @@
-"""Writes the orchard MJCF model (``envs_xml/orchard/orchard.xml``) from the constants below.
+"""Writes the orchard MJCF model (`envs_xml/orchard/orchard.xml`) from the constants below.
 
 The XML file is committed so that a reader can open it, but it is generated: change a constant
-here and run ``make xml`` (a test fails when the committed file and this generator disagree).
-The env (:mod:`hrljax.envs.orchard.orchard`) reads every dimension it needs from this module,
+here and run `make xml` (a test fails when the committed file and this generator disagree).
+The env (`hrljax.envs.orchard.orchard`) reads every dimension it needs from this module,
 so the geometry lives in one place.
 
 What is in the model:
 
 * **the robot**: a mobile platform on three joints (slide x, slide y, hinge yaw: planar and
   holonomic in the joints, driven as a differential-drive base by the env) carrying a 6-DOF arm
-  (``j1`` base yaw, ``j2`` shoulder pitch, ``j3`` elbow pitch, ``j4`` wrist roll, ``j5`` wrist
-  pitch, ``j6`` flange roll) with joint limits; every joint has a velocity actuator with a force
-  limit. Links are capsules; the end-effector is the site ``ee``.
-* **the orchard**: :data:`N_TREES` trunks (vertical capsules with a visual canopy),
-  :data:`N_HUMANS` human workers (vertical capsules), :data:`N_CRATES` crates (boxes) and
-  :data:`N_APPLES` fallen apples (visual spheres). All are **mocap bodies**, so the env places
+  (`j1` base yaw, `j2` shoulder pitch, `j3` elbow pitch, `j4` wrist roll, `j5` wrist
+  pitch, `j6` flange roll) with joint limits; every joint has a velocity actuator with a force
+  limit. Links are capsules; the end-effector is the site `ee`.
+* **the orchard**: `N_TREES` trunks (vertical capsules with a visual canopy),
+  `N_HUMANS` human workers (vertical capsules), `N_CRATES` crates (boxes) and
+  `N_APPLES` fallen apples (visual spheres). All are **mocap bodies**, so the env places
   them from the reset key and moves the humans every step without recompiling (docs/performance.md: model
-  fields are compile-time constants, ``mocap_pos`` is data). MJX 3.3.3 does not move a mocap
+  fields are compile-time constants, `mocap_pos` is data). MJX 3.3.3 does not move a mocap
   body's children, so each mocap body carries its geoms directly.
 
 Choices made for MJX speed on CPU (docs/performance.md):
 
 * no gravity: the base is planar, and the arm's joint servos are taken to compensate gravity (as
   on a velocity-controlled industrial arm), which is exactly what zero gravity gives;
-* only the platform meets obstacles in MuJoCo: every geom has ``contype = conaffinity = 0`` and the
-  :data:`N_TREES` + :data:`N_HUMANS` + :data:`N_CRATES` explicit ``<contact><pair>`` entries put
+* only the platform meets obstacles in MuJoCo: every geom has `contype = conaffinity = 0` and the
+  `N_TREES` + `N_HUMANS` + `N_CRATES` explicit `<contact><pair>` entries put
   the platform's vertical capsule against each obstacle (capsule–capsule and capsule–box), so the
   platform is stopped by trunks, people and crates; links 2–6 also meet the floor
   (capsule–plane), so the arm cannot reach below the ground. The arm's "sensitive skin" is exact geometry
   computed by the env (segment-to-capsule and segment-to-box distances, see
-  :mod:`hrljax.envs.geometry`): the arm is sensed and penalised when it touches, not
+  `hrljax.envs.geometry`): the arm is sensed and penalised when it touches, not
   pushed back — 6 links × 10 obstacles as MuJoCo pairs would make each step several times
   slower;
-* frictionless contacts (``condim = 1``), one Newton iteration and two line-search steps,
-  Euler without implicit damping. Velocity servo gains are set so that ``kv · dt / inertia ≤ 1``
+* frictionless contacts (`condim = 1`), one Newton iteration and two line-search steps,
+  Euler without implicit damping. Velocity servo gains are set so that `kv · dt / inertia ≤ 1`
   (dead-beat or slower under explicit Euler), with joint armature making the arm's inertia
   predictable.
 """
@@ -48,7 +48,7 @@ XML_PATH = pathlib.Path(__file__).resolve().parents[3] / "envs_xml" / "orchard" 
 """Where the generated file lives."""
 
 TIMESTEP = 0.02
-"""Physics step [s]; the env's ``n_frames`` substeps make one control step."""
+"""Physics step [s]; the env's `n_frames` substeps make one control step."""
 
 # -- the platform ---------------------------------------------------------------------------
 BASE_RADIUS = 0.35
@@ -81,7 +81,7 @@ LINKS = (
     ("j6", (1, 0, 0), (0.10, 0.0, 0.0), 0.03, (-3.1416, 3.1416)),
 )
 """The six arm joints, each moving the capsule from its origin to the next joint's origin; the
-end-effector site ``ee`` sits at the end of the last link (reach ≈ 1.1 m from the shoulder)."""
+end-effector site `ee` sits at the end of the last link (reach ≈ 1.1 m from the shoulder)."""
 ARM_ARMATURE = 0.05
 """Joint armature of every arm joint [kg·m²]."""
 ARM_KV = 2.5
@@ -226,7 +226,7 @@ def build() -> str:
 
 
 def main(argv=None) -> int:
-    """Writes (or with ``--check`` compares) the XML file; returns a process exit code."""
+    """Writes (or with `--check` compares) the XML file; returns a process exit code."""
     return generate({XML_PATH: build()}, argv, __doc__.splitlines()[0])
 
 

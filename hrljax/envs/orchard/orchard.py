@@ -1,84 +1,84 @@
 """The orchard (the orchard study, docs/studies/orchard.md): a 6-DOF arm on a mobile platform picks up
 fallen apples among trees, walking human workers and crates. Simulated by MJX.
 
-One class, five tasks (the registry names ``orchard`` and ``orchard_<task>``):
+One class, five tasks (the registry names `orchard` and `orchard_<task>`):
 
-* ``orchard`` — the full harvesting task: drive to the target apple, touch it with the
+* `orchard` — the full harvesting task: drive to the target apple, touch it with the
   end-effector (it is picked and the next one becomes the target) until all
-  :data:`~.build_xml.N_APPLES` are picked or time runs out. Observation: all 49 state variables (53 with ``observe_humans``);
+  `N_APPLES` are picked or time runs out. Observation: all 49 state variables (53 with `observe_humans`);
   action: all 8 (arm then base).
-* ``arm_reach`` (worker W1), ``arm_avoid`` (W2), ``base_reach`` (W3), ``base_avoid`` (W4) — the
+* `arm_reach` (worker W1), `arm_avoid` (W2), `base_reach` (W3), `base_avoid` (W4) — the
   workers' training environments: each sees only its block of the state and drives only its
   part of the robot (the other part is held still), with its own reward and layout.
 
-**Action** (``orchard``: float32 [8]; arm tasks the first 6, base tasks the last 2), each in
-[−1, 1]: joint velocities ``a_i · arm_speed`` [rad/s] of j1…j6, then the platform's forward speed
-``a_6 · base_speed`` [m/s] and turn rate ``a_7 · base_turn`` [rad/s]. The platform drives like a
-differential-drive base: its x/y velocity servos get ``v (cos ψ, sin ψ)``, with heading ψ at the
+**Action** (`orchard`: float32 [8]; arm tasks the first 6, base tasks the last 2), each in
+[−1, 1]: joint velocities `a_i · arm_speed` [rad/s] of j1…j6, then the platform's forward speed
+`a_6 · base_speed` [m/s] and turn rate `a_7 · base_turn` [rad/s]. The platform drives like a
+differential-drive base: its x/y velocity servos get `v (cos ψ, sin ψ)`, with heading ψ at the
 start of the control step. An idle arm (all six arm components 0: a base worker acting under
-HDDPG/HPPO, or a base worker's own env) is stowed at :data:`HOME` (``OrchardConfig.idle_arm``).
+HDDPG/HPPO, or a base worker's own env) is stowed at `HOME` (`OrchardConfig.idle_arm`).
 
 **The state variables** (docs/studies/orchard.md lists 48 but its items add up to 49; these are the 49,
-``OBS_BLOCKS`` gives each worker's slice; "norm." means divided by the constant named and
+`OBS_BLOCKS` gives each worker's slice; "norm." means divided by the constant named and
 clipped to the declared bounds):
 
 * arm reach [0:17] — 12: 3-D positions of the origins of joints 3–6 in the platform frame,
-  relative to the arm mount, norm. by :data:`ARM_NORM` (the seed's "joints 2–6": joint 2's origin
+  relative to the arm mount, norm. by `ARM_NORM` (the seed's "joints 2–6": joint 2's origin
   never moves in that frame, so the four moving origins are the 12 numbers); 1: end-effector to
-  apple distance, norm. :data:`ARM_NORM`; 4: the apple minus the end-effector in the platform
-  frame (3, norm. :data:`ARM_NORM`) and the apple's bearing from the arm's j1 direction (1, /π).
-* arm avoid [17:39] — 6: each link's distance to its nearest obstacle, norm. :data:`SENSE_ARM`;
+  apple distance, norm. `ARM_NORM`; 4: the apple minus the end-effector in the platform
+  frame (3, norm. `ARM_NORM`) and the apple's bearing from the arm's j1 direction (1, /π).
+* arm avoid [17:39] — 6: each link's distance to its nearest obstacle, norm. `SENSE_ARM`;
   1: any link touching; 6: per-link touching flags; 9: centres of the three obstacles nearest
-  the platform, relative to the arm mount in the platform frame, norm. :data:`SENSE_OBSTACLES`.
-* base reach [39:45] — 1: the platform is within ``base_reach`` of the apple ("goal touched");
-  1: platform-to-apple distance norm. :data:`ORCHARD_NORM`; 4: the apple minus the platform,
-  twice (the seed's word): in the world frame and in the platform frame, norm. :data:`ORCHARD_NORM`.
-* base avoid [45:49] — 1: platform distance to its nearest obstacle, norm. :data:`SENSE_BASE`;
+  the platform, relative to the arm mount in the platform frame, norm. `SENSE_OBSTACLES`.
+* base reach [39:45] — 1: the platform is within `base_reach` of the apple ("goal touched");
+  1: platform-to-apple distance norm. `ORCHARD_NORM`; 4: the apple minus the platform,
+  twice (the seed's word): in the world frame and in the platform frame, norm. `ORCHARD_NORM`.
+* base avoid [45:49] — 1: platform distance to its nearest obstacle, norm. `SENSE_BASE`;
   1: touching flag; 2: that obstacle's centre minus the platform in the platform frame, norm.
-  :data:`SENSE_BASE`.
-* only with ``OrchardConfig.observe_humans`` (not the orchard study's state; off by default), the full
+  `SENSE_BASE`.
+* only with `OrchardConfig.observe_humans` (not the orchard study's state; off by default), the full
   task's observation gains [49:53] — the walking human nearest to the platform: its position
-  minus the platform's (2, platform frame, norm. :data:`SENSE_BASE`) and its velocity minus the
-  platform's (2, platform frame, norm. :data:`HUMAN_SPEED_NORM`). The full task's workers' blocks
-  stay as above; W4's own env (``base_avoid``) with ``observe_humans`` sees [45:53], its block and
-  these 4 (``python -m experiments.orchard_avoid_worker``).
+  minus the platform's (2, platform frame, norm. `SENSE_BASE`) and its velocity minus the
+  platform's (2, platform frame, norm. `HUMAN_SPEED_NORM`). The full task's workers' blocks
+  stay as above; W4's own env (`base_avoid`) with `observe_humans` sees [45:53], its block and
+  these 4 (`python -m experiments.orchard_avoid_worker`).
 
 **Rewards** (docs/studies/orchard.md, distances normalised as in the observation):
 
-* ``arm_reach``: ``−d_ee + 1`` on touching the apple (ends the episode);
-* ``arm_avoid``: ``Σ_links d_link − 1`` if any link touches;
-* ``base_reach``: ``−d_base + 1`` on arrival within ``base_reach`` (ends the episode);
-* ``base_avoid``: ``d_nearest − 1`` if the platform touches;
-* ``orchard`` (the task reward of the managers and the flat baselines, the seed's "combined
-  reward"): +``apple_bonus`` (10) per apple picked, +1 the first time the platform arrives near each target apple
+* `arm_reach`: `−d_ee + 1` on touching the apple (ends the episode);
+* `arm_avoid`: `Σ_links d_link − 1` if any link touches;
+* `base_reach`: `−d_base + 1` on arrival within `base_reach` (ends the episode);
+* `base_avoid`: `d_nearest − 1` if the platform touches;
+* `orchard` (the task reward of the managers and the flat baselines, the seed's "combined
+  reward"): +`apple_bonus` (10) per apple picked, +1 the first time the platform arrives near each target apple
   (once per apple: a first pipeline run's flat DDPG learned to drive in and out for it),
-  −``touch_penalty`` (1) per step in which anything touches, the reach terms as progress ``Φ(s′) − Φ(s)`` with
-  ``Φ = −(d_ee + d_base)`` measured to the same apple on both sides, and ``avoid_weight`` ×
-  the avoid terms shifted to be ≤ 0 (``mean_links d_link − 1 + d_nearest − 1``). Progress instead
-  of raw ``−d`` because a raw distance would punish every pick (the next apple is farther); it is
+  −`touch_penalty` (1) per step in which anything touches, the reach terms as progress `Φ(s′) − Φ(s)` with
+  `Φ = −(d_ee + d_base)` measured to the same apple on both sides, and `avoid_weight` ×
+  the avoid terms shifted to be ≤ 0 (`mean_links d_link − 1 + d_nearest − 1`). Progress instead
+  of raw `−d` because a raw distance would punish every pick (the next apple is farther); it is
   potential-based shaping (Ng, Harada & Russell 1999), which keeps the optimal policy.
-  Why 10 per apple and ``avoid_weight`` 0.02 (``python -m experiments.orchard_rewards`` →
-  ``benchmarks/orchard_rewards.json``: fixed policies over the trained workers). Under +1 and
+  Why 10 per apple and `avoid_weight` 0.02 (`python -m experiments.orchard_rewards` →
+  `benchmarks/orchard_rewards.json`: fixed policies over the trained workers). Under +1 and
   0.1, harvesting scored −17 to −36 (4.4–4.9 apples, 18–20 touching steps, mostly walking humans
   bumping into the robot as it works the lane) against −14.5 for standing still, and the
   managers trained on it found −9 by harvesting nothing (HDDPG: 0.08 apples per episode).
   Under 10 and 0.02 the same harvesting scores 30 to 38 and standing still −2.9, and the
   managers harvest.
 
-**Contact** ("touching"): signed distance ≤ ``touch_margin``. The platform is stopped physically
+**Contact** ("touching"): signed distance ≤ `touch_margin`. The platform is stopped physically
 by MuJoCo contacts (it cannot pass through a trunk); the arm is sensed exactly by geometry
-(:mod:`.geometry`) and penalised, and meets the floor physically (:mod:`.build_xml`).
+(`.geometry`) and penalised, and meets the floor physically (`.build_xml`).
 
-**Layout**, drawn from the reset key: two rows of trunks at y = ±:data:`ROW_Y` with jitter;
+**Layout**, drawn from the reset key: two rows of trunks at y = ±`ROW_Y` with jitter;
 crates beside the rows; human workers walking along the lane (x) at speeds drawn from
-``params.human_speed_{min,max}`` [m/s], turning at the lane's ends, blind to the robot unless
-``OrchardConfig.humans_yield`` (then they stop short of it); apples on the lane's ground, picked
+`params.human_speed_{min,max}` [m/s], turning at the lane's ends, blind to the robot unless
+`OrchardConfig.humans_yield` (then they stop short of it); apples on the lane's ground, picked
 in order of x. Obstacles a task does not use are parked far away.
 
-**Metrics** per step: ``picked`` (apple picked this step), ``apples`` (picked so far),
-``touching`` (any contact), ``collision`` (a contact that was not there the step before),
-``human_collision`` (a collision in which a walking human is touched: they walk into the robot),
-``base_travel`` [m] and ``arm_path`` [m] (end-effector displacement).
+**Metrics** per step: `picked` (apple picked this step), `apples` (picked so far),
+`touching` (any contact), `collision` (a contact that was not there the step before),
+`human_collision` (a collision in which a walking human is touched: they walk into the robot),
+`base_travel` [m] and `arm_path` [m] (end-effector displacement).
 """
 
 from __future__ import annotations
@@ -98,13 +98,13 @@ from hrljax.envs.mjx_env import MjxEnv, kinematics
 from hrljax.envs.orchard import build_xml as X
 
 TASKS = ("orchard", "arm_reach", "arm_avoid", "base_reach", "base_avoid")
-"""The five tasks; the registry name is ``orchard`` or ``orchard_<task>``."""
+"""The five tasks; the registry name is `orchard` or `orchard_<task>`."""
 OBS_BLOCKS = {"arm_reach": (0, 17), "arm_avoid": (17, 39), "base_reach": (39, 45), "base_avoid": (45, 49)}
-"""Each worker's slice ``[start, stop)`` of the 49 state variables (module docstring)."""
+"""Each worker's slice `[start, stop)` of the 49 state variables (module docstring)."""
 OBS_SIZE = 49
-"""Length of the full task's observation (the orchard study's state; ``observe_humans`` adds :data:`HUMAN_OBS`)."""
+"""Length of the full task's observation (the orchard study's state; `observe_humans` adds `HUMAN_OBS`)."""
 HUMAN_OBS = 4
-"""Variables ``observe_humans`` appends to the full task's observation (module docstring)."""
+"""Variables `observe_humans` appends to the full task's observation (module docstring)."""
 ARM_ACTIONS = tuple(range(6))
 """Indices of the arm's joint-velocity commands in the full action."""
 BASE_ACTIONS = (6, 7)
@@ -122,7 +122,7 @@ SENSE_OBSTACLES = 3.0
 SENSE_BASE = 2.0
 """Range of the platform's proximity sensing [m]."""
 HUMAN_SPEED_NORM = 2.0
-"""Relative velocities in the ``observe_humans`` variables are divided by this [m/s] (platform
+"""Relative velocities in the `observe_humans` variables are divided by this [m/s] (platform
 plus human at full speed) and clipped to ±1."""
 ORCHARD_NORM = 10.0
 """Platform-to-apple distances and differences are divided by this [m] (the orchard's size)."""
@@ -137,14 +137,14 @@ CRATE_Y = 1.65
 LANE_Y = 1.2
 """Apples lie within |y| ≤ this [m]; human workers walk within |y| ≤ 1.0."""
 LANE_X = (1.0, 8.0)
-"""The lane's ends [m]: apples lie in x ∈ [1, :data:`WORK_X_MAX`]; humans turn at these. The
-lower end keeps a turning human 0.43 m clear of the platform at its home (x = 0; ``BASE_RADIUS + HUMAN_RADIUS`` =
+"""The lane's ends [m]: apples lie in x ∈ [1, `WORK_X_MAX`]; humans turn at these. The
+lower end keeps a turning human 0.43 m clear of the platform at its home (x = 0; `BASE_RADIUS + HUMAN_RADIUS` =
 0.57 m): with it at 0.5, the humans turned inside the parked platform's footprint and a robot
 that never moved was walked into 1.09 times per 600-step episode (32 episodes; 0 at 1.0)."""
 START_CLEARANCE = 0.3
-"""Least clearance [m] between the platform and any obstacle at a ``avoid_start="lane"`` reset."""
+"""Least clearance [m] between the platform and any obstacle at a `avoid_start="lane"` reset."""
 WORK_X_MAX = 7.5
-"""Far end [m] of where the apples lie, x ∈ [``LANE_X[0]``, this] (and where W4's lane start
+"""Far end [m] of where the apples lie, x ∈ [`LANE_X[0]`, this] (and where W4's lane start
 and the humans' start positions are drawn)."""
 PARKED = -50.0
 """x and y [m] of obstacles and apples a task does not use."""
@@ -160,7 +160,7 @@ _N_OBS = _N_CAPS + X.N_CRATES
 
 @dataclasses.dataclass(frozen=True)
 class OrchardConfig:
-    """Construction-time settings (``hrljax.make("orchard", base_speed=0.5)``)."""
+    """Construction-time settings (`hrljax.make("orchard", base_speed=0.5)`)."""
 
     episode_length: int = 600
     """Time limit [control steps] (dt = 0.1 s): 600 for the full task, 100 for the arm workers
@@ -185,47 +185,47 @@ class OrchardConfig:
     rewards keep the orchard study's −1; docs/studies/orchard.md measures 3)."""
     observe_humans: bool = False
     """Append the nearest walking human's position and velocity relative to the platform to the
-    full task's observation (:data:`HUMAN_OBS` variables, module docstring). Not the orchard study's state;
+    full task's observation (`HUMAN_OBS` variables, module docstring). Not the orchard study's state;
     the workers' observations do not change (measured in docs/studies/orchard.md)."""
     apple_bonus: float = 10.0
     """Reward of the full task for each apple picked (the orchard study's worker reward is +1; the
     module docstring says why the full task pays 10)."""
     humans_yield: bool = False
     """Human workers stop for the robot: a human stays put for a step when walking on would bring
-    them within ``human_yield_gap`` of the platform or the arm (as the robot stood at the start of
+    them within `human_yield_gap` of the platform or the arm (as the robot stood at the start of
     the step) and closer than they are. Off (the default, and every table), the humans keep to
     their paths blind and walk into a robot in their way: the human's step closed the last gap in
     47–67 % of each agent's human collisions (docs/studies/orchard.md). The orchard study says
     nothing of how the humans move; yielding humans did not lower the trained agents' collisions
     enough to change the default."""
     human_yield_gap: float = 0.2
-    """Clearance [m] below which a yielding human does not step closer (``humans_yield``): 2.5
+    """Clearance [m] below which a yielding human does not step closer (`humans_yield`): 2.5
     steps of the fastest walk, so a human walking at the robot stops short of it."""
     human_speed_min: float = 0.2
-    """Slowest walking speed of a human worker [m/s] (default of ``params``)."""
+    """Slowest walking speed of a human worker [m/s] (default of `params`)."""
     human_speed_max: float = 0.8
-    """Fastest walking speed of a human worker [m/s] (default of ``params``)."""
+    """Fastest walking speed of a human worker [m/s] (default of `params`)."""
     idle_arm: str = "stow"
     """What the arm does when an action leaves it idle (all six arm components exactly 0, as
     HDDPG/HPPO's selection does whenever a base worker acts, and as the base workers' own envs
-    do): ``"stow"`` servoes it to :data:`HOME` (folded over the platform) at ``stow_gain``;
-    ``"hold"`` keeps it still (zero joint velocity). "stow" halves the collisions of a trained
+    do): `"stow"` servoes it to `HOME` (folded over the platform) at `stow_gain`;
+    `"hold"` keeps it still (zero joint velocity). "stow" halves the collisions of a trained
     HDDPG: an arm frozen in its last reaching pose sweeps into the walking humans as the platform
     drives (docs/studies/orchard.md)."""
     stow_gain: float = 2.0
-    """Joint speed per radian from :data:`HOME` while stowing [1/s], capped at ``arm_speed``."""
+    """Joint speed per radian from `HOME` while stowing [1/s], capped at `arm_speed`."""
     obs_lags: tuple[int, ...] = ()
     """Steps [control steps] back at which the observation is repeated after the current one
-    (:class:`~hrljax.envs.wrappers.ObservationHistory`; ``(5,)``: the 49 variables now and 0.5 s
+    (`ObservationHistory`; `(5,)`: the 49 variables now and 0.5 s
     ago), so a manager can tell from the orchard study's own variables where an obstacle is moving. The
     current observation comes first, so the workers' blocks keep their indices. Empty: no
     history (the study's state). Measured in docs/studies/orchard.md."""
     avoid_start: str = "end"
-    """Where W4's training env (``base_avoid``) puts the platform at reset: ``"end"``, x ∈ [0, 1] m
-    at the lane's lower end (as ``base_reach``), which the walking humans never pass; ``"lane"``,
+    """Where W4's training env (`base_avoid`) puts the platform at reset: `"end"`, x ∈ [0, 1] m
+    at the lane's lower end (as `base_reach`), which the walking humans never pass; `"lane"`,
     x ∈ [1, 7.5] m and |y| ≤ 1 m, where the humans walk and the full task's robot works, at least
-    :data:`START_CLEARANCE` from every trunk, crate and human (the first of 16 draws that is).
-    The default-trained W4 already evades in the lane, so the default stays ``"end"``
+    `START_CLEARANCE` from every trunk, crate and human (the first of 16 draws that is).
+    The default-trained W4 already evades in the lane, so the default stays `"end"`
     (docs/studies/orchard.md)."""
 
     def __post_init__(self):
@@ -262,26 +262,26 @@ class OrchardParams:
 
 
 WORKER_ORDER = ("arm_reach", "arm_avoid", "base_reach", "base_avoid")
-"""The full task's workers W1–W4 in the order :attr:`OrchardEnv.workers` lists them (a
-selector's worker index k is ``WORKER_ORDER[k]``)."""
+"""The full task's workers W1–W4 in the order `OrchardEnv.workers` lists them (a
+selector's worker index k is `WORKER_ORDER[k]`)."""
 
 
 def harvest_rule(obs: jax.Array, base_clearance: float = 0.3, arm_clearance: float = 0.1) -> jax.Array:
     """A hand-written selector over the four workers, the reference a learned manager is
-    measured against (``rule`` in ``benchmarks/orchard.md``): which worker the obvious
+    measured against (`rule` in `benchmarks/orchard.md`): which worker the obvious
     strategy runs, from the full task's observation alone.
 
     Args:
-      obs: float32 [..., 49], the ``orchard`` observation (module docstring).
-      base_clearance: while the platform has not arrived, ``base_avoid`` drives when the
+      obs: float32 [..., 49], the `orchard` observation (module docstring).
+      base_clearance: while the platform has not arrived, `base_avoid` drives when the
         nearest obstacle is closer than this to the platform [m].
-      arm_clearance: ``arm_avoid`` moves the arm when a link is closer than this to an
+      arm_clearance: `arm_avoid` moves the arm when a link is closer than this to an
         obstacle [m] (while the platform drives, the base rule wins over it).
 
     Returns:
-      int32 [...], an index into :data:`WORKER_ORDER`: ``base_reach`` until the platform has
-      arrived, then ``arm_reach``, overridden by the avoid workers as above. For
-      :func:`hrljax.agents.hrl.select.rule_manager`.
+      int32 [...], an index into `WORKER_ORDER`: `base_reach` until the platform has
+      arrived, then `arm_reach`, overridden by the avoid workers as above. For
+      `hrljax.agents.hrl.select.rule_manager`.
     """
     arrived = obs[..., OBS_BLOCKS["base_reach"][0]] > 0.5
     a0 = OBS_BLOCKS["arm_avoid"][0]
@@ -295,15 +295,15 @@ def harvest_rule(obs: jax.Array, base_clearance: float = 0.3, arm_clearance: flo
 
 
 def nearest_human(obs: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
-    """The ``observe_humans`` variables of the full task's observation, decoded.
+    """The `observe_humans` variables of the full task's observation, decoded.
 
     Args:
-      obs: float32 [..., 53], the ``orchard`` observation with ``observe_humans``.
+      obs: float32 [..., 53], the `orchard` observation with `observe_humans`.
 
     Returns:
-      ``(rel, vel, gap, closing)``: the nearest walking human's position minus the platform's
+      `(rel, vel, gap, closing)`: the nearest walking human's position minus the platform's
       [m] and its velocity minus the platform's [m/s], both float32 [..., 2] in the platform frame
-      (clipped as observed: ±:data:`SENSE_BASE` and ±:data:`HUMAN_SPEED_NORM` per axis); the
+      (clipped as observed: ±`SENSE_BASE` and ±`HUMAN_SPEED_NORM` per axis); the
       clearance between the two bodies' circles [m], float32 [...]; and whether that gap is
       shrinking, bool [...].
     """
@@ -314,7 +314,7 @@ def nearest_human(obs: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.
 
 
 def _rot(yaw: jax.Array, v: jax.Array) -> jax.Array:
-    """The 2-D vectors ``v`` [..., 2] rotated by ``−yaw`` (world → platform frame)."""
+    """The 2-D vectors `v` [..., 2] rotated by `−yaw` (world → platform frame)."""
     c, s = jnp.cos(yaw), jnp.sin(yaw)
     return jnp.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1]], -1)
 
@@ -363,7 +363,7 @@ class OrchardEnv(MjxEnv):
 
     def full_observation_bounds(self) -> Bounds:
         """Bounds of the full task's observation: the 49 state variables (and the
-        ``observe_humans`` ones; module docstring)."""
+        `observe_humans` ones; module docstring)."""
         lo, hi = [], []
 
         def add(n, low, high):
@@ -389,7 +389,7 @@ class OrchardEnv(MjxEnv):
 
     @property
     def observation_bounds(self) -> Bounds:
-        """The full observation for ``orchard``, the worker's block (``OBS_BLOCKS``) otherwise."""
+        """The full observation for `orchard`, the worker's block (`OBS_BLOCKS`) otherwise."""
         full = self.full_observation_bounds()
         if self.task == "orchard":
             return full
@@ -398,9 +398,9 @@ class OrchardEnv(MjxEnv):
 
     @property
     def _block(self) -> tuple[int, int]:
-        """``[start, stop)`` of this worker task's observation in the full one: its
-        :data:`OBS_BLOCKS` entry, and for ``base_avoid`` with ``observe_humans`` the
-        :data:`HUMAN_OBS` variables after it (``[45:53]``)."""
+        """`[start, stop)` of this worker task's observation in the full one: its
+        `OBS_BLOCKS` entry, and for `base_avoid` with `observe_humans` the
+        `HUMAN_OBS` variables after it (`[45:53]`)."""
         a, b = OBS_BLOCKS[self.task]
         if self.task == "base_avoid" and self.config.observe_humans:
             b = OBS_SIZE + HUMAN_OBS
@@ -420,7 +420,7 @@ class OrchardEnv(MjxEnv):
     @property
     def workers(self) -> tuple[WorkerSpec, ...] | None:
         """The full task's four workers W1–W4 (the orchard study), each trained with DDPG on
-        ``orchard_<task>``; None for the worker envs themselves."""
+        `orchard_<task>`; None for the worker envs themselves."""
         if self.task != "orchard":
             return None
         return tuple(WorkerSpec(task, f"orchard_{task}", tuple(range(*OBS_BLOCKS[task])), TASK_ACTIONS[task])
@@ -487,8 +487,8 @@ class OrchardEnv(MjxEnv):
 
     def _clear_start(self, key: jax.Array, trees: jax.Array, crates: jax.Array, crate_yaw: jax.Array,
                      humans: jax.Array, tries: int = 16) -> jax.Array:
-        """float32 [3]: a platform pose (x, y, yaw) in the lane (``avoid_start="lane"``): the first
-        of ``tries`` uniform draws whose platform is at least :data:`START_CLEARANCE` from every
+        """float32 [3]: a platform pose (x, y, yaw) in the lane (`avoid_start="lane"`): the first
+        of `tries` uniform draws whose platform is at least `START_CLEARANCE` from every
         trunk, human [.., 2] and crate, else the clearest draw."""
         kx, ky, kyaw = jax.random.split(key, 3)
         xy = jnp.stack([jax.random.uniform(kx, (tries,), minval=LANE_X[0], maxval=WORK_X_MAX),
@@ -501,7 +501,7 @@ class OrchardEnv(MjxEnv):
         return jnp.concatenate([xy[i], yaw[None]])
 
     def _mocap(self, data, info):
-        """``data.mocap_pos`` / ``mocap_quat`` for the obstacles, humans and (unpicked) apples."""
+        """`data.mocap_pos` / `mocap_quat` for the obstacles, humans and (unpicked) apples."""
         z = lambda n, h: jnp.full((n, 1), h)  # noqa: E731
         pos = data.mocap_pos
         pos = pos.at[self._m_tree].set(jnp.concatenate([info["trees"], z(X.N_TREES, 0.0)], -1))
@@ -519,7 +519,7 @@ class OrchardEnv(MjxEnv):
 
     def human_clearance(self, data, human_xy: jax.Array) -> jax.Array:
         """float32 [humans]: each human's clearance [m] to the robot (platform collider and arm
-        links, the robot as in ``data``) were they standing at ``human_xy`` [humans, 2]."""
+        links, the robot as in `data`) were they standing at `human_xy` [humans, 2]."""
         base_xy = data.qpos[self._q_base[:2]]
         platform = jnp.linalg.norm(human_xy - base_xy, axis=-1) - X.BASE_RADIUS - X.HUMAN_RADIUS
         origins = jnp.concatenate([data.xpos[self._links], data.site_xpos[self._ee][None]], 0)  # [7, 3]
@@ -532,16 +532,16 @@ class OrchardEnv(MjxEnv):
 
     def clearance(self, data, info) -> jax.Array:
         """float32 []: the robot's smallest signed distance [m] to any obstacle (trunks, humans,
-        crates; from the platform collider and every arm link), the robot as in ``data`` and the
-        obstacles as in ``info`` (a state's ``info``). At or below ``touch_margin`` it is touching."""
+        crates; from the platform collider and every arm link), the robot as in `data` and the
+        obstacles as in `info` (a state's `info`). At or below `touch_margin` it is touching."""
         s = self._sense(data, info)
         return jnp.minimum(jnp.min(s["d_links"]), s["d_base"])
 
     def _platform_distances(self, base_xy: jax.Array, cap_xy: jax.Array, crates: jax.Array,
                             crate_yaw: jax.Array) -> jax.Array:
-        """float32 [obstacles]: signed distance [m] from the platform's collider at ``base_xy`` [2]
-        to each trunk and human (``cap_xy`` [caps, 2], in :attr:`_cap_radius`'s order), then each
-        crate (``crates`` [crates, 2], yaw ``crate_yaw`` [crates] [rad])."""
+        """float32 [obstacles]: signed distance [m] from the platform's collider at `base_xy` [2]
+        to each trunk and human (`cap_xy` [caps, 2], in `_cap_radius`'s order), then each
+        crate (`crates` [crates, 2], yaw `crate_yaw` [crates] [rad])."""
         d_caps = jnp.linalg.norm(cap_xy - base_xy, axis=-1) - X.BASE_RADIUS - self._cap_radius
         crate_c = jnp.concatenate([crates, jnp.full((X.N_CRATES, 1), X.CRATE_HALF[2])], -1)
         p = jnp.concatenate([jnp.broadcast_to(base_xy, (X.N_CRATES, 2)), crate_c[:, 2:]], -1)
@@ -583,7 +583,7 @@ class OrchardEnv(MjxEnv):
 
     @staticmethod
     def _aim(s: dict, target: jax.Array, info: dict) -> dict:
-        """``s`` with the target apple's centre and its distances to the end-effector and platform."""
+        """`s` with the target apple's centre and its distances to the end-effector and platform."""
         apple = jnp.concatenate([info["apples"][target], jnp.array([X.APPLE_RADIUS])])
         return dict(s, apple=apple, d_ee=jnp.linalg.norm(apple - s["ee"]),
                     d_goal=jnp.linalg.norm(apple[:2] - s["base_xy"]))

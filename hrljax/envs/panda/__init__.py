@@ -1,4 +1,4 @@
-"""The Panda of the Panda study: ``panda_reach_avoid`` (monolithic), ``panda_avoid`` and ``panda_reach``
+"""The Panda of the Panda study: `panda_reach_avoid` (monolithic), `panda_avoid` and `panda_reach`
 (the hybrid controller's two sub-controllers)."""
 
 from hrljax.envs.panda.panda import (
@@ -18,7 +18,7 @@ DDPG_DEFAULTS = dict(num_envs=16, total_steps=400_000, chunk_steps=4_000, learni
                      gamma=0.95)
 """DDPG settings shared by every Panda controller: 16 envs, 8 updates per vectorised step,
 128×128 networks, 4k warm-up steps, γ = 0.95, 400k steps, critic Adam 1e-3 (the actor's rate is
-per task, :data:`ACTOR_LR`). Measured on ``panda_reach_avoid`` (2 seeds, 300k steps): with
+per task, `ACTOR_LR`). Measured on `panda_reach_avoid` (2 seeds, 300k steps): with
 γ = 0.99 and 4 updates the critic's Q drifted up to +19 while the arm never reached (0 % success
 at 150k); γ = 0.95 with 8 updates reached 81–87 % greedy success."""
 
@@ -31,8 +31,8 @@ sub-controllers at 1e-4 fall to 81 % and 31 % success within their budgets
 
 
 def ddpg_defaults(task: str) -> dict:
-    """The registered DDPG settings of ``panda_<task>``: :data:`DDPG_DEFAULTS` plus the task's
-    :data:`ACTOR_LR`."""
+    """The registered DDPG settings of `panda_<task>`: `DDPG_DEFAULTS` plus the task's
+    `ACTOR_LR`."""
     return dict(DDPG_DEFAULTS, actor_lr=ACTOR_LR[task])
 
 

@@ -1,38 +1,38 @@
-"""Writes the Franka Panda MJCF model (``envs_xml/panda/panda.xml``) from the constants below.
+"""Writes the Franka Panda MJCF model (`envs_xml/panda/panda.xml`) from the constants below.
 
-Generated, like the orchard's: change a constant here and run ``make xml`` (a test fails when the
-committed file and this generator disagree). The env (:mod:`hrljax.envs.panda.panda`) reads every
+Generated, like the orchard's: change a constant here and run `make xml` (a test fails when the
+committed file and this generator disagree). The env (`hrljax.envs.panda.panda`) reads every
 dimension it needs from this module, so the geometry lives in one place.
 
 **Kinematics** (docs/studies/panda.md): Franka's published modified (Craig) Denavit–Hartenberg parameters
-:data:`DH`. Row ``i`` maps frame ``i−1`` to frame ``i`` by ``Rx(α_i) · Tx(a_i) · Rz(θ_i) ·
-Tz(d_i)``. Because ``Rz`` and ``Tz`` commute, body ``i`` sits at ``pos = (a_i, 0, 0) + Rx(α_i) ·
-(0, 0, d_i)`` with ``quat = Rx(α_i)`` in its parent, and its hinge turns about its local z
-through its origin: MuJoCo's body frames *are* the DH frames (``tests/envs/test_panda.py``
-checks this against a DH chain to 1e-6 m). The flange is ``d = 0.107`` along frame 7's z; the
+`DH`. Row `i` maps frame `i−1` to frame `i` by `Rx(α_i) · Tx(a_i) · Rz(θ_i) ·
+Tz(d_i)`. Because `Rz` and `Tz` commute, body `i` sits at `pos = (a_i, 0, 0) + Rx(α_i) ·
+(0, 0, d_i)` with `quat = Rx(α_i)` in its parent, and its hinge turns about its local z
+through its origin: MuJoCo's body frames *are* the DH frames (`tests/envs/test_panda.py`
+checks this against a DH chain to 1e-6 m). The flange is `d = 0.107` along frame 7's z; the
 hand is fixed to it turned by −π/4 about z (as on the real robot), and the end-effector site
-``ee`` is the tool centre point :data:`TCP_OFFSET` below the flange.
+`ee` is the tool centre point `TCP_OFFSET` below the flange.
 
 **Collision geometry**: each link is covered by capsules along the DH skeleton (the segments
 from a frame's origin to the next frame's origin, in the body that holds them rigidly) with the
-radii of :data:`CAPSULES`, plus the base and the hand's two capsules of Franka's own collision
-model. They are visual and sensed only: the env computes ``d_min``, the exact distance from
-every capsule to the obstacle box (:mod:`hrljax.envs.geometry`), so the obstacle is never
+radii of `CAPSULES`, plus the base and the hand's two capsules of Franka's own collision
+model. They are visual and sensed only: the env computes `d_min`, the exact distance from
+every capsule to the obstacle box (`hrljax.envs.geometry`), so the obstacle is never
 pushed by MuJoCo. The model has **no contacts**: measured here, capsule–table pairs against the stiff velocity servos made the joints
 overshoot their speed limits up to 13× (the servo drives the hand into the table and the
 one-iteration solver pushes back hard). The env instead counts a capsule below the table top as
-a collision (``metrics["table"]``).
+a collision (`metrics["table"]`).
 
 **Actuation**: a velocity servo per joint whose command range is that joint's published
-velocity limit (:data:`VELOCITY_LIMITS`), joint ranges from :data:`JOINT_LIMITS` (declared; the env
-holds them by limiting its commands, and the model's limit constraints are off: :data:`FLAGS`). No gravity (the
+velocity limit (`VELOCITY_LIMITS`), joint ranges from `JOINT_LIMITS` (declared; the env
+holds them by limiting its commands, and the model's limit constraints are off: `FLAGS`). No gravity (the
 robot's own controller compensates it, as on the real Panda in velocity mode). Joints carry an
-armature that dominates their inertia and the ``implicitfast`` integrator treats the servos'
-damping implicitly, so a stiff gain (:data:`SERVO_GAIN`) tracks the command in one physics step
+armature that dominates their inertia and the `implicitfast` integrator treats the servos'
+damping implicitly, so a stiff gain (`SERVO_GAIN`) tracks the command in one physics step
 and the joint speed stays within the command range.
 
-**Markers**: the target (a sphere) and the obstacle (a box, :data:`OBSTACLE_HALF`) are mocap
-bodies with non-colliding geoms, placed by the env every step (docs/performance.md: ``mocap_pos`` is data, so
+**Markers**: the target (a sphere) and the obstacle (a box, `OBSTACLE_HALF`) are mocap
+bodies with non-colliding geoms, placed by the env every step (docs/performance.md: `mocap_pos` is data, so
 moving them recompiles nothing).
 """
 
@@ -61,13 +61,13 @@ DH = (
     (0.0, 0.0, math.pi / 2),
     (0.088, 0.0, math.pi / 2),
 )
-"""Modified DH parameters ``(a, d, α)`` of joints 1–7 (docs/studies/panda.md)."""
+"""Modified DH parameters `(a, d, α)` of joints 1–7 (docs/studies/panda.md)."""
 FLANGE_D = 0.107
 """The flange's offset along frame 7's z [m]."""
 HAND_YAW = -math.pi / 4
 """The hand's rotation about the flange's z [rad]."""
 TCP_OFFSET = 0.1034
-"""Tool centre point (between the fingertips) below the flange, along its z [m]: the ``ee`` site."""
+"""Tool centre point (between the fingertips) below the flange, along its z [m]: the `ee` site."""
 JOINT_LIMITS = ((-2.8973, 2.8973), (-1.7628, 1.7628), (-2.8973, 2.8973), (-3.0718, -0.0698),
                 (-2.8973, 2.8973), (-0.0175, 3.7525), (-2.8973, 2.8973))
 """Joint ranges [rad] (docs/studies/panda.md)."""
@@ -88,8 +88,8 @@ CAPSULES = (
     ("hand", (0.0, -0.05, 0.04), (0.0, 0.05, 0.04), 0.04),  # hand body, across the fingers' span
     ("hand", (0.0, -0.05, 0.10), (0.0, 0.05, 0.10), 0.02),  # fingers, at the fingertips
 )
-"""The robot's collision capsules; ``d_min`` is measured from all of them. The hand's two are
-Franka's own collision capsules of the hand (``franka_description``, ``franka_hand.xacro``:
+"""The robot's collision capsules; `d_min` is measured from all of them. The hand's two are
+Franka's own collision capsules of the hand (`franka_description`, `franka_hand.xacro`:
 centres z = 0.04 and 0.10 m in the hand frame, along its y, cylinder length 0.1 m, radii 0.04
 and 0.02 m). An earlier model's hand was one capsule of radius 0.035 m spanning ±0.085 m at
 z = 0.06 m, plus one along the fingers: 3 cm wider on either side than Franka's, and the part of
@@ -99,7 +99,7 @@ ARMATURE = 0.1
 LINK_MASS = 0.05
 """Mass of every capsule [kg]: light, so the joints respond like their armature."""
 SERVO_GAIN = 400.0
-"""Velocity-servo gain kv [N·m·s/rad]: with implicit damping, ``kv · dt / armature = 100`` makes a
+"""Velocity-servo gain kv [N·m·s/rad]: with implicit damping, `kv · dt / armature = 100` makes a
 joint reach its commanded velocity within 1 % in one physics step, never overshooting it."""
 
 OBSTACLE_HALF = (0.05, 0.05, 0.1)
@@ -109,12 +109,12 @@ TARGET_RADIUS = 0.02
 
 SOLVER = 'solver="CG" iterations="1" ls_iterations="2"'
 """Constraint solver settings (docs/performance.md: low iterations keep MJX fast). The model has no
-constraints at all (no contacts, and the joint-limit constraints are off: :data:`FLAGS`), so these
+constraints at all (no contacts, and the joint-limit constraints are off: `FLAGS`), so these
 matter only to a user who turns either back on."""
 FLAGS = 'eulerdamp="disable" limit="disable"'
-"""``<option><flag>``: no Euler damping (the integrator is ``implicitfast``), and **no joint-limit
-constraints**. The joint ranges stay declared (``jnt_range``); what holds them is the env's
-command limit (:class:`hrljax.envs.panda.PandaEnv`: each joint's command is cut so that it stops at
+"""`<option><flag>`: no Euler damping (the integrator is `implicitfast`), and **no joint-limit
+constraints**. The joint ranges stay declared (`jnt_range`); what holds them is the env's
+command limit (`hrljax.envs.panda.PandaEnv`: each joint's command is cut so that it stops at
 its range within one control step, as the robot's own controller does). Measured on 256 envs ×
 600 steps of bang-bang actions driving the joints into their ranges (2 CPU cores): the largest
 excursion past a range was 2.6 mrad with the limit constraints on and the same 2.6 mrad with them
@@ -128,7 +128,7 @@ def _f(x) -> str:
 
 
 def body_frame(i: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(pos [3], quat [4] wxyz)`` of DH frame ``i + 1`` in frame ``i`` at θ = 0 (module docstring)."""
+    """`(pos [3], quat [4] wxyz)` of DH frame `i + 1` in frame `i` at θ = 0 (module docstring)."""
     a, d, alpha = DH[i]
     pos = np.array([a, -math.sin(alpha) * d, math.cos(alpha) * d])
     quat = np.array([math.cos(alpha / 2), math.sin(alpha / 2), 0.0, 0.0])
@@ -209,7 +209,7 @@ def build() -> str:
 
 
 def main(argv=None) -> int:
-    """Writes (or with ``--check`` compares) the XML file; returns a process exit code."""
+    """Writes (or with `--check` compares) the XML file; returns a process exit code."""
     return generate({XML_PATH: build()}, argv, __doc__.splitlines()[0])
 
 

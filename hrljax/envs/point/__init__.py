@@ -1,4 +1,4 @@
-"""The Point environments of the HRL adversarial study: ``point_maze``, ``point_push``, ``point_fall``."""
+"""The Point environments of the HRL adversarial study: `point_maze`, `point_push`, `point_fall`."""
 
 from hrljax.envs.base import Env
 from hrljax.envs.point.layouts import LAYOUTS, Layout
@@ -8,7 +8,7 @@ from hrljax.envs.wrappers import ObservationHistory
 
 
 def make_point(layout: Layout, config: PointConfig) -> Env:
-    """The Point env of ``layout``; inside :class:`ObservationHistory` when ``config.obs_lags``
+    """The Point env of `layout`; inside `ObservationHistory` when `config.obs_lags`
     asks for past observations."""
     env = PointEnv(layout, config)
     return ObservationHistory(env, config.obs_lags) if config.obs_lags else env

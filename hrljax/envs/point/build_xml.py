@@ -1,25 +1,25 @@
-"""Writes the Point MJCF models (``envs_xml/point/*.xml``) from the layouts in :mod:`.layouts`.
+"""Writes the Point MJCF models (`envs_xml/point/*.xml`) from the layouts in `.layouts`.
 
 The XML files are committed so that a reader can open them, but they are generated: change a
-layout or a constant here and run ``python -m hrljax.envs.point.build_xml`` (a test fails when
+layout or a constant here and run `python -m hrljax.envs.point.build_xml` (a test fails when
 the committed files and this generator disagree).
 
 Choices made for MJX speed on CPU (docs/performance.md):
 
 * no gravity and no floor contact: the world is planar, every body moves on slide joints;
 * walls are merged into maximal axis-aligned boxes, and every collision is an explicit
-  ``<contact><pair>`` (all geoms have ``contype = conaffinity = 0``), so only pairs that can
+  `<contact><pair>` (all geoms have `contype = conaffinity = 0`), so only pairs that can
   ever touch are tested: the point against walls, block and chasm barrier, the block against
   the walls inside its reach;
 * the block's travel is bounded by joint limits where the layout makes them exact (the open
   bounding box), so outer walls need no block contacts;
 * the point has no yaw joint: a frictionless sphere's rotation meets no force, so its heading
   is kinematic env state (one DOF less is ~35 % faster under MJX);
-* the PointPush block meets walls through sphere-box pairs only (see :func:`build`);
-* frictionless contacts (``condim = 1``); one Newton iteration with one line-search step: a
+* the PointPush block meets walls through sphere-box pairs only (see `build`);
+* frictionless contacts (`condim = 1`); one Newton iteration with one line-search step: a
   batched and a per-env run agree to 0.2 mm after five steps (1e-8 with 4 line-search steps,
   which cost 15–25 % more; CG with 2 iterations drifted by 6 mm and was slower); Euler
-  without implicit damping (``eulerdamp`` off).
+  without implicit damping (`eulerdamp` off).
 * PointFall's block drops into the pit on a z slide joint. A mocap parent would save that DOF,
   but MJX 3.3.3 does not move a mocap body's children (measured: the child stays put).
 """
@@ -35,7 +35,7 @@ XML_DIR = pathlib.Path(__file__).resolve().parents[3] / "envs_xml" / "point"
 """Where the generated files live."""
 
 TIMESTEP = 0.02
-"""Physics step [s]; the env's ``n_frames`` substeps make one control step."""
+"""Physics step [s]; the env's `n_frames` substeps make one control step."""
 POINT_RADIUS = 0.25
 """Radius of the point's collision sphere [m]; corridors are 1 m wide."""
 POINT_MASS = 1.0
@@ -60,7 +60,7 @@ def wall_boxes(layout: Layout) -> list[tuple[int, int, int, int]]:
     """Merges wall cells into maximal rectangles.
 
     Returns:
-      list of ``(x0, y0, x1, y1)`` cell index ranges, inclusive, covering every wall cell once:
+      list of `(x0, y0, x1, y1)` cell index ranges, inclusive, covering every wall cell once:
       horizontal runs per row, then runs with equal extent merged across consecutive rows.
     """
     runs: list[tuple[int, int, int, int]] = []
@@ -89,8 +89,8 @@ def wall_boxes(layout: Layout) -> list[tuple[int, int, int, int]]:
 def block_limits(layout: Layout) -> dict[str, tuple[float, float]]:
     """Slide-joint ranges [m] of the block, relative to its start cell's centre.
 
-    ``"xy"``: the bounding box of the open cells, less the block's half side, so that the joint
-    limit stops the block exactly where an outer wall would. ``"y"``: [0, 1] — pushed up by at
+    `"xy"`: the bounding box of the open cells, less the block's half side, so that the joint
+    limit stops the block exactly where an outer wall would. `"y"`: [0, 1] — pushed up by at
     most one cell (into the chasm), as in the public PointFall code (docs/studies/hrl.md).
     """
     bx, by = layout.block_cell
@@ -107,13 +107,13 @@ def block_limits(layout: Layout) -> dict[str, tuple[float, float]]:
 
 
 def _overlaps(box: tuple[int, int, int, int], lo: tuple[float, float], hi: tuple[float, float]) -> bool:
-    """Whether wall rectangle ``box`` (cell ranges) overlaps the open region ``[lo, hi]`` [m]."""
+    """Whether wall rectangle `box` (cell ranges) overlaps the open region `[lo, hi]` [m]."""
     x0, y0, x1, y1 = box
     return x0 < hi[0] and x1 + 1 > lo[0] and y0 < hi[1] and y1 + 1 > lo[1]
 
 
 def _corners_inside(walls, lo, hi) -> list[tuple[float, float]]:
-    """Distinct corners [m] of the wall rectangles that lie strictly inside ``(lo, hi)``."""
+    """Distinct corners [m] of the wall rectangles that lie strictly inside `(lo, hi)`."""
     corners = []
     for x0, y0, x1, y1 in walls:
         for cx in (x0, x1 + 1):
@@ -221,7 +221,7 @@ def build(layout: Layout) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Writes (or with ``--check`` compares) every layout's XML; returns a process exit code."""
+    """Writes (or with `--check` compares) every layout's XML; returns a process exit code."""
     files = {XML_DIR / f"{layout.name}.xml": build(layout) for layout in LAYOUTS.values()}
     return generate(files, argv, __doc__.splitlines()[0])
 

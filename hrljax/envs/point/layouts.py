@@ -2,12 +2,12 @@
 
 A layout is a grid of unit cells, written top row first, with
 
-* ``1`` wall, ``0`` open, ``r`` goal cell (open), ``m`` movable block (open under the block).
+* `1` wall, `0` open, `r` goal cell (open), `m` movable block (open under the block).
 
-A cell ``(x, y)`` with ``y`` pointing up is ``grid[H - 1 - y][x]`` and covers
-``[x, x + 1] × [y, y + 1]`` in metres (world units). Everything else — the MJCF geometry
-(:mod:`hrljax.envs.point.build_xml`), the goal test and the observation bounds
-(:mod:`hrljax.envs.point.point`) — is derived from these records.
+A cell `(x, y)` with `y` pointing up is `grid[H - 1 - y][x]` and covers
+`[x, x + 1] × [y, y + 1]` in metres (world units). Everything else — the MJCF geometry
+(`hrljax.envs.point.build_xml`), the goal test and the observation bounds
+(`hrljax.envs.point.point`) — is derived from these records.
 """
 
 from __future__ import annotations
@@ -23,21 +23,21 @@ class Layout:
     """One Point environment's map and its declared ranges."""
 
     name: str
-    """Registry name and MJCF file stem (``envs_xml/point/<name>.xml``)."""
+    """Registry name and MJCF file stem (`envs_xml/point/<name>.xml`)."""
     rows: tuple[str, ...]
-    """The grid, top row first; characters ``1 0 r m`` as in the module docstring."""
+    """The grid, top row first; characters `1 0 r m` as in the module docstring."""
     start: tuple[float, float, float]
-    """Nominal start ``(x0 [m], y0 [m], θ0 [rad])``; θ = 0 faces +x."""
+    """Nominal start `(x0 [m], y0 [m], θ0 [rad])`; θ = 0 faces +x."""
     obs_xy_low: tuple[float, float]
-    """Lower bounds of the observation's ``(x − x0, y − y0)`` [m] (docs/studies/hrl.md; attacks scale by them)."""
+    """Lower bounds of the observation's `(x − x0, y − y0)` [m] (docs/studies/hrl.md; attacks scale by them)."""
     obs_xy_high: tuple[float, float]
-    """Upper bounds of the observation's ``(x − x0, y − y0)`` [m]."""
+    """Upper bounds of the observation's `(x − x0, y − y0)` [m]."""
     goal_max: tuple[float, float] = (2.5, 2.5)
-    """HIRO goal half-range ``max`` [m]: goal = tanh(·)·max + offset (docs/studies/hrl.md, dissertation)."""
+    """HIRO goal half-range `max` [m]: goal = tanh(·)·max + offset (docs/studies/hrl.md, dissertation)."""
     goal_offset: tuple[float, float] = (1.0, 1.0)
-    """HIRO goal centre ``offset`` [m] (docs/studies/hrl.md)."""
+    """HIRO goal centre `offset` [m] (docs/studies/hrl.md)."""
     block_axes: str = ""
-    """Which slide axes the movable block has: ``"xy"`` (PointPush), ``"y"`` (PointFall), ``""``."""
+    """Which slide axes the movable block has: `"xy"` (PointPush), `"y"` (PointFall), `""`."""
     chasm: tuple[int, int] | None = None
     """Cell of the chasm the block must fill before the point can cross (PointFall only)."""
 
@@ -52,11 +52,11 @@ class Layout:
         return len(self.rows[0])
 
     def cell(self, x: int, y: int) -> str:
-        """The character of cell ``(x, y)`` (y up)."""
+        """The character of cell `(x, y)` (y up)."""
         return self.rows[self.height - 1 - y][x]
 
     def cells(self, char: str) -> list[tuple[int, int]]:
-        """All cells ``(x, y)`` holding ``char``, in row-major order from y = 0."""
+        """All cells `(x, y)` holding `char`, in row-major order from y = 0."""
         return [
             (x, y)
             for y in range(self.height)
@@ -66,7 +66,7 @@ class Layout:
 
     @property
     def goal_cell(self) -> tuple[int, int]:
-        """The single goal cell ``(x, y)``."""
+        """The single goal cell `(x, y)`."""
         (goal,) = self.cells("r")
         return goal
 
@@ -77,7 +77,7 @@ class Layout:
         return blocks[0] if blocks else None
 
     def wall_mask(self) -> np.ndarray:
-        """bool [W, H]: True where the cell ``(x, y)`` is a wall."""
+        """bool [W, H]: True where the cell `(x, y)` is a wall."""
         return np.array(
             [[self.cell(x, y) == "1" for y in range(self.height)] for x in range(self.width)]
         )

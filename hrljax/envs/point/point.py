@@ -1,13 +1,13 @@
 """PointMaze, PointPush and PointFall (the HRL adversarial study §3.2, docs/studies/hrl.md) simulated by MJX.
 
 The point is a sphere on two slide joints; its heading θ is kinematic state in
-``info["heading"]`` (a frictionless sphere's rotation meets no force, so a yaw joint would add a
-DOF — 35 % of MJX's step time — and no physics). One control step with action ``a ∈ [−1, 1]²``:
+`info["heading"]` (a frictionless sphere's rotation meets no force, so a yaw joint would add a
+DOF — 35 % of MJX's step time — and no physics). One control step with action `a ∈ [−1, 1]²`:
 
-1. turn: ``θ ← (θ + a₁·π/4) mod 2π`` (the spec turns before it moves);
-2. move: the drives command the velocity ``(a₀ / s) / dt`` along the new heading — the point's
-   velocity is set to it and two velocity servos hold it for the ``n_frames`` substeps — so in
-   free space the point travels exactly ``a₀ / s`` (at most ``1/s``). Walls, the block and the
+1. turn: `θ ← (θ + a₁·π/4) mod 2π` (the spec turns before it moves);
+2. move: the drives command the velocity `(a₀ / s) / dt` along the new heading — the point's
+   velocity is set to it and two velocity servos hold it for the `n_frames` substeps — so in
+   free space the point travels exactly `a₀ / s` (at most `1/s`). Walls, the block and the
    chasm barrier stop it through MuJoCo contacts; the servos push the block physically.
 
 Deliberate difference from the public (non-physical) code, which rejects a whole step that
@@ -16,13 +16,13 @@ wall, and the block moves as far as it is pushed.
 
 PointFall's chasm: a pit the point must not enter while it is empty, modelled as a barrier geom
 that only the point collides with. The block passes through it; once the block has travelled
-:data:`FILL_TRAVEL` of its one-cell run into the pit, it drops into the pit (its ``block_z`` joint
+`FILL_TRAVEL` of its one-cell run into the pit, it drops into the pit (its `block_z` joint
 is set to −1 m, a kinematic event in a planar world that has no gravity) and the barrier is
 lowered out of reach (its mocap body to z = −10 m): the filled pit is the bridge.
 
 Reward −0.1 per step, +100 on the step that enters the goal cell (99.9 that step), which ends
-the episode (termination). Observation float32 [4]: ``(x − x0 [m], y − y0 [m], θ/2π, t/10)``
-with ``t`` the step count (``PointConfig.observe_block`` appends the block's displacement).
+the episode (termination). Observation float32 [4]: `(x − x0 [m], y − y0 [m], θ/2π, t/10)`
+with `t` the step count (`PointConfig.observe_block` appends the block's displacement).
 Time limit 500 steps is the default of the time-limit wrapper.
 """
 
@@ -49,12 +49,12 @@ STEP_REWARD = -0.1
 GOAL_REWARD = 100.0
 """Bonus on the step that enters the goal cell (docs/studies/hrl.md)."""
 MAX_TURN = math.pi / 4
-"""Largest turn per step [rad] (``a₁ = ±1``)."""
+"""Largest turn per step [rad] (`a₁ = ±1`)."""
 
 
 @dataclasses.dataclass(frozen=True)
 class PointConfig:
-    """Construction-time settings of a Point env (``hrljax.make("point_maze", scale=2.0, ...)``)."""
+    """Construction-time settings of a Point env (`hrljax.make("point_maze", scale=2.0, ...)`)."""
 
     scale: float = 4.0
     """Default scale s: the largest step is 1/s m (docs/studies/hrl.md: 4 in training, 1…7 in sweeps)."""
@@ -73,11 +73,11 @@ class PointConfig:
 
     obs_lags: tuple[int, ...] = ()
     """Steps [control steps] back at which the study's observation is repeated after the current one
-    (:class:`~hrljax.envs.wrappers.ObservationHistory`; e.g. ``(10, 20)``: the observations at
+    (`ObservationHistory`; e.g. `(10, 20)`: the observations at
     the manager's last two decisions for c = 10), so a policy can tell apart, from what it saw,
     states the 4 variables alias (where PointPush's block went). Empty: no history (the study's state).
-    Measured on PointPush (5 seeds, experiments/README.md): HIRO with ``(5, 10, 20, 40)`` and a
-    worker frozen at 70 holds ≥ 90 on 4/5 seeds at 1M steps; ``(10, 20)`` alone lets 4/5 reach 90
+    Measured on PointPush (5 seeds, experiments/README.md): HIRO with `(5, 10, 20, 40)` and a
+    worker frozen at 70 holds ≥ 90 on 4/5 seeds at 1M steps; `(10, 20)` alone lets 4/5 reach 90
     but 1/5 keep it."""
 
     def __post_init__(self):
@@ -141,8 +141,8 @@ class PointEnv(MjxEnv):
 
     @property
     def observation_bounds(self) -> Bounds:
-        """``(x − x0, y − y0)`` per docs/studies/hrl.md, ``θ/2π ∈ [0, 1]``, ``t/10 ∈ [0, episode_length/10]``;
-        with ``observe_block``, then the block's slide-joint ranges [m]."""
+        """`(x − x0, y − y0)` per docs/studies/hrl.md, `θ/2π ∈ [0, 1]`, `t/10 ∈ [0, episode_length/10]`;
+        with `observe_block`, then the block's slide-joint ranges [m]."""
         lay = self.layout
         return Bounds(
             low=[*lay.obs_xy_low, 0.0, 0.0, *self._block_range[:, 0].tolist()],
@@ -151,12 +151,12 @@ class PointEnv(MjxEnv):
 
     @property
     def action_bounds(self) -> Bounds:
-        """``(a₀, a₁) ∈ [−1, 1]²``: step length as a fraction of 1/s, turn as a fraction of π/4."""
+        """`(a₀, a₁) ∈ [−1, 1]²`: step length as a fraction of 1/s, turn as a fraction of π/4."""
         return Bounds(low=[-1.0, -1.0], high=[1.0, 1.0])
 
     @property
     def hierarchy(self) -> Hierarchy:
-        """HIRO's view (docs/studies/hrl.md): goals on (x − x0, y − y0) within ``offset ± max`` of the layout;
+        """HIRO's view (docs/studies/hrl.md): goals on (x − x0, y − y0) within `offset ± max` of the layout;
         both levels see the whole observation."""
         lay = self.layout
         low = [o - m for o, m in zip(lay.goal_offset, lay.goal_max)]

@@ -22,12 +22,12 @@ FACING = 0.3
 
 
 def waypoint_action(obs: jax.Array, target: jax.Array, start_xy: jax.Array, scale: jax.Array) -> jax.Array:
-    """float32 [2] action steering a Point towards ``target``.
+    """float32 [2] action steering a Point towards `target`.
 
     Args:
-      obs: float32 [4] — ``(x − x0, y − y0, θ/2π, t/10)``.
-      target: float32 [2] — waypoint ``(x, y)`` [m], world frame.
-      start_xy: float32 [2] — the layout's nominal start ``(x0, y0)`` [m].
+      obs: float32 [4] — `(x − x0, y − y0, θ/2π, t/10)`.
+      target: float32 [2] — waypoint `(x, y)` [m], world frame.
+      start_xy: float32 [2] — the layout's nominal start `(x0, y0)` [m].
       scale: float32 [] — the env's scale s (a full step is 1/s m).
     """
     delta = target - (start_xy + obs[:2])
@@ -40,7 +40,7 @@ def waypoint_action(obs: jax.Array, target: jax.Array, start_xy: jax.Array, scal
 
 
 class RouteStep(NamedTuple):
-    """Per-step record of :func:`follow_route` (each field has a leading [steps] axis)."""
+    """Per-step record of `follow_route` (each field has a leading [steps] axis)."""
 
     obs: jax.Array
     """float32 [steps, 4] observation after the step."""
@@ -55,9 +55,9 @@ class RouteStep(NamedTuple):
 
 
 def follow_route(env: Env, state: State, waypoints: jax.Array, steps: int) -> tuple[State, RouteStep]:
-    """Drives one (unbatched) Point env through ``waypoints`` [K, 2] for ``steps`` steps.
+    """Drives one (unbatched) Point env through `waypoints` [K, 2] for `steps` steps.
 
-    ``env`` is a Point env or a wrapper around one; once ``done`` the follower sends zero actions
+    `env` is a Point env or a wrapper around one; once `done` the follower sends zero actions
     (so with auto-reset the new episode just idles). Returns the last state and the record.
     """
     start_xy = jnp.asarray(env.unwrapped.layout.start[:2], jnp.float32)
