@@ -38,6 +38,8 @@ import pathlib
 import signal
 import sys
 import time
+import typing
+from typing import Literal
 
 import jax
 import jax.numpy as jnp
@@ -53,15 +55,20 @@ from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer, NoReadableCheckpoint
 from hrljax.io.logging import RunLogger, code_history
 
+EnvName = Literal[tuple(hrljax.registered())]  # type: ignore[valid-type]
+"""Every registered env name: `--help` lists them as the choices of `--env`."""
+AlgoName = Literal[tuple(algorithms())]  # type: ignore[valid-type]
+"""Every algorithm name: `--help` lists them as the choices of `--algo`."""
+
 
 @dataclasses.dataclass(frozen=True)
 class RunConfig:
     """What to train and where its records go."""
 
-    env: str = "point_maze"
-    """Registered env name (`hrljax.registered()`)."""
-    algo: str = "td3"
-    """Algorithm: one of `hrljax.agents.registry.algorithms()`."""
+    env: EnvName = "point_maze"
+    """The env to train on; `--env NAME --help` lists its override fields."""
+    algo: AlgoName = "td3"
+    """The algorithm; its hyperparameters appear under "agent options"."""
     seed: int = 0
     """Seed of the first run; seed i of `num_seeds` uses `split(PRNGKey(seed), num_seeds)[i]`."""
     num_seeds: int = 1
@@ -140,8 +147,35 @@ def parse(argv: list[str] | None = None):
     Args = dataclasses.make_dataclass("Args", [("run", RunConfig), ("agent", config_cls)], frozen=True)
     args = tyro.cli(tyro.conf.OmitArgPrefixes[Args], args=argv,
                     default=Args(run=RunConfig(env=known.env, algo=known.algo), agent=config_cls(**defaults)),
-                    description=__doc__.splitlines()[0])
+                    description=help_description(known.env), prog="python -m hrljax.train")
     return args.run, args.agent
+
+
+def help_description(env: str) -> str:
+    """The text above `--help`'s options: what the command does and, for a registered `env`,
+    every field `--env-overrides` accepts with its type, default and docstring."""
+    head = ("Train one agent on one env (make train ENV=... ALGO=...): a run directory under "
+            "--runs-dir with config.json, metrics.jsonl, TensorBoard logs and checkpoints.")
+    if env not in hrljax.registered():
+        return head
+    config = make_config(env)
+    hints = typing.get_type_hints(type(config))
+    docs = _field_docs(type(config))
+    lines = [head, "", f"Env overrides for {env} (--env-overrides KEY=VALUE ...):"]
+    for field in dataclasses.fields(config):
+        kind = getattr(hints[field.name], "__name__", str(hints[field.name]))
+        doc = docs.get(field.name, "")
+        lines.append(f"  {field.name} ({kind}, default {getattr(config, field.name)!r}): {doc}")
+    return "\n".join(lines)
+
+
+def _field_docs(cls: type) -> dict[str, str]:
+    """`{field: first sentence of its docstring}` for a dataclass (tyro's own docstring reader)."""
+    out = {}
+    for field in dataclasses.fields(cls):
+        doc = tyro._docstrings.get_field_docstring(cls, field.name, ()) or ""
+        out[field.name] = " ".join(doc.split()).split(". ")[0].rstrip(".")
+    return out
 
 
 def _run_dir(run: RunConfig) -> pathlib.Path:
