@@ -1,4 +1,4 @@
-"""`make video ENV=orchard RUN=<run dir>`: render a trained policy's episode to MP4 or GIF.
+"""Render one episode of a trained run to MP4 or GIF (`make video RUN=<run dir>`).
 
 The episode runs under `jit` (MJX) and records `qpos` and the mocap poses per step; the
 frames are then drawn on the host by MuJoCo's offscreen renderer from the same MJCF model. On a
@@ -129,12 +129,12 @@ def policy_of(loaded) -> Callable:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m hrljax.video", description=__doc__.splitlines()[0])
     p.add_argument("--run", required=True, help="a run directory (runs/<env>/<algo>/<name>)")
     p.add_argument("--out", default=None, help="output file (default: <run>/video.mp4)")
     p.add_argument("--camera", default=None,
                    help="camera name or index in the MJCF, -1 for the free camera (default: the model's first camera)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the rendered episode (default: 0)")
     args = p.parse_args(argv)
     from hrljax.eval.runs import load_run
 

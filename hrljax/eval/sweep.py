@@ -53,6 +53,7 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
+import hrljax
 from hrljax.agents.common.acting import EvalResult, evaluate
 from hrljax.attacks import TYPES, Heads, dependency_views, fgsm_attack, make_noise
 from hrljax.eval.runs import LoadedRun, find_runs, load_run, without_buffers
@@ -272,15 +273,18 @@ def count_points(loaded: LoadedRun, config: SweepConfig) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """CLI entry (module docstring); returns the exit code (2 on a bad value)."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--env", required=True)
-    p.add_argument("--agents", nargs="*", default=None, help="algos to evaluate (default: every one under runs/)")
-    p.add_argument("--runs-dir", default="runs")
-    p.add_argument("--episodes", type=int, default=SweepConfig.episodes)
-    p.add_argument("--families", nargs="*", default=list(FAMILIES))
-    p.add_argument("--block", type=int, default=None)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default=None, help="JSON path (default <runs-dir>/<env>/sweep/sweep.json)")
+    p = argparse.ArgumentParser(prog="python -m hrljax.eval.sweep", description=__doc__.splitlines()[0])
+    p.add_argument("--env", required=True, choices=hrljax.registered(), metavar="ENV",
+                   help="the env whose trained runs to sweep: " + ", ".join(hrljax.registered()))
+    p.add_argument("--agents", nargs="*", default=None, metavar="ALGO",
+                   help="algorithms to evaluate (default: every one found under --runs-dir)")
+    p.add_argument("--runs-dir", default="runs", help="root of the run directories (default: runs)")
+    p.add_argument("--episodes", type=int, default=SweepConfig.episodes, help=f"episodes per point and instance (default: {SweepConfig.episodes})")
+    p.add_argument("--families", nargs="*", default=list(FAMILIES), choices=FAMILIES, metavar="FAMILY",
+                   help="sweep families (default: all): " + ", ".join(FAMILIES))
+    p.add_argument("--block", type=int, default=None, help="points per compiled call (default: all at once)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes (default: 0)")
+    p.add_argument("--out", default=None, help="JSON path (default: <runs-dir>/<env>/sweep/sweep.json)")
     p.add_argument("--devices", type=int, default=None,
                    help="XLA host devices to split episodes over (default: one per core; 0: leave JAX as it is)")
     args = p.parse_args(argv)
