@@ -6,7 +6,7 @@ BIN   := $(VENV)/bin
 APT_PACKAGES := libosmesa6 libgl1 libegl1
 export HRLJAX_CACHE_DIR ?= $(CURDIR)/.cache/xla
 
-.PHONY: setup test test-slow bench profile train reproduce video sweep ssg lint xml clean
+.PHONY: setup test test-slow bench profile train reproduce video sweep ssg lint xml docs clean
 
 ## setup: Debian packages for offscreen rendering, .venv, the pinned stack, hrljax editable
 setup:
@@ -43,6 +43,11 @@ xml:
 	$(BIN)/python -m hrljax.envs.point.build_xml
 	$(BIN)/python -m hrljax.envs.orchard.build_xml
 	$(BIN)/python -m hrljax.envs.panda.build_xml
+
+## docs: the documentation site from docs/ (offline) -> .cache/site/index.html
+docs:
+	$(BIN)/mkdocs build --strict --quiet
+	@echo "docs: .cache/site/index.html"
 
 lint:
 	$(BIN)/ruff check hrljax tests experiments
