@@ -51,10 +51,11 @@ clean:
 	rm -rf .cache .pytest_cache
 
 ## train: python -m hrljax.train --env $(ENV) --algo $(ALGO) $(ARGS)
-##        ENV=orchard with no ALGO runs seed 000's whole pipeline (hrljax.pipelines.orchard):
-##        four workers, HDDPG, HPPO, DDPG, PPO, evaluation -> benchmarks/orchard.{json,md}, a video
-##        ENV=panda ALGO=hybrid runs seed 002's study (hrljax.pipelines.panda): monolithic DDPG,
-##        the two sub-controllers, evaluation and sweeps -> benchmarks/panda.{json,md}, figures, a video
+##        ENV=orchard with no ALGO runs the orchard study's whole pipeline (hrljax.pipelines.orchard):
+##        four workers, HDDPG, HPPO, DDPG, PPO, evaluation -> runs/studies/orchard/{result.json,result.md}, a video
+##        ENV=panda ALGO=hybrid runs the Panda study (hrljax.pipelines.panda): monolithic DDPG,
+##        the two sub-controllers, evaluation and sweeps -> runs/studies/panda/, figures, a video
+##        (make reproduce STUDY=orchard|panda writes the committed record, benchmarks/<study>/)
 ENV  ?= point_maze
 ALGO ?=
 ARGS ?=
@@ -82,7 +83,7 @@ sweep:
 	$(BIN)/python -m hrljax.eval.sweep --env $(ENV) $(if $(AGENTS),--agents $(AGENTS)) $(ARGS)
 
 ## ssg: the dissertation's full SSG set (train what is missing, sweep, figures, summary)
-##      -> benchmarks/ssg/, benchmarks/plots/ssg/
+##      -> benchmarks/ssg/ (result.json, result.md, figures)
 ssg:
 	$(BIN)/python -m experiments.ssg $(ARGS)
 

@@ -8,12 +8,16 @@ sets both when no display is set, :func:`hrljax.runtime.configure`). Without a w
 to install or set, instead of a bare OpenGL traceback.
 
 MP4 needs ``imageio-ffmpeg`` (a dependency); any other suffix is written by imageio/pillow
-(``.gif``).
+(``.gif``). The MP4 encoder runs ``ffmpeg`` as a child process; it is started from a fresh
+process of the ``spawn`` start method (:func:`write_frames`), never forked from a process that
+runs JAX (JAX is multithreaded, and a fork of it can deadlock).
 """
 
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
+import multiprocessing
 import os
 import pathlib
 import sys
@@ -61,7 +65,6 @@ def render(env, episode: dict, path: str | pathlib.Path, camera: str | int = -1,
            height: int = 240, width: int = 320, max_frames: int | None = None) -> pathlib.Path:
     """Writes the recorded ``episode`` (its first ``max_frames`` steps if given) to ``path``
     (``.mp4`` or ``.gif``) at ``fps`` (default: real time, 1/dt); returns the path."""
-    import imageio.v2 as imageio
     import mujoco
 
     m = env.mj_model
@@ -79,12 +82,31 @@ def render(env, episode: dict, path: str | pathlib.Path, camera: str | int = -1,
     renderer.close()
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fps = fps or max(1, round(1.0 / env.dt))
-    if path.suffix == ".mp4":
-        imageio.mimwrite(path, frames, fps=fps, macro_block_size=8)
-    else:
-        imageio.mimwrite(path, frames, duration=1000.0 / fps, loop=0)
+    write_frames(path, np.stack(frames), fps or max(1, round(1.0 / env.dt)))
     return path
+
+
+def _encode(path: str, frames: np.ndarray, fps: int) -> None:
+    """Writes ``frames`` [T, H, W, 3] uint8 to ``path`` at ``fps`` (MP4 by imageio-ffmpeg, any
+    other suffix by imageio/pillow)."""
+    import imageio.v2 as imageio
+
+    if pathlib.Path(path).suffix == ".mp4":
+        imageio.mimwrite(path, list(frames), fps=fps, macro_block_size=8)
+    else:
+        imageio.mimwrite(path, list(frames), duration=1000.0 / fps, loop=0)
+
+
+def write_frames(path: str | pathlib.Path, frames: np.ndarray, fps: int) -> None:
+    """:func:`_encode`; for MP4 in a child process of the ``spawn`` start method, because
+    imageio-ffmpeg starts ``ffmpeg`` with a ``preexec_fn`` (so ``subprocess`` forks the calling
+    process) and a fork of a process that runs JAX can deadlock (JAX warns so). The spawned
+    child runs no JAX computation, so its fork is safe. A GIF starts no process and is written here."""
+    if pathlib.Path(path).suffix != ".mp4":
+        _encode(str(path), frames, fps)
+        return
+    with concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pool.submit(_encode, str(path), frames, fps).result()
 
 
 def camera_of(mj_model, camera: str | None) -> str | int:

@@ -1,4 +1,4 @@
-"""The orchard pipeline's pieces, and a tiny-budget run of the whole of it."""
+"""The orchard pipeline's pieces, one tiny stage end to end, and (slow) a tiny-budget run of the whole of it."""
 
 from __future__ import annotations
 
@@ -119,30 +119,105 @@ def test_a_row_depends_on_its_run_checkpoint_and_for_the_managers_and_rule_on_th
         pipeline._trained_run(cfg, "orchard", "ddpg")
 
 
+@pytest.mark.slow
 def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
     """Every stage at a tiny budget (50-step episodes on the full task), then the same command
-    again: it trains and evaluates nothing and writes the same table, which names the CPU.
-
-    In ``make test``, as issue 6 lists it. It traces and compiles 23 orchard programs (8 training
-    chunks and their 8 inits, 6 evaluations, the video). On session 35's machine (AMD EPYC, family
-    26, AVX-512) it took 200 s inside a cold clean-clone ``bash .ci/run`` whose ``make test`` took
-    398 s (282 s without it). On session 34's older machine it took 411 s, and ``make test`` with it
-    781–1061 s, past the 15-minute limit in a slow hour, so it was in ``make test-slow`` there
-    (``benchmarks/test_times/session3[45]_*``)."""
+    again: it trains and evaluates nothing and writes the same table, which names the CPU. It
+    traces and compiles 23 orchard programs (8 training chunks and their 8 inits, 6 evaluations,
+    the video): about 200–400 s on 2 cores, so it is in ``make test-slow``; the default suite has
+    :func:`test_the_pipeline_trains_a_tiny_stage_writes_its_record_and_skips_it_on_a_rerun`."""
     args = ["--runs-dir", str(tmp_path / "runs"), "--seeds", "2", "--worker-steps", "512", "--manager-steps", "512",
             "--flat-steps", "2048", "--episode-length", "50", "--eval-episodes", "1", "--no-progress"]
     assert pipeline.main([*args, "--out", str(tmp_path / "out")]) == 0
-    saved = json.loads((tmp_path / "out" / "orchard.json").read_text())
+    saved = json.loads((tmp_path / "out" / "result.json").read_text())
     assert set(saved["results"]) == {"hddpg", "hppo", "ddpg", "ppo", "rule", "random"}
     assert len(saved["results"]["hddpg"]["return"]["per_seed"]) == 2
     assert all(row["steps"]["mean"] <= 50 for row in saved["results"].values())
-    assert (tmp_path / "out" / "orchard.md").read_text().startswith("# Orchard harvesting")
-    assert saved["meta"]["video"] is None or pathlib.Path(saved["meta"]["video"]).stat().st_size > 0
-    assert saved["meta"]["code"]["cpu"] == host_cpu() and host_cpu() in (tmp_path / "out" / "orchard.md").read_text()
+    assert (tmp_path / "out" / "result.md").read_text().startswith("# Orchard harvesting")
+    assert saved["meta"]["video"] is None or (tmp_path / "out" / saved["meta"]["video"]).stat().st_size > 0
+    assert saved["meta"]["code"]["cpu"] == host_cpu() and host_cpu() in (tmp_path / "out" / "result.md").read_text()
     # a second call skips every finished stage and reads every row back (its timing included)
     assert pipeline.main([*args, "--out", str(tmp_path / "out2"), "--no-video"]) == 0
-    again = json.loads((tmp_path / "out2" / "orchard.json").read_text())
+    again = json.loads((tmp_path / "out2" / "result.json").read_text())
     assert json.dumps(again["results"]) == json.dumps(saved["results"])
+
+
+def _fake_row(cfg, name):
+    """A table row without an evaluation: per-seed metrics that differ by row."""
+    k = pipeline.ROWS.index(name)
+    out = {m: np.full((2, 1), float(k)) for m in ("return", "picked", "collision", "human_collision",
+                                                   "base_travel", "arm_path")}
+    return pipeline.summarise({**out, "length": np.full((2, 1), 10.0)}, 0.01)
+
+
+def test_the_pipeline_trains_a_tiny_stage_writes_its_record_and_skips_it_on_a_rerun(tmp_path, monkeypatch, capsys):
+    """The default suite's end-to-end check (the whole pipeline is in ``make test-slow``): the
+    real ``main`` with one real training stage (DDPG on a probe env, 64 env steps, through the
+    pipeline's own stage function) and the six table rows
+    stubbed; it writes ``result.json`` (with its provenance and run paths relative to the
+    working directory), ``result.md`` and the curves into ``--out``, prints the table and the
+    files, and a rerun skips the finished stage."""
+    from hrljax.agents.ddpg import DDPGConfig
+    from hrljax.pipelines.stages import Task
+
+    tiny = DDPGConfig(num_envs=2, total_steps=64, chunk_steps=32, learning_starts=16, batch_size=8,
+                      actor_hidden=(8,), critic_hidden=(8,), buffer_size=128)
+
+    def few(cfg):
+        return [Task("train probe_obs_action/ddpg", pipeline._train, (cfg, "probe_obs_action", "ddpg", 1, tiny))] + [
+            Task(f"evaluate {row}", _fake_row, (cfg, row), ("train probe_obs_action/ddpg",)) for row in pipeline.ROWS]
+
+    monkeypatch.setattr(pipeline, "tasks", few)
+    monkeypatch.chdir(tmp_path)
+    args = ["--runs-dir", "runs", "--out", "record", "--jobs", "1", "--no-video", "--no-progress"]
+    assert pipeline.main(args) == 0
+    saved = json.loads((tmp_path / "record" / "result.json").read_text())
+    assert saved["provenance"]["command"] == "python -m hrljax.pipelines.orchard " + " ".join(args)
+    assert set(saved["provenance"]["versions"]) >= {"jax", "jaxlib", "mujoco", "numpy"}
+    assert len(saved["provenance"]["loadavg"]) == 3 and saved["provenance"]["cpu"] == host_cpu()
+    run = saved["meta"]["runs"]["probe_obs_action/ddpg"]
+    assert run.startswith("runs/probe_obs_action/ddpg/") and (tmp_path / run / "checkpoints").is_dir()
+    assert saved["results"]["rule"]["return"]["mean"] == 4.0 and saved["meta"]["curves"] == "curves.png"
+    assert (tmp_path / "record" / "curves.png").stat().st_size > 0
+    assert (tmp_path / "record" / "result.md").read_text().startswith("# Orchard harvesting")
+    printed = capsys.readouterr()
+    assert "| hddpg |" in printed.out and "wrote record/:" in printed.out and "  result.json" in printed.out
+    assert pipeline.main(args) == 0  # the stage's run is found finished and not trained again
+    assert "probe_obs_action/ddpg: finished run" in capsys.readouterr().err
+    assert json.loads((tmp_path / "record" / "result.json").read_text())["meta"]["runs"] == saved["meta"]["runs"]
+
+
+@pytest.mark.parametrize("module", ["orchard", "panda"])
+def test_a_pipelines_default_out_lies_under_runs(module):
+    """``make train`` never writes the committed record: with no flags a pipeline's ``--out`` is
+    under ``runs/`` (``make reproduce STUDY=<study>`` passes ``--out benchmarks/<study>``)."""
+    import importlib
+
+    mod = importlib.import_module(f"hrljax.pipelines.{module}")
+    cfg = mod.parse([])
+    assert pathlib.PurePosixPath(cfg.out).parts[0] == "runs" and not pathlib.PurePosixPath(cfg.out).is_absolute()
+    assert cfg.runs_dir == "runs"
+    assert mod.parse(["--out", f"benchmarks/{module}"]).out == f"benchmarks/{module}"
+
+
+def test_an_mp4_is_encoded_without_forking_this_jax_process(tmp_path):
+    """imageio-ffmpeg starts ffmpeg with a ``preexec_fn``, so ``subprocess`` forks; in a process
+    that runs JAX, JAX warns that the fork may deadlock. :func:`hrljax.video.write_frames`
+    encodes in a spawned child, so no such warning comes from here."""
+    import warnings
+
+    import imageio_ffmpeg
+
+    from hrljax.video import write_frames
+
+    jax.block_until_ready(jnp.ones(3) + 1)  # JAX's backend is up (and its fork warning armed)
+    frames = np.zeros((4, 32, 48, 3), np.uint8)
+    frames[:, :, :16] = 255
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        write_frames(tmp_path / "clip.mp4", frames, fps=10)
+    assert not [w for w in caught if "fork" in str(w.message)]
+    assert imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "clip.mp4"))[0] == 4
 
 
 def test_video_renders_a_recorded_episode_to_gif(tmp_path):
@@ -184,9 +259,9 @@ def test_the_managers_wait_for_the_four_workers_and_each_evaluation_for_its_trai
     assert tasks["evaluate rule"].after == workers and tasks["evaluate random"].after == ()
     assert tasks["video"].after == ("train orchard/hddpg",)
     assert "video" not in {t.name for t in pipeline.tasks(dataclasses.replace(cfg, video=False))}
-    # the children train without progress bars (they would overwrite each other); one job keeps them
+    # the stages train without bars of their own: the pipeline's bar is the only one
     assert all(not t.args[0].progress for t in tasks.values())
-    assert all(t.args[0].progress for t in pipeline.tasks(pipeline.PipelineConfig(jobs=1)))
+    assert all(not t.args[0].progress for t in pipeline.tasks(pipeline.PipelineConfig(jobs=1)))
     with pytest.raises(ValueError, match="jobs=0"):
         pipeline.PipelineConfig(jobs=0)
 

@@ -82,13 +82,14 @@ def test_tiny_pipeline_writes_its_tables(tmp_path):
                         "--eval-episodes", "2", "--penalties", "1,10", "--penalty-seeds", "1",
                         "--penalty-steps", "2000", "--no-video", "--no-progress"])
     assert rc == 0
-    res = json.loads((out / "panda.json").read_text())
+    res = json.loads((out / "result.json").read_text())
     assert set(res["random"]) == {"monolithic", "hybrid", "reach alone", "avoid alone"}
     assert len(res["scenarios"]["per_scenario"]) == 5
     # the main run's 4,4 with its own budget, then the sweep's pairs with theirs
     assert [(r["p_o"], r["p_s"], r["steps"]) for r in res["penalties"]] == [(4.0, 4.0, 2000), (1.0, 10.0, 2000)]
-    assert "Seed 002's finding" in (out / "panda.md").read_text()
-    assert (out / "plots" / "panda_training.png").exists()
+    assert "The Panda study's finding" in (out / "result.md").read_text()
+    assert (out / "training.png").exists() and res["meta"]["curves"] == "training.png"
+    assert res["provenance"]["command"].startswith("python -m hrljax.pipelines.panda --runs-dir")
 
 
 def test_make_train_uses_the_registered_panda_ddpg_settings_and_flags_still_win():

@@ -1,4 +1,4 @@
-"""``make train ENV=orchard``: seed 000's whole pipeline, from nothing to a comparison table.
+"""``make train ENV=orchard``: the orchard study's whole pipeline, from nothing to a comparison table.
 
 Stages, each an ordinary training run (:func:`hrljax.train.train`: progress bar, TensorBoard,
 ``metrics.jsonl``, checkpoints) under ``<runs_dir>/<env>/<algo>/``:
@@ -12,9 +12,9 @@ Stages, each an ordinary training run (:func:`hrljax.train.train`: progress bar,
    same frozen workers (the reference: what the workers allow a manager that knows the task)
    and of a uniform random policy: ``eval_episodes`` greedy episodes per
    seed; the metrics of :mod:`hrljax.envs.orchard.orchard` summed per episode, then mean ± std
-   over seeds, written to ``<out>/orchard.json`` and ``orchard.md``, and a video of one HDDPG
-   episode (``<out>/plots/orchard_hddpg.mp4``, GIF without imageio-ffmpeg, or a clear message when no GL is available) and
-   the training curves (``<out>/plots/orchard_curves.png``).
+   over seeds, written to ``<out>/result.json`` and ``result.md``, and a video of one HDDPG
+   episode (``<out>/hddpg.mp4``, GIF without imageio-ffmpeg, or a clear message when no GL is
+   available) and the training curves (``<out>/curves.png``).
 
 Stages run two at a time (``--jobs``), each in a process of its own, as their inputs allow: the
 four workers, then the two managers and the flat baselines; each evaluation once its training
@@ -26,7 +26,11 @@ each training child saves its chunk and exits (:func:`hrljax.pipelines.stages.ru
 none trains on beside the rerun. A finished evaluation is not repeated either: its row is kept under
 ``<runs_dir>/orchard/_evaluations/`` with the runs, settings and code it came from, and read back
 while they are unchanged (``--reevaluate`` evaluates again). The default budget is sized to finish on
-2 CPU cores in about 30 minutes (``benchmarks/orchard.json`` records the time).
+2 CPU cores in about 30 minutes (``result.json`` records the time).
+
+``--out`` defaults to ``runs/studies/orchard``; ``make reproduce STUDY=orchard`` writes the
+canonical record, ``benchmarks/orchard/``, in place. One progress bar counts the stages; at the
+end the table is printed with the list of files written.
 """
 
 from __future__ import annotations
@@ -35,7 +39,6 @@ import dataclasses
 import json
 import math
 import pathlib
-import sys
 import time
 
 import jax
@@ -45,8 +48,6 @@ import tyro
 from hrljax.io.logging import code_fingerprint
 from hrljax.pipelines import stages as stages_lib
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-
 
 @dataclasses.dataclass(frozen=True)
 class PipelineConfig:
@@ -54,20 +55,20 @@ class PipelineConfig:
 
     runs_dir: str = "runs"
     """Root of the run directories (workers, managers, baselines)."""
-    out: str = str(ROOT / "benchmarks")
-    """Where ``orchard.json``, ``orchard.md`` and the video go."""
+    out: str = "runs/studies/orchard"
+    """Where ``result.json``, ``result.md``, the curves and the video go (``make reproduce
+    STUDY=orchard`` gives ``benchmarks/orchard``, the canonical record)."""
     seeds: int = 5
     """Seeds of each manager and baseline (one vmapped program each)."""
     worker_steps: int = 60_000
     """Env steps per worker run."""
     manager_steps: int = 300_000
-    """Env steps per seed of HDDPG and HPPO (session 7's scratch runs of HDDPG over one set of
-    workers, reported in its note: 0.9 apples per episode after 60k steps, 3.0 after 180k,
-    3.1–3.6 after 300k)."""
+    """Env steps per seed of HDDPG and HPPO (scratch runs of HDDPG over one set of workers picked
+    0.9 apples per episode after 60k steps, 3.0 after 180k, 3.1–3.6 after 300k)."""
     flat_steps: int = 120_000
     """Env steps per seed of the flat DDPG and PPO: fewer than the managers', to keep the whole
     pipeline within 30 minutes on 2 cores (so the managers also have the workers' training
-    behind them; the note in ``benchmarks/orchard.md`` says so)."""
+    behind them; ``result.md`` says so)."""
     eval_episodes: int = 20
     """Greedy evaluation episodes per seed."""
     episode_length: int = 600
@@ -81,7 +82,7 @@ class PipelineConfig:
     for the same runs, settings and code (an edited file of hrljax or envs_xml already makes
     every row count as new: :func:`hrljax.pipelines.stages.code_fingerprint`)."""
     progress: bool = True
-    """Progress bars."""
+    """The pipeline's progress bar."""
     env_set: tuple[str, ...] = ()
     """Overrides of the full task's env config (``touch_penalty=3 observe_humans=true``,
     :class:`~hrljax.envs.orchard.OrchardConfig` fields) for the managers, the flat baselines and the
@@ -90,7 +91,7 @@ class PipelineConfig:
     jobs: int = 2
     """Stages (trainings, evaluations) run side by side, each in a process of its own, as their
     inputs allow (:func:`hrljax.pipelines.stages.run_tasks`); 1 runs them one after another in
-    this process, each training with its own progress bar."""
+    this process."""
 
     def __post_init__(self):
         for name in ("seeds", "worker_steps", "manager_steps", "flat_steps", "eval_episodes", "episode_length", "jobs"):
@@ -272,7 +273,7 @@ def markdown(results: dict, meta: dict) -> str:
                   "It shows what the workers allow, and is left out of the claim below."]
     claims = meta.get("claims", [])
     if claims:
-        lines += ["", "## Seed 000's claim: HDDPG best in reward gain, travel distance and execution time", "",
+        lines += ["", "## The orchard study's claim: HDDPG best in reward gain, travel distance and execution time", "",
                   "| measure | best | HDDPG | holds |", "|---|---|---|---|"]
         lines += [f"| {c['measure']} | {c['best']} ({c['best_value']:.2f}) | {c['hddpg']:.2f} | "
                   f"{'yes' if c['holds'] else 'no'} |" for c in claims]
@@ -280,7 +281,7 @@ def markdown(results: dict, meta: dict) -> str:
 
 
 def check_claims(results: dict) -> list[dict]:
-    """Seed 000: HDDPG beats HPPO, PPO and DDPG in reward gain (return, higher), travel distance
+    """The orchard study's claim: HDDPG beats HPPO, PPO and DDPG in reward gain (return, higher), travel distance
     (base travel, lower) and execution time (steps per apple, lower)."""
     learned = {k: v for k, v in results.items() if k not in ("random", "rule")}
     out = []
@@ -317,7 +318,8 @@ def plot_curves(dirs: dict, path: pathlib.Path) -> pathlib.Path:
     axes[0].set(title="workers (DDPG, own env)", xlabel="env steps", ylabel="episode return")
     axes[1].set(title="full task (orchard)", xlabel="env steps per seed", ylabel="episode return (mean of seeds)")
     for ax in axes:
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     return save_figure(fig, path)
 
 
@@ -326,7 +328,7 @@ EVAL_KEY = 12345
 
 
 def _log(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
+    stages_lib.log_line(msg)
 
 
 def _train(cfg: PipelineConfig, env: str, algo: str, seeds: int, agent_config) -> str:
@@ -396,14 +398,14 @@ def _evaluate_row(cfg: PipelineConfig, name: str) -> dict:
 
 
 def _video(cfg: PipelineConfig) -> str | None:
-    """One HDDPG episode rendered under ``<out>/plots`` (None, with the reason logged, without GL)."""
+    """One HDDPG episode rendered into ``<out>`` (None, with the reason logged, without GL)."""
     from hrljax.eval.runs import load_run
     from hrljax.video import NoGL, default_suffix, policy_of, record_episode, render
 
     loaded = load_run(_trained_run(cfg, "orchard", "hddpg"))
     episode = record_episode(loaded.env, policy_of(loaded), jax.random.PRNGKey(EVAL_KEY))
     try:
-        video = str(render(loaded.env, episode, pathlib.Path(cfg.out) / "plots" / f"orchard_hddpg{default_suffix()}",
+        video = str(render(loaded.env, episode, pathlib.Path(cfg.out) / f"hddpg{default_suffix()}",
                            camera="overview"))
         _log(f"[orchard] video: {video}")
         return video
@@ -422,7 +424,7 @@ def tasks(cfg: PipelineConfig) -> list:
     workers', the random policy's at once); the video after HDDPG's training."""
     from hrljax.pipelines.stages import Task
 
-    child = dataclasses.replace(cfg, progress=False) if cfg.jobs > 1 else cfg
+    child = dataclasses.replace(cfg, progress=False)  # the pipeline's bar is the only one
     out, workers = [], []
     for env, algo, seeds, agent_config in stages(cfg):
         name = f"train {env}/{algo}"
@@ -438,32 +440,41 @@ def tasks(cfg: PipelineConfig) -> list:
     return out
 
 
+def parse(argv=None) -> PipelineConfig:
+    """The pipeline's settings from the command line (``argv``; default ``sys.argv[1:]``)."""
+    return tyro.cli(PipelineConfig, args=argv, description=__doc__.splitlines()[0])
+
+
 def main(argv=None) -> int:
     import os
 
     from hrljax.io.cache import enable_compilation_cache
-    from hrljax.pipelines.stages import run_tasks
+    from hrljax.pipelines.stages import provenance, run_tasks, written
 
-    cfg = tyro.cli(PipelineConfig, args=argv, description=__doc__.splitlines()[0])
+    cfg = parse(argv)
     enable_compilation_cache()
+    made = provenance("hrljax.pipelines.orchard", argv)
     t0 = time.perf_counter()
-    done, phase_s = run_tasks(tasks(cfg), cfg.jobs, log=_log, progress=cfg.progress and cfg.jobs > 1)
+    done, phase_s = run_tasks(tasks(cfg), cfg.jobs, log=_log, progress=cfg.progress, desc="orchard")
     dirs = {tuple(name.removeprefix("train ").split("/")): pathlib.Path(d) for name, d in done.items()
             if name.startswith("train ")}
     results = {row: done[f"evaluate {row}"] for row in ROWS}
     video = done.get("video")
     out = pathlib.Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    curves = str(plot_curves(dirs, out / "plots" / "orchard_curves.png"))
+    curves = plot_curves(dirs, out / "curves.png")
     meta = {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": cfg.episode_length,
             "wall_s": time.perf_counter() - t0, "phase_s": phase_s, "cpus": os.cpu_count(),
-            "code": code_fingerprint(), "config": dataclasses.asdict(cfg),
-            "runs": {f"{e}/{a}": str(d) for (e, a), d in dirs.items()},
-            "video": video, "curves": curves}
+            "code": code_fingerprint(), "config": {**dataclasses.asdict(cfg), "out": stages_lib.relative(cfg.out),
+                                                   "runs_dir": stages_lib.relative(cfg.runs_dir)},
+            "runs": {f"{e}/{a}": stages_lib.relative(d) for (e, a), d in dirs.items()},
+            "video": None if video is None else pathlib.Path(video).name, "curves": curves.name}
     meta["claims"] = check_claims(results)
-    (out / "orchard.json").write_text(json.dumps({"meta": meta, "results": results}, indent=1) + "\n")
-    (out / "orchard.md").write_text(markdown(results, meta))
+    (out / "result.json").write_text(json.dumps({"provenance": made, "meta": meta, "results": results},
+                                                indent=1) + "\n")
+    (out / "result.md").write_text(markdown(results, meta))
     print(markdown(results, meta))
+    print(written(out, stages_lib.relative(cfg.runs_dir)))
     return 0
 
 

@@ -1,4 +1,4 @@
-"""``make train ENV=panda ALGO=hybrid``: seed 002's study, from nothing to its tables and figures.
+"""``make train ENV=panda ALGO=hybrid``: the Panda study, from nothing to its tables and figures.
 
 Stages, each an ordinary training run (:func:`hrljax.train.train`: progress bar, TensorBoard,
 ``metrics.jsonl``, checkpoints), ``seeds`` vmapped seeds each, skipped when finished and resumed
@@ -9,8 +9,8 @@ when cut short (:mod:`hrljax.pipelines.stages`):
 3. the **penalty sweep** (the thesis's Table 6.1): the monolithic controller retrained with each
    ``(p_o, p_s)`` of ``penalties`` (``penalty_seeds`` seeds, under ``<runs_dir>/panda_penalties``).
 
-Then, with no more training, on :func:`hrljax.envs.panda.evaluation_env` (seed 002's test,
-Algorithm 4: an episode ends with its success, so a collision after it does not count):
+Then, with no more training, on :func:`hrljax.envs.panda.evaluation_env` (the Panda study's
+test, Algorithm 4: an episode ends with its success, so a collision after it does not count):
 
 4. **random episodes** (``eval_episodes`` per seed, the monolithic env's τ_o = 50 mm): success
    and collision rates of the monolithic and the hybrid controller (seed i's hybrid switches
@@ -19,10 +19,14 @@ Algorithm 4: an episode ends with its success, so a collision after it does not 
 5. the **5 fixed scenarios** (:data:`hrljax.envs.panda.SCENARIOS`), monolithic against hybrid;
 6. figures: training curves of the three controllers (return, success, collision), the average
    minimum distance per episode during training (the thesis's Figure 6.6), and a video of both
-   controllers in the same scenario; ``<out>/panda.json`` and ``panda.md`` hold every number.
+   controllers in the same scenario; ``<out>/result.json`` and ``result.md`` hold every number.
 
-Seed 002's finding, checked plainly in ``panda.md``: the hybrid has a higher success rate, a
+The Panda study's finding, checked plainly in ``result.md``: the hybrid has a higher success rate, a
 lower collision rate and is cheaper to train than the monolithic controller.
+
+``--out`` defaults to ``runs/studies/panda``; ``make reproduce STUDY=panda`` writes the canonical
+record, ``benchmarks/panda/``, in place. One progress bar counts the stages; at the end the
+tables are printed with the list of files written.
 """
 
 from __future__ import annotations
@@ -32,7 +36,6 @@ import json
 import math
 import os
 import pathlib
-import sys
 import time
 
 import jax
@@ -43,8 +46,6 @@ import tyro
 from hrljax.io.logging import code_fingerprint
 from hrljax.pipelines import stages as stages_lib
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-
 
 @dataclasses.dataclass(frozen=True)
 class PipelineConfig:
@@ -52,8 +53,9 @@ class PipelineConfig:
 
     runs_dir: str = "runs"
     """Root of the run directories."""
-    out: str = str(ROOT / "benchmarks")
-    """Where ``panda.json``, ``panda.md``, the figures and the video go."""
+    out: str = "runs/studies/panda"
+    """Where ``result.json``, ``result.md``, the figures and the video go (``make reproduce
+    STUDY=panda`` gives ``benchmarks/panda``, the canonical record)."""
     seeds: int = 5
     """Seeds of every controller (one vmapped program each)."""
     mono_steps: int = 400_000
@@ -86,7 +88,7 @@ class PipelineConfig:
     fresh: bool = False
     """Retrain every stage even when a finished run exists."""
     progress: bool = True
-    """Progress bars."""
+    """The pipeline's progress bar."""
 
     def __post_init__(self):
         for name in ("seeds", "mono_steps", "reach_steps", "avoid_steps", "eval_episodes", "penalty_seeds",
@@ -166,7 +168,7 @@ def _summary(per_seed: dict) -> dict:
 
 class Controllers:
     """The trained controllers of a pipeline run, as per-seed jittable policies on
-    ``panda_reach_avoid``; ``env`` is the monolithic run's env as seed 002 tests on it
+    ``panda_reach_avoid``; ``env`` is the monolithic run's env as the Panda study tests on it
     (:func:`hrljax.envs.panda.evaluation_env`)."""
 
     def __init__(self, dirs: dict):
@@ -275,7 +277,7 @@ def plot_training(dirs: dict, path: pathlib.Path) -> pathlib.Path:
 
 
 def markdown(res: dict) -> str:
-    """The tables of ``panda.md``."""
+    """The tables of ``result.md``."""
     meta = res["meta"]
 
     def cell(row, k, pct=True):
@@ -288,7 +290,7 @@ def markdown(res: dict) -> str:
                 f"{(meta['tau_o'] + meta['reward_margin']) * 1000:.0f} mm; collisions counted at τ_o), "
                 if meta.get("reward_margin") else "") +
              f"τ_hyb = {meta['tau_hyb'] * 1000:.0f} mm; {meta['eval_episodes']} random episodes of up to "
-             f"{meta['episode_length']} steps per seed, each ending with its success (seed 002's test, Algorithm 4); "
+             f"{meta['episode_length']} steps per seed, each ending with its success (the Panda study's test, Algorithm 4); "
              "mean ± std over seeds. This invocation of the "
              f"pipeline took {meta['wall_s']:.0f} s on {meta['cpus']} CPU cores"
              + (f" ({meta['code']['cpu']}), " if "code" in meta else ", ") +
@@ -323,14 +325,14 @@ def markdown(res: dict) -> str:
     for name, row in res["training"].items():
         reached = "never" if not math.isfinite(row["steps_to_50"]) else f"{row['steps_to_50']:,.0f}"
         lines.append(f"| {name} | {row['steps']:,} | {row['wall_s']:.0f} | {reached} |")
-    lines += ["", "## Seed 002's finding", ""]
+    lines += ["", "## The Panda study's finding", ""]
     for c in res["claims"]:
         lines.append(f"- {c['claim']}: **{'holds' if c['holds'] else 'does not hold'}** ({c['detail']})")
     return "\n".join(lines) + "\n"
 
 
 def check_claims(res: dict) -> list[dict]:
-    """Seed 002: the hybrid has higher success, lower collision and cheaper training. A rate claim
+    """The Panda study's claim: the hybrid has higher success, lower collision and cheaper training. A rate claim
     holds when the hybrid's mean over seeds is on the claimed side; its detail also says whether
     the gap exceeds two standard errors of the difference over the seeds (``clear``)."""
     out = []
@@ -352,19 +354,34 @@ def check_claims(res: dict) -> list[dict]:
     return out
 
 
+def parse(argv=None) -> PipelineConfig:
+    """The pipeline's settings from the command line (``argv``; default ``sys.argv[1:]``)."""
+    return tyro.cli(PipelineConfig, args=argv, description=__doc__.splitlines()[0])
+
+
 def main(argv=None) -> int:
+    from tqdm import tqdm
+
+    from hrljax.eval.runs import load_run
     from hrljax.io.cache import enable_compilation_cache
 
-    cfg = tyro.cli(PipelineConfig, args=argv, description=__doc__.splitlines()[0])
+    cfg = parse(argv)
     enable_compilation_cache()
+    made = stages_lib.provenance("hrljax.pipelines.panda", argv)
     t0 = time.perf_counter()
-    log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
+    log = stages_lib.log_line
+    todo = stages(cfg)
+    # one bar: the trainings, the four controllers' evaluations, the sweep, the penalty rows, the video
+    bar = tqdm(total=len(todo) + 4 + 1 + (len(todo) - 3) + int(cfg.video), unit="stage", desc="panda",
+               disable=not cfg.progress, dynamic_ncols=True)
     dirs, training = {}, {}
-    for st in stages(cfg):
+    for st in todo:
         s0 = time.perf_counter()
+        bar.set_postfix_str(f"train {st['name']}")
         dirs[st["name"]] = stages_lib.run_stage(st["runs_dir"], st["env"], "ddpg", st["seeds"], st["config"],
-                                                fresh=cfg.fresh, progress=cfg.progress, log=log, tag="panda",
+                                                fresh=cfg.fresh, progress=False, log=log, tag="panda",
                                                 env_overrides=st["env_overrides"])
+        bar.update(1)
         rows = read_metrics(dirs[st["name"]])
         training[st["name"]] = {"steps": st["config"].total_steps, "seeds": st["seeds"],
                                 "wall_s": stages_lib.run_seconds(dirs[st["name"]], fallback=time.perf_counter() - s0),
@@ -383,57 +400,66 @@ def main(argv=None) -> int:
                 "avoid alone": (ctrl.flat("avoid"), p["avoid"])}
     random_rows, scen_raw = {}, {}
     for name, (policy, params) in policies.items():
-        log(f"[panda] evaluating {name}")
+        bar.set_postfix_str(f"evaluate {name}")
         out, per_episode = evaluate(env, policy, params, key, cfg.eval_episodes)
         random_rows[name] = _summary(_rates(out))
         random_rows[name]["wall_s_per_episode"] = {"mean": per_episode, "std": 0.0, "per_seed": []}
         if name in ("monolithic", "hybrid"):
             scen_raw[name] = evaluate_scenarios(env, policy, params, key)
+        bar.update(1)
     n_scen = scen_raw["monolithic"]["success"].shape[1]
     scenarios = {"per_scenario": [{n: _summary({"success": scen_raw[n]["success"][:, i],
                                                   "collision": (scen_raw[n]["collision"][:, i] > 0).astype(float)})
                                    for n in scen_raw} for i in range(n_scen)],
                  "all": {n: _summary({"success": scen_raw[n]["success"].mean(1),
                                       "collision": (scen_raw[n]["collision"] > 0).mean(1)}) for n in scen_raw}}
-    log("[panda] τ_hyb sweep")
+    bar.set_postfix_str("τ_hyb sweep")
     sweep = {}
     for tau in cfg.tau_hyb_sweep:
         if not tau > env.unwrapped.config.tau_o:
             raise ValueError(f"tau_hyb_sweep value {tau!r} must exceed tau_o={env.unwrapped.config.tau_o!r}")
         out, _ = evaluate(env, ctrl.hybrid(), (p["reach"], p["avoid"], taus(tau)), key, cfg.eval_episodes)
         sweep[f"{tau:g}"] = _summary(_rates(out))
+    bar.update(1)
     pc = env.unwrapped.config
     penalties = [dict(p_o=pc.p_o, p_s=pc.p_s, steps=cfg.mono_steps,
                       **{k: random_rows["monolithic"][k] for k in ("success", "collision", "return")})]
-    for st in stages(cfg)[3:]:
-        from hrljax.eval.runs import load_run
-
+    for st in todo[3:]:
+        bar.set_postfix_str(f"evaluate {st['name']}")
         loaded = load_run(dirs[st["name"]])
         out, _ = evaluate(env, lambda prm, s, k, act=loaded.trainer.act: act(prm, s.obs), _seed_params(loaded), key,
                           cfg.eval_episodes)
         p_o, p_s = st["penalty"]
         penalties.append(dict(p_o=p_o, p_s=p_s, steps=st["config"].total_steps, **_summary(_rates(out))))
+        bar.update(1)
     out_dir = pathlib.Path(cfg.out)
-    curves = plot_training(dirs, out_dir / "plots" / "panda_training.png")
-    res = {"meta": {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": env.episode_length,
+    curves = plot_training(dirs, out_dir / "training.png")
+    res = {"provenance": made,
+           "meta": {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": env.episode_length,
                     "tau_o": pc.tau_o, "tau_s": pc.tau_s, "tau_hyb": cfg.tau_hyb, "cpus": os.cpu_count(),
                     "code": code_fingerprint(), "reward_margin": cfg.reward_margin,
-                    "wall_s": time.perf_counter() - t0, "train_wall_s": train_wall, "config": dataclasses.asdict(cfg),
-                    "runs": {k: str(v) for k, v in dirs.items()}, "curves": str(curves), "video": None},
+                    "wall_s": time.perf_counter() - t0, "train_wall_s": train_wall,
+                    "config": {**dataclasses.asdict(cfg), "out": stages_lib.relative(cfg.out), "runs_dir": stages_lib.relative(cfg.runs_dir)},
+                    "runs": {k: stages_lib.relative(v) for k, v in dirs.items()}, "curves": curves.name, "video": None},
            "random": random_rows, "scenarios": scenarios, "tau_hyb_sweep": sweep, "penalties": penalties,
            "training": training}
     res["claims"] = check_claims(res)
     out_dir.mkdir(parents=True, exist_ok=True)
 
     def write():
-        (out_dir / "panda.json").write_text(json.dumps(res, indent=1) + "\n")
-        (out_dir / "panda.md").write_text(markdown(res))
+        (out_dir / "result.json").write_text(json.dumps(res, indent=1) + "\n")
+        (out_dir / "result.md").write_text(markdown(res))
 
     write()  # the numbers are safe before the video is rendered
     if cfg.video:
-        res["meta"]["video"] = render_both(ctrl, out_dir / "plots", cfg.tau_hyb, log)
+        bar.set_postfix_str("video")
+        video = render_both(ctrl, out_dir, cfg.tau_hyb, log)
+        res["meta"]["video"] = None if video is None else pathlib.Path(video).name
         write()
+        bar.update(1)
+    bar.close()
     print(markdown(res))
+    print(stages_lib.written(out_dir, stages_lib.relative(cfg.runs_dir)))
     return 0
 
 
@@ -453,7 +479,7 @@ def render_both(ctrl: Controllers, out_dir: pathlib.Path, tau_hyb: float, log=pr
     joined = {k: np.concatenate([e[k] for e in episodes]) for k in ("qpos", "mocap_pos", "mocap_quat")}
     try:
         suffix = default_suffix()
-        path = str(render(env, joined, out_dir / f"panda_mono_then_hybrid{suffix}", camera="side"))
+        path = str(render(env, joined, out_dir / f"mono_then_hybrid{suffix}", camera="side"))
         log(f"[panda] video (monolithic, then hybrid, scenario 0): {path}")
         return path
     except NoGL as err:

@@ -11,6 +11,7 @@ import math
 import os
 import pathlib
 import signal
+import sys
 import time
 import typing
 
@@ -163,7 +164,7 @@ def timed(fn, *args):
 def run_seconds(run_dir, fallback: float = math.nan) -> float:
     """Training wall-clock [s] of a run, from its ``metrics.jsonl``: the sum over chunks of
     ``chunk_steps × num_seeds / env_steps_per_s`` (every chunk's time, the first one's compile
-    included; resumed runs add up across sessions). ``fallback`` when nothing was logged."""
+    included; a resumed run adds up its parts). ``fallback`` when nothing was logged."""
     run_dir = pathlib.Path(run_dir)
     saved = json.loads((run_dir / "config.json").read_text())
     per_chunk = saved["agent"]["chunk_steps"] * saved["run"].get("num_seeds", 1)
@@ -192,32 +193,36 @@ class Task(typing.NamedTuple):
     """Names of the tasks it needs finished first."""
 
 
-def run_tasks(tasks: typing.Sequence[Task], jobs: int = 1, log=print, progress: bool = True) -> tuple[dict, dict]:
+def run_tasks(tasks: typing.Sequence[Task], jobs: int = 1, log=None, progress: bool = True,
+              desc: str = "pipeline") -> tuple[dict, dict]:
     """Runs ``tasks`` respecting their ``after``; returns ``({name: result}, {name: seconds})``.
 
     A task starts once its dependencies are done, the earliest in the list first: with
     ``jobs == 1`` one after another in this process; with ``jobs > 1`` up to ``jobs`` at a time,
-    each in a fresh (spawned) process. On 2 cores the gain is real because a training stage spends
-    most of its time compiling (one thread) and its small batches keep the second core idle;
-    the orchard pipeline measured it (``benchmarks/orchard.md``). A progress bar counts
-    finished tasks (the training bars of the children are off). A failing task stops the
-    pipeline with its name; finished tasks keep their results on disk, so a rerun resumes. The
-    children end with this process, however it ends (:func:`_stop_with_parent`).
+    each in a fresh process of the ``spawn`` start method (never a fork of this JAX process). On
+    2 cores the gain is real because a training stage spends most of its time compiling (one
+    thread) and its small batches keep the second core idle. One progress bar (``desc``) counts
+    finished tasks and names the running ones; the tasks' own bars should be off. ``log``
+    (default :func:`log_line`) gets a line per started and finished task. A failing task stops
+    the pipeline with its name; finished tasks keep their results on disk, so a rerun resumes.
+    The children end with this process, however it ends (:func:`_stop_with_parent`).
     """
     from tqdm import tqdm
 
+    log = log_line if log is None else log
     names = [t.name for t in tasks]
     unknown = sorted({a for t in tasks for a in t.after} - set(names))
     if len(set(names)) != len(names) or unknown:
         raise ValueError(f"tasks: duplicate names or unknown dependencies {unknown} in {names}")
     results, seconds = {}, {}
-    bar = tqdm(total=len(tasks), unit="task", disable=not progress, dynamic_ncols=True)
+    bar = tqdm(total=len(tasks), unit="task", desc=desc, disable=not progress, dynamic_ncols=True)
     try:
         pending = list(tasks)
         if jobs <= 1:
             while pending:
                 t = _ready(pending, results, running=0)[0]
                 pending.remove(t)
+                bar.set_postfix_str(t.name)
                 results[t.name], seconds[t.name] = _call(t.fn, t.args)
                 log(f"[tasks] finished {t.name} in {seconds[t.name]:.0f} s")
                 bar.update(1)
@@ -233,6 +238,7 @@ def run_tasks(tasks: typing.Sequence[Task], jobs: int = 1, log=print, progress: 
                     pending.remove(t)
                     running[pool.submit(_timed_call, t.fn, t.args)] = t
                     log(f"[tasks] started {t.name}")
+                bar.set_postfix_str(", ".join(t.name for t in running.values()))
                 done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
                 for future in done:
                     t = running.pop(future)
@@ -245,6 +251,53 @@ def run_tasks(tasks: typing.Sequence[Task], jobs: int = 1, log=print, progress: 
         return results, seconds
     finally:
         bar.close()
+
+
+def log_line(msg: str) -> None:
+    """A log line on stderr that leaves the pipeline's progress bar whole (``tqdm.write``)."""
+    from tqdm import tqdm
+
+    tqdm.write(msg, file=sys.stderr)
+
+
+def provenance(module: str, argv: typing.Sequence[str] | None = None) -> dict:
+    """What a result file records of how it was made: the ``command`` (``python -m <module>`` and
+    its arguments), the git ``commit`` of the checkout (None outside a git checkout), the ``cpu``
+    (:func:`hrljax.runtime.host_cpu`: model and flags of note), ``xla_flags``, the ``versions``
+    of the stack and ``loadavg`` (``os.getloadavg()``, 1, 5 and 15 minutes) when it started."""
+    import subprocess
+    from importlib.metadata import version
+
+    from hrljax.runtime import host_cpu
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=pathlib.Path(__file__).resolve().parent,
+                                capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        commit = None
+    return {"command": " ".join(["python", "-m", module, *args]), "commit": commit, "cpu": host_cpu(),
+            "xla_flags": os.environ.get("XLA_FLAGS", ""),
+            "versions": {n: version(n) for n in ("jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy")},
+            "loadavg": list(os.getloadavg())}
+
+
+def relative(path) -> str:
+    """``path`` relative to the working directory when it lies under it (so a result names its
+    runs as ``runs/...``), else as given."""
+    path = pathlib.Path(path)
+    try:
+        return str(path.resolve().relative_to(pathlib.Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def written(out: str | pathlib.Path, runs_dir: str | pathlib.Path) -> str:
+    """The closing lines of a pipeline: every file it wrote under ``out``, and where the runs are."""
+    out = pathlib.Path(out)
+    files = sorted(p for p in out.rglob("*") if p.is_file())
+    lines = [f"wrote {out}/:"] + [f"  {p.relative_to(out)}" for p in files]
+    return "\n".join(lines + [f"training runs (checkpoints, metrics.jsonl, TensorBoard) under {runs_dir}/"])
 
 
 _PARENT: int | None = None
@@ -264,8 +317,8 @@ def _stop_with_parent(parent: int) -> None:
     training child saves its chunk and exits (:func:`hrljax.train.train`'s SIGTERM handling) and
     any other task ends at once; either way its process then exits (:func:`_timed_call`).
 
-    Why a thread that polls and not the kernel's ``prctl(PR_SET_PDEATHSIG)``: session 29 used the
-    prctl, and on the CI machine (and once in a dozen runs on the development machine) the child
+    Why a thread that polls and not the kernel's ``prctl(PR_SET_PDEATHSIG)``: an earlier version used
+    the prctl, and on a CI machine (and once in a dozen runs on the development machine) the child
     outlived its SIGKILLed parent (``tests/test_stages.py``); the cause was not found. A child's
     parent pid changes when its parent dies, on every POSIX system, so the poll needs nothing of
     the kernel or sandbox beyond that; it costs a wake-up every half second."""
