@@ -1,4 +1,4 @@
-"""Speed of the skin distances: closed forms against golden-section search → ``benchmarks/geometry.json``.
+"""Speed of the skin distances: closed forms against golden-section search → ``benchmarks/geometry/result.json``.
 
 Times ``segment_box_distance`` and ``segment_segment_distance`` (closed forms) and the same
 distances by :func:`hrljax.envs.geometry.segment_min` (golden section over a convex point
@@ -17,6 +17,8 @@ import os
 import pathlib
 import time
 
+from experiments.report import with_provenance
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
@@ -27,7 +29,7 @@ def main(argv=None) -> int:
     p.add_argument("--seconds", type=float, default=1.0, help="per timed round")
     p.add_argument("--rounds", type=int, default=5, help="interleaved rounds; the median is reported")
     p.add_argument("--devices", type=int, default=os.cpu_count() or 1)
-    p.add_argument("--out", default=str(ROOT / "benchmarks" / "geometry.json"))
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "geometry" / "result.json"))
     args = p.parse_args(argv)
     from hrljax.runtime import use_host_devices
 
@@ -85,7 +87,7 @@ def main(argv=None) -> int:
               f"{rows[golden]['ms_per_call']:.3f} ms per [{B}, 9] call: {out['speedup'][shape]:.1f}x; "
               f"max |difference| {out['max_abs_difference_m'][shape]:.1e} m")
     path = pathlib.Path(args.out)
-    path.write_text(json.dumps(out, indent=2) + "\n")
+    path.write_text(json.dumps(with_provenance("experiments.bench_geometry", out), indent=2) + "\n")
     print(f"wrote {path}")
     return 0
 

@@ -6,7 +6,7 @@ kinematics_done=True)``; same result, ``tests/envs/test_physics_step.py``). This
 wrapped, batched step both ways in one process, alternating ``--rounds`` times so that the
 machine's drift hits both alike, and reports the fastest and the median round of each.
 
-``python -m experiments.bench_kinematics_reuse`` → ``benchmarks/kinematics_reuse.json``.
+``python -m experiments.bench_kinematics_reuse`` → ``benchmarks/kinematics_reuse/result.json``.
 """
 
 from __future__ import annotations
@@ -16,6 +16,8 @@ import json
 import os
 import pathlib
 import time
+
+from experiments.report import with_provenance
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -28,7 +30,7 @@ def main(argv=None) -> int:
     p.add_argument("--rounds", type=int, default=8)
     p.add_argument("--seconds", type=float, default=1.0, help="timed seconds per round and variant")
     p.add_argument("--devices", type=int, default=os.cpu_count() or 1)
-    p.add_argument("--out", default=str(ROOT / "benchmarks" / "kinematics_reuse.json"))
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "kinematics_reuse" / "result.json"))
     args = p.parse_args(argv)
     from hrljax.runtime import use_host_devices
 
@@ -93,7 +95,7 @@ def main(argv=None) -> int:
         print(f"{name}: {row['no_reuse']['steps_per_s_median']:,.0f} → {row['reuse']['steps_per_s_median']:,.0f} "
               f"env steps/s (median round; ×{row['speedup_median']:.2f}; best rounds ×{row['speedup_best']:.2f})")
     out = pathlib.Path(args.out)
-    out.write_text(json.dumps(results, indent=2) + "\n")
+    out.write_text(json.dumps(with_provenance("experiments.bench_kinematics_reuse", results), indent=2) + "\n")
     print(f"wrote {out}")
     return 0
 

@@ -1,4 +1,4 @@
-"""Compile time and steady throughput of agent chunks on PointMaze → ``benchmarks/compile.json``.
+"""Compile time and steady throughput of agent chunks on PointMaze → ``benchmarks/compile/result.json``.
 
 ``python -m experiments.compile_times [--algos ppo td3] [--devices 1 2]``
 
@@ -23,6 +23,8 @@ import pathlib
 import subprocess
 import sys
 
+from experiments.report import with_provenance
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 CHILD = r"""
@@ -32,6 +34,7 @@ import hrljax
 from hrljax.agents.ppo import PPOConfig
 from hrljax.agents.registry import agent
 from hrljax.agents.td3 import TD3Config
+
 
 algo = sys.argv[1]
 configs = {
@@ -74,7 +77,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--algos", nargs="+", default=["ppo", "td3"])
     p.add_argument("--devices", nargs="+", type=int, default=[1, 2])
-    p.add_argument("--out", default=str(ROOT / "benchmarks" / "compile.json"))
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "compile" / "result.json"))
     args = p.parse_args(argv)
     rows = []
     for algo in args.algos:
@@ -84,7 +87,7 @@ def main(argv=None) -> int:
                 rows.append(row)
                 print(f"{algo:4s} xla_defaults={defaults!s:5s} devices={devices}  compile {row['compile_s']:7.1f} s  "
                       f"{row['env_steps_per_s']:9.0f} env steps/s", flush=True)
-    pathlib.Path(args.out).write_text(json.dumps({"env": "point_maze", "rows": rows}, indent=2) + "\n")
+    pathlib.Path(args.out).write_text(json.dumps(with_provenance("experiments.compile_times", {"env": "point_maze", "rows": rows}), indent=2) + "\n")
     print(f"wrote {args.out}")
     return 0
 

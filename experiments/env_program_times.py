@@ -1,4 +1,4 @@
-"""Where a test's time goes on an MJX env: tracing, compiling, running → ``benchmarks/env_program_times.json``.
+"""Where a test's time goes on an MJX env: tracing, compiling, running → ``benchmarks/env_program_times/result.json``.
 
 ``python -m experiments.env_program_times [--envs orchard panda_avoid point_maze]``
 
@@ -20,6 +20,8 @@ import json
 import pathlib
 import subprocess
 import sys
+
+from experiments.report import with_provenance
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -52,6 +54,8 @@ out["batched_step"]["run_ms_per_call"] = round((time.perf_counter() - t0) / 50 *
 
 from tests.envs import SIBLING_STEPS as STEPS
 from tests.envs.test_registry_siblings import _sibling_rollout  # the very program the test compiles
+
+
 _, rollout = _sibling_rollout(name)
 _, out["unbatched_rollout"] = timed(rollout, jax.random.PRNGKey(0), jnp.zeros((STEPS, env.action_size)))
 print("RESULT" + json.dumps(out))
@@ -61,7 +65,7 @@ print("RESULT" + json.dumps(out))
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--envs", nargs="+", default=["orchard", "panda_avoid", "point_maze"])
-    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "env_program_times.json"))
+    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "env_program_times" / "result.json"))
     args = parser.parse_args(argv)
     rows = []
     for name in args.envs:
@@ -71,8 +75,8 @@ def main(argv: list[str] | None = None) -> int:
         row = json.loads(next(x for x in proc.stdout.splitlines() if x.startswith("RESULT"))[len("RESULT"):])
         print(json.dumps(row), flush=True)
         rows.append(row)
-    pathlib.Path(args.out).write_text(json.dumps({"command": "python -m experiments.env_program_times "
-                                                  + " ".join(["--envs", *args.envs]), "rows": rows}, indent=1))
+    pathlib.Path(args.out).write_text(json.dumps(with_provenance("experiments.env_program_times", {"command": "python -m experiments.env_program_times "
+                                                  + " ".join(["--envs", *args.envs]), "rows": rows}), indent=1))
     return 0
 
 

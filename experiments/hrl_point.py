@@ -1,5 +1,5 @@
 """HIRO, its manager variants and TD3 on the Point envs, 5 vmapped seeds per run →
-``benchmarks/hrl_point.json`` (its summary table ``hrl_point.md``) and ``benchmarks/plots/hrl_point_curves.png``.
+``benchmarks/hrl_point/result.json`` (its summary table ``result.md``) and ``benchmarks/hrl_point/curves.png``.
 
 ``python -m experiments.hrl_point --algos hiro hiro_random --envs point_maze [--seeds 5]
 [--total-steps 1000000] [--set critic_lr=1e-3 ...] [--env-set observe_block=true ...] [--runs-dir runs]
@@ -21,9 +21,9 @@ means"``); ``--windows`` compares the two counts on the older rows whose runs ar
 JSON by (label, env), the label being the algo unless ``--label`` names a variant, so runs can be
 made one at a time; the PNG (one panel per env, one line per algo at its current defaults, mean ±
 std over seeds, as seed 001's Figure 4.1) is redrawn from all rows, and the labelled variants go
-to ``hrl_point_curves_variants.png``. A config trained on several draws of seeds (``--seed S``)
+to ``curves_variants.png``. A config trained on several draws of seeds (``--seed S``)
 gets a table of its draws in the markdown and, per draw, how many seeds are solved after each
-chunk in ``hrl_point_curves_draws.png`` (:func:`draws`): whether it solves every draw, and when.
+chunk in ``curves_draws.png`` (:func:`draws`): whether it solves every draw, and when.
 
 The trained seeds are kept as a run directory, ``<runs-dir>/<env>/<algo>/<time>-hrl_point/``
 (``config.json``, a checkpoint of the final state, the layout of ``make train``, and
@@ -59,8 +59,8 @@ from hrljax.io.logging import write_config
 from hrljax.train import RunConfig
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-OUT = ROOT / "benchmarks" / "hrl_point.json"
-PLOT = ROOT / "benchmarks" / "plots" / "hrl_point_curves.png"
+OUT = ROOT / "benchmarks" / "hrl_point" / "result.json"
+PLOT = ROOT / "benchmarks" / "hrl_point" / "curves.png"
 SOLVED = 90.0
 DEFAULT_ALGOS = ["hiro"]
 """What a run trains when ``--algos`` is not given (and ``--envs`` is, or no evaluation flag is)."""

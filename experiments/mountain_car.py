@@ -1,4 +1,4 @@
-"""Seed 003 reproduced: how fast each agent solves MountainCar on 2 CPU cores → ``benchmarks/mountain_car.json``.
+"""Seed 003 reproduced: how fast each agent solves MountainCar on 2 CPU cores → ``benchmarks/mountain_car/result.json``.
 
 ``python -m experiments.mountain_car [--algos td3 ddpg ...] [--seeds N]``
 
@@ -22,6 +22,7 @@ import jax
 import numpy as np
 
 import hrljax
+from experiments.report import with_provenance
 from hrljax.agents.common.acting import evaluate
 from hrljax.agents.registry import agent, algorithms
 from hrljax.io.cache import enable_compilation_cache
@@ -91,7 +92,7 @@ def main(argv=None) -> int:
     p.add_argument("--algos", nargs="*", default=[a for a in ENTRIES if a in algorithms()])
     p.add_argument("--seeds", type=int, default=1)
     p.add_argument("--eval-episodes", type=int, default=100)
-    p.add_argument("--out", default=str(ROOT / "benchmarks" / "mountain_car.json"))
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "mountain_car" / "result.json"))
     args = p.parse_args(argv)
     enable_compilation_cache()
     out = pathlib.Path(args.out)
@@ -104,7 +105,7 @@ def main(argv=None) -> int:
             where = (f"solved at {row['solved_at']['steps']:,} steps, {row['solved_at']['wall_s']:.1f} s"
                      if row["solved"] else f"not solved in {row['budget_steps']:,} steps (best {row['best_eval']:.1f})")
             print(f"{algo:<10} {row['env']:<24} seed {seed}: {where}; first chunk {row['first_chunk_s']:.1f} s")
-    out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")
+    out.write_text(json.dumps(with_provenance("experiments.mountain_car", {"runs": rows}), indent=1) + "\n")
     print(f"wrote {out}")
     return 0
 

@@ -1,4 +1,4 @@
-"""TD3 on PointMaze (s = 4), 5 seeds in one vmapped run, against 1 seed → ``benchmarks/point_maze_td3.json``.
+"""TD3 on PointMaze (s = 4), 5 seeds in one vmapped run, against 1 seed → ``benchmarks/point_maze_td3/result.json``.
 
 ``python -m experiments.point_maze_td3 [--seeds 5] [--total-steps N]``
 
@@ -19,6 +19,7 @@ import jax
 import numpy as np
 
 import hrljax
+from experiments.report import with_provenance
 from hrljax.agents.td3 import TD3Config, make_train
 from hrljax.batching import SEED_AXIS
 from hrljax.io.cache import enable_compilation_cache
@@ -57,7 +58,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--total-steps", type=int, default=400_000)
-    p.add_argument("--out", default=str(ROOT / "benchmarks" / "point_maze_td3.json"))
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "point_maze_td3" / "result.json"))
     args = p.parse_args(argv)
     enable_compilation_cache()
     # Dissertation Point settings where they fit (SPEC §2): 2x128 hidden, batch 64, γ 0.99,
@@ -70,7 +71,7 @@ def main(argv=None) -> int:
     one = run(1, config, max_chunks=6)  # timing only: steady-state seconds per chunk
     result = {"config": dataclasses.asdict(config), "vmapped": many, "single": one,
               "cost_ratio_per_chunk": many["chunk_s"] / one["chunk_s"]}
-    pathlib.Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
+    pathlib.Path(args.out).write_text(json.dumps(with_provenance("experiments.point_maze_td3", result), indent=1) + "\n")
     for label, r in (("vmapped", many), ("single", one)):
         s = r["solved_at"]
         print(f"{label}: {r['seeds']} seeds, {r['chunk_s']:.2f} s/chunk, " + (f"all solved at {s['steps']:,} steps/seed in {s['wall_s']:.0f} s"

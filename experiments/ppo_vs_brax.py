@@ -1,4 +1,4 @@
-"""Our PPO against Brax's PPO, same env and budget, in one process → ``benchmarks/ppo_vs_brax.json``.
+"""Our PPO against Brax's PPO, same env and budget, in one process → ``benchmarks/ppo_vs_brax/result.json``.
 
 ``python -m experiments.ppo_vs_brax [--env point_maze] [--steps 1000000]``
 
@@ -28,6 +28,7 @@ from brax.training.agents.ppo import networks as brax_ppo_networks
 from brax.training.agents.ppo import train as brax_ppo
 
 import hrljax
+from experiments.report import with_provenance
 from hrljax.agents.common.acting import evaluate, to_env_action
 from hrljax.agents.ppo import PPOConfig, make_train
 from hrljax.envs.brax_adapter import BraxAdapter
@@ -87,7 +88,7 @@ def main(argv=None) -> int:
     p.add_argument("--env", default="point_maze")
     p.add_argument("--steps", type=int, default=1_000_000)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default=str(ROOT / "benchmarks" / "ppo_vs_brax.json"))
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "ppo_vs_brax" / "result.json"))
     args = p.parse_args(argv)
     enable_compilation_cache()
     env = hrljax.make(args.env)
@@ -103,7 +104,7 @@ def main(argv=None) -> int:
     print(f"steps/s ratio hrljax / brax: {ratio:.2f} overall, {steady_ratio:.2f} steady")
     out = {"env": args.env, "budget": args.steps, "runs": rows, "steps_per_s_ratio": ratio,
            "steady_steps_per_s_ratio": steady_ratio}
-    pathlib.Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
+    pathlib.Path(args.out).write_text(json.dumps(with_provenance("experiments.ppo_vs_brax", out), indent=1) + "\n")
     print(f"wrote {args.out}")
     return 0
 

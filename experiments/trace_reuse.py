@@ -1,6 +1,6 @@
 """What tracing costs an orchard program: two ways to trace less that were measured and left out
 because they change the orchard's floats, and two that keep them and were kept
-→ ``benchmarks/trace_reuse.json``.
+→ ``benchmarks/trace_reuse/result.json``.
 
 ``python -m experiments.trace_reuse [--rounds 2]``
 
@@ -53,6 +53,8 @@ import subprocess
 import sys
 import tempfile
 
+from experiments.report import with_provenance
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 COMMON = r"""
@@ -61,6 +63,7 @@ import hrljax, jax, jax.numpy as jnp
 from hrljax.batching import SEED_AXIS
 from hrljax.envs import wrap
 from hrljax.envs.mjx_env import MjxEnv
+
 
 key = jax.random.PRNGKey(0)
 
@@ -312,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="orchard_arm_reach", help="an orchard worker env (its pipeline stage)")
     parser.add_argument("--rounds", type=int, default=2, help="alternating pairs of each timing")
-    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "trace_reuse.json"))
+    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "trace_reuse" / "result.json"))
     parser.add_argument("--cases", choices=("all", *PARTS, *REMEASURES), default="all",
                         help="batched_once, physics_once or jitted_now: only that part, merged into --out")
     args = parser.parse_args(argv)
@@ -321,7 +324,7 @@ def main(argv: list[str] | None = None) -> int:
         path = pathlib.Path(args.out)
         out = json.loads(path.read_text()) if path.exists() else {}
         out[args.cases] = alone[args.cases](args)
-        path.write_text(json.dumps(out, indent=1) + "\n")
+        path.write_text(json.dumps(with_provenance("experiments.trace_reuse", out), indent=1) + "\n")
         print(f"wrote {args.out}")
         return 0
     out = {"command": "python -m experiments.trace_reuse " + " ".join(argv if argv is not None else sys.argv[1:]),
@@ -340,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
     print(out["same_floats"]["no_seed_vmap_point_maze_chunk"], flush=True)
     for name, part in PARTS.items():
         out[name] = part(args)
-    pathlib.Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
+    pathlib.Path(args.out).write_text(json.dumps(with_provenance("experiments.trace_reuse", out), indent=1) + "\n")
     print(f"wrote {args.out}")
     return 0
 

@@ -1,5 +1,5 @@
 """Is XLA:CPU's runtime what holds MJX back? The orchard bench under both of jaxlib 0.6.2's CPU
-runtimes. → ``benchmarks/xla_cpu_runtime.json``.
+runtimes. → ``benchmarks/xla_cpu_runtime/result.json``.
 
 jaxlib 0.6.2 (the pin, SPEC §0) runs compiled CPU programs on its "thunk" runtime by default and
 still accepts ``--xla_cpu_use_thunk_runtime=false`` for the older one that newer JAX removed. This
@@ -23,8 +23,10 @@ import sys
 import tempfile
 import time
 
+from experiments.report import with_provenance
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-OUT = ROOT / "benchmarks" / "xla_cpu_runtime.json"
+OUT = ROOT / "benchmarks" / "xla_cpu_runtime" / "result.json"
 RUNTIMES = {"thunk (default)": "", "legacy": "--xla_cpu_use_thunk_runtime=false"}
 """Each measured runtime and the ``XLA_FLAGS`` entry that selects it."""
 
@@ -53,7 +55,7 @@ def main(argv=None) -> int:
                   f"compile {r['max_compile_s']:.1f} s, {r['ratio_vs_c_2thread']:.3f}x the C library on 2 threads")
     meta = {"env": args.env, "batch": args.batch, "devices": 1, "pairs": args.pairs,
             "command": "python -m experiments.xla_cpu_runtime " + " ".join(sys.argv[1:] if argv is None else argv)}
-    pathlib.Path(args.out).write_text(json.dumps({"meta": meta, "runtimes": rows}, indent=1) + "\n")
+    pathlib.Path(args.out).write_text(json.dumps(with_provenance("experiments.xla_cpu_runtime", {"meta": meta, "runtimes": rows}), indent=1) + "\n")
     return 0
 
 

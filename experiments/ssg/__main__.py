@@ -7,8 +7,8 @@
    ``experiments/hrl_point.py`` (``--train-missing`` trains the absent ones with its settings).
 2. Sweeps (:mod:`hrljax.eval.sweep`): noise, FGSM from manager and worker, scale, start range,
    and the dependency types; 100 episodes per point and instance → ``benchmarks/ssg/<env>.json``.
-3. Figures of all envs together → ``benchmarks/plots/ssg/`` (:mod:`hrljax.eval.plots`).
-4. ``benchmarks/ssg/summary.json`` and ``summary.md``: per env and agent, the clean return and the
+3. Figures of all envs together → ``benchmarks/ssg/`` (:mod:`hrljax.eval.plots`).
+4. ``benchmarks/ssg/result.json`` and ``result.md``: per env and agent, the clean return and the
    mean return over the attacked or changed points of each family (mean over instances), and the
    dissertation's claims checked against them.
 """
@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 
+from experiments.report import with_provenance
 from hrljax.eval import sweep as sw
 from hrljax.eval.plots import plot_sweep
 from hrljax.eval.runs import find_runs, load_run
@@ -30,7 +31,7 @@ from hrljax.runtime import use_host_devices
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 OUT = ROOT / "benchmarks" / "ssg"
-PLOTS = ROOT / "benchmarks" / "plots" / "ssg"
+PLOTS = OUT
 ENVS = ("point_maze", "point_push", "point_fall")
 AGENTS = ("td3", "hiro", "hiro_random", "hiro_pheromone", "hiro_dqn", "hiro_blend", "hiro_frozen")
 RANDOM_MANAGER = "hiro_random"
@@ -147,8 +148,9 @@ def main(argv=None) -> int:
     figures = plot_sweep(rows, plots_dir)
     summary = summarise(rows)
     checked = claims(summary)
-    (out_dir / "summary.json").write_text(json.dumps({"summary": summary, "claims": checked}, indent=1) + "\n")
-    (out_dir / "summary.md").write_text(markdown(summary, checked))
+    (out_dir / "result.json").write_text(
+        json.dumps(with_provenance("experiments.ssg", {"summary": summary, "claims": checked}), indent=1) + "\n")
+    (out_dir / "result.md").write_text(markdown(summary, checked))
     print(markdown(summary, checked))
     print(f"figures: {', '.join(str(f) for f in figures)}")
     return 0

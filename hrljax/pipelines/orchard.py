@@ -161,7 +161,7 @@ def run_episodes(loaded, episodes: int, env=None):
     its greedy policy on ``episodes`` episodes per seed, in ``env`` (default: the run's own; another
     must take the same observation). ``state`` is any state of the run's structure with its buffers
     cut (:func:`~hrljax.eval.runs.without_buffers`), so one compiled program serves every checkpoint
-    of the run (``experiments/orchard_eval_spread.py``)."""
+    of the run (the checkpoint-by-checkpoint evaluation of ``docs/studies/orchard.md``)."""
     from hrljax.eval.episodes import seeds_episode_metrics
     from hrljax.eval.runs import seed_policy
 

@@ -66,7 +66,7 @@ class PipelineConfig:
     """Env steps per seed of the avoiding sub-controller."""
     eval_episodes: int = 1000
     """Random evaluation episodes per seed. Measured: one monolithic run's 5 seeds collided in
-    5.0 % of 100 episodes each and in 6.5 % of 1000 (``experiments/panda_collisions.py``), so 100
+    5.0 % of 100 episodes each and in 6.5 % of 1000 (``docs/studies/panda.md``), so 100
     leaves about ±1 % of evaluation noise on a rate near 5 %."""
     tau_hyb: float = 0.15
     """The hybrid's switching distance τ_hyb [m] for the main comparison."""
