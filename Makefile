@@ -6,7 +6,7 @@ BIN   := $(VENV)/bin
 APT_PACKAGES := libosmesa6 libgl1 libegl1
 export HRLJAX_CACHE_DIR ?= $(CURDIR)/.cache/xla
 
-.PHONY: setup test test-slow bench profile train reproduce video sweep ssg lint xml clean
+.PHONY: setup test test-slow bench profile train reproduce video sweep ssg lint xml docs clean
 
 ## setup: Debian packages for offscreen rendering, .venv, the pinned stack, hrljax editable
 setup:
@@ -44,6 +44,11 @@ xml:
 	$(BIN)/python -m hrljax.envs.orchard.build_xml
 	$(BIN)/python -m hrljax.envs.panda.build_xml
 
+## docs: the documentation site from docs/ (offline) -> .cache/site/index.html
+docs:
+	$(BIN)/mkdocs build --strict --quiet
+	@echo "docs: .cache/site/index.html"
+
 lint:
 	$(BIN)/ruff check hrljax tests experiments
 
@@ -51,10 +56,11 @@ clean:
 	rm -rf .cache .pytest_cache
 
 ## train: python -m hrljax.train --env $(ENV) --algo $(ALGO) $(ARGS)
-##        ENV=orchard with no ALGO runs seed 000's whole pipeline (hrljax.pipelines.orchard):
-##        four workers, HDDPG, HPPO, DDPG, PPO, evaluation -> benchmarks/orchard.{json,md}, a video
-##        ENV=panda ALGO=hybrid runs seed 002's study (hrljax.pipelines.panda): monolithic DDPG,
-##        the two sub-controllers, evaluation and sweeps -> benchmarks/panda.{json,md}, figures, a video
+##        ENV=orchard with no ALGO runs the orchard study's whole pipeline (hrljax.pipelines.orchard):
+##        four workers, HDDPG, HPPO, DDPG, PPO, evaluation -> runs/studies/orchard/{result.json,result.md}, a video
+##        ENV=panda ALGO=hybrid runs the Panda study (hrljax.pipelines.panda): monolithic DDPG,
+##        the two sub-controllers, evaluation and sweeps -> runs/studies/panda/, figures, a video
+##        (make reproduce STUDY=orchard|panda writes the committed record, benchmarks/<study>/)
 ENV  ?= point_maze
 ALGO ?=
 ARGS ?=
@@ -82,7 +88,7 @@ sweep:
 	$(BIN)/python -m hrljax.eval.sweep --env $(ENV) $(if $(AGENTS),--agents $(AGENTS)) $(ARGS)
 
 ## ssg: the dissertation's full SSG set (train what is missing, sweep, figures, summary)
-##      -> benchmarks/ssg/, benchmarks/plots/ssg/
+##      -> benchmarks/ssg/ (result.json, result.md, figures)
 ssg:
 	$(BIN)/python -m experiments.ssg $(ARGS)
 
