@@ -12,7 +12,9 @@ from hrljax.agents.common.acting import evaluate_trainer
 from hrljax.agents.registry import agent
 
 PROBE = dict(num_envs=4, total_steps=6_000, chunk_steps=1_000, learning_starts=500, batch_size=64,
-             actor_hidden=(32, 32), critic_hidden=(32, 32))
+             actor_hidden=(32, 32), critic_hidden=(32, 32), normalise_obs=True)
+"""A probe-sized DDPG. Observations are running-normalised: on the raw ``(y, ẏ, e)`` this budget
+leaves the tanh actor saturated at one input limit (return ≈ −726, worse than random)."""
 
 
 def _random_return(env, key, episodes):
@@ -37,4 +39,5 @@ def test_ddpg_on_first_order_beats_a_random_policy_by_a_wide_margin():
     # random ≈ −5 per step (y stays near 0); the best policy is ≈ −0.1 per step after a 0.4 s rise
     assert random_return < -150.0, random_return
     assert learned > 0.3 * random_return, (learned, random_return)
+    assert learned > -60.0, learned  # within ≈ 1.2 per step of the setpoint on average
     assert np.isfinite(learned)
