@@ -1,0 +1,265 @@
+"""``make reproduce STUDY=control``: the control study, DDPG against PID on the second-order plant.
+
+Source: "Application of deep reinforcement learning for control problems", NTNU 2019 (§4;
+docs/studies/control.md). Every controller is run on the same random ``setpoint_change``
+scenarios (second-order plant, setpoint 0 → ±U(2, 10) at a random time in [1, 10] s, 20 s
+episodes): for seed i, ``episodes`` scenarios drawn from one key, the same for every controller.
+
+Controllers (the rows of the table):
+
+* **PID hand** — the study's hand-tuned gains (6.4, 0.4, 3.8);
+* **PID ZN** — Ziegler–Nichols from the ultimate gain and period found on the sampled plant;
+* **PID gradient** — ``jax.grad`` of IAE + 0.01·TV(u) through the closed loop, from ZN
+  (:mod:`hrljax.control.gradient`), one descent per seed on its own random scenarios;
+* **DDPG direct** (E3) — DDPG acting on ``u`` in ``setpoint_change``, reward −|e|;
+* **DDPG Δu reward** (E4) — the same with the reward −e² − 0.01·Δu² (eq. 4.1), 1.5× the budget
+  (the study's 30 epochs against 20);
+* **PID RL one-step** (E5) — DDPG on ``pid_tuning``; its gains are the actor's output at the
+  (constant) first observation, then run as a PID;
+* **PID RL online** — DDPG on ``online_tuning`` (ΔK every step, from gains 0);
+* **DDPG output adjustment** (E5) — DDPG on ``output_adjustment`` (added to the hand PID).
+
+Each DDPG row trains ``seeds`` seeds as one vmapped program with running-normalised observations
+and a replay buffer the size of the run (see :func:`ddpg_config`). Metrics per scenario
+(:mod:`hrljax.eval.control_metrics`, the event at the setpoint step), averaged over the scenarios
+of a seed; the table gives the mean over seeds with its 95 % bootstrap CI
+(:func:`experiments.report.interval`). Writes ``<out>/result.json``, ``result.md``,
+``responses.png`` (step responses and u(t) of every controller in one scenario) and
+``training.png`` (training return, mean ± std over seeds).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import tyro
+
+from hrljax.pipelines import stages as stages_lib
+
+SCENARIO = "setpoint_change"
+
+
+@dataclasses.dataclass(frozen=True)
+class PipelineConfig:
+    """Budgets and places of the control pipeline."""
+
+    out: str = "runs/studies/control"
+    """Where ``result.json``, ``result.md`` and the figures go (``make reproduce STUDY=control``
+    gives ``benchmarks/control``, the canonical record)."""
+    seeds: int = 5
+    """Seeds of every DDPG row and of the gradient tuning; scenario sets of every row."""
+    episodes: int = 100
+    """Random scenarios per seed."""
+    ddpg_steps: int = 60_000
+    """Env steps per seed of the direct-control DDPG rows (the study: 20 epochs × 5000 = 10⁵)."""
+    tuning_steps: int = 6_000
+    """Env steps per seed of one-step PID tuning (each step runs a whole 200-step scenario)."""
+    num_envs: int = 8
+    """Parallel envs per DDPG seed."""
+    hidden: tuple[int, ...] = (128, 64)
+    """Actor and critic hidden widths (the study's choice for most of its tests)."""
+    grad_iterations: int = 300
+    """Adam steps of the gradient tuning."""
+    grad_batch: int = 16
+    """Random scenarios per gradient step."""
+    figures: bool = True
+    """Write the figures."""
+
+    def __post_init__(self):
+        for field in ("seeds", "episodes", "ddpg_steps", "tuning_steps", "num_envs", "grad_iterations", "grad_batch"):
+            if not getattr(self, field) >= 1:
+                raise ValueError(f"PipelineConfig.{field} must be >= 1, got {getattr(self, field)!r}")
+
+
+def ddpg_config(cfg: PipelineConfig, steps: int):
+    """Spinning Up's DDPG (batch 100, γ 0.99, polyak 0.995, lr 10⁻³, noise 0.1) at a small budget:
+    ``steps`` env steps, a replay buffer of the whole run, ``min(2000, steps/5)`` random steps first,
+    running-normalised observations, ``cfg.hidden`` networks, 20 chunks (the training curve)."""
+    from hrljax.agents.ddpg.train import DDPGConfig
+
+    chunk = max(cfg.num_envs, (steps // 20) // cfg.num_envs * cfg.num_envs)
+    return DDPGConfig(num_envs=cfg.num_envs, total_steps=chunk * 20, chunk_steps=chunk,
+                      learning_starts=min(2000, steps // 5), batch_size=100, buffer_size=chunk * 20,
+                      actor_hidden=tuple(cfg.hidden), critic_hidden=tuple(cfg.hidden), normalise_obs=True)
+
+
+def _start(state) -> jax.Array:
+    """int32 [] trace index of the setpoint step (traces start after the first env step)."""
+    data = state.data.inner.data if hasattr(state.data, "inner") else state.data
+    return jnp.maximum(data.sp_step - 1, 0)
+
+
+def policy_traces(env, act, keys: jax.Array) -> dict:
+    """``y``, ``u``, ``setpoint`` float32 [N, T] and ``start`` int32 [N] of ``act(obs) -> action``
+    run in ``env`` from the scenarios of ``keys`` [N]."""
+
+    def one(key):
+        s0 = env.reset(key)
+
+        def body(s, _):
+            s = env.step(s, act(s.obs))
+            return s, {k: s.metrics[k] for k in ("y", "u", "setpoint")}
+
+        return {**jax.lax.scan(body, s0, None, length=env.episode_length)[1], "start": _start(s0)}
+
+    return jax.vmap(one)(keys)
+
+
+def pid_traces(env, gains: jax.Array, keys: jax.Array) -> dict:
+    """As :func:`policy_traces` for the PID with ``gains`` float32 [3] on ``env`` (a ControlEnv)."""
+    from hrljax.envs.control import pid_config, pid_rollout
+
+    def one(key):
+        s0 = env.reset(key)
+        traces = pid_rollout(env, pid_config(env.config), s0, gains)[1]
+        return {k: traces[k] for k in ("y", "u", "setpoint")} | {"start": _start(s0)}
+
+    return jax.vmap(one)(keys)
+
+
+def scenario_keys(seed: int, episodes: int) -> jax.Array:
+    """The scenarios of seed ``seed`` (shared by every controller)."""
+    return jax.random.split(jax.random.fold_in(jax.random.PRNGKey(2019), seed), episodes)
+
+
+def summarise(traces: dict, dt: float) -> dict:
+    """Per-seed metrics of traces with leading axes [seeds, N]: ``{metric: [seeds]}`` (mean over
+    the scenarios where defined) plus ``settled`` (fraction of scenarios inside the 2 % band at
+    the end)."""
+    from hrljax.eval.control_metrics import METRICS, response_metrics
+
+    m = {k: np.asarray(v, np.float64) for k, v in
+         response_metrics(traces["y"], traces["u"], traces["setpoint"], dt, traces["start"]).items()}
+    out = {k: [float(x) for x in np.nanmean(m[k], axis=1)] for k in METRICS}
+    out["settled"] = [float(x) for x in np.mean(np.isfinite(m["settling_time"]), axis=1)]
+    return out
+
+
+def train_ddpg(name: str, steps: int, cfg: PipelineConfig, row: int, log=print, **env_overrides):
+    """(env, trainer, states [seeds], curve [seeds, 20], wall_s, config) of DDPG on ``name``;
+    the seeds' keys come from ``row`` (each row its own)."""
+    import hrljax
+    from hrljax.agents.registry import agent
+
+    env = hrljax.make(name, **env_overrides)
+    config = ddpg_config(cfg, steps)
+    trainer = agent("ddpg")[1](config, env)
+    t0 = time.perf_counter()
+    keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(100), row), cfg.seeds)
+    states, metrics = jax.block_until_ready(jax.jit(jax.vmap(trainer.train))(keys))
+    wall = time.perf_counter() - t0
+    log(f"[control] DDPG on {name}{' ' + str(env_overrides) if env_overrides else ''}: "
+        f"{cfg.seeds} seeds × {config.total_steps:,} steps in {wall:.0f} s")
+    return env, trainer, states, np.asarray(metrics["episode_return"], np.float64), wall, config
+
+
+def pid_rows(cfg: PipelineConfig, keys: jax.Array, log=print) -> tuple[dict, dict, dict]:
+    """Traces [seeds, N, T], gains and notes of the PID rows: hand, ZN, gradient."""
+    import hrljax
+    from hrljax.control.gradient import GradientTuningConfig, tune
+    from hrljax.control.ziegler_nichols import ultimate_gain, zn_gains
+    from hrljax.envs.control import HAND_GAINS
+
+    env = hrljax.make(SCENARIO)
+    ult = ultimate_gain(env.plant(env.default_params()), env.dt)
+    zn = jnp.clip(jnp.asarray(zn_gains(ult), jnp.float32), 0.0, 10.0)
+    grad_cfg = GradientTuningConfig(iterations=cfg.grad_iterations, batch=cfg.grad_batch)
+    t0 = time.perf_counter()
+    tuned, history = jax.jit(jax.vmap(lambda k: tune(env, zn, k, grad_cfg)))(
+        jax.random.split(jax.random.PRNGKey(7), cfg.seeds))
+    grad_wall = time.perf_counter() - t0
+    log(f"[control] ZN: K_u {ult.gain:.3f}, T_u {ult.period:.3f} s; gradient tuning {grad_wall:.0f} s")
+    per_seed = jax.jit(jax.vmap(lambda g, k: pid_traces(env, g, k)))
+    hand = jnp.asarray(HAND_GAINS, jnp.float32)
+    traces = {"PID hand": per_seed(jnp.broadcast_to(hand, (cfg.seeds, 3)), keys),
+              "PID ZN": per_seed(jnp.broadcast_to(zn, (cfg.seeds, 3)), keys),
+              "PID gradient": per_seed(tuned, keys)}
+    gains = {"PID hand": np.tile(np.asarray(hand), (cfg.seeds, 1)), "PID ZN": np.tile(np.asarray(zn), (cfg.seeds, 1)),
+             "PID gradient": np.asarray(tuned)}
+    notes = {"ultimate_gain": ult.gain, "ultimate_period_s": ult.period, "gradient_wall_s": grad_wall,
+             "gradient_loss_first_last": [[float(h[0]), float(h[-1])] for h in np.asarray(history)],
+             "gradient_config": dataclasses.asdict(grad_cfg)}
+    return env, traces, {k: v.tolist() for k, v in gains.items()}, notes
+
+
+def rl_rows(cfg: PipelineConfig, keys: jax.Array, log=print) -> tuple[dict, dict, dict]:
+    """Traces, learned gains and training records of the DDPG rows."""
+    import hrljax
+
+    direct = hrljax.make(SCENARIO)
+    traces, gains, training = {}, {}, {}
+    rows = (("DDPG direct", SCENARIO, cfg.ddpg_steps, {}),
+            ("DDPG Δu reward", SCENARIO, cfg.ddpg_steps * 3 // 2, {"reward": "squared_du"}),
+            ("PID RL one-step", "pid_tuning", cfg.tuning_steps, {}),
+            ("PID RL online", "online_tuning", cfg.ddpg_steps, {}),
+            ("DDPG output adjustment", "output_adjustment", cfg.ddpg_steps, {}))
+    for row, (label, name, steps, overrides) in enumerate(rows):
+        env, trainer, states, curve, wall, config = train_ddpg(name, steps, cfg, row, log, **overrides)
+        if name == "pid_tuning":
+            g = jax.vmap(lambda s: trainer.act(s, jnp.zeros(1, jnp.float32)))(states)
+            gains[label] = np.asarray(g).tolist()
+            traces[label] = jax.jit(jax.vmap(lambda gg, k: pid_traces(direct, gg, k)))(g, keys)
+        else:
+            traces[label] = jax.jit(jax.vmap(lambda s, k: policy_traces(env, lambda o: trainer.act(s, o), k)))(states, keys)
+        training[label] = {"env": name, "env_overrides": overrides, "total_steps": config.total_steps,
+                           "chunk_steps": config.chunk_steps, "wall_s": wall,
+                           "episode_return": [[None if not np.isfinite(v) else float(v) for v in row] for row in curve]}
+    return traces, gains, training
+
+
+def run(cfg: PipelineConfig, log=print) -> tuple[dict, dict]:
+    """Every row: ``(result without provenance, traces)``."""
+    import hrljax
+
+    env = hrljax.make(SCENARIO)
+    keys = jnp.stack([scenario_keys(i, cfg.episodes) for i in range(cfg.seeds)])
+    _, traces, gains, notes = pid_rows(cfg, keys, log)
+    rl_traces, rl_gains, training = rl_rows(cfg, keys, log)
+    traces.update(rl_traces)
+    gains.update(rl_gains)
+    rows = {label: summarise(tr, env.dt) for label, tr in traces.items()}
+    meta = {"seeds": cfg.seeds, "episodes": cfg.episodes, "scenario": SCENARIO,
+            "env": dataclasses.asdict(env.config), "dt": env.dt, "episode_length": env.episode_length,
+            "config": dataclasses.asdict(cfg), "ddpg": dataclasses.asdict(ddpg_config(cfg, cfg.ddpg_steps)),
+            **notes}
+    return {"meta": meta, "gains": gains, "training": training, "per_seed": rows}, traces
+
+
+def parse(argv=None) -> PipelineConfig:
+    """The pipeline's settings from the command line (``argv``; default ``sys.argv[1:]``)."""
+    return tyro.cli(PipelineConfig, args=argv, description=__doc__.splitlines()[0])
+
+
+def main(argv=None) -> int:
+    from hrljax.io.cache import enable_compilation_cache
+    from hrljax.pipelines import control_report as report
+
+    cfg = parse(argv)
+    enable_compilation_cache()
+    made = stages_lib.provenance("hrljax.pipelines.control", argv)
+    t0 = time.perf_counter()
+    res, traces = run(cfg, log=stages_lib.log_line)
+    out = pathlib.Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    res = {"provenance": made, **res}
+    res["intervals"] = report.intervals(res["per_seed"])
+    res["claims"] = report.check_claims(res["intervals"])
+    if cfg.figures:
+        res["meta"]["figures"] = [report.plot_responses(traces, res["meta"]["dt"], out / "responses.png").name,
+                                  report.plot_training(res["training"], out / "training.png").name]
+    res["meta"]["wall_s"] = time.perf_counter() - t0
+    (out / "result.json").write_text(json.dumps(res, indent=1) + "\n")
+    (out / "result.md").write_text(report.markdown(res))
+    print(report.markdown(res))
+    print(f"wrote {out / 'result.json'}, {out / 'result.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
