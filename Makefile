@@ -60,7 +60,10 @@ clean:
 ##        four workers, HDDPG, HPPO, DDPG, PPO, evaluation -> runs/studies/orchard/{result.json,result.md}, a video
 ##        ENV=panda ALGO=hybrid runs the Panda study (hrljax.pipelines.panda): monolithic DDPG,
 ##        the two sub-controllers, evaluation and sweeps -> runs/studies/panda/, figures, a video
-##        (make reproduce STUDY=orchard|panda writes the committed record, benchmarks/<study>/)
+##        ENV=control ALGO=study runs the control study (hrljax.pipelines.control): PID hand, ZN and
+##        gradient-tuned against DDPG direct, Δu reward, one-step/online tuning and output adjustment
+##        -> runs/studies/control/, figures
+##        (make reproduce STUDY=orchard|panda|control writes the committed record, benchmarks/<study>/)
 ENV  ?= point_maze
 ALGO ?=
 ARGS ?=
@@ -69,6 +72,8 @@ ifeq ($(ENV)$(ALGO),orchard)
 	$(BIN)/python -m hrljax.pipelines.orchard $(ARGS)
 else ifeq ($(ENV)/$(ALGO),panda/hybrid)
 	$(BIN)/python -m hrljax.pipelines.panda $(ARGS)
+else ifeq ($(ENV)/$(ALGO),control/study)
+	$(BIN)/python -m hrljax.pipelines.control $(ARGS)
 else ifeq ($(ENV),panda)
 	@echo "ENV=panda needs ALGO=hybrid (the whole study); single runs use panda_reach_avoid, panda_reach or panda_avoid"; exit 2
 else

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import hrljax
-from hrljax.envs import wrap
 from hrljax.agents.common.acting import evaluate
 from hrljax.control.pid import HAND_GAINS, PIDObservation, make_pid_policy
+from hrljax.envs import wrap
 from hrljax.envs.control import pid_config
 
 CONTROL_ENVS = ("first_order", "second_order", "setpoint_change", "input_disturbance", "output_disturbance",
