@@ -1,12 +1,12 @@
 """PID controllers as hrljax policies, and the study's named gain sets.
 
-The PID law itself (:func:`pid_step`, :class:`PIDConfig`, :class:`PIDState`) lives with the
-control environments (:mod:`hrljax.envs.control.pid`), which run it inside ``pid_tuning``,
-``online_tuning`` and ``output_adjustment``; it is re-exported here. A PID has memory (the
-integral, the previous error), while :func:`hrljax.agents.common.acting.evaluate` runs a policy of
-the observation alone, so :class:`PIDObservation` carries that memory in the observation:
-it appends ``(I_prev, e_prev, y_prev)`` — exactly the :class:`PIDState` the PID would hold — and
-:func:`pid_policy` is then a pure function ``(gains, obs) -> u``.
+The PID law itself (`pid_step`, `PIDConfig`, `PIDState`) lives with the
+control environments (`hrljax.envs.control.pid`), which run it inside `pid_tuning`,
+`online_tuning` and `output_adjustment`; it is re-exported here. A PID has memory (the
+integral, the previous error), while `hrljax.agents.common.acting.evaluate` runs a policy of
+the observation alone, so `PIDObservation` carries that memory in the observation:
+it appends `(I_prev, e_prev, y_prev)` — exactly the `PIDState` the PID would hold — and
+`pid_policy` is then a pure function `(gains, obs) -> u`.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ __all__ = ["HAND_GAINS", "PIDConfig", "PIDObservation", "PIDState", "pid_init", 
 
 
 class PIDObservation(Wrapper):
-    """A :class:`~hrljax.envs.control.envs.ControlEnv` whose observation float32 [6] is
-    ``(y, ẏ, e, I_prev, e_prev, y_prev)``: the env's, then the PID memory before this step."""
+    """A `ControlEnv` whose observation float32 [6] is
+    `(y, ẏ, e, I_prev, e_prev, y_prev)`: the env's, then the PID memory before this step."""
 
     def __init__(self, env: ControlEnv, config: PIDConfig | None = None):
         super().__init__(env)
@@ -33,7 +33,7 @@ class PIDObservation(Wrapper):
 
     @property
     def observation_bounds(self) -> Bounds:
-        """The env's box, then ``|I| ≤ integral_limit`` and the env's e and y ranges."""
+        """The env's box, then `|I| ≤ integral_limit` and the env's e and y ranges."""
         b, lim = self.env.observation_bounds, self.pid.integral_limit
         return Bounds(low=list(b.low) + [-lim, b.low[2], b.low[0]], high=list(b.high) + [lim, b.high[2], b.high[0]])
 
@@ -53,8 +53,8 @@ class PIDObservation(Wrapper):
 
 
 def make_pid_policy(config: PIDConfig):
-    """``policy(gains float32 [3], obs float32 [..., 6]) -> u float32 [..., 1]`` reading a
-    :class:`PIDObservation`'s observation (batched over any leading axes)."""
+    """`policy(gains float32 [3], obs float32 [..., 6]) -> u float32 [..., 1]` reading a
+    `PIDObservation`'s observation (batched over any leading axes)."""
 
     def policy(gains: jax.Array, obs: jax.Array) -> jax.Array:
         memory = PIDState(obs[..., 3], obs[..., 4], obs[..., 5])
@@ -65,4 +65,4 @@ def make_pid_policy(config: PIDConfig):
 
 
 pid_policy = make_pid_policy(PIDConfig())
-"""The policy of the default :class:`PIDConfig` (Δt = 0.1 s, u ∈ [−10, 10], |I| ≤ 20)."""
+"""The policy of the default `PIDConfig` (Δt = 0.1 s, u ∈ [−10, 10], |I| ≤ 20)."""

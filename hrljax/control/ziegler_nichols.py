@@ -1,14 +1,14 @@
 """Ziegler–Nichols tuning, computed on the plant: the ultimate gain and period are found by a gain
 sweep of the sampled proportional loop, then the classic table gives the PID.
 
-The ultimate gain K_u is the proportional gain at which the closed loop ``u = −K·y`` (setpoint 0,
-started from ``x₀ = 1``) neither decays nor grows; T_u is the period of that oscillation. The
+The ultimate gain K_u is the proportional gain at which the closed loop `u = −K·y` (setpoint 0,
+started from `x₀ = 1`) neither decays nor grows; T_u is the period of that oscillation. The
 sweep doubles K until the loop grows, then bisects; growth is the RMS of y over the last quarter
 of the horizon against the quarter before it (phase-free, and the faster modes have died out by
-then). The loop is the controller as it runs: a control step of ``dt`` with the input held, the
+then). The loop is the controller as it runs: a control step of `dt` with the input held, the
 delay line of the dead time, no output limit (the test is of the linear loop). A continuous
-first- or second-order lag alone has no finite K_u; sampled at ``dt`` it has one, which is what a
-PID running at that ``dt`` meets (the study's second-order plant at Δt = 0.1 s: K_u ≈ 7.6).
+first- or second-order lag alone has no finite K_u; sampled at `dt` it has one, which is what a
+PID running at that `dt` meets (the study's second-order plant at Δt = 0.1 s: K_u ≈ 7.6).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from hrljax.envs.control import plants
 
 
 class Ultimate(NamedTuple):
-    """The result of :func:`ultimate_gain`."""
+    """The result of `ultimate_gain`."""
 
     gain: float
     """K_u [u per y]."""
@@ -36,7 +36,7 @@ class Ultimate(NamedTuple):
 @functools.partial(jax.jit, static_argnames=("dt", "steps", "delay_steps", "substeps"))
 def _proportional_loop(plant: plants.LinearPlant, k: jax.Array, dt: float, steps: int, delay_steps: int,
                        substeps: int) -> jax.Array:
-    """float32 [steps] y of the loop ``u = −k·y`` from ``x₀ = 1``."""
+    """float32 [steps] y of the loop `u = −k·y` from `x₀ = 1`."""
 
     def body(carry, _):
         x, buffer = carry
@@ -50,14 +50,14 @@ def _proportional_loop(plant: plants.LinearPlant, k: jax.Array, dt: float, steps
 
 
 def _growth(ys: np.ndarray) -> float:
-    """RMS of the last quarter of ``ys`` over the RMS of the quarter before."""
+    """RMS of the last quarter of `ys` over the RMS of the quarter before."""
     q = len(ys) // 4
     last, before = ys[-q:], ys[-2 * q:-q]
     return float(np.sqrt(np.mean(last**2)) / max(np.sqrt(np.mean(before**2)), 1e-30))
 
 
 def _period(ys: np.ndarray, dt: float) -> float:
-    """2 × the mean spacing of the sign changes of the second half of ``ys`` [s] (interpolated)."""
+    """2 × the mean spacing of the sign changes of the second half of `ys` [s] (interpolated)."""
     half = ys[len(ys) // 2:]
     idx = np.nonzero(np.signbit(half[:-1]) != np.signbit(half[1:]))[0]
     if len(idx) < 3:
@@ -68,15 +68,17 @@ def _period(ys: np.ndarray, dt: float) -> float:
 
 def ultimate_gain(plant: plants.LinearPlant, dt: float, horizon: float = 200.0, delay_steps: int = 0,
                   substeps: int = 1, k_max: float = 1e4, tol: float = 1e-3) -> Ultimate:
-    """K_u and T_u of ``plant`` under a proportional controller sampled at ``dt`` [s] (module
-    docstring), simulated for ``horizon`` [s]; bisection to a relative ``tol``.
+    """K_u and T_u of `plant` under a proportional controller sampled at `dt` [s] (module
+    docstring), simulated for `horizon` [s]; bisection to a relative `tol`.
 
     Raises:
-      ValueError: no gain up to ``k_max`` destabilises the loop (no finite ultimate gain).
+      ValueError: no gain up to `k_max` destabilises the loop (no finite ultimate gain).
     """
     steps = int(round(horizon / dt))
-    run = lambda k: np.asarray(_proportional_loop(plant, jnp.float32(k), dt, steps, delay_steps, substeps),
-                               np.float64)
+
+    def run(k):
+        return np.asarray(_proportional_loop(plant, jnp.float32(k), dt, steps, delay_steps, substeps), np.float64)
+
     lo, hi = 0.0, 1.0
     while _growth(run(hi)) < 1.0:
         lo, hi = hi, 2.0 * hi
@@ -94,8 +96,8 @@ ZN_TABLE = {"P": (0.5, None, None), "PI": (0.45, 1 / 1.2, None), "PID": (0.6, 0.
 
 
 def zn_gains(ultimate: Ultimate, rule: str = "PID") -> np.ndarray:
-    """float64 [3] ``(K_p, K_i, K_d)`` of the classic ZN ``rule`` (P, PI or PID):
-    ``K_i = K_p/T_i``, ``K_d = K_p·T_d``."""
+    """float64 [3] `(K_p, K_i, K_d)` of the classic ZN `rule` (P, PI or PID):
+    `K_i = K_p/T_i`, `K_d = K_p·T_d`."""
     if rule not in ZN_TABLE:
         raise ValueError(f"rule={rule!r}: expected one of {', '.join(ZN_TABLE)}")
     a, b, c = ZN_TABLE[rule]

@@ -2,23 +2,23 @@
 
 The study ("Application of deep reinforcement learning for control problems", NTNU 2019) compares
 controllers by plots only; these are the textbook numbers behind such plots. A response is
-sampled at ``t_k = k·dt``, k = 0…T−1; the event (setpoint step) happens at index ``start``: the
-reference is the final setpoint ``r = SP[T−1]``, the step starts from ``y₀ = y[start]``, its size
-is ``Δ = r − y₀`` and the progress is ``p = (y − y₀)/Δ``.
+sampled at `t_k = k·dt`, k = 0…T−1; the event (setpoint step) happens at index `start`: the
+reference is the final setpoint `r = SP[T−1]`, the step starts from `y₀ = y[start]`, its size
+is `Δ = r − y₀` and the progress is `p = (y − y₀)/Δ`.
 
-* **rise time** (10–90 %): time from the first ``p ≥ 0.1`` to the first ``p ≥ 0.9`` after
-  ``start``, crossings interpolated linearly [s]; NaN if ``p`` never reaches 0.9;
-* **overshoot** [%]: ``100 · max(0, max_k (y_k − r)·sign Δ) / |Δ|`` over k ≥ start;
-* **settling time** (2 %): from ``start`` until ``|y − r|`` last leaves the band ``0.02·|Δ|`` for
+* **rise time** (10–90 %): time from the first `p ≥ 0.1` to the first `p ≥ 0.9` after
+  `start`, crossings interpolated linearly [s]; NaN if `p` never reaches 0.9;
+* **overshoot** [%]: `100 · max(0, max_k (y_k − r)·sign Δ) / |Δ|` over k ≥ start;
+* **settling time** (2 %): from `start` until `|y − r|` last leaves the band `0.02·|Δ|` for
   good, interpolated [s]; 0 if it never leaves it, NaN if the last sample is outside;
-* **steady-state error**: ``|mean(SP − y)|`` over the last 10 % of the samples [y units];
-* **IAE** ``Σ|e|·dt``, **ISE** ``Σe²·dt`` over the whole episode [y·s, y²·s];
-* **TV(u)** ``Σ_k |u_k − u_{k−1}|`` [u units]: the input's total variation, the measure of the
+* **steady-state error**: `|mean(SP − y)|` over the last 10 % of the samples [y units];
+* **IAE** `Σ|e|·dt`, **ISE** `Σe²·dt` over the whole episode [y·s, y²·s];
+* **TV(u)** `Σ_k |u_k − u_{k−1}|` [u units]: the input's total variation, the measure of the
   input oscillation the study reports for DDPG.
 
-Rise, overshoot and settling are NaN when ``|Δ|`` is below ``1e-6`` (a disturbance scenario has no
-setpoint step; its IAE, ISE and TV still apply). All functions are pure ``jnp`` and ``vmap``-able;
-:func:`response_metrics` takes any leading batch axes.
+Rise, overshoot and settling are NaN when `|Δ|` is below `1e-6` (a disturbance scenario has no
+setpoint step; its IAE, ISE and TV still apply). All functions are pure `jnp` and `vmap`-able;
+`response_metrics` takes any leading batch axes.
 """
 
 from __future__ import annotations
@@ -31,11 +31,11 @@ BAND = 0.02
 TAIL = 0.1
 """Fraction of the samples at the end that the steady-state error averages over."""
 METRICS = ("rise_time", "overshoot", "settling_time", "steady_state_error", "iae", "ise", "tv_u")
-"""Keys of :func:`response_metrics`' result, in table order."""
+"""Keys of `response_metrics`' result, in table order."""
 
 
 def _first_crossing(p: jax.Array, level: float, after: jax.Array, start: jax.Array) -> jax.Array:
-    """float32 [] fractional index of the first ``p ≥ level`` at or after ``start`` (NaN: never)."""
+    """float32 [] fractional index of the first `p ≥ level` at or after `start` (NaN: never)."""
     hit = after & (p >= level)
     k = jnp.argmax(hit)
     prev = jnp.maximum(k - 1, 0)
@@ -45,7 +45,7 @@ def _first_crossing(p: jax.Array, level: float, after: jax.Array, start: jax.Arr
 
 
 def _settling_index(a: jax.Array, band: jax.Array, after: jax.Array, start: jax.Array) -> jax.Array:
-    """float32 [] fractional index at which ``a = |y − r|`` enters ``band`` for good."""
+    """float32 [] fractional index at which `a = |y − r|` enters `band` for good."""
     n = a.shape[0]
     idx = jnp.arange(n)
     outside = after & (a > band)
@@ -85,14 +85,15 @@ def _one(y: jax.Array, u: jax.Array, setpoint: jax.Array, dt: float, start: jax.
 
 
 def response_metrics(y: jax.Array, u: jax.Array, setpoint: jax.Array, dt: float, start: jax.Array | int = 0) -> dict:
-    """The metrics of the module docstring for responses ``y``, inputs ``u`` and setpoints
-    ``setpoint`` (float32 [..., T], the same leading axes) sampled every ``dt`` [s], each with
-    its event at index ``start`` (int, or int32 [...]). Returns ``{name: float32 [...]}`` with
-    the names of :data:`METRICS`."""
+    """The metrics of the module docstring for responses `y`, inputs `u` and setpoints
+    `setpoint` (float32 [..., T], the same leading axes) sampled every `dt` [s], each with
+    its event at index `start` (int, or int32 [...]). Returns `{name: float32 [...]}` with
+    the names of `METRICS`."""
     y, u, setpoint = (jnp.asarray(a, jnp.float32) for a in (y, u, setpoint))
     batch = y.shape[:-1]
     start = jnp.broadcast_to(jnp.asarray(start, jnp.int32), batch)
-    fn = lambda y, u, s, k: _one(y, u, s, dt, k)
+    def fn(y, u, s, k):
+        return _one(y, u, s, dt, k)
     for _ in batch:
         fn = jax.vmap(fn)
     return fn(y, u, setpoint, start)

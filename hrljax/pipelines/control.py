@@ -1,31 +1,31 @@
-"""``make reproduce STUDY=control``: the control study, DDPG against PID on the second-order plant.
+"""`make reproduce STUDY=control`: the control study, DDPG against PID on the second-order plant.
 
 Source: "Application of deep reinforcement learning for control problems", NTNU 2019 (§4;
-docs/studies/control.md). Every controller is run on the same random ``setpoint_change``
+docs/studies/control.md). Every controller is run on the same random `setpoint_change`
 scenarios (second-order plant, setpoint 0 → ±U(2, 10) at a random time in [1, 10] s, 20 s
-episodes): for seed i, ``episodes`` scenarios drawn from one key, the same for every controller.
+episodes): for seed i, `episodes` scenarios drawn from one key, the same for every controller.
 
 Controllers (the rows of the table):
 
 * **PID hand** — the study's hand-tuned gains (6.4, 0.4, 3.8);
 * **PID ZN** — Ziegler–Nichols from the ultimate gain and period found on the sampled plant;
-* **PID gradient** — ``jax.grad`` of IAE + 0.01·TV(u) through the closed loop, from ZN
-  (:mod:`hrljax.control.gradient`), one descent per seed on its own random scenarios;
-* **DDPG direct** (E3) — DDPG acting on ``u`` in ``setpoint_change``, reward −|e|;
+* **PID gradient** — `jax.grad` of IAE + 0.01·TV(u) through the closed loop, from ZN
+  (`hrljax.control.gradient`), one descent per seed on its own random scenarios;
+* **DDPG direct** (E3) — DDPG acting on `u` in `setpoint_change`, reward −|e|;
 * **DDPG Δu reward** (E4) — the same with the reward −e² − 0.01·Δu² (eq. 4.1), 1.5× the budget
   (the study's 30 epochs against 20);
-* **PID RL one-step** (E5) — DDPG on ``pid_tuning``; its gains are the actor's output at the
+* **PID RL one-step** (E5) — DDPG on `pid_tuning`; its gains are the actor's output at the
   (constant) first observation, then run as a PID;
-* **PID RL online** — DDPG on ``online_tuning`` (ΔK every step, from gains 0);
-* **DDPG output adjustment** (E5) — DDPG on ``output_adjustment`` (added to the hand PID).
+* **PID RL online** — DDPG on `online_tuning` (ΔK every step, from gains 0);
+* **DDPG output adjustment** (E5) — DDPG on `output_adjustment` (added to the hand PID).
 
-Each DDPG row trains ``seeds`` seeds as one vmapped program with running-normalised observations
-and a replay buffer the size of the run (see :func:`ddpg_config`). Metrics per scenario
-(:mod:`hrljax.eval.control_metrics`, the event at the setpoint step), averaged over the scenarios
+Each DDPG row trains `seeds` seeds as one vmapped program with running-normalised observations
+and a replay buffer the size of the run (see `ddpg_config`). Metrics per scenario
+(`hrljax.eval.control_metrics`, the event at the setpoint step), averaged over the scenarios
 of a seed; the table gives the mean over seeds with its 95 % bootstrap CI
-(:func:`experiments.report.interval`). Writes ``<out>/result.json``, ``result.md``,
-``responses.png`` (step responses and u(t) of every controller in one scenario) and
-``training.png`` (training return, mean ± std over seeds).
+(`experiments.report.interval`). Writes `<out>/result.json`, `result.md`,
+`responses.png` (step responses and u(t) of every controller in one scenario) and
+`training.png` (training return, mean ± std over seeds).
 """
 
 from __future__ import annotations
@@ -50,8 +50,8 @@ class PipelineConfig:
     """Budgets and places of the control pipeline."""
 
     out: str = "runs/studies/control"
-    """Where ``result.json``, ``result.md`` and the figures go (``make reproduce STUDY=control``
-    gives ``benchmarks/control``, the canonical record)."""
+    """Where `result.json`, `result.md` and the figures go (`make reproduce STUDY=control`
+    gives `benchmarks/control`, the canonical record)."""
     seeds: int = 5
     """Seeds of every DDPG row and of the gradient tuning; scenario sets of every row."""
     episodes: int = 100
@@ -79,8 +79,8 @@ class PipelineConfig:
 
 def ddpg_config(cfg: PipelineConfig, steps: int):
     """Spinning Up's DDPG (batch 100, γ 0.99, polyak 0.995, lr 10⁻³, noise 0.1) at a small budget:
-    ``steps`` env steps, a replay buffer of the whole run, ``min(2000, steps/5)`` random steps first,
-    running-normalised observations, ``cfg.hidden`` networks, 20 chunks (the training curve)."""
+    `steps` env steps, a replay buffer of the whole run, `min(2000, steps/5)` random steps first,
+    running-normalised observations, `cfg.hidden` networks, 20 chunks (the training curve)."""
     from hrljax.agents.ddpg.train import DDPGConfig
 
     chunk = max(cfg.num_envs, (steps // 20) // cfg.num_envs * cfg.num_envs)
@@ -96,8 +96,8 @@ def _start(state) -> jax.Array:
 
 
 def policy_traces(env, act, keys: jax.Array) -> dict:
-    """``y``, ``u``, ``setpoint`` float32 [N, T] and ``start`` int32 [N] of ``act(obs) -> action``
-    run in ``env`` from the scenarios of ``keys`` [N]."""
+    """`y`, `u`, `setpoint` float32 [N, T] and `start` int32 [N] of `act(obs) -> action`
+    run in `env` from the scenarios of `keys` [N]."""
 
     def one(key):
         s0 = env.reset(key)
@@ -112,7 +112,7 @@ def policy_traces(env, act, keys: jax.Array) -> dict:
 
 
 def pid_traces(env, gains: jax.Array, keys: jax.Array) -> dict:
-    """As :func:`policy_traces` for the PID with ``gains`` float32 [3] on ``env`` (a ControlEnv)."""
+    """As `policy_traces` for the PID with `gains` float32 [3] on `env` (a ControlEnv)."""
     from hrljax.envs.control import pid_config, pid_rollout
 
     def one(key):
@@ -124,13 +124,13 @@ def pid_traces(env, gains: jax.Array, keys: jax.Array) -> dict:
 
 
 def scenario_keys(seed: int, episodes: int) -> jax.Array:
-    """The scenarios of seed ``seed`` (shared by every controller)."""
+    """The scenarios of seed `seed` (shared by every controller)."""
     return jax.random.split(jax.random.fold_in(jax.random.PRNGKey(2019), seed), episodes)
 
 
 def summarise(traces: dict, dt: float) -> dict:
-    """Per-seed metrics of traces with leading axes [seeds, N]: ``{metric: [seeds]}`` (mean over
-    the scenarios where defined) plus ``settled`` (fraction of scenarios inside the 2 % band at
+    """Per-seed metrics of traces with leading axes [seeds, N]: `{metric: [seeds]}` (mean over
+    the scenarios where defined) plus `settled` (fraction of scenarios inside the 2 % band at
     the end)."""
     from hrljax.eval.control_metrics import METRICS, response_metrics
 
@@ -142,8 +142,8 @@ def summarise(traces: dict, dt: float) -> dict:
 
 
 def train_ddpg(name: str, steps: int, cfg: PipelineConfig, row: int, log=print, **env_overrides):
-    """(env, trainer, states [seeds], curve [seeds, 20], wall_s, config) of DDPG on ``name``;
-    the seeds' keys come from ``row`` (each row its own)."""
+    """(env, trainer, states [seeds], curve [seeds, 20], wall_s, config) of DDPG on `name`;
+    the seeds' keys come from `row` (each row its own)."""
     import hrljax
     from hrljax.agents.registry import agent
 
@@ -214,7 +214,7 @@ def rl_rows(cfg: PipelineConfig, keys: jax.Array, log=print) -> tuple[dict, dict
 
 
 def run(cfg: PipelineConfig, log=print) -> tuple[dict, dict]:
-    """Every row: ``(result without provenance, traces)``."""
+    """Every row: `(result without provenance, traces)`."""
     import hrljax
 
     env = hrljax.make(SCENARIO)
@@ -232,7 +232,7 @@ def run(cfg: PipelineConfig, log=print) -> tuple[dict, dict]:
 
 
 def parse(argv=None) -> PipelineConfig:
-    """The pipeline's settings from the command line (``argv``; default ``sys.argv[1:]``)."""
+    """The pipeline's settings from the command line (`argv`; default `sys.argv[1:]`)."""
     return tyro.cli(PipelineConfig, args=argv, description=__doc__.splitlines()[0])
 
 

@@ -1,7 +1,7 @@
-"""The control pipeline's intervals, verdicts, ``result.md`` and figures (:mod:`hrljax.pipelines.control`).
+"""The control pipeline's intervals, verdicts, `result.md` and figures (`hrljax.pipelines.control`).
 
 Intervals: the mean over seeds of each row's per-seed metric with its 95 % percentile-bootstrap
-CI (:func:`experiments.report.interval`). Two rows are "separable" on a metric only where their
+CI (`experiments.report.interval`). Two rows are "separable" on a metric only where their
 intervals do not overlap; a verdict says "not separable at n seeds" otherwise.
 """
 
@@ -20,19 +20,19 @@ COLUMNS = (("rise_time", "rise 10–90 % [s]", 2), ("overshoot", "overshoot [%]"
 
 
 def intervals(per_seed: dict) -> dict:
-    """``{row: {metric: interval}}`` of ``{row: {metric: [per-seed values]}}``."""
+    """`{row: {metric: interval}}` of `{row: {metric: [per-seed values]}}`."""
     from experiments.report import interval
 
     return {row: {k: interval(v) for k, v in metrics.items()} for row, metrics in per_seed.items()}
 
 
 def separable(a: dict, b: dict) -> bool:
-    """Whether intervals ``a`` and ``b`` do not overlap."""
+    """Whether intervals `a` and `b` do not overlap."""
     return a["high"] < b["low"] or b["high"] < a["low"]
 
 
 def _cmp(ci: dict, a: str, b: str, metric: str) -> str:
-    """``a`` against ``b`` on ``metric``: 'lower', 'higher' or 'not separable at n seeds'."""
+    """`a` against `b` on `metric`: 'lower', 'higher' or 'not separable at n seeds'."""
     x, y = ci[a][metric], ci[b][metric]
     if not (x["n"] and y["n"]):
         return "not measured (undefined in every scenario of a row)"
@@ -82,7 +82,7 @@ def _cell(ci: dict, digits: int) -> str:
 
 
 def markdown(res: dict) -> str:
-    """``result.md``: provenance, the controller × metric table, gains, training cost, verdicts."""
+    """`result.md`: provenance, the controller × metric table, gains, training cost, verdicts."""
     prov, meta, ci = res["provenance"], res["meta"], res["intervals"]
     lines = ["# Control study: DDPG against PID on the second-order plant (setpoint change)", "",
              f"Made by `{prov['command']}` at commit `{prov['commit']}`; CPU: {prov['cpu']}; "

@@ -1,4 +1,4 @@
-"""DDPG (hrljax's own, through the agent registry as ``make train`` uses it) learns direct control
+"""DDPG (hrljax's own, through the agent registry as `make train` uses it) learns direct control
 of the first-order plant far past a random policy within a probe-sized budget."""
 
 from __future__ import annotations
@@ -13,12 +13,12 @@ from hrljax.agents.registry import agent
 
 PROBE = dict(num_envs=4, total_steps=6_000, chunk_steps=1_000, learning_starts=500, batch_size=64,
              actor_hidden=(32, 32), critic_hidden=(32, 32), normalise_obs=True)
-"""A probe-sized DDPG. Observations are running-normalised: on the raw ``(y, ẏ, e)`` this budget
+"""A probe-sized DDPG. Observations are running-normalised: on the raw `(y, ẏ, e)` this budget
 leaves the tanh actor saturated at one input limit (return ≈ −726, worse than random)."""
 
 
 def _random_return(env, key, episodes):
-    """Mean return of uniform actions in the env's action box over ``episodes`` episodes."""
+    """Mean return of uniform actions in the env's action box over `episodes` episodes."""
     low, high = env.action_bounds.low, env.action_bounds.high
 
     def episode(k):

@@ -1,5 +1,5 @@
 """The control environments: PID tuning equals running the scenario under that PID, the PID as an
-``acting.evaluate`` policy, output adjustment and online tuning around the same PID, rewards, events."""
+`acting.evaluate` policy, output adjustment and online tuning around the same PID, rewards, events."""
 
 from __future__ import annotations
 

@@ -1,9 +1,9 @@
 """The control study's plants and environments ("Application of deep reinforcement learning for
 control problems", NTNU 2019; docs/studies/control.md).
 
-Registers (all ``mjx=False``): ``first_order`` and ``second_order`` (constant setpoint 5 from
-x₀ = 0), ``setpoint_change``, ``input_disturbance``, ``output_disturbance`` (second-order plant),
-``pid_tuning``, ``online_tuning``, ``output_adjustment`` (PID inside, setpoint-change scenario).
+Registers (all `mjx=False`): `first_order` and `second_order` (constant setpoint 5 from
+x₀ = 0), `setpoint_change`, `input_disturbance`, `output_disturbance` (second-order plant),
+`pid_tuning`, `online_tuning`, `output_adjustment` (PID inside, setpoint-change scenario).
 """
 
 from hrljax.envs.control import plants

@@ -1,24 +1,24 @@
 """The direct-control environments: a first- or second-order plant, a scenario, a reward.
 
 Source: "Application of deep reinforcement learning for control problems", NTNU 2019, §3.1 and
-Table 3.1. One control step of ``dt`` seconds, ``u`` float32 [1] ∈ [−10, 10] (a DDPG agent acting
-in [−1, 1] is scaled by :func:`hrljax.agents.common.acting.to_env_action`):
+Table 3.1. One control step of `dt` seconds, `u` float32 [1] ∈ [−10, 10] (a DDPG agent acting
+in [−1, 1] is scaled by `hrljax.agents.common.acting.to_env_action`):
 
-1. the commanded input ``u`` passes the dead-time delay line (``dead_time`` [s], 0 by default);
-2. an input disturbance (scenario ``input_disturbance``) adds to it once its time has come;
-3. the plant integrates over ``dt`` with the input held (RK4, :mod:`.plants`);
-4. the measurement ``y_m = y + d_out + noise·N(0, 1)`` (``d_out``: ``output_disturbance`` only);
-5. ``e = SP − y_m``; reward ``−|e|`` (eqs. 3.11–3.12) or, with ``reward="squared_du"``,
-   ``−e² − w·Δu²`` (eq. 4.1, ``w = du_weight`` = 0.01, ``Δu`` the change of the commanded u).
+1. the commanded input `u` passes the dead-time delay line (`dead_time` [s], 0 by default);
+2. an input disturbance (scenario `input_disturbance`) adds to it once its time has come;
+3. the plant integrates over `dt` with the input held (RK4, `.plants`);
+4. the measurement `y_m = y + d_out + noise·N(0, 1)` (`d_out`: `output_disturbance` only);
+5. `e = SP − y_m`; reward `−|e|` (eqs. 3.11–3.12) or, with `reward="squared_du"`,
+   `−e² − w·Δu²` (eq. 4.1, `w = du_weight` = 0.01, `Δu` the change of the commanded u).
 
-Observation float32 [3] ``(y_m, ẏ, e)`` (eq. 3.16), clipped to the box y ∈ [−50, 50],
+Observation float32 [3] `(y_m, ẏ, e)` (eq. 3.16), clipped to the box y ∈ [−50, 50],
 ẏ ∈ [−20, 20], e ∈ [−100, 100]. No termination: with |u| ≤ 10 the plants of gain 3 stay within
 |y| ≤ 30 (45 with the largest input disturbance), inside the box; episodes end by the time limit.
 
-Scenarios (events drawn from the reset key; ranges are sweepable ``State.params``):
-``constant`` setpoint ``setpoint`` from t = 0; ``setpoint_change`` 0 → ±U(setpoint_low,
-setpoint_high) at t ~ U(event_time_low, event_time_high); ``input_disturbance`` /
-``output_disturbance`` setpoint 0, a step of ±U(disturbance_low, disturbance_high) from
+Scenarios (events drawn from the reset key; ranges are sweepable `State.params`):
+`constant` setpoint `setpoint` from t = 0; `setpoint_change` 0 → ±U(setpoint_low,
+setpoint_high) at t ~ U(event_time_low, event_time_high); `input_disturbance` /
+`output_disturbance` setpoint 0, a step of ±U(disturbance_low, disturbance_high) from
 t ~ U(event_time_low, event_time_high).
 """
 
@@ -44,13 +44,13 @@ U_MAX = 10.0
 
 @dataclasses.dataclass(frozen=True)
 class ControlConfig:
-    """Construction-time settings (``hrljax.make("setpoint_change", dt=0.05, ...)``); the fields
-    that are also :class:`ControlParams` give the default sweepable values."""
+    """Construction-time settings (`hrljax.make("setpoint_change", dt=0.05, ...)`); the fields
+    that are also `ControlParams` give the default sweepable values."""
 
     order: str = "second"
-    """Plant: ``"first"`` K/(τs+1) or ``"second"`` K/(τ²s²+2ζτs+1)."""
+    """Plant: `"first"` K/(τs+1) or `"second"` K/(τ²s²+2ζτs+1)."""
     scenario: str = "setpoint_change"
-    """One of ``constant``, ``setpoint_change``, ``input_disturbance``, ``output_disturbance``."""
+    """One of `constant`, `setpoint_change`, `input_disturbance`, `output_disturbance`."""
     duration: float = 20.0
     """Episode length [s] (not printed by the study: 20 s holds the event and ≥ 10 s after it, over
     three times the hand-tuned loop's 2 % settling time)."""
@@ -60,7 +60,7 @@ class ControlConfig:
     substeps: int = 1
     """RK4 steps per control step (1: RK4's local error is ~(Δt/τ)⁵ ≈ 3e-7 here)."""
     reward: str = "abs"
-    """``"abs"``: −|e|; ``"squared_du"``: −e² − du_weight·Δu² (eq. 4.1)."""
+    """`"abs"`: −|e|; `"squared_du"`: −e² − du_weight·Δu² (eq. 4.1)."""
     du_weight: float = 0.01
     """w of the Δu² term (eq. 4.1)."""
     gain: float = 3.0
@@ -70,22 +70,22 @@ class ControlConfig:
     zeta: float = 0.25
     """Damping ratio ζ (second order)."""
     dead_time: float = 0.0
-    """Input dead time θ_p [s] (rounded to whole control steps, at most ``max_dead_time``)."""
+    """Input dead time θ_p [s] (rounded to whole control steps, at most `max_dead_time`)."""
     max_dead_time: float = 2.0
-    """Length of the delay line [s] (fixes the shapes; ``dead_time`` may be swept up to it)."""
+    """Length of the delay line [s] (fixes the shapes; `dead_time` may be swept up to it)."""
     noise: float = 0.0
     """Std of Gaussian measurement noise on y [y units]."""
     setpoint: float = 5.0
-    """Setpoint of the ``constant`` scenario [y units]."""
+    """Setpoint of the `constant` scenario [y units]."""
     setpoint_low: float = 2.0
-    """Smallest |new setpoint| of ``setpoint_change`` [y units]."""
+    """Smallest |new setpoint| of `setpoint_change` [y units]."""
     setpoint_high: float = 10.0
     """Largest |new setpoint| (u = 10 holds y = 30 on K = 3; 10 leaves room to overshoot)."""
     event_time_low: float = 1.0
     """Earliest setpoint change or disturbance [s]."""
     event_time_high: float = 10.0
-    """Latest one [s] (≥ 10 s of the 20 s episode left after it; at most ``duration`` unless the
-    scenario is ``constant``)."""
+    """Latest one [s] (≥ 10 s of the 20 s episode left after it; at most `duration` unless the
+    scenario is `constant`)."""
     disturbance_low: float = 1.0
     """Smallest |disturbance| [u units for input, y units for output]."""
     disturbance_high: float = 5.0
@@ -131,7 +131,7 @@ class ControlParams:
 
 @struct.dataclass
 class ControlData:
-    """Plant, delay line, clock and the episode's events (``State.data``)."""
+    """Plant, delay line, clock and the episode's events (`State.data`)."""
 
     x: jax.Array
     """float32 [2] plant state ((y, ẏ) second order; (y, 0) first order)."""
@@ -144,7 +144,7 @@ class ControlData:
     sp_before: jax.Array
     """float32 [] setpoint before the change."""
     sp_after: jax.Array
-    """float32 [] setpoint from ``sp_step`` on."""
+    """float32 [] setpoint from `sp_step` on."""
     sp_step: jax.Array
     """int32 [] step index of the setpoint change."""
     disturbance: jax.Array
@@ -156,7 +156,7 @@ class ControlData:
 
 
 def signed_uniform(key: jax.Array, low, high) -> jax.Array:
-    """float32 [] ``±U(low, high)`` with a random sign."""
+    """float32 [] `±U(low, high)` with a random sign."""
     k_sign, k_size = jax.random.split(key)
     sign = jnp.where(jax.random.bernoulli(k_sign), 1.0, -1.0)
     return sign * jax.random.uniform(k_size, (), jnp.float32, low, high)
@@ -175,17 +175,17 @@ class ControlEnv(Env):
 
     @property
     def observation_bounds(self) -> Bounds:
-        """``(y, ẏ, e) ∈ [−50, 50] × [−20, 20] × [−100, 100]``."""
+        """`(y, ẏ, e) ∈ [−50, 50] × [−20, 20] × [−100, 100]`."""
         return Bounds(low=list(OBS_LOW), high=list(OBS_HIGH))
 
     @property
     def action_bounds(self) -> Bounds:
-        """``u ∈ [−10, 10]``."""
+        """`u ∈ [−10, 10]`."""
         return Bounds(low=[-U_MAX], high=[U_MAX])
 
     @property
     def episode_length(self) -> int:
-        """``round(duration / dt)`` control steps."""
+        """`round(duration / dt)` control steps."""
         return int(round(self.config.duration / self.config.dt))
 
     @property
@@ -199,7 +199,7 @@ class ControlEnv(Env):
         return ControlParams(**{n: jnp.float32(getattr(self.config, n)) for n in names})
 
     def plant(self, params: ControlParams) -> plants.LinearPlant:
-        """The plant of ``params`` (order from the config)."""
+        """The plant of `params` (order from the config)."""
         if self.config.order == "first":
             return plants.first_order(params.gain, params.tau)
         return plants.second_order(params.gain, params.tau, params.zeta)
@@ -217,7 +217,7 @@ class ControlEnv(Env):
         return zero, zero, step, signed_uniform(k_size, p.disturbance_low, p.disturbance_high), step
 
     def reset(self, key: jax.Array, params: ControlParams | None = None) -> State:
-        """Plant at rest (x₀ = 0), events drawn from ``key``; reward and done 0."""
+        """Plant at rest (x₀ = 0), events drawn from `key`; reward and done 0."""
         p = self._params(params)
         k_events, k_noise = jax.random.split(key)
         sp0, sp1, sp_step, dist, dist_step = self._events(k_events, p)
@@ -230,7 +230,7 @@ class ControlEnv(Env):
                      metrics={"y": y, "u": zero, "setpoint": sp, "error": e})
 
     def _observe(self, data: ControlData, p: ControlParams, u_applied: jax.Array):
-        """(data with the noise key advanced, obs [3], measured y, error e, setpoint) at ``data.t``."""
+        """(data with the noise key advanced, obs [3], measured y, error e, setpoint) at `data.t`."""
         rng, k = jax.random.split(data.rng)
         plant = self.plant(p)
         after = data.t >= data.dist_step
@@ -243,12 +243,12 @@ class ControlEnv(Env):
         return data.replace(rng=rng), obs, y, e, setpoint
 
     def step(self, state: State, action: jax.Array) -> State:
-        """One control step with commanded input ``action`` float32 [1] (clipped to ±10)."""
+        """One control step with commanded input `action` float32 [1] (clipped to ±10)."""
         u = jnp.clip(jnp.reshape(jnp.asarray(action, jnp.float32), (-1,))[0], -U_MAX, U_MAX)
         return self.advance(state, u)
 
     def advance(self, state: State, u: jax.Array) -> State:
-        """The step for a commanded input ``u`` float32 [] already inside the limits."""
+        """The step for a commanded input `u` float32 [] already inside the limits."""
         d, p = state.data, state.params
         delay = jnp.round(p.dead_time / self.config.dt).astype(jnp.int32)
         buffer, applied = plants.delay_push(d.buffer, u, delay)

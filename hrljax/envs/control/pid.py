@@ -1,16 +1,16 @@
 """The discrete PID law (positional form), pure JAX: output limits, an integral clamp (windup
 guard) and an optional derivative on the measurement.
 
-It lives with the control environments because three of them (``pid_tuning``, ``online_tuning``,
-``output_adjustment``) run it as their inner controller; :mod:`hrljax.control.pid` re-exports it
-and adds the policy form and the named gain sets. One control step, error ``e = SP − y``:
+It lives with the control environments because three of them (`pid_tuning`, `online_tuning`,
+`output_adjustment`) run it as their inner controller; `hrljax.control.pid` re-exports it
+and adds the policy form and the named gain sets. One control step, error `e = SP − y`:
 
-1. ``I ← clip(I + e·Δt, −I_max, I_max)`` (the windup guard clamps the integral itself);
-2. ``D = (e − e_prev)/Δt``, or ``−(y − y_prev)/Δt`` with ``derivative_on_measurement`` (no
+1. `I ← clip(I + e·Δt, −I_max, I_max)` (the windup guard clamps the integral itself);
+2. `D = (e − e_prev)/Δt`, or `−(y − y_prev)/Δt` with `derivative_on_measurement` (no
    derivative kick when the setpoint jumps);
-3. ``u = clip(K_p·e + K_i·I + K_d·D, u_min, u_max)``.
+3. `u = clip(K_p·e + K_i·I + K_d·D, u_min, u_max)`.
 
-The study's PID (NTNU 2019, §3.2) is this with Δt the env's control step and ``u ∈ [−10, 10]``.
+The study's PID (NTNU 2019, §3.2) is this with Δt the env's control step and `u ∈ [−10, 10]`.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ class PIDConfig:
     """Fixed settings of a PID (constants of the compiled program)."""
 
     dt: float = 0.1
-    """Control step Δt [s] (the environments' ``dt``)."""
+    """Control step Δt [s] (the environments' `dt`)."""
     u_min: float = -10.0
     """Lower output limit [input units] (the study's u ∈ [−10, 10])."""
     u_max: float = 10.0
@@ -56,7 +56,7 @@ class PIDState:
     integral: jax.Array
     """I: the clamped integral of the error [error units·s]."""
     prev_error: jax.Array
-    """e of the previous step (the first step's derivative uses the value given to :func:`pid_init`)."""
+    """e of the previous step (the first step's derivative uses the value given to `pid_init`)."""
     prev_measurement: jax.Array
     """y of the previous step."""
 
@@ -71,8 +71,8 @@ def pid_init(error=0.0, measurement=0.0) -> PIDState:
 
 def pid_step(config: PIDConfig, state: PIDState, gains: jax.Array, error: jax.Array,
              measurement: jax.Array) -> tuple[PIDState, jax.Array]:
-    """One PID step: ``(state', u)`` for ``gains`` float32 [..., 3] ``(K_p, K_i, K_d)``, ``error``
-    e and ``measurement`` y (float32 [...]); ``u`` float32 [...] inside the output limits."""
+    """One PID step: `(state', u)` for `gains` float32 [..., 3] `(K_p, K_i, K_d)`, `error`
+    e and `measurement` y (float32 [...]); `u` float32 [...] inside the output limits."""
     gains = jnp.asarray(gains, jnp.float32)
     kp, ki, kd = gains[..., 0], gains[..., 1], gains[..., 2]
     integral = jnp.clip(state.integral + error * config.dt, -config.integral_limit, config.integral_limit)

@@ -1,17 +1,17 @@
 """The environments with a PID inside: one-step tuning, online tuning, output adjustment.
 
 Source: "Application of deep reinforcement learning for control problems", NTNU 2019, §3.3
-(eqs. 3.17–3.23). Each runs a :class:`~hrljax.envs.control.envs.ControlEnv` (by default the
-``setpoint_change`` scenario on the second-order plant) under the PID of :mod:`.pid`:
+(eqs. 3.17–3.23). Each runs a `ControlEnv` (by default the
+`setpoint_change` scenario on the second-order plant) under the PID of `.pid`:
 
-* :class:`PidTuning` — a one-step episode: the action ``(K_p, K_i, K_d)`` ∈ [0, 10]³ runs the whole
-  scenario under that PID; observation ``[Σ|e|]`` (0 at reset), reward the scenario's summed reward
-  (``−Σ|e|`` with the default reward), then ``done``;
-* :class:`OnlineTuning` — every step the action ``ΔK`` ∈ [−5, 5]³ moves the gains (clipped to
-  [0, 10]), the PID acts with them; observation ``(K_p, K_i, K_d, y, ẏ, e)``; the gains start at
-  ``initial_gains`` (0, 0, 0: the agent builds them from nothing, the study prints no start);
-* :class:`OutputAdjustment` — ``u = clip(u_PID + a, ±10)`` with ``u_PID`` and the agent's ``a``
-  each limited to [−10, 10]; the PID runs the ``pid_gains`` (the study's hand-tuned 6.4, 0.4, 3.8).
+* `PidTuning` — a one-step episode: the action `(K_p, K_i, K_d)` ∈ [0, 10]³ runs the whole
+  scenario under that PID; observation `[Σ|e|]` (0 at reset), reward the scenario's summed reward
+  (`−Σ|e|` with the default reward), then `done`;
+* `OnlineTuning` — every step the action `ΔK` ∈ [−5, 5]³ moves the gains (clipped to
+  [0, 10]), the PID acts with them; observation `(K_p, K_i, K_d, y, ẏ, e)`; the gains start at
+  `initial_gains` (0, 0, 0: the agent builds them from nothing, the study prints no start);
+* `OutputAdjustment` — `u = clip(u_PID + a, ±10)` with `u_PID` and the agent's `a`
+  each limited to [−10, 10]; the PID runs the `pid_gains` (the study's hand-tuned 6.4, 0.4, 3.8).
 """
 
 from __future__ import annotations
@@ -39,13 +39,13 @@ class TuningConfig(ControlConfig):
     """The inner scenario's settings plus the PID's."""
 
     integral_limit: float = 20.0
-    """The PID's windup guard |I| ≤ this [error units·s] (:class:`~hrljax.envs.control.pid.PIDConfig`)."""
+    """The PID's windup guard |I| ≤ this [error units·s] (`PIDConfig`)."""
     derivative_on_measurement: bool = False
     """The PID differentiates −y instead of e."""
     pid_gains: tuple[float, ...] = HAND_GAINS
-    """(K_p, K_i, K_d) of ``output_adjustment``'s PID (the study's hand-tuned gains)."""
+    """(K_p, K_i, K_d) of `output_adjustment`'s PID (the study's hand-tuned gains)."""
     initial_gains: tuple[float, ...] = (0.0, 0.0, 0.0)
-    """Gains at the start of an ``online_tuning`` episode."""
+    """Gains at the start of an `online_tuning` episode."""
 
     def __post_init__(self):
         super().__post_init__()
@@ -56,23 +56,23 @@ class TuningConfig(ControlConfig):
 
 
 def pid_config(config: TuningConfig | ControlConfig) -> PIDConfig:
-    """The PID an env of ``config`` runs (its dt, u ∈ [−10, 10], its windup guard)."""
+    """The PID an env of `config` runs (its dt, u ∈ [−10, 10], its windup guard)."""
     return PIDConfig(dt=config.dt, u_min=-U_MAX, u_max=U_MAX,
                      integral_limit=getattr(config, "integral_limit", 20.0),
                      derivative_on_measurement=getattr(config, "derivative_on_measurement", False))
 
 
 def pid_start(state: State) -> PIDState:
-    """A PID at rest for ``state`` of a :class:`ControlEnv` (its 'previous' error and measurement
+    """A PID at rest for `state` of a `ControlEnv` (its 'previous' error and measurement
     are the first ones, so t = 0 has no derivative kick)."""
     return pid_init(state.obs[2], state.obs[0])
 
 
 def pid_rollout(env: ControlEnv, config: PIDConfig, state: State, gains: jax.Array,
                 steps: int | None = None) -> tuple[State, dict]:
-    """Runs ``env`` from ``state`` for ``steps`` (default the episode) under the PID with ``gains``
-    float32 [3]; returns the final state and per-step traces float32 [steps]: ``reward``, ``y``,
-    ``u``, ``setpoint``, ``error``. Differentiable in ``gains`` (gradient tuning)."""
+    """Runs `env` from `state` for `steps` (default the episode) under the PID with `gains`
+    float32 [3]; returns the final state and per-step traces float32 [steps]: `reward`, `y`,
+    `u`, `setpoint`, `error`. Differentiable in `gains` (gradient tuning)."""
 
     def body(carry, _):
         s, ps = carry
@@ -89,7 +89,7 @@ class _WithInner(Env):
     """Shares the inner scenario, its params and its PID."""
 
     deterministic = True
-    """As :attr:`ControlEnv.deterministic`: the first observation does not depend on the key."""
+    """As `ControlEnv.deterministic`: the first observation does not depend on the key."""
 
     def __init__(self, config: TuningConfig = TuningConfig()):
         self.config = config
@@ -107,7 +107,7 @@ class _WithInner(Env):
         return self.config.dt
 
     def default_params(self):
-        """The inner scenario's :class:`~hrljax.envs.control.envs.ControlParams`."""
+        """The inner scenario's `ControlParams`."""
         return self.inner.default_params()
 
 
@@ -122,16 +122,16 @@ class TuningData:
 
 
 class PidTuning(_WithInner):
-    """One-step PID tuning (module docstring); ``episode_length`` 1."""
+    """One-step PID tuning (module docstring); `episode_length` 1."""
 
     @property
     def observation_bounds(self) -> Bounds:
-        """``Σ|e| ∈ [0, 10⁵]``."""
+        """`Σ|e| ∈ [0, 10⁵]`."""
         return Bounds(low=[0.0], high=[1e5])
 
     @property
     def action_bounds(self) -> Bounds:
-        """``(K_p, K_i, K_d) ∈ [0, 10]³``."""
+        """`(K_p, K_i, K_d) ∈ [0, 10]³`."""
         return Bounds(low=[0.0] * 3, high=[GAIN_MAX] * 3)
 
     @property
@@ -140,7 +140,7 @@ class PidTuning(_WithInner):
         return 1
 
     def reset(self, key: jax.Array, params=None) -> State:
-        """The scenario drawn from ``key``; observation ``[0]``."""
+        """The scenario drawn from `key`; observation `[0]`."""
         inner = self.inner.reset(key, self._params(params))
         zero = jnp.zeros((), jnp.float32)
         data = TuningData(inner=inner, pid=pid_start(inner), gains=jnp.zeros(3, jnp.float32))
@@ -148,7 +148,7 @@ class PidTuning(_WithInner):
                      metrics={"sum_abs_error": zero})
 
     def step(self, state: State, action: jax.Array) -> State:
-        """The whole scenario under the PID with gains ``clip(action, 0, 10)``; then done."""
+        """The whole scenario under the PID with gains `clip(action, 0, 10)`; then done."""
         gains = jnp.clip(jnp.asarray(action, jnp.float32), 0.0, GAIN_MAX)
         inner = state.data.inner.replace(params=state.params)
         final, traces = pid_rollout(self.inner, self.pid, inner, gains)
@@ -163,16 +163,16 @@ class OnlineTuning(_WithInner):
 
     @property
     def observation_bounds(self) -> Bounds:
-        """``(K_p, K_i, K_d) ∈ [0, 10]³`` then the scenario's ``(y, ẏ, e)`` box."""
+        """`(K_p, K_i, K_d) ∈ [0, 10]³` then the scenario's `(y, ẏ, e)` box."""
         return Bounds(low=[0.0] * 3 + list(OBS_LOW), high=[GAIN_MAX] * 3 + list(OBS_HIGH))
 
     @property
     def action_bounds(self) -> Bounds:
-        """``ΔK ∈ [−5, 5]³``."""
+        """`ΔK ∈ [−5, 5]³`."""
         return Bounds(low=[-DELTA_MAX] * 3, high=[DELTA_MAX] * 3)
 
     def reset(self, key: jax.Array, params=None) -> State:
-        """The scenario from ``key``, gains ``initial_gains``."""
+        """The scenario from `key`, gains `initial_gains`."""
         inner = self.inner.reset(key, self._params(params))
         gains = jnp.asarray(self.config.initial_gains, jnp.float32)
         data = TuningData(inner=inner, pid=pid_start(inner), gains=gains)
@@ -197,23 +197,23 @@ class OutputAdjustment(_WithInner):
 
     @property
     def observation_bounds(self) -> Bounds:
-        """The scenario's ``(y, ẏ, e)`` box."""
+        """The scenario's `(y, ẏ, e)` box."""
         return self.inner.observation_bounds
 
     @property
     def action_bounds(self) -> Bounds:
-        """The agent's share ``a ∈ [−10, 10]``."""
+        """The agent's share `a ∈ [−10, 10]`."""
         return Bounds(low=[-U_MAX], high=[U_MAX])
 
     def reset(self, key: jax.Array, params=None) -> State:
-        """The scenario from ``key``; the PID at rest."""
+        """The scenario from `key`; the PID at rest."""
         inner = self.inner.reset(key, self._params(params))
         data = TuningData(inner=inner, pid=pid_start(inner), gains=jnp.asarray(self.config.pid_gains, jnp.float32))
         return State(data=data, obs=inner.obs, reward=inner.reward, done=inner.done, params=inner.params,
                      metrics={**inner.metrics, "u_agent": jnp.zeros((), jnp.float32)})
 
     def step(self, state: State, action: jax.Array) -> State:
-        """``u = clip(u_PID + clip(a, ±10), ±10)``, one step of the scenario."""
+        """`u = clip(u_PID + clip(a, ±10), ±10)`, one step of the scenario."""
         d = state.data
         a = jnp.clip(jnp.reshape(jnp.asarray(action, jnp.float32), (-1,))[0], -U_MAX, U_MAX)
         inner = d.inner.replace(params=state.params)
