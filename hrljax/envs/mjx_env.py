@@ -4,6 +4,12 @@ A subclass supplies ``_reset(key, params) -> State`` and ``_step(state, action) 
 uses :meth:`MjxEnv.make_data` / :meth:`MjxEnv.physics_step`. This base adds what every robot
 env needs and none should write twice:
 
+* the physics backend seam: :meth:`MjxEnv.physics_step` runs ``mjx.step`` (``physics="mjx"``)
+  or the MuJoCo C library through one batched callback (``"c"``, :mod:`hrljax.envs.physics`);
+  ``"auto"`` picks C on a CPU and MJX on GPU/TPU. The state is an ``mjx.Data`` either way, and
+  the fields the envs read (``qpos``, ``qvel``, ``mocap_*``, ``xpos``, ``xmat``, ``site_xpos``)
+  mean the same on both (``docs/backends.md``);
+
 * loading ``envs_xml/<path>`` (errors name the file and line) and putting it on the device;
 * ``n_frames`` physics substeps per control step (``dt = n_frames · timestep``);
 * a non-finite guard: a step whose ``qpos``/``qvel`` went NaN or ±inf ends the episode
@@ -27,6 +33,7 @@ from mujoco import mjx
 
 from hrljax.envs.base import Env, State
 from hrljax.envs.loader import load_model, resolve
+from hrljax.envs.physics import CPhysics, resolve_physics
 
 
 class MjxEnv(Env):
@@ -35,12 +42,13 @@ class MjxEnv(Env):
     Args:
       xml_path: MJCF file, absolute or relative to ``envs_xml/``.
       n_frames: physics substeps per control step (≥ 1).
+      physics: ``"mjx"``, ``"c"`` or ``"auto"`` (:func:`hrljax.envs.physics.resolve_physics`).
     """
 
     unroll_substeps: bool = True
     """Unroll the ``n_frames`` substeps in :meth:`physics_step` (faster steps, longer compiles)."""
 
-    def __init__(self, xml_path: str | pathlib.Path, n_frames: int):
+    def __init__(self, xml_path: str | pathlib.Path, n_frames: int, physics: str = "auto"):
         if int(n_frames) < 1:
             raise ValueError(f"n_frames must be a positive integer, got {n_frames!r}")
         self.xml_path = resolve(xml_path)
@@ -48,6 +56,9 @@ class MjxEnv(Env):
         self.mjx_model: mjx.Model = mjx.put_model(self.mj_model)
         self.n_frames = int(n_frames)
         self._data_template: mjx.Data = mjx.make_data(self.mjx_model)
+        self.physics: str = resolve_physics(physics)
+        """The backend this instance steps with: ``"mjx"`` or ``"c"``."""
+        self._c = CPhysics(self.xml_path, self.mj_model, self.n_frames) if self.physics == "c" else None
 
     @property
     def dt(self) -> float:
@@ -64,7 +75,8 @@ class MjxEnv(Env):
         return self._data_template.replace(qpos=qpos, qvel=qvel, **fields)
 
     def physics_step(self, data: mjx.Data, ctrl: jax.Array, kinematics_done: bool = False) -> mjx.Data:
-        """Runs ``n_frames`` ``mjx.step`` calls with ``ctrl`` [nu] held fixed (the scan unrolled).
+        """Runs ``n_frames`` ``mjx.step`` calls with ``ctrl`` [nu] held fixed (the scan unrolled), or
+        on the C backend ``n_frames`` ``mj_step`` calls in one callback (:class:`CPhysics`).
 
         ``kinematics_done``: ``data`` already holds the kinematics of its ``qpos`` (it comes from
         ``mjx.kinematics``, e.g. an env that senses at the new joint angles after every step, as
@@ -72,6 +84,8 @@ class MjxEnv(Env):
         same result, one kinematics pass fewer. A mocap body moved since that pass is seen at its
         old pose during the first substep, which matters only if its geoms take part in contacts.
         """
+        if self._c is not None:  # kinematics_done changes nothing in C: mj_step's forward redoes them
+            return self._c.step(data, ctrl)
         data = data.replace(ctrl=ctrl)
         n = self.n_frames
         if kinematics_done:

@@ -167,6 +167,9 @@ class OrchardConfig:
     and 200 for the base workers (their registered defaults)."""
     n_frames: int = 5
     """Physics substeps per control step (timestep 0.02 s)."""
+    physics: str = "auto"
+    """Physics backend: ``"mjx"``, ``"c"`` (the MuJoCo C library) or ``"auto"`` (C on a CPU, MJX on
+    GPU/TPU; the ``HRLJAX_PHYSICS`` environment variable overrides it). See ``docs/backends.md``."""
     arm_speed: float = 1.5
     """Joint speed at |action| = 1 [rad/s]."""
     base_speed: float = 1.0
@@ -342,7 +345,7 @@ class OrchardEnv(MjxEnv):
     def __init__(self, task: str = "orchard", config: OrchardConfig = OrchardConfig()):
         if task not in TASKS:
             raise ValueError(f"task={task!r}: expected one of {', '.join(TASKS)}")
-        super().__init__(X.XML_PATH, config.n_frames)
+        super().__init__(X.XML_PATH, config.n_frames, config.physics)
         self.task, self.config = task, config
         m = self.mj_model
 

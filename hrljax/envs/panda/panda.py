@@ -114,6 +114,9 @@ class PandaConfig:
     """Time limit [control steps] of 50 ms (7.5 s)."""
     n_frames: int = 2
     """Physics substeps per control step (timestep 0.025 s)."""
+    physics: str = "auto"
+    """Physics backend: ``"mjx"``, ``"c"`` (the MuJoCo C library) or ``"auto"`` (C on a CPU, MJX on
+    GPU/TPU; the ``HRLJAX_PHYSICS`` environment variable overrides it). See ``docs/backends.md``."""
     tau_o: float = 0.05
     """τ_o [m]: ``d_min`` below this is a collision (R_o, the success condition, the hybrid's halt);
     the seed trains with 0.05 and 0.1."""
@@ -214,7 +217,7 @@ class PandaEnv(MjxEnv):
     def __init__(self, task: str = "reach_avoid", config: PandaConfig = PandaConfig()):
         if task not in TASKS:
             raise ValueError(f"task={task!r}: expected one of {', '.join(TASKS)}")
-        super().__init__(X.XML_PATH, config.n_frames)
+        super().__init__(X.XML_PATH, config.n_frames, config.physics)
         self.task, self.config = task, config
         m = self.mj_model
 

@@ -64,6 +64,9 @@ class PointConfig:
     """Time limit [steps] applied by the time-limit wrapper (SPEC §1: 500)."""
     n_frames: int = 5
     """Physics substeps per control step (timestep 0.02 s, so dt = 0.1 s by default)."""
+    physics: str = "auto"
+    """Physics backend: ``"mjx"``, ``"c"`` (the MuJoCo C library) or ``"auto"`` (C on a CPU, MJX on
+    GPU/TPU; the ``HRLJAX_PHYSICS`` environment variable overrides it). See ``docs/backends.md``."""
     observe_block: bool = False
     """Append the block's displacement from its start [m] on each of its slide axes (PointPush:
     x, y; PointFall: y) to the observation. Not SPEC §1's observation, whose 4 variables leave
@@ -108,7 +111,7 @@ class PointEnv(MjxEnv):
     """One of the three Point layouts; see the module docstring for dynamics and rewards."""
 
     def __init__(self, layout: Layout, config: PointConfig = PointConfig()):
-        super().__init__(f"point/{layout.name}.xml", config.n_frames)
+        super().__init__(f"point/{layout.name}.xml", config.n_frames, config.physics)
         self.layout = layout
         self.config = config
         m = self.mj_model
