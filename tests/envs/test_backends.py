@@ -1,0 +1,130 @@
+"""The two physics backends (``"mjx"``, ``"c"``) agree, and the C one batches as promised.
+
+Contact-free steps from each env's own reset state agree to 1e-5 (both are float32 at the
+interface; the C library computes in float64); resets are the same; the non-finite guard fires on
+both; every ``vmap`` around a step folds into one callback per control step.
+"""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import hrljax
+from hrljax.envs import physics as P
+
+MJCF = hrljax.registered(mjx_only=True)
+FIELDS = ("qpos", "qvel", "xpos", "xmat", "site_xpos")
+
+
+@functools.lru_cache(maxsize=None)
+def _env(name: str, physics: str):
+    return hrljax.make(name, physics=physics)
+
+
+@functools.lru_cache(maxsize=None)
+def _mjx_physics(xml_path, n_frames: int):
+    """A jitted MJX ``physics_step`` per (model, n_frames): the envs sharing a model share it."""
+    env = next(e for e in (_env(n, "mjx") for n in MJCF) if (e.xml_path, e.n_frames) == (xml_path, n_frames))
+    return jax.jit(env.physics_step)
+
+
+def _ctrl(env, key):
+    """Random controls [nu] inside the actuators' control ranges (half of ±0.5 where unlimited)."""
+    m = env.mj_model
+    lo = np.where(m.actuator_ctrllimited, m.actuator_ctrlrange[:, 0], -0.5)
+    hi = np.where(m.actuator_ctrllimited, m.actuator_ctrlrange[:, 1], 0.5)
+    u = jax.random.uniform(key, (m.nu,))
+    return jnp.asarray(lo + 0.5 * (hi - lo) * (u + 0.5), jnp.float32)
+
+
+def test_resolve_physics_auto_env_var_and_errors(monkeypatch):
+    monkeypatch.delenv(P.ENV_VAR, raising=False)
+    assert P.resolve_physics("auto") == ("c" if jax.default_backend() == "cpu" else "mjx")
+    assert P.resolve_physics("mjx") == "mjx" and P.resolve_physics("c") == "c"
+    monkeypatch.setenv(P.ENV_VAR, "mjx")
+    assert P.resolve_physics("auto") == "mjx"
+    assert P.resolve_physics("c") == "c"  # an explicit choice wins over the variable
+    monkeypatch.setenv(P.ENV_VAR, "gpu")
+    with pytest.raises(ValueError, match=P.ENV_VAR):
+        P.resolve_physics("auto")
+    with pytest.raises(ValueError, match="physics must be one of"):
+        P.resolve_physics("cuda")
+
+
+@pytest.mark.parametrize("name", MJCF)
+def test_backends_agree_on_reset_and_a_contact_free_step(name):
+    c, m = _env(name, "c"), _env(name, "mjx")
+    assert (c.physics, m.physics) == ("c", "mjx")
+    key = jax.random.PRNGKey(7)
+    s_c, s_m = jax.jit(c.reset)(key), jax.jit(m.reset)(key)
+    for a, b in zip(jax.tree.leaves(s_c), jax.tree.leaves(s_m)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    u = _ctrl(c, jax.random.PRNGKey(8))
+    d_c = jax.jit(c.physics_step)(s_c.data, u)
+    d_m = _mjx_physics(m.xml_path, m.n_frames)(s_m.data, u)
+    for f in FIELDS + ("time", "mocap_pos", "mocap_quat"):
+        np.testing.assert_allclose(np.asarray(getattr(d_c, f)), np.asarray(getattr(d_m, f)), atol=1e-5, err_msg=f)
+    assert np.abs(np.asarray(d_c.qpos) - np.asarray(s_c.data.qpos)).max() > 1e-4  # it moved
+
+
+def test_full_env_step_agrees_on_point_maze():
+    """Three steps of at most 0.05 m from the start: clear of the walls, so contact-free."""
+    c, m = _env("point_maze", "c"), _env("point_maze", "mjx")
+    s_c = s_m = jax.jit(c.reset)(jax.random.PRNGKey(1))
+    step_c, step_m = jax.jit(c.step), jax.jit(m.step)
+    for t in range(3):
+        a = jax.random.uniform(jax.random.PRNGKey(10 + t), (c.action_size,), minval=-0.2, maxval=0.2)
+        s_c, s_m = step_c(s_c, a), step_m(s_m, a)
+        np.testing.assert_allclose(np.asarray(s_c.obs), np.asarray(s_m.obs), atol=1e-5)
+        np.testing.assert_allclose(float(s_c.reward), float(s_m.reward), atol=1e-5)
+
+
+@pytest.mark.parametrize("physics", ["c", "mjx"])
+def test_nonfinite_guard_fires_on_both_backends(physics):
+    env = _env("point_maze", physics)
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    zero, nan = jnp.zeros(env.action_size), jnp.full(env.action_size, jnp.nan)
+    poisoned = state.replace(data=state.data.replace(qpos=state.data.qpos.at[0].set(jnp.nan)))
+    for bad, action in ((poisoned, zero), (state, nan)):
+        after = jax.jit(env.step)(bad, action)
+        assert float(after.done) == 1.0 and float(after.metrics["nonfinite"]) == 1.0
+        np.testing.assert_array_equal(np.asarray(after.obs), np.asarray(bad.obs))
+    clean = jax.jit(env.step)(state, zero)
+    assert float(clean.metrics["nonfinite"]) == 0.0
+
+
+def test_c_host_reports_a_reset_element_as_nonfinite():
+    """MuJoCo resets a diverging element instead of returning NaN; the host marks it NaN."""
+    env = _env("point_push", "c")
+    d = env.make_data(jnp.zeros(env.mj_model.nq))
+    args = [np.stack([np.asarray(x)] * 2) for x in (d.time, d.qpos, d.qvel, d.act, d.qacc_warmstart,
+                                                      jnp.zeros(env.mj_model.nu), d.mocap_pos, d.mocap_quat)]
+    args[5][0] = np.nan
+    t, q, v, *_ = env._c.host_step(*args)
+    assert np.isnan(q[0]).all() and np.isnan(v[0]).all()
+    assert np.isfinite(q[1]).all() and t[1] == pytest.approx(env.dt)
+
+
+def test_nested_vmap_is_one_callback_per_step_and_matches_unbatched():
+    env = _env("point_push", "c")
+    keys = jax.random.split(jax.random.PRNGKey(2), 6).reshape(2, 3, 2)
+    acts = jax.random.uniform(jax.random.PRNGKey(3), (4, 2, 3, env.action_size), minval=-1.0, maxval=1.0)
+    reset, step = jax.vmap(jax.vmap(env.reset)), jax.vmap(jax.vmap(env.step))
+
+    @jax.jit
+    def run(keys, acts):
+        return jax.lax.scan(lambda s, a: (step(s, a), s.obs), reset(keys), acts)
+
+    run(keys, acts)  # compiles (tracing calls no host function)
+    before = env._c.calls
+    final, _ = run(keys, acts)
+    jax.block_until_ready(final)
+    assert env._c.calls - before == acts.shape[0]
+    one = jax.jit(env.step)
+    s = jax.jit(env.reset)(keys[1, 2])
+    for t in range(acts.shape[0]):
+        s = one(s, acts[t, 1, 2])
+    np.testing.assert_allclose(np.asarray(final.data.qpos[1, 2]), np.asarray(s.data.qpos), atol=1e-6)
