@@ -1,26 +1,26 @@
-"""``python -m hrljax.train --env point_maze --algo td3 [--field value ...]`` (``make train``).
+"""`python -m hrljax.train --env point_maze --algo td3 [--field value ...]` (`make train`).
 
-The CLI reads two frozen dataclasses with ``tyro``: :class:`RunConfig` (what to run, where, how
+The CLI reads two frozen dataclasses with `tyro`: `RunConfig` (what to run, where, how
 often to checkpoint and evaluate) and the algorithm's own config (e.g.
-:class:`hrljax.agents.td3.TD3Config`), whose fields appear as flags (``--actor-lr 3e-4``).
-``make train ENV=… ALGO=… ARGS="…"`` calls exactly this, so both build the same objects.
+`hrljax.agents.td3.TD3Config`), whose fields appear as flags (`--actor-lr 3e-4`).
+`make train ENV=… ALGO=… ARGS="…"` calls exactly this, so both build the same objects.
 
-The host loop only moves between compiled chunks of the run (:class:`~hrljax.agents.common.trainer.Trainer`):
-after each chunk it logs ``metrics.jsonl`` and TensorBoard, updates the progress bar, evaluates
-every ``eval_every`` chunks and checkpoints every ``checkpoint_every`` chunks (and at the end).
-``--num-seeds N`` trains N seeds in one program with ``vmap``. SIGTERM finishes the current
-chunk, saves a checkpoint and exits 0; ``--resume RUN_DIR`` (or ``latest``) continues a run from
+The host loop only moves between compiled chunks of the run (`Trainer`):
+after each chunk it logs `metrics.jsonl` and TensorBoard, updates the progress bar, evaluates
+every `eval_every` chunks and checkpoints every `checkpoint_every` chunks (and at the end).
+`--num-seeds N` trains N seeds in one program with `vmap`. SIGTERM finishes the current
+chunk, saves a checkpoint and exits 0; `--resume RUN_DIR` (or `latest`) continues a run from
 its newest readable checkpoint and fails (exit 1) if none can be read.
 
 Multi-device and multi-host: with several devices (on CPU:
-``XLA_FLAGS=--xla_force_host_platform_device_count=<cores>``) every agent's env batch is sharded
-over them along the batch axis (:class:`hrljax.envs.wrappers.VmapWrapper`; ``num_envs`` must be
+`XLA_FLAGS=--xla_force_host_platform_device_count=<cores>`) every agent's env batch is sharded
+over them along the batch axis (`hrljax.envs.wrappers.VmapWrapper`; `num_envs` must be
 a multiple of the device count, else a warning says the batch stays whole) and XLA partitions
-the rest (GSPMD). Measured on 2 cores (``benchmarks/compile.json``): PPO gains from 2 host
+the rest (GSPMD). Measured on 2 cores (`benchmarks/compile.json`): PPO gains from 2 host
 devices, the off-policy agents lose (their small update steps are replicated), so keep those on
 one device. For several hosts, call
-``jax.distributed.initialize(coordinator_address, num_processes, process_id)`` before anything
-else touches JAX and run the same command on every host: ``jax.devices()`` then lists every
+`jax.distributed.initialize(coordinator_address, num_processes, process_id)` before anything
+else touches JAX and run the same command on every host: `jax.devices()` then lists every
 host's devices and the env batch is split over all of them.
 
 Exit codes: 0 done (or stopped by SIGTERM after saving), 1 a resume found no readable
@@ -38,6 +38,8 @@ import pathlib
 import signal
 import sys
 import time
+import typing
+from typing import Literal
 
 import jax
 import jax.numpy as jnp
@@ -53,23 +55,28 @@ from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer, NoReadableCheckpoint
 from hrljax.io.logging import RunLogger, code_history
 
+EnvName = Literal[tuple(hrljax.registered())]  # type: ignore[valid-type]
+"""Every registered env name: `--help` lists them as the choices of `--env`."""
+AlgoName = Literal[tuple(algorithms())]  # type: ignore[valid-type]
+"""Every algorithm name: `--help` lists them as the choices of `--algo`."""
+
 
 @dataclasses.dataclass(frozen=True)
 class RunConfig:
     """What to train and where its records go."""
 
-    env: str = "point_maze"
-    """Registered env name (``hrljax.registered()``)."""
-    algo: str = "td3"
-    """Algorithm: one of ``hrljax.agents.registry.algorithms()``."""
+    env: EnvName = "point_maze"
+    """The env to train on; `--env NAME --help` lists its override fields."""
+    algo: AlgoName = "td3"
+    """The algorithm; its hyperparameters appear under "agent options"."""
     seed: int = 0
-    """Seed of the first run; seed i of ``num_seeds`` uses ``split(PRNGKey(seed), num_seeds)[i]``."""
+    """Seed of the first run; seed i of `num_seeds` uses `split(PRNGKey(seed), num_seeds)[i]`."""
     num_seeds: int = 1
     """Independent seeds trained together in one vmapped program."""
     runs_dir: str = "runs"
-    """Root of run directories: ``<runs_dir>/<env>/<algo>/<timestamp>/``."""
+    """Root of run directories: `<runs_dir>/<env>/<algo>/<timestamp>/`."""
     resume: str | None = None
-    """A run directory to continue, or ``latest`` for the newest one of this env and algo."""
+    """A run directory to continue, or `latest` for the newest one of this env and algo."""
     checkpoint_every: int = 10
     """Chunks between checkpoints (the last chunk is always checkpointed)."""
     max_checkpoints: int = 3
@@ -81,15 +88,15 @@ class RunConfig:
     progress: bool = True
     """Draw the console progress bar."""
     env_overrides: tuple[str, ...] = ()
-    """Env config overrides as ``KEY=VALUE`` (``--env-overrides p_o=1 p_s=10``; values are read
-    as JSON numbers/booleans, else as strings), checked like ``hrljax.make``'s keyword arguments."""
+    """Env config overrides as `KEY=VALUE` (`--env-overrides p_o=1 p_s=10`; values are read
+    as JSON numbers/booleans, else as strings), checked like `hrljax.make`'s keyword arguments."""
 
     def make_env(self):
-        """The bare env this run trains on: ``hrljax.make(env, **env_overrides)``."""
+        """The bare env this run trains on: `hrljax.make(env, **env_overrides)`."""
         return hrljax.make(self.env, **parse_overrides(self.env_overrides))
 
     def env_config(self):
-        """The env's resolved config: the registered defaults with ``env_overrides`` applied."""
+        """The env's resolved config: the registered defaults with `env_overrides` applied."""
         return resolved_env_config(self.env, self.env_overrides)
 
     def __post_init__(self):
@@ -107,7 +114,7 @@ class RunConfig:
 
 
 def parse_overrides(items) -> dict:
-    """``("p_o=1", "tau_o=0.05")`` → ``{"p_o": 1, "tau_o": 0.05}`` (see ``RunConfig.env_overrides``)."""
+    """`("p_o=1", "tau_o=0.05")` → `{"p_o": 1, "tau_o": 0.05}` (see `RunConfig.env_overrides`)."""
     out = {}
     for item in items:
         key, sep, value = str(item).partition("=")
@@ -121,13 +128,13 @@ def parse_overrides(items) -> dict:
 
 
 def resolved_env_config(env: str, env_overrides) -> object:
-    """The config ``env`` trains on: its registered defaults with ``env_overrides``
-    (``KEY=VALUE`` strings, :func:`parse_overrides`) applied; ValueError naming a bad one."""
+    """The config `env` trains on: its registered defaults with `env_overrides`
+    (`KEY=VALUE` strings, `parse_overrides`) applied; ValueError naming a bad one."""
     return make_config(env, **parse_overrides(env_overrides))
 
 
 def parse(argv: list[str] | None = None):
-    """``(RunConfig, agent config)`` from command-line ``argv``; raises ValueError on bad values."""
+    """`(RunConfig, agent config)` from command-line `argv`; raises ValueError on bad values."""
     argv = list(sys.argv[1:] if argv is None else argv)
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--algo", default=RunConfig.algo)
@@ -140,8 +147,35 @@ def parse(argv: list[str] | None = None):
     Args = dataclasses.make_dataclass("Args", [("run", RunConfig), ("agent", config_cls)], frozen=True)
     args = tyro.cli(tyro.conf.OmitArgPrefixes[Args], args=argv,
                     default=Args(run=RunConfig(env=known.env, algo=known.algo), agent=config_cls(**defaults)),
-                    description=__doc__.splitlines()[0])
+                    description=help_description(known.env), prog="python -m hrljax.train")
     return args.run, args.agent
+
+
+def help_description(env: str) -> str:
+    """The text above `--help`'s options: what the command does and, for a registered `env`,
+    every field `--env-overrides` accepts with its type, default and docstring."""
+    head = ("Train one agent on one env (make train ENV=... ALGO=...): a run directory under "
+            "--runs-dir with config.json, metrics.jsonl, TensorBoard logs and checkpoints.")
+    if env not in hrljax.registered():
+        return head
+    config = make_config(env)
+    hints = typing.get_type_hints(type(config))
+    docs = _field_docs(type(config))
+    lines = [head, "", f"Env overrides for {env} (--env-overrides KEY=VALUE ...):"]
+    for field in dataclasses.fields(config):
+        kind = getattr(hints[field.name], "__name__", str(hints[field.name]))
+        doc = docs.get(field.name, "")
+        lines.append(f"  {field.name} ({kind}, default {getattr(config, field.name)!r}): {doc}")
+    return "\n".join(lines)
+
+
+def _field_docs(cls: type) -> dict[str, str]:
+    """`{field: first sentence of its docstring}` for a dataclass (tyro's own docstring reader)."""
+    out = {}
+    for field in dataclasses.fields(cls):
+        doc = tyro._docstrings.get_field_docstring(cls, field.name, ()) or ""
+        out[field.name] = " ".join(doc.split()).split(". ")[0].rstrip(".")
+    return out
 
 
 def _run_dir(run: RunConfig) -> pathlib.Path:
@@ -157,7 +191,7 @@ def _run_dir(run: RunConfig) -> pathlib.Path:
 
 
 def _stable_jit(fn, state):
-    """``jax.jit(fn)`` for ``fn(state) -> (state, metrics)``; with several devices its output
+    """`jax.jit(fn)` for `fn(state) -> (state, metrics)`; with several devices its output
     state keeps the input's shardings, so the second chunk does not compile again for the
     shardings GSPMD picked in the first."""
     if len(jax.devices()) == 1:
@@ -176,7 +210,7 @@ class _Stop:
 
 
 def stop_requested() -> bool:
-    """Whether a SIGTERM arrived during :func:`train` in this process (a pipeline then stops too)."""
+    """Whether a SIGTERM arrived during `train` in this process (a pipeline then stops too)."""
     return _Stop.requested
 
 
