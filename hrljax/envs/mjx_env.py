@@ -4,11 +4,11 @@ A subclass supplies ``_reset(key, params) -> State`` and ``_step(state, action) 
 uses :meth:`MjxEnv.make_data` / :meth:`MjxEnv.physics_step`. This base adds what every robot
 env needs and none should write twice:
 
-* the physics backend seam: :meth:`MjxEnv.physics_step` runs ``mjx.step`` (``physics="mjx"``)
-  or the MuJoCo C library through one batched callback (``"c"``, :mod:`hrljax.envs.physics`);
-  ``"auto"`` picks C on a CPU and MJX on GPU/TPU. The state is an ``mjx.Data`` either way, and
-  the fields the envs read (``qpos``, ``qvel``, ``mocap_*``, ``xpos``, ``xmat``, ``site_xpos``)
-  mean the same on both (``docs/backends.md``);
+* the physics backend seam: `MjxEnv.physics_step` runs `mjx.step` (`physics="mjx"`) or the
+  MuJoCo C library through one batched callback (`"c"`, `hrljax.envs.physics`); `"auto"` picks
+  C on a CPU and MJX on GPU/TPU; `"default"` is `HRLJAX_PHYSICS` if set, else `"mjx"`. The state
+  is an `mjx.Data` either way, and the fields the envs read (`qpos`, `qvel`, `mocap_*`, `xpos`,
+  `xmat`, `site_xpos`) mean the same on both (docs/backends.md);
 
 * loading ``envs_xml/<path>`` (errors name the file and line) and putting it on the device;
 * ``n_frames`` physics substeps per control step (``dt = n_frames · timestep``);
@@ -42,13 +42,13 @@ class MjxEnv(Env):
     Args:
       xml_path: MJCF file, absolute or relative to ``envs_xml/``.
       n_frames: physics substeps per control step (≥ 1).
-      physics: ``"mjx"``, ``"c"`` or ``"auto"`` (:func:`hrljax.envs.physics.resolve_physics`).
+      physics: `"mjx"`, `"c"`, `"auto"` or `"default"` (`hrljax.envs.physics.resolve_physics`).
     """
 
     unroll_substeps: bool = True
     """Unroll the ``n_frames`` substeps in :meth:`physics_step` (faster steps, longer compiles)."""
 
-    def __init__(self, xml_path: str | pathlib.Path, n_frames: int, physics: str = "auto"):
+    def __init__(self, xml_path: str | pathlib.Path, n_frames: int, physics: str = "default"):
         if int(n_frames) < 1:
             raise ValueError(f"n_frames must be a positive integer, got {n_frames!r}")
         self.xml_path = resolve(xml_path)
@@ -57,7 +57,7 @@ class MjxEnv(Env):
         self.n_frames = int(n_frames)
         self._data_template: mjx.Data = mjx.make_data(self.mjx_model)
         self.physics: str = resolve_physics(physics)
-        """The backend this instance steps with: ``"mjx"`` or ``"c"``."""
+        """The backend this instance steps with: `"mjx"` or `"c"`."""
         self._c = CPhysics(self.xml_path, self.mj_model, self.n_frames) if self.physics == "c" else None
 
     @property
@@ -76,7 +76,7 @@ class MjxEnv(Env):
 
     def physics_step(self, data: mjx.Data, ctrl: jax.Array, kinematics_done: bool = False) -> mjx.Data:
         """Runs ``n_frames`` ``mjx.step`` calls with ``ctrl`` [nu] held fixed (the scan unrolled), or
-        on the C backend ``n_frames`` ``mj_step`` calls in one callback (:class:`CPhysics`).
+        on the C backend `n_frames` `mj_step` calls in one callback (`CPhysics`).
 
         ``kinematics_done``: ``data`` already holds the kinematics of its ``qpos`` (it comes from
         ``mjx.kinematics``, e.g. an env that senses at the new joint angles after every step, as

@@ -1,37 +1,38 @@
-"""Physics backends behind :class:`~hrljax.envs.mjx_env.MjxEnv`: ``"mjx"`` and ``"c"``.
+"""Physics backends behind `hrljax.envs.mjx_env.MjxEnv`: `"mjx"` and `"c"`.
 
-* ``"mjx"``: ``mjx.step`` traced into the program (any JAX device; long compiles, and on a CPU
+* `"mjx"`: `mjx.step` traced into the program (any JAX device; long compiles, and on a CPU
   its constraint solver makes it the slow way to step MuJoCo).
-* ``"c"``: the MuJoCo C library, called from inside the jitted program through one
-  ``jax.pure_callback`` per control step. The callback takes the whole batch (every ``vmap`` —
-  seeds × envs × sweep points — folds into its leading axes, ``vmap_method="broadcast_all"``) and
-  runs ``n_frames`` substeps of ``mj_step`` per element with ``mujoco.rollout.rollout``, threaded
+* `"c"`: the MuJoCo C library, called from inside the jitted program through one
+  `jax.pure_callback` per control step. The callback takes the whole batch (every `vmap` —
+  seeds × envs × sweep points — folds into its leading axes, `vmap_method="broadcast_all"`) and
+  runs `n_frames` substeps of `mj_step` per element with `mujoco.rollout.rollout`, threaded
   over the cores (a persistent pool), so Python is entered once per control step, not per env.
-* ``"auto"``: the ``HRLJAX_PHYSICS`` environment variable if it is set, else ``"c"`` when JAX's
-  default backend is the CPU and ``"mjx"`` on GPU/TPU.
+* `"auto"`: `"c"` when JAX's default backend is the CPU, `"mjx"` on GPU/TPU.
+* `"default"` (every env config's default): the `HRLJAX_PHYSICS` environment variable (`c`,
+  `mjx` or `auto`) if it is set, else `"mjx"`; `docs/backends.md` says why MJX stays the
+  default. An explicit `"mjx"`, `"c"` or `"auto"` wins over the variable.
 
-Why a callback and not a JAX library: nothing steps MuJoCo's C physics under ``jit`` without
-one; ``pure_callback`` keeps the program pure (same state in, same state out), so ``jit``,
-``vmap``, ``lax.scan`` and checkpoints work unchanged.
+Why a callback and not a JAX library: nothing steps MuJoCo's C physics under `jit` without
+one; `pure_callback` keeps the program pure (same state in, same state out), so `jit`,
+`vmap`, `lax.scan` and checkpoints work unchanged.
 
-The state stays an ``mjx.Data`` in the JAX pytree (so checkpoints hold it): the callback reads
-``time``, ``qpos``, ``qvel``, ``act``, ``qacc_warmstart``, ``ctrl``, ``mocap_pos`` and
-``mocap_quat`` and writes back ``time``, ``qpos``, ``qvel``, ``act``, ``qacc_warmstart`` and the
-kinematics the envs read — ``xpos``, ``xquat``, ``xmat``, ``site_xpos``, ``site_xmat`` — with
-``mjx.step``'s semantics: the forward pass of the last substep, i.e. at that substep's starting
-``qpos`` (frame sensors appended to a private copy of the model return them). Every other field
-(contacts, ``qacc``, forces, ``sensordata``) is left as it came in: no env reads them.
+The state stays an `mjx.Data` in the JAX pytree (so checkpoints hold it): the callback reads
+`time`, `qpos`, `qvel`, `act`, `qacc_warmstart`, `ctrl`, `mocap_pos` and
+`mocap_quat` and writes back `time`, `qpos`, `qvel`, `act`, `qacc_warmstart` and the
+kinematics the envs read — `xpos`, `xquat`, `xmat`, `site_xpos`, `site_xmat` — with
+`mjx.step`'s semantics: the forward pass of the last substep, i.e. at that substep's starting
+`qpos` (frame sensors appended to a private copy of the model return them). Every other field
+(contacts, `qacc`, forces, `sensordata`) is left as it came in: no env reads them.
 
-Precision: the state is float32 between control steps (``jax_enable_x64`` stays off, as for
-every agent); the C library computes the ``n_frames`` substeps in float64 and the result is
-rounded once per control step. ``docs/backends.md`` gives the measured drift against a pure
-float64 rollout. The warm start MuJoCo does not return from a rollout: it is carried as the last
-substep's ``(qvel' − qvel) / timestep`` (the solver's acceleration for the Euler integrator; a
+Precision: the state is float32 between control steps (`jax_enable_x64` stays off, as for
+every agent); the C library computes the `n_frames` substeps in float64 and the result is
+rounded once per control step. The warm start MuJoCo does not return from a rollout: it is carried as the last
+substep's `(qvel' − qvel) / timestep` (the solver's acceleration for the Euler integrator; a
 starting guess only, it changes no converged result beyond solver tolerance).
 
-Non-finite guard: MuJoCo resets an element whose state turns non-finite (``mj_checkPos`` /
-``Vel`` / ``Acc``) instead of returning NaN; the callback sees the reset as a jump of ``time`` and
-returns NaN ``qpos`` / ``qvel`` for that element, so the env's guard fires as on MJX.
+Non-finite guard: MuJoCo resets an element whose state turns non-finite (`mj_checkPos` /
+`Vel` / `Acc`) instead of returning NaN; the callback sees the reset as a jump of `time` and
+returns NaN `qpos` / `qvel` for that element, so the env's guard fires as on MJX.
 """
 
 from __future__ import annotations
@@ -45,10 +46,12 @@ import mujoco
 import numpy as np
 from mujoco import mjx, rollout
 
-PHYSICS = ("auto", "mjx", "c")
-"""Valid values of an env's ``physics`` setting."""
+PHYSICS = ("default", "auto", "mjx", "c")
+"""Valid values of an env's `physics` setting (module docstring)."""
 ENV_VAR = "HRLJAX_PHYSICS"
-"""Environment variable that ``"auto"`` obeys when set (``c`` or ``mjx``)."""
+"""Environment variable that `"default"` obeys when set (`c`, `mjx` or `auto`)."""
+DEFAULT = "mjx"
+"""The backend `"default"` means when `HRLJAX_PHYSICS` is unset."""
 
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _MOCAP = mujoco.mjtState.mjSTATE_MOCAP_POS | mujoco.mjtState.mjSTATE_MOCAP_QUAT
@@ -57,13 +60,15 @@ _AXES = (mujoco.mjtSensor.mjSENS_FRAMEXAXIS, mujoco.mjtSensor.mjSENS_FRAMEYAXIS,
 
 
 def resolve_physics(physics: str) -> str:
-    """``"mjx"`` or ``"c"`` for an env's ``physics`` setting (``"auto"`` resolved, module docstring)."""
+    """`"mjx"` or `"c"` for an env's `physics` setting (`"default"` and `"auto"` resolved as the
+    module docstring says); ValueError naming the setting or the variable and the valid values."""
     if physics not in PHYSICS:
-        raise ValueError(f"physics must be one of {PHYSICS}, got {physics!r}")
-    if physics == "auto":
-        physics = os.environ.get(ENV_VAR, "auto") or "auto"
-        if physics not in PHYSICS:
-            raise ValueError(f"environment variable {ENV_VAR} must be one of {PHYSICS}, got {physics!r}")
+        raise ValueError(f"physics must be one of {', '.join(PHYSICS)}; got {physics!r}")
+    if physics == "default":
+        physics = os.environ.get(ENV_VAR, "") or DEFAULT
+        if physics not in PHYSICS[1:]:
+            raise ValueError(f"environment variable {ENV_VAR} must be one of {', '.join(PHYSICS[1:])}; "
+                             f"got {physics!r}")
     if physics == "auto":
         physics = "c" if jax.default_backend() == "cpu" else "mjx"
     return physics
@@ -75,11 +80,11 @@ def default_threads() -> int:
 
 
 def frame_sensor_model(xml_path: pathlib.Path, model: mujoco.MjModel) -> tuple[mujoco.MjModel, int]:
-    """``xml_path``'s model with frame sensors appended for every body (but the world) and site.
+    """`xml_path`'s model with frame sensors appended for every body (but the world) and site.
 
-    Per body ``b ≥ 1``: framepos (``xpos``), framequat (``xquat``), frame x/y/z axes (the columns
-    of ``xmat``): 16 values. Per site: framepos and the three axes: 12 values. Returns the model
-    and the address of the first appended value in ``sensordata``. The physics is unchanged
+    Per body `b ≥ 1`: framepos (`xpos`), framequat (`xquat`), frame x/y/z axes (the columns
+    of `xmat`): 16 values. Per site: framepos and the three axes: 12 values. Returns the model
+    and the address of the first appended value in `sensordata`. The physics is unchanged
     (sensors only read the forward pass); names must be unique and present (checked).
     """
     spec = mujoco.MjSpec.from_file(str(xml_path))
@@ -100,12 +105,12 @@ def frame_sensor_model(xml_path: pathlib.Path, model: mujoco.MjModel) -> tuple[m
 
 
 class CPhysics:
-    """The MuJoCo C library as an env's physics: ``step(data, ctrl)`` inside ``jit``/``vmap``.
+    """The MuJoCo C library as an env's physics: `step(data, ctrl)` inside `jit`/`vmap`.
 
     Args:
       xml_path: the env's MJCF file (the C model is rebuilt from it with frame sensors).
-      model: the env's ``MjModel`` (sizes and names).
-      n_frames: substeps per control step (≥ 1), run in C with ``ctrl`` and mocap held fixed.
+      model: the env's `MjModel` (sizes and names).
+      n_frames: substeps per control step (≥ 1), run in C with `ctrl` and mocap held fixed.
       nthread: threads for a batch (default: the usable cores).
     """
 
@@ -120,8 +125,8 @@ class CPhysics:
         """Host calls so far (each one batch of one control step), for tests and profiles."""
 
     def host_step(self, time, qpos, qvel, act, warm, ctrl, mocap_pos, mocap_quat):
-        """The callback: numpy arrays with any leading batch shape ``L`` → the new
-        ``(time [L], qpos [L, nq], qvel [L, nv], act [L, na], warm [L, nv], frames [L, n_frames_out])``,
+        """The callback: numpy arrays with any leading batch shape `L` → the new
+        `(time [L], qpos [L, nq], qvel [L, nv], act [L, na], warm [L, nv], frames [L, n_frames_out])`,
         all float32 (module docstring for the meaning and the non-finite rule)."""
         self.calls += 1
         m, lead = self.model, np.shape(time)
@@ -146,8 +151,8 @@ class CPhysics:
         return tuple(np.asarray(x, np.float32).reshape(lead + x.shape[1:]) for x in out)
 
     def step(self, data: mjx.Data, ctrl: jax.Array) -> mjx.Data:
-        """``n_frames`` C substeps of ``data`` with ``ctrl`` [nu]; returns the fields the module
-        docstring lists (any ``vmap`` around it batches into the one callback)."""
+        """`n_frames` C substeps of `data` with `ctrl` [nu]; returns the fields the module
+        docstring lists (any `vmap` around it batches into the one callback)."""
         m = self.model
         args = (data.time, data.qpos, data.qvel, data.act, data.qacc_warmstart, ctrl, data.mocap_pos, data.mocap_quat)
         args = tuple(jnp.asarray(x, jnp.float32) for x in args)
@@ -161,9 +166,9 @@ class CPhysics:
 
 
 def unpack_frames(frames: jax.Array, nbody: int, nsite: int) -> dict[str, jax.Array]:
-    """The kinematics fields from the appended frame sensors' values ``frames`` [16 (nbody−1) + 12 nsite]:
-    ``xpos`` [nbody, 3], ``xquat`` [nbody, 4], ``xmat`` [nbody, 3, 3], ``site_xpos`` [nsite, 3],
-    ``site_xmat`` [nsite, 3, 3]; the world body at the origin, unrotated."""
+    """The kinematics fields from the appended frame sensors' values `frames` [16 (nbody−1) + 12 nsite]:
+    `xpos` [nbody, 3], `xquat` [nbody, 4], `xmat` [nbody, 3, 3], `site_xpos` [nsite, 3],
+    `site_xmat` [nsite, 3, 3]; the world body at the origin, unrotated."""
     body = frames[: 16 * (nbody - 1)].reshape(nbody - 1, 16)
     site = frames[16 * (nbody - 1):].reshape(nsite, 12)
     xmat = jnp.swapaxes(body[:, 7:].reshape(-1, 3, 3), -1, -2)  # sensors give the columns

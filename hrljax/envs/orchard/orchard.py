@@ -167,9 +167,10 @@ class OrchardConfig:
     and 200 for the base workers (their registered defaults)."""
     n_frames: int = 5
     """Physics substeps per control step (timestep 0.02 s)."""
-    physics: str = "auto"
-    """Physics backend: ``"mjx"``, ``"c"`` (the MuJoCo C library) or ``"auto"`` (C on a CPU, MJX on
-    GPU/TPU; the ``HRLJAX_PHYSICS`` environment variable overrides it). See ``docs/backends.md``."""
+    physics: str = "default"
+    """Physics backend: `mjx`, `c` (the MuJoCo C library through a callback), `auto` (C on a CPU,
+    MJX on GPU/TPU) or `default` (the `HRLJAX_PHYSICS` environment variable, else `mjx`); see
+    docs/backends.md."""
     arm_speed: float = 1.5
     """Joint speed at |action| = 1 [rad/s]."""
     base_speed: float = 1.0

@@ -114,9 +114,10 @@ class PandaConfig:
     """Time limit [control steps] of 50 ms (7.5 s)."""
     n_frames: int = 2
     """Physics substeps per control step (timestep 0.025 s)."""
-    physics: str = "auto"
-    """Physics backend: ``"mjx"``, ``"c"`` (the MuJoCo C library) or ``"auto"`` (C on a CPU, MJX on
-    GPU/TPU; the ``HRLJAX_PHYSICS`` environment variable overrides it). See ``docs/backends.md``."""
+    physics: str = "default"
+    """Physics backend: `mjx`, `c` (the MuJoCo C library through a callback), `auto` (C on a CPU,
+    MJX on GPU/TPU) or `default` (the `HRLJAX_PHYSICS` environment variable, else `mjx`); see
+    docs/backends.md."""
     tau_o: float = 0.05
     """τ_o [m]: `d_min` below this is a collision (R_o, the success condition, the hybrid's halt);
     the seed trains with 0.05 and 0.1."""

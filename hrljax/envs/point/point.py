@@ -64,9 +64,10 @@ class PointConfig:
     """Time limit [steps] applied by the time-limit wrapper (docs/studies/hrl.md: 500)."""
     n_frames: int = 5
     """Physics substeps per control step (timestep 0.02 s, so dt = 0.1 s by default)."""
-    physics: str = "auto"
-    """Physics backend: ``"mjx"``, ``"c"`` (the MuJoCo C library) or ``"auto"`` (C on a CPU, MJX on
-    GPU/TPU; the ``HRLJAX_PHYSICS`` environment variable overrides it). See ``docs/backends.md``."""
+    physics: str = "default"
+    """Physics backend: `mjx`, `c` (the MuJoCo C library through a callback), `auto` (C on a CPU,
+    MJX on GPU/TPU) or `default` (the `HRLJAX_PHYSICS` environment variable, else `mjx`); see
+    docs/backends.md."""
     observe_block: bool = False
     """Append the block's displacement from its start [m] on each of its slide axes (PointPush:
     x, y; PointFall: y) to the observation. Not the study's observation, whose 4 variables leave
