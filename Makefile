@@ -21,7 +21,7 @@ setup:
 	$(BIN)/python -m pip install -q -e '.[dev]'
 	$(BIN)/python -c "import hrljax, mujoco, jax; print('hrljax', hrljax.__version__, '| jax', jax.__version__, '| mujoco', mujoco.__version__)"
 
-## test: the default suite (excludes @pytest.mark.slow); under 15 minutes cold on 2 cores (the 30
+## test: the default suite (excludes @pytest.mark.slow); under 10 minutes cold on 2 cores (the 30
 ##       slowest tests are listed at the end, so a CI log shows where the time goes)
 test:
 	$(BIN)/python -m pytest -n 2 --dist loadfile -q --durations=30

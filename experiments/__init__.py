@@ -19,6 +19,6 @@ def paired_rounds(mjx_round, c_round, n: int) -> list[tuple[float, float]]:
     drift (its throughput moves by ±20 % over minutes) hits both alike; the ratio to report is the
     median of the rounds' quotients. C's figure is the better of two rollouts: with a large replay
     (the orchard's 233 MB scene) the first C rollout right after an MJX round ran up to 25 % slower,
-    the second never (session 26).
+    the second never.
     """
     return [(mjx_round(), max(c_round(), c_round())) for _ in range(n)]

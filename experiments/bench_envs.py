@@ -7,8 +7,8 @@ For each env, on the same compiled model:
     that env's reset state and replays its controls and, where the model has mocap bodies, their
     poses (``control_spec`` CTRL | MOCAP_POS | MOCAP_QUAT), each held over the env step's
     ``n_frames`` physics steps. So both sides simulate the same scene: the orchard's trunks and
-    crates stand where its reset put them and its humans walk (until session 26 the C side ran
-    every mocap body at its XML default, metres from the robot, and 5–9 % faster on the orchard);
+    crates stand where its reset put them and its humans walk (a C side that ran
+    every mocap body at its XML default, metres from the robot, was 5–9 % faster on the orchard);
 (b) MJX: ``jit(vmap(step))`` of the full env stack (time limit + auto-reset, random actions drawn
     inside the program) at B ∈ {64, 256, 1024, 4096}, the batch sharded over all local devices
     (the Makefile sets one XLA host device per core), as a ``lax.scan`` of ``--chunk`` steps;

@@ -15,8 +15,8 @@ average is ≥ 90 (SPEC §1's "solved"; ``--keep-going`` trains on to the budget
 they stay). For HIRO and its managers the average is exact: the
 worker keeps the returns of its last 100 finished episodes in its state (the frozen-worker
 test reads the same ring). For TD3 it counts each chunk's mean return once per episode the chunk
-finished, as in ``point_maze_td3.py``; so did every row before session 22 (``"window": "chunk
-means"``); ``--windows`` compares the two counts on the older rows whose runs are still on disk
+finished, as in ``point_maze_td3.py``; so do the rows marked ``"window": "chunk
+means"``; ``--windows`` compares the two counts on the older rows whose runs are still on disk
 (``benchmarks/hrl_point_windows.json``). Rows are merged into the
 JSON by (label, env), the label being the algo unless ``--label`` names a variant, so runs can be
 made one at a time; the PNG (one panel per env, one line per algo at its current defaults, mean ±
@@ -347,8 +347,8 @@ def summary(rows: list[dict]) -> str:
              "when the run stopped (at its step budget, or once every seed was at once); \"ever ≥ 90\": seeds whose "
              "average reached it at some point (where the dissertation's train-until-threshold protocol would have "
              "stopped them). Overrides are `--set` (agent) and `--env-set` (env) fields; rows without are the "
-             "defaults. \"window\": `exact` averages each seed's last 100 episodes (HIRO's own ring, rows since "
-             "session 22), `chunks` counts each chunk's mean return once per episode it finished (earlier rows, TD3); "
+             "defaults. \"window\": `exact` averages each seed's last 100 episodes (HIRO's own ring, the "
+             "newer rows), `chunks` counts each chunk's mean return once per episode it finished (earlier rows, TD3); "
              "`exact from N` is a resumed row whose curve is exact from N steps on.", "",
              "| env | label | overrides | steps/seed | solved at end | ever ≥ 90 | peak avg100 per seed | "
              "final avg100 per seed | window | wall s |", "|---|---|---|---|---|---|---|---|---|---|"]
@@ -554,7 +554,7 @@ def main(argv=None) -> int:
                       stop_when_solved=not args.keep_going, seed=args.seed, **resuming)
             row["label"] = args.label or algo
             # re-read: another run may have written its row since this one started (two runs at
-            # once lost one row in session 17)
+            # once would otherwise lose a row)
             rows = _read_rows(out)
             rows = [r for r in rows if (r.get("label", r["algo"]), r["env"]) != (row["label"], env)] + [row]
             out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")

@@ -28,8 +28,8 @@ compilation cache. Times are of ``jax.make_jaxpr`` (tracing only: no lowering, n
   The pipeline's DDPG chunk for ``--env`` under a 2-seed ``vmap``, traced in both modes
   (``rounds`` alternating pairs), and the rollout above in both modes for the same three envs,
   under ``make test``'s fast compiles and under the default code generation. The other parts'
-  ``plain`` mode is the code as it is, so since session 29 it includes this saving; their figures
-  in the JSON are session 27's, from before it.
+  ``plain`` mode is the code as it is, which includes this saving; their figures in the JSON
+  were measured without it.
 * ``physics_once`` (``--cases physics_once``): :func:`hrljax.envs.mjx_env.kinematics`, one jitted
   call for every place an env computes MJX's kinematics (the Panda has four in a wrapped step:
   each substep, after the step, the reset and the auto-reset's carry-over; the orchard two).
@@ -39,7 +39,7 @@ compilation cache. Times are of ``jax.make_jaxpr`` (tracing only: no lowering, n
   Jitting :func:`~hrljax.envs.mjx_env.step_on_kinematics` too was measured and left out: the
   Panda's trace fell a little further, but the orchard's rollout changed (1e-6 after one step).
 * ``jitted_now`` (``--cases jitted_now``): ``repeats`` and the orchard's ``same_floats`` of the
-  per-instance jit once more, on the code as it is (session 34, after ``batched_once`` and
+  per-instance jit once more, on the code as it is (with ``batched_once`` and
   ``physics_once``), to learn what that jit would still save the whole-pipeline test.
 """
 
@@ -91,7 +91,7 @@ def batched_once_mode(mode):
         wrappers.batched_once = lambda branch: branch
 
 def physics_once_mode(mode):
-    # "physics_off": the env physics as plain functions again (how it was before session 30)
+    # "physics_off": the env physics as plain functions again (without the shared kinematics)
     if mode == "physics_off":
         from mujoco import mjx
         import hrljax.envs.mjx_env as mjx_env

@@ -64,7 +64,7 @@ def test_resume_continues_the_run_bit_for_bit_and_extends_its_row(tmp_path):
 
 def test_evaluation_flags_alone_train_nothing(tmp_path, monkeypatch):
     """``--greedy`` without ``--algos`` or ``--envs`` evaluates rows already in the JSON; it must
-    not train the default (HIRO on PointMaze: session 36 retrained it by accident this way)."""
+    not train the default (HIRO on PointMaze), which would overwrite its row."""
     trained = []
     monkeypatch.setattr(hrl_point, "run", lambda *a, **k: trained.append(a) or pytest.fail("trained"))
     out = tmp_path / "hrl.json"

@@ -2,7 +2,7 @@
 
 MuJoCo's own parse errors read ``XML Error: … Element 'joint', line 329`` and never name the
 file; compile-stage errors (bad references, inconsistent sizes) carry no line at all
-(``../shared/SPEC.md`` §0). :func:`load_model` adds the path, and the line where MuJoCo gives one.
+(`docs/performance.md`, the pinned stack). :func:`load_model` adds the path, and the line where MuJoCo gives one.
 """
 
 from __future__ import annotations
