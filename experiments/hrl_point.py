@@ -17,7 +17,7 @@ worker keeps the returns of its last 100 finished episodes in its state (the fro
 test reads the same ring). For TD3 it counts each chunk's mean return once per episode the chunk
 finished, as in ``point_maze_td3.py``; so do the rows marked ``"window": "chunk
 means"``; ``--windows`` compares the two counts on the older rows whose runs are still on disk
-(``benchmarks/hrl_point_windows.json``). Rows are merged into the
+(written to the JSON file it names). Rows are merged into the
 JSON by (label, env), the label being the algo unless ``--label`` names a variant, so runs can be
 made one at a time; the PNG (one panel per env, one line per algo at its current defaults, mean ±
 std over seeds, as seed 001's Figure 4.1) is redrawn from all rows, and the labelled variants go

@@ -66,6 +66,6 @@ def batched_once(branch):
     For an orchard DDPG chunk, whose auto-reset branch holds the env's whole reset (about 6,000
     jaxpr equations), tracing fell from 34–35 s to 29–30 s (on a slow day); the compiled program
     computes the same floats bit for bit (`python -m experiments.trace_reuse`, `batched_once` rows of
-    `benchmarks/trace_reuse.json`). Worth it only for a large branch.
+    `benchmarks/trace_reuse/result.json`). Worth it only for a large branch.
     """
     return jax.jit(branch)

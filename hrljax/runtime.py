@@ -1,7 +1,7 @@
 """Process-wide XLA settings, applied when `hrljax` is imported (before JAX starts its backend).
 
 One setting, measured on 2 CPU cores with the pinned stack (`experiments/compile_times.py`,
-`benchmarks/compile.json`): XLA's `while-loop-invariant-code-motion` pass is disabled. An MJX
+`benchmarks/compile/result.json`): XLA's `while-loop-invariant-code-motion` pass is disabled. An MJX
 env step closes over ~200 model and data arrays; that pass hoists work on them out of every
 enclosing loop, which multiplies the loop-carried tuple (64 → 341 elements in PPO's update loop)
 and the quadratic `WhileLoopSimplifier` that follows then dominated compilation: PPO on
@@ -130,7 +130,7 @@ def use_host_devices(count: int | None = None) -> int:
 
     Measured (`benchmarks/ssg/`): the full SSG grid of one HIRO agent on PointMaze takes 260 s
     cold with 2 host devices on 2 cores, against 1-device figures in `grid_time_1device.json`.
-    Off-policy training is slower this way (`benchmarks/compile.json`: TD3 0.67×); keep it on one.
+    Off-policy training is slower this way (`benchmarks/compile/result.json`: TD3 0.67×); keep it on one.
     """
     flags = os.environ.get("XLA_FLAGS", "")
     match = re.search(r"--xla_force_host_platform_device_count=(\d+)", flags)

@@ -16,7 +16,7 @@ Multi-device and multi-host: with several devices (on CPU:
 `XLA_FLAGS=--xla_force_host_platform_device_count=<cores>`) every agent's env batch is sharded
 over them along the batch axis (`hrljax.envs.wrappers.VmapWrapper`; `num_envs` must be
 a multiple of the device count, else a warning says the batch stays whole) and XLA partitions
-the rest (GSPMD). Measured on 2 cores (`benchmarks/compile.json`): PPO gains from 2 host
+the rest (GSPMD). Measured on 2 cores (`benchmarks/compile/result.json`): PPO gains from 2 host
 devices, the off-policy agents lose (their small update steps are replicated), so keep those on
 one device. For several hosts, call
 `jax.distributed.initialize(coordinator_address, num_processes, process_id)` before anything

@@ -75,3 +75,24 @@ def test_help_for_an_env_lists_its_override_fields(capsys):
     config = hrljax.envs.make_config("mountain_car_continuous")
     for field in config.__dataclass_fields__:
         assert f"  {field} (" in text, f"--help for mountain_car_continuous does not list {field}"
+
+
+BENCH_REF = re.compile(r"(?<![:\w/])benchmarks/[A-Za-z0-9_./-]*[A-Za-z0-9_/]")
+"""A path into `benchmarks/` named in text (not one inside `git show COMMIT:path`)."""
+
+
+def test_every_benchmark_file_named_exists(tracked):
+    """Docs, docstrings and help that cite a result cite a file the repository holds."""
+    found = []
+    for name in tracked:
+        if name.startswith("benchmarks/") and name.endswith(".json"):
+            continue  # records name their own inputs and outputs
+        try:
+            text = (ROOT / name).read_text(encoding="utf-8")
+        except (UnicodeDecodeError, OSError):
+            continue
+        for number, line in enumerate(text.splitlines(), 1):
+            for ref in BENCH_REF.findall(line):
+                if "{" not in ref and "<" not in ref and not (ROOT / ref.rstrip(".")).exists():
+                    found.append(f"{name}:{number}: {ref}")
+    assert not found, "benchmark files named but not in the repository:\n" + "\n".join(found[:40])

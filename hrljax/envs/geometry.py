@@ -22,7 +22,7 @@ segment by golden-section search (34 sequential iterations, to 8e-8 of the segme
 way the two functions above were first computed. The closed forms give the same values
 (`tests/envs/test_geometry.py`) and are 8× (segment–box) and 30× (segment–segment) faster at
 [1024, 9] segments on 2 CPU cores (`python -m experiments.bench_geometry` →
-`benchmarks/geometry.json`).
+`benchmarks/geometry/result.json`).
 
 Capsule-to-capsule distance is then the segment distance minus both radii (negative:
 penetration depth, approximately), capsule-to-box the segment-to-box signed distance minus the

@@ -116,7 +116,7 @@ class HIROConfig:
     """Adam learning rate of the actors."""
     critic_lr: float = 1e-3
     """Adam learning rate of the critics (HIRO's code: 1e-3; the dissertation: 1e-4). Measured on
-    PointMaze, 5 seeds (`benchmarks/hrl_point.json`): with 1e-3 all five pass 90 at 248k steps;
+    PointMaze, 5 seeds (`benchmarks/hrl_point/result.json`): with 1e-3 all five pass 90 at 248k steps;
     with 1e-4 one of five by 600k."""
     actor_hidden: tuple[int, ...] = (128, 128)
     """Actor hidden widths."""

@@ -82,7 +82,7 @@ class PPOConfig:
     """Entropy-bonus coefficient (0 for continuous control; CleanRL's discrete `ppo.py` uses 0.01)."""
     max_grad_norm: float | None = 0.5
     """Global gradient-norm clip over actor and critic together (None: no clip, as Brax's PPO).
-    Measured on PointMaze (`benchmarks/ppo_vs_brax.json`): with +100 goal rewards the value
+    Measured on PointMaze (`benchmarks/ppo_vs_brax/result.json`): with +100 goal rewards the value
     gradient dominates the joint norm, so a 0.5 clip all but stops the actor; either no clip or
     `clip_value=False` lets PPO solve it."""
     actor_hidden: tuple[int, ...] = (64, 64)

@@ -57,8 +57,8 @@ clipped to the declared bounds):
   the avoid terms shifted to be ≤ 0 (`mean_links d_link − 1 + d_nearest − 1`). Progress instead
   of raw `−d` because a raw distance would punish every pick (the next apple is farther); it is
   potential-based shaping (Ng, Harada & Russell 1999), which keeps the optimal policy.
-  Why 10 per apple and `avoid_weight` 0.02 (`python -m experiments.orchard_rewards` →
-  `benchmarks/orchard_rewards.json`: fixed policies over the trained workers). Under +1 and
+  Why 10 per apple and `avoid_weight` 0.02 (fixed policies over the trained
+  workers; script and record: `git show d3935bf^:benchmarks/orchard_rewards.json`). Under +1 and
   0.1, harvesting scored −17 to −36 (4.4–4.9 apples, 18–20 touching steps, mostly walking humans
   bumping into the robot as it works the lane) against −14.5 for standing still, and the
   managers trained on it found −9 by harvesting nothing (HDDPG: 0.08 apples per episode).
@@ -268,7 +268,7 @@ selector's worker index k is `WORKER_ORDER[k]`)."""
 
 def harvest_rule(obs: jax.Array, base_clearance: float = 0.3, arm_clearance: float = 0.1) -> jax.Array:
     """A hand-written selector over the four workers, the reference a learned manager is
-    measured against (`rule` in `benchmarks/orchard.md`): which worker the obvious
+    measured against (`rule` in `benchmarks/orchard/result.md`): which worker the obvious
     strategy runs, from the full task's observation alone.
 
     Args:
