@@ -8,10 +8,10 @@
 train nothing (with ``--algos`` or ``--envs`` they follow the training).
 
 Each (algo, env) is one program: ``vmap`` over the seeds of the registered algorithm's default
-config (the dissertation's Point settings, SPEC §2; TD3 uses those of
+config (the dissertation's Point settings, `docs/studies/hrl.md`; TD3 uses those of
 ``experiments/point_maze_td3.py``) with ``total_steps`` per seed. After every chunk the
 100-episode average return of every seed is updated, and a run stops early once every seed's
-average is ≥ 90 (SPEC §1's "solved"; ``--keep-going`` trains on to the budget, to see whether
+average is ≥ 90 (the dissertation's "solved"; ``--keep-going`` trains on to the budget, to see whether
 they stay). For HIRO and its managers the average is exact: the
 worker keeps the returns of its last 100 finished episodes in its state (the frozen-worker
 test reads the same ring). For TD3 it counts each chunk's mean return once per episode the chunk
@@ -20,7 +20,7 @@ means"``; ``--windows`` compares the two counts on the older rows whose runs are
 (written to the JSON file it names). Rows are merged into the
 JSON by (label, env), the label being the algo unless ``--label`` names a variant, so runs can be
 made one at a time; the PNG (one panel per env, one line per algo at its current defaults, mean ±
-std over seeds, as seed 001's Figure 4.1) is redrawn from all rows, and the labelled variants go
+std over seeds, as the dissertation's Figure 4.1) is redrawn from all rows, and the labelled variants go
 to ``curves_variants.png``. A config trained on several draws of seeds (``--seed S``)
 gets a table of its draws in the markdown and, per draw, how many seeds are solved after each
 chunk in ``curves_draws.png`` (:func:`draws`): whether it solves every draw, and when.
@@ -238,7 +238,7 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
 
 def first_solved(curve: list[dict]) -> list[int | None]:
     """Per seed, the env steps at which its 100-episode average first reached :data:`SOLVED`
-    (None: never). The dissertation trains each model "until a set solution threshold" (seed 001
+    (None: never). The dissertation trains each model "until a set solution threshold" (its
     §4.1), so this is when its protocol would have stopped that seed; ``seeds_solved`` counts the
     seeds still at or above it at the end (or when every seed was at once)."""
     out: list[int | None] = [None] * len(curve[0]["avg100"])

@@ -3,7 +3,7 @@
 ``python -m experiments.mountain_car [--algos td3 ddpg ...] [--seeds N]``
 
 Each entry trains with the host loop's chunk function and, after every chunk, evaluates the
-deterministic policy on 100 episodes (SPEC §7: solved = mean ≥ 90 on the continuous env, ≥ −110
+deterministic policy on 100 episodes (`docs/studies/mountain_car.md`: solved = mean ≥ 90 on the continuous env, ≥ −110
 on the discrete one). It records the env steps and the wall-clock (compile included and
 excluded) at which the threshold was first met, or the best evaluation if the budget ran out.
 Seed 003's figures to beat: Q-learning 283,600 episodes (22 min), DQN 1,356 episodes (1.75 h),
@@ -31,7 +31,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 # (env, threshold, budget [env steps], config overrides); sources in the comments.
 ENTRIES = {
-    # SB3 zoo TD3/DDPG MountainCarContinuous: OU noise σ 0.5, ≈93.5 after 300k steps (SPEC §7).
+    # SB3 zoo TD3/DDPG MountainCarContinuous: OU noise σ 0.5, ≈93.5 after 300k steps (`docs/studies/mountain_car.md`).
     "td3": ("mountain_car_continuous", 90.0, 300_000,
             dict(num_envs=4, chunk_steps=10_000, learning_starts=10_000, noise="ou", exploration_noise=0.5,
                  actor_lr=1e-3, critic_lr=1e-3, batch_size=256)),

@@ -2,8 +2,8 @@
 
 ``python -m experiments.point_maze_td3 [--seeds 5] [--total-steps N]``
 
-Reports, per seed, the 100-episode training average (the dissertation's "solved" ≥ 90, SPEC
-§1) after every chunk, the env steps and wall-clock at which every seed was solved, and the
+Reports, per seed, the 100-episode training average (the dissertation's "solved" ≥ 90,
+`docs/studies/hrl.md`) after every chunk, the env steps and wall-clock at which every seed was solved, and the
 cost of 5 vmapped seeds relative to 1 (the same config run alone).
 """
 
@@ -61,7 +61,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "point_maze_td3" / "result.json"))
     args = p.parse_args(argv)
     enable_compilation_cache()
-    # Dissertation Point settings where they fit (SPEC §2): 2x128 hidden, batch 64, γ 0.99,
+    # Dissertation Point settings where they fit (`docs/studies/hrl.md`): 2x128 hidden, batch 64, γ 0.99,
     # τ 0.005, target noise 0.2 clip 0.5, delay 2; exploration noise 0.2 instead of its ε-decay.
     config = TD3Config(num_envs=16, total_steps=args.total_steps, chunk_steps=8_000, learning_starts=10_000,
                        batch_size=64, buffer_size=100_000, actor_lr=3e-4, critic_lr=1e-3,

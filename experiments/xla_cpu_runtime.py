@@ -1,7 +1,7 @@
 """Is XLA:CPU's runtime what holds MJX back? The orchard bench under both of jaxlib 0.6.2's CPU
 runtimes. → ``benchmarks/xla_cpu_runtime/result.json``.
 
-jaxlib 0.6.2 (the pin, SPEC §0) runs compiled CPU programs on its "thunk" runtime by default and
+jaxlib 0.6.2 (the pin, `docs/performance.md`) runs compiled CPU programs on its "thunk" runtime by default and
 still accepts ``--xla_cpu_use_thunk_runtime=false`` for the older one that newer JAX removed. This
 runs ``experiments.bench_envs`` (``make bench``) once under each, in its own process (XLA reads
 its flags once, at start), one XLA host device each: the old runtime cannot run programs sharded

@@ -18,6 +18,10 @@ HISTORY = re.compile(
     r"\bsessions? \d+|\bissues? #?\d+\b|/tmp/|\.\./shared|\bzen5\b", re.IGNORECASE)
 """Words that tell how the project was made, or point outside the repository."""
 
+OUTSIDE = re.compile(r"\bSPEC\b|\bseed 00\d\b")
+"""References to the study notes the repository does not hold (each study's facts are in
+`docs/studies/`, cited by the study's title)."""
+
 NAMES = re.compile(r"session|zen5", re.IGNORECASE)
 """File-name parts that tell how a file was made (a run's date or machine, not its content)."""
 
@@ -46,7 +50,7 @@ def test_tracked_text_speaks_of_the_product_only(tracked):
         except (UnicodeDecodeError, OSError):
             continue  # binary: plots, videos
         for number, line in enumerate(text.splitlines(), 1):
-            if HISTORY.search(line):
+            if HISTORY.search(line) or OUTSIDE.search(line):
                 found.append(f"{name}:{number}: {line.strip()[:120]}")
     assert not found, f"{len(found)} line(s) speak of how the project was made:\n" + "\n".join(found[:40])
 

@@ -1,4 +1,4 @@
-"""The dissertation's full SSG study (seed 001 §4.2–4.4) from our own trained agents.
+"""The dissertation's full SSG study (its §4.2–4.4) from our own trained agents.
 
 ``python -m experiments.ssg [--envs point_maze ...] [--agents td3 hiro ...] [--train-missing]``
 (``make ssg``)

@@ -10,7 +10,7 @@ env needs and none should write twice:
   (``done = 1``), keeps the last finite observation, zeroes the reward and counts the event in
   ``metrics["nonfinite"]``; auto-reset then restores a finite state. Nothing continues silently.
 
-Note (SPEC §0): the numpy fields of ``mjx.Model`` are compile-time constants. Per-episode
+Note (`docs/performance.md`): the numpy fields of ``mjx.Model`` are compile-time constants. Per-episode
 variation belongs in ``mjx.Data`` (``qpos``, ``mocap_pos``) or in the env's ``params`` pytree.
 """
 
@@ -123,7 +123,7 @@ FORWARD_STAGES = (mjx.com_pos, mjx.camlight, mjx.tendon, mjx.crb, mjx.tendon_arm
                   mjx.make_constraint, mjx.transmission, mjx.sensor_pos, mjx.fwd_velocity, mjx.sensor_vel,
                   mjx.fwd_actuation, mjx.fwd_acceleration, mjx.sensor_acc)
 """MJX 3.3.3's ``forward`` after ``mjx.kinematics`` and before the constraint solver, in its order
-(all public ``mjx`` functions, each ``(Model, Data) -> Data``). The pinned stack (SPEC §0) keeps
+(all public ``mjx`` functions, each ``(Model, Data) -> Data``). The pinned stack (`docs/performance.md`) keeps
 it current; :func:`step_on_kinematics` runs them and ``make profile`` times each one."""
 
 
