@@ -1,8 +1,11 @@
-"""The two physics backends (``"mjx"``, ``"c"``) agree, and the C one batches as promised.
+"""The two physics backends (`"mjx"`, `"c"`) agree, and the C one batches as promised.
 
 Contact-free steps from each env's own reset state agree to 1e-5 (both are float32 at the
-interface; the C library computes in float64); resets are the same; the non-finite guard fires on
-both; every ``vmap`` around a step folds into one callback per control step.
+interface; the C library computes in float64); resets are the same; with constraints acting (a
+joint limit in PointPush, a ball landing on a plane) trajectories agree closely for the first
+steps; the non-finite guard fires on the C backend (on MJX, `tests/envs/test_registry_loop.py`
+checks it for every env); the C backend runs under `jit`, nested `vmap` (seeds × envs: one
+callback per control step) and `lax.scan`, equal to unbatched steps.
 """
 
 import functools
@@ -40,16 +43,20 @@ def _ctrl(env, key):
     return jnp.asarray(lo + 0.5 * (hi - lo) * (u + 0.5), jnp.float32)
 
 
-def test_resolve_physics_auto_env_var_and_errors(monkeypatch):
+def test_resolve_physics_default_auto_env_var_and_errors(monkeypatch):
     monkeypatch.delenv(P.ENV_VAR, raising=False)
-    assert P.resolve_physics("auto") == ("c" if jax.default_backend() == "cpu" else "mjx")
+    on_device = "c" if jax.default_backend() == "cpu" else "mjx"
+    assert P.resolve_physics("default") == P.DEFAULT == "mjx"
+    assert P.resolve_physics("auto") == on_device
     assert P.resolve_physics("mjx") == "mjx" and P.resolve_physics("c") == "c"
-    monkeypatch.setenv(P.ENV_VAR, "mjx")
-    assert P.resolve_physics("auto") == "mjx"
-    assert P.resolve_physics("c") == "c"  # an explicit choice wins over the variable
+    monkeypatch.setenv(P.ENV_VAR, "c")
+    assert P.resolve_physics("default") == "c"
+    assert P.resolve_physics("mjx") == "mjx"  # an explicit choice wins over the variable
+    monkeypatch.setenv(P.ENV_VAR, "auto")
+    assert P.resolve_physics("default") == on_device
     monkeypatch.setenv(P.ENV_VAR, "gpu")
     with pytest.raises(ValueError, match=P.ENV_VAR):
-        P.resolve_physics("auto")
+        P.resolve_physics("default")
     with pytest.raises(ValueError, match="physics must be one of"):
         P.resolve_physics("cuda")
 
@@ -59,7 +66,7 @@ def test_backends_agree_on_reset_and_a_contact_free_step(name):
     c, m = _env(name, "c"), _env(name, "mjx")
     assert (c.physics, m.physics) == ("c", "mjx")
     key = jax.random.PRNGKey(7)
-    s_c, s_m = jax.jit(c.reset)(key), jax.jit(m.reset)(key)
+    s_c, s_m = jax.jit(lambda k: (c.reset(k), m.reset(k)))(key)  # one program: one compile
     for a, b in zip(jax.tree.leaves(s_c), jax.tree.leaves(s_m)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     u = _ctrl(c, jax.random.PRNGKey(8))
@@ -82,9 +89,65 @@ def test_full_env_step_agrees_on_point_maze():
         np.testing.assert_allclose(float(s_c.reward), float(s_m.reward), atol=1e-5)
 
 
-@pytest.mark.parametrize("physics", ["c", "mjx"])
-def test_nonfinite_guard_fires_on_both_backends(physics):
-    env = _env("point_maze", physics)
+def test_full_env_step_agrees_with_a_joint_limit_acting():
+    """PointPush's block driven into its joint limit (±1.05 m): the limit constraint stops it;
+    both backends agree over the first steps."""
+    c, m = _env("point_push", "c"), _env("point_push", "mjx")
+    d = c.make_data(jnp.array([0.0, 0.0, 0.0, 0.95]), jnp.array([0.0, 0.0, 0.0, 3.0]))
+    step_c, step_m = jax.jit(c.physics_step), _mjx_physics(m.xml_path, m.n_frames)
+    d_c = d_m = d
+    u = jnp.array([0.3, -0.2])
+    for _ in range(4):
+        d_c, d_m = step_c(d_c, u), step_m(d_m, u)
+        np.testing.assert_allclose(np.asarray(d_c.qpos), np.asarray(d_m.qpos), atol=1e-4)
+        np.testing.assert_allclose(np.asarray(d_c.qvel), np.asarray(d_m.qvel), atol=1e-3)
+    # the limit acted: the block stopped at it instead of moving 3 m/s × 0.4 s past 0.95
+    assert 1.0 < float(d_c.qpos[3]) < 1.07 and abs(float(d_c.qvel[3])) < 0.5
+
+
+BALL = """<mujoco>
+  <option timestep="0.005"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="2 2 0.1"/>
+    <body name="ball" pos="0 0 0.2">
+      <freejoint name="ball"/>
+      <geom name="ball" type="sphere" size="0.1" mass="1"/>
+      <site name="top" pos="0 0 0.1"/>
+    </body>
+  </worldbody>
+  <actuator><motor name="push_x" joint="ball" gear="1 0 0 0 0 0"/></actuator>
+</mujoco>"""
+
+
+def test_contacts_agree_for_the_first_steps(tmp_path):
+    """A ball dropped on a plane and pushed sideways (sliding friction): 12 control steps of 4
+    substeps, landing in the third; positions agree to 1 mm, and it does not sink."""
+    import mujoco
+    from mujoco import mjx
+
+    path = tmp_path / "ball.xml"
+    path.write_text(BALL)
+    model = mujoco.MjModel.from_xml_path(str(path))
+    c, mm = P.CPhysics(path, model, n_frames=4), mjx.put_model(model)
+
+    @jax.jit
+    def step_m(d, u):
+        d = d.replace(ctrl=u)
+        return jax.lax.fori_loop(0, 4, lambda _, x: mjx.step(mm, x), d)
+
+    d = mjx.make_data(mm).replace(qpos=jnp.asarray(model.qpos0), qvel=jnp.zeros(6).at[2].set(-1.0))
+    d_c = d_m = d
+    u = jnp.array([2.0])
+    step_c = jax.jit(c.step)
+    for _ in range(12):
+        d_c, d_m = step_c(d_c, u), step_m(d_m, u)
+        np.testing.assert_allclose(np.asarray(d_c.qpos), np.asarray(d_m.qpos), atol=1e-3)
+        np.testing.assert_allclose(np.asarray(d_c.site_xpos), np.asarray(d_m.site_xpos), atol=1e-3)
+    assert abs(float(d_c.qpos[2]) - 0.1) < 5e-3 and float(d_c.qpos[0]) > 0.02  # resting on it, pushed
+
+
+def test_nonfinite_guard_fires_on_the_c_backend():
+    env = _env("point_maze", "c")
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     zero, nan = jnp.zeros(env.action_size), jnp.full(env.action_size, jnp.nan)
     poisoned = state.replace(data=state.data.replace(qpos=state.data.qpos.at[0].set(jnp.nan)))
