@@ -30,11 +30,12 @@ test:
 test-slow:
 	$(BIN)/python -m pytest -q -m slow
 
-## bench: MJX vs the MuJoCo C library for every registered MJCF env -> benchmarks/envs.json
+## bench: both physics backends (MJX, the C library through a callback) through the env API against
+##        the MuJoCo C library alone, with compile times, every MJCF env -> benchmarks/envs/result.json, result.md
 bench:
 	$(BIN)/python -m experiments.bench_envs $(BENCH_ARGS)
 
-## profile: where an MJX env step's time goes (ablation) -> benchmarks/profile.json
+## profile: where an MJX env step's time goes (ablation) -> benchmarks/envs/profile.json
 profile:
 	$(BIN)/python -m experiments.profile_envs $(PROFILE_ARGS)
 

@@ -1,27 +1,32 @@
-"""``make bench``: MJX throughput against the MuJoCo C library, for every registered MJCF env.
+"""`make bench`: both physics backends through the full env API against the MuJoCo C library
+alone, for every registered MJCF env -> `benchmarks/envs/result.json` (and `result.md`).
 
 For each env, on the same compiled model:
 
-(a) the C library: ``mujoco.rollout`` of ``--c-batch`` trajectories with 1 and 2 threads, each
-    replaying one env of a random-action MJX rollout of ``--c-steps`` env steps: it starts from
-    that env's reset state and replays its controls and, where the model has mocap bodies, their
-    poses (``control_spec`` CTRL | MOCAP_POS | MOCAP_QUAT), each held over the env step's
-    ``n_frames`` physics steps. So both sides simulate the same scene: the orchard's trunks and
-    crates stand where its reset put them and its humans walk (a C side that ran
-    every mocap body at its XML default, metres from the robot, was 5–9 % faster on the orchard);
-(b) MJX: ``jit(vmap(step))`` of the full env stack (time limit + auto-reset, random actions drawn
-    inside the program) at B ∈ {64, 256, 1024, 4096}, the batch sharded over all local devices
-    (the Makefile sets one XLA host device per core), as a ``lax.scan`` of ``--chunk`` steps;
+(a) the C library alone: `mujoco.rollout` of `--c-batch` trajectories with 1 and 2 threads, each
+    replaying one env of a random-action rollout of the first backend measured, `--c-steps` env
+    steps: it starts from that env's reset state and replays its controls and, where the model
+    has mocap bodies, their poses (`control_spec` CTRL | MOCAP_POS | MOCAP_QUAT), each held over
+    the env step's `n_frames` physics steps. So both sides simulate the same scene: the
+    orchard's trunks and crates stand where its reset put them and its humans walk (a C side that
+    ran every mocap body at its XML default, metres from the robot, was 5–9 % faster on the
+    orchard);
+(b) each backend of `--physics` (`mjx`: `mjx.step` in the program; `c`: the C library through one
+    `jax.pure_callback` per control step, docs/backends.md): `jit(vmap(step))` of the full env
+    stack (time limit + auto-reset, random actions drawn inside the program) at each batch of
+    `--batches`, as a `lax.scan` of `--chunk` steps. MJX's batch is sharded over all local devices
+    (the Makefile sets one XLA host device per core); the C backend's stays on one device, as its
+    callback threads the whole batch over the cores itself;
 (c) compile time of that program, cold (a fresh persistent-cache folder per bench run unless
-    ``--warm-cache``).
+    `--warm-cache`).
 
-Throughput is in env (control) steps per second; one env step is ``n_frames`` physics steps on
-both sides. The ratio MJX / C-2-threads (``ratio_vs_c_2thread``) is the median of ``--pairs``
-paired rounds — MJX at its best batch, then two C rollouts (the better counts), back to back —
-because this machine's throughput drifts by ±20 % over minutes: measured minutes apart, the same
-model's C figure moved between 190,000 and 262,000 env steps/s. ``ratio_sequential`` keeps the
-unpaired quotient.
-Prints a table and writes ``benchmarks/envs.json``.
+Throughput is in env (control) steps per second; one env step is `n_frames` physics steps on
+both sides. A backend's ratio to the C library on 2 threads (`ratio_vs_c_2thread` for MJX,
+`c_backend_ratio_vs_c_2thread` for the C backend) is the median of `--pairs` paired rounds — the
+backend at its best batch, then two C rollouts (the better counts), back to back — because this
+machine's throughput drifts by ±20 % over minutes: measured minutes apart, the same model's C
+figure moved between 190,000 and 262,000 env steps/s. `ratio_sequential` keeps MJX's unpaired
+quotient. Prints a table and writes the JSON with its provenance (command, commit, CPU, stack).
 """
 
 from __future__ import annotations
@@ -39,7 +44,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def _parse(argv):
-    p = argparse.ArgumentParser(description="MJX vs MuJoCo C throughput per registered MJCF env")
+    p = argparse.ArgumentParser(description="both physics backends vs the MuJoCo C library, per registered MJCF env")
     p.add_argument("--envs", nargs="*", default=None, help="env names (default: every MJX env)")
     p.add_argument("--batches", nargs="*", type=int, default=[64, 256, 1024, 4096])
     p.add_argument("--chunk", type=int, default=20, help="env steps per jitted call")
@@ -51,7 +56,9 @@ def _parse(argv):
     p.add_argument("--pairs", type=int, default=7, help="paired MJX/C rounds for the ratio (median)")
     p.add_argument("--pair-seconds", type=float, default=1.0, help="MJX seconds per paired round")
     p.add_argument("--warm-cache", action="store_true", help="reuse $HRLJAX_CACHE_DIR (compile times then cached)")
-    p.add_argument("--out", default=str(ROOT / "benchmarks" / "envs.json"))
+    p.add_argument("--physics", nargs="*", default=["mjx", "c"], choices=["mjx", "c"],
+                   help="backends to measure through the env API (the first records the C replay's scene)")
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "envs" / "result.json"))
     return p.parse_args(argv)
 
 
@@ -98,7 +105,8 @@ def main(argv=None) -> int:
 
     def bench_mjx(env, batch, record: bool):
         stack, chunk = mjx_program(env, batch)
-        n_dev = len(devices) if batch % len(devices) == 0 else 1
+        # the C backend's callback threads the whole batch itself: its program stays on one device
+        n_dev = len(devices) if batch % len(devices) == 0 and env.physics == "mjx" else 1
         sharding = shard if n_dev > 1 else None
         state = jax.jit(stack.reset, out_shardings=sharding)(jax.random.PRNGKey(0))
         key = jax.random.PRNGKey(1)
@@ -127,7 +135,7 @@ def main(argv=None) -> int:
         held = {"state": state, "key": key}
 
         def run(seconds: float) -> float:
-            """Env steps/s over at least ``seconds`` of chunks (the program stays compiled)."""
+            """Env steps/s over at least `seconds` of chunks (the program stays compiled)."""
             calls, t0 = 0, time.perf_counter()
             while time.perf_counter() - t0 < seconds or calls < 3:
                 held["key"], sub = jax.random.split(held["key"])
@@ -139,7 +147,7 @@ def main(argv=None) -> int:
         return {"steps_per_s": run(args.seconds), "compile_s": compile_s, "devices": n_dev}, recorded, run
 
     def bench_c(env, recorded):
-        """C rollouts replaying ``recorded``, the scene of :func:`bench_mjx` (:func:`replay_inputs`)."""
+        """C rollouts replaying `recorded`, the scene of `bench_mjx` (`replay_inputs`)."""
         m = env.mj_model
         nb, T = args.c_batch, args.c_steps
         start, ctrl, control_spec = replay_inputs(m, recorded, env.n_frames, nb)
@@ -149,7 +157,7 @@ def main(argv=None) -> int:
             r = rollout.Rollout(nthread=nthread)
 
             def once(r=r, datas=datas) -> float:
-                """Env steps/s of one C rollout of ``nb`` × ``T`` env steps."""
+                """Env steps/s of one C rollout of `nb` × `T` env steps."""
                 t0 = time.perf_counter()
                 r.rollout([m] * nb, datas, start, ctrl, control_spec=control_spec)
                 return nb * T / (time.perf_counter() - t0)
@@ -159,39 +167,47 @@ def main(argv=None) -> int:
             runners[nthread] = (r, once)
         return out, runners
 
-    results = {
+    from experiments.report import with_provenance
+
+    results = with_provenance("experiments.bench_envs", {  # provenance as the bench starts
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": sys.version.split()[0],
                     "jax": jax.__version__, "mujoco": mujoco.__version__, "xla_devices": len(devices)},
-        "settings": {"chunk": args.chunk, "batches": args.batches, "c_batch": args.c_batch,
-                     "c_steps": args.c_steps, "cache": str(cache), "warm_cache": args.warm_cache},
+        "settings": {"chunk": args.chunk, "batches": args.batches, "c_batch": args.c_batch, "physics": args.physics,
+                     "c_steps": args.c_steps, "cache": "a fresh temporary directory" if not args.warm_cache
+                     else str(cache), "warm_cache": args.warm_cache, "pairs": args.pairs},
         "envs": {},
-    }
-    bar = tqdm(total=len(names) * len(args.batches), desc="bench", unit="point")
+    })
+    bar = tqdm(total=len(names) * len(args.batches) * len(args.physics), desc="bench", unit="point")
     for name in names:
-        env = hrljax.make(name)
-        row, recorded = {"n_frames": env.n_frames, "mjx": {}}, None
-        runs = {}
-        for batch in args.batches:
-            bar.set_postfix_str(f"{name} B={batch}")
-            # the C side replays the first batch's scene
-            row["mjx"][str(batch)], scene, runs[batch] = bench_mjx(env, batch, record=recorded is None)
-            recorded = scene if recorded is None else recorded
-            bar.update()
+        row, recorded, runs = {}, None, {}
+        for physics in args.physics:
+            env = hrljax.make(name, physics=physics)
+            key = "mjx" if physics == "mjx" else "c_backend"
+            row["n_frames"], row[key], runs[key] = env.n_frames, {}, {}
+            for batch in args.batches:
+                bar.set_postfix_str(f"{name} {physics} B={batch}")
+                # the C side replays the first batch's scene
+                row[key][str(batch)], scene, runs[key][batch] = bench_mjx(env, batch, record=recorded is None)
+                recorded = scene if recorded is None else recorded
+                bar.update()
         c_rates, c_runners = bench_c(env, recorded)
         row.update(c_rates)
-        best_b = max(row["mjx"], key=lambda b: row["mjx"][b]["steps_per_s"])
-        row["best_batch"] = int(best_b)
-        row["mjx_best_steps_per_s"] = row["mjx"][best_b]["steps_per_s"]
-        row["ratio_sequential"] = row["mjx_best_steps_per_s"] / row["c_2thread_steps_per_s"]
-        # MJX at its best batch against C on 2 threads
-        pairs = paired_rounds(lambda: runs[int(best_b)](args.pair_seconds), c_runners[2][1], args.pairs)
-        ratios = [a / c for a, c in pairs]
-        row["paired"] = {"mjx_steps_per_s": [a for a, _ in pairs], "c_2thread_steps_per_s": [c for _, c in pairs],
-                         "ratios": ratios}
-        row["ratio_vs_c_2thread"] = float(np.median(ratios))
+        for key in runs:
+            pre = "" if key == "mjx" else "c_backend_"
+            best_b = max(row[key], key=lambda b: row[key][b]["steps_per_s"])
+            row[pre + "best_batch"] = int(best_b)
+            row[f"{key}_best_steps_per_s"] = row[key][best_b]["steps_per_s"]
+            # the backend at its best batch against C on 2 threads
+            pairs = paired_rounds(lambda: runs[key][int(best_b)](args.pair_seconds), c_runners[2][1], args.pairs)
+            ratios = [a / c for a, c in pairs]
+            row[pre + "paired"] = {"env_api_steps_per_s": [a for a, _ in pairs],
+                                   "c_2thread_steps_per_s": [c for _, c in pairs], "ratios": ratios}
+            row[pre + "ratio_vs_c_2thread"] = float(np.median(ratios))
+            row[pre + "max_compile_s"] = max(v["compile_s"] for v in row[key].values())
+        if "mjx" in runs:
+            row["ratio_sequential"] = row["mjx_best_steps_per_s"] / row["c_2thread_steps_per_s"]
         for r, _ in c_runners.values():
             r.close()
-        row["max_compile_s"] = max(v["compile_s"] for v in row["mjx"].values())
         results["envs"][name] = row
     bar.close()
 
@@ -201,33 +217,50 @@ def main(argv=None) -> int:
         for name, row in json.loads(out.read_text()).get("envs", {}).items():
             results["envs"].setdefault(name, row)
     out.write_text(json.dumps(results, indent=2) + "\n")
-    head = f"{'env':<14}{'C 1thr':>11}{'C 2thr':>11}" + "".join(f"{'B=' + str(b):>11}" for b in args.batches)
-    print(f"\nenv steps/s ({len(devices)} XLA host devices; MJX/C2: best MJX over the C run, paired: "
-          f"median of {args.pairs} paired rounds)\n" + head
-          + f"{'MJX/C2':>8}{'paired':>8}{'compile':>9}")
-    for name, row in results["envs"].items():
-        cells = "".join(f"{row['mjx'][str(b)]['steps_per_s']:>11,.0f}" for b in args.batches)
-        print(f"{name:<14}{row['c_1thread_steps_per_s']:>11,.0f}{row['c_2thread_steps_per_s']:>11,.0f}{cells}"
-              f"{row.get('ratio_sequential', row['ratio_vs_c_2thread']):>8.2f}{row['ratio_vs_c_2thread']:>8.2f}"
-              f"{row['max_compile_s']:>8.1f}s")
-    print(f"wrote {out}")
+    table = summary(results)
+    (out.parent / "result.md").write_text(table)
+    print("\n" + table + f"wrote {out} and {out.parent / 'result.md'}")
     return 0
 
 
+def summary(results: dict) -> str:
+    """The `result.md` of a bench result: per env, the C library alone, each backend at its best
+    batch (env steps/s, paired ratio to C on 2 threads) and each backend's worst compile time."""
+    prov = results.get("provenance", {})
+    lines = ["# Physics backends through the env API against the MuJoCo C library", "",
+             f"Made by `{prov.get('command', 'not recorded')}` at commit `{prov.get('commit', 'not recorded')}`; "
+             f"CPU: {prov.get('cpu', 'not recorded')}; {results['machine']['cpus']} cores; jax "
+             f"{results['machine']['jax']}, mujoco {results['machine']['mujoco']}. Env steps/s; the ratio is the "
+             f"median of {results['settings'].get('pairs', '?')} paired rounds against the C library on 2 threads; "
+             "compile: the slowest batch's cold compile.", "",
+             "| env | C 1 thread | C 2 threads | MJX best (B) | MJX / C | MJX compile [s] "
+             "| C backend best (B) | C backend / C | C backend compile [s] |", "|---|" + "---|" * 8]
+    for name, row in results["envs"].items():
+        cells = [f"{row['c_1thread_steps_per_s']:,.0f}", f"{row['c_2thread_steps_per_s']:,.0f}"]
+        for key, pre in (("mjx", ""), ("c_backend", "c_backend_")):
+            if key in row:
+                cells += [f"{row[key + '_best_steps_per_s']:,.0f} ({row[pre + 'best_batch']})",
+                          f"{row[pre + 'ratio_vs_c_2thread']:.2f}", f"{row[pre + 'max_compile_s']:.1f}"]
+            else:
+                cells += ["–"] * 3
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def replay_inputs(m, recorded: dict, n_frames: int, nb: int):
-    """What ``mujoco.rollout`` needs to replay an MJX rollout's scene on the C library.
+    """What `mujoco.rollout` needs to replay an MJX rollout's scene on the C library.
 
     Args:
-      m: the env's ``mujoco.MjModel``.
-      recorded: ``qpos`` ``[B, nq]`` and ``qvel`` ``[B, nv]`` at the reset; ``ctrl`` ``[T, B, nu]``,
-        ``mocap_pos`` ``[T, B, nmocap, 3]`` and ``mocap_quat`` ``[T, B, nmocap, 4]`` that each env step's
+      m: the env's `mujoco.MjModel`.
+      recorded: `qpos` `[B, nq]` and `qvel` `[B, nv]` at the reset; `ctrl` `[T, B, nu]`,
+        `mocap_pos` `[T, B, nmocap, 3]` and `mocap_quat` `[T, B, nmocap, 4]` that each env step's
         physics ran with.
       n_frames: physics steps per env step; each recorded row is held over them.
-      nb: rollouts; rollout ``i`` replays env ``i mod B``.
+      nb: rollouts; rollout `i` replays env `i mod B`.
 
     Returns:
-      ``(initial_state [nb, nstate], control [nb, T * n_frames, ncontrol], control_spec)``, the state
-      in ``mjSTATE_FULLPHYSICS`` and the control in ``control_spec``: CTRL, MOCAP_POS and MOCAP_QUAT
+      `(initial_state [nb, nstate], control [nb, T * n_frames, ncontrol], control_spec)`, the state
+      in `mjSTATE_FULLPHYSICS` and the control in `control_spec`: CTRL, MOCAP_POS and MOCAP_QUAT
       (rollout sets the mocap poses like the controls, every step; a model without mocap bodies
       has none to set).
     """

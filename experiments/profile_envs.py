@@ -1,4 +1,4 @@
-"""Where an MJX env step's time goes, by ablation (``make profile``) → ``benchmarks/profile.json``.
+"""Where an MJX env step's time goes, by ablation (``make profile``) → ``benchmarks/envs/profile.json``.
 
 For each MJCF env at one batch size (sharded over all host devices, as in ``make bench``) it
 times the same ``lax.scan`` of steps with parts of the pipeline switched off:
@@ -40,7 +40,7 @@ def main(argv=None) -> int:
     p.add_argument("--chunk", type=int, default=20)
     p.add_argument("--seconds", type=float, default=2.0)
     p.add_argument("--devices", type=int, default=os.cpu_count() or 1)
-    p.add_argument("--out", default=str(ROOT / "benchmarks" / "profile.json"))
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "envs" / "profile.json"))
     args = p.parse_args(argv)
     from hrljax.runtime import use_host_devices
 
