@@ -91,13 +91,28 @@ class RunConfig:
     """Env config overrides as `KEY=VALUE` (`--env-overrides p_o=1 p_s=10`; values are read
     as JSON numbers/booleans, else as strings), checked like `hrljax.make`'s keyword arguments."""
 
+    physics: Literal["c", "mjx", "auto"] | None = None
+    """Physics backend of an MJCF env: `c` (the MuJoCo C library), `mjx` or `auto` (C on a CPU,
+    MJX on GPU/TPU); unset, the env's own setting (`HRLJAX_PHYSICS` if set, else `mjx`). The same
+    as `--env-overrides physics=...`; see docs/backends.md."""
+
+    def overrides(self) -> dict:
+        """The env config overrides: `env_overrides` parsed, with `physics` added when it is set."""
+        out = parse_overrides(self.env_overrides)
+        if self.physics is not None:
+            if out.get("physics", self.physics) != self.physics:
+                raise ValueError(f"physics={self.physics!r} and env override physics={out['physics']!r} "
+                                 "disagree; give one of them")
+            out["physics"] = self.physics
+        return out
+
     def make_env(self):
-        """The bare env this run trains on: `hrljax.make(env, **env_overrides)`."""
-        return hrljax.make(self.env, **parse_overrides(self.env_overrides))
+        """The bare env this run trains on: `hrljax.make(env, **overrides())`."""
+        return hrljax.make(self.env, **self.overrides())
 
     def env_config(self):
-        """The env's resolved config: the registered defaults with `env_overrides` applied."""
-        return resolved_env_config(self.env, self.env_overrides)
+        """The env's resolved config: the registered defaults with `overrides()` applied."""
+        return make_config(self.env, **self.overrides())
 
     def __post_init__(self):
         object.__setattr__(self, "env_overrides", tuple(self.env_overrides))
@@ -108,6 +123,8 @@ class RunConfig:
         for name in ("num_seeds", "checkpoint_every", "max_checkpoints", "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected an integer >= 1")
+        if self.physics not in (None, "c", "mjx", "auto"):
+            raise ValueError(f"physics={self.physics!r}: expected one of c, mjx, auto")
         if self.eval_every < 0:
             raise ValueError(f"eval_every={self.eval_every!r}: expected an integer >= 0")
         self.env_config()  # names a bad override now

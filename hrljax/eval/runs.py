@@ -136,6 +136,8 @@ def load_run(run_dir: str | pathlib.Path, step: int | None = None) -> LoadedRun:
     from hrljax.train import parse_overrides
 
     env_overrides = tuple(run.get("env_overrides", ()))
+    if run.get("physics") and not any(str(o).startswith("physics=") for o in env_overrides):
+        env_overrides += (f"physics={run['physics']}",)  # the backend `--physics` chose
     env = hrljax.make(run["env"], **parse_overrides(env_overrides))
     trainer = make_train(config, env)
     keys = jax.random.split(jax.random.PRNGKey(run.get("seed", 0)), run.get("num_seeds", 1))

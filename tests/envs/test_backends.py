@@ -22,14 +22,14 @@ MJCF = hrljax.registered(mjx_only=True)
 FIELDS = ("qpos", "qvel", "xpos", "xmat", "site_xpos")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _env(name: str, physics: str):
     return hrljax.make(name, physics=physics)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _mjx_physics(xml_path, n_frames: int):
-    """A jitted MJX ``physics_step`` per (model, n_frames): the envs sharing a model share it."""
+    """A jitted MJX `physics_step` per (model, n_frames): the envs sharing a model share it."""
     env = next(e for e in (_env(n, "mjx") for n in MJCF) if (e.xml_path, e.n_frames) == (xml_path, n_frames))
     return jax.jit(env.physics_step)
 
@@ -103,6 +103,18 @@ def test_full_env_step_agrees_with_a_joint_limit_acting():
         np.testing.assert_allclose(np.asarray(d_c.qvel), np.asarray(d_m.qvel), atol=1e-3)
     # the limit acted: the block stopped at it instead of moving 3 m/s × 0.4 s past 0.95
     assert 1.0 < float(d_c.qpos[3]) < 1.07 and abs(float(d_c.qvel[3])) < 0.5
+
+
+def test_full_env_step_agrees_with_the_point_pushing_the_block():
+    """PointPush's point 5 cm from the block, driven into it at 1 m/s (their contact pair)."""
+    c, m = _env("point_push", "c"), _env("point_push", "mjx")
+    step_c, step_m = jax.jit(c.physics_step), _mjx_physics(m.xml_path, m.n_frames)
+    d_c = d_m = c.make_data(jnp.array([0.0, 0.25, 0.0, 0.0]))
+    u = jnp.array([0.0, 1.0])
+    for _ in range(4):
+        d_c, d_m = step_c(d_c, u), step_m(d_m, u)
+        np.testing.assert_allclose(np.asarray(d_c.qpos), np.asarray(d_m.qpos), atol=2e-3)
+    assert float(d_c.qpos[3]) > 0.1 and float(d_c.qpos[1]) < 0.25 + 0.05 + float(d_c.qpos[3]) + 0.01  # pushed, not passed
 
 
 BALL = """<mujoco>
