@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import threading
 
 import jax
 import jax.numpy as jnp
@@ -121,6 +122,9 @@ class CPhysics:
         self._datas = [mujoco.MjData(self.model) for _ in range(self.nthread)]
         self._spec = _CONTROL | (_MOCAP if model.nmocap else 0)
         self._h = float(model.opt.timestep)
+        # with several XLA devices each device calls back with its shard, concurrently: the
+        # MjData and the persistent pool serve one call at a time (each call threads over the cores)
+        self._lock = threading.Lock()
         self.calls = 0
         """Host calls so far (each one batch of one control step), for tests and profiles."""
 
@@ -128,6 +132,10 @@ class CPhysics:
         """The callback: numpy arrays with any leading batch shape `L` → the new
         `(time [L], qpos [L, nq], qvel [L, nv], act [L, na], warm [L, nv], frames [L, n_frames_out])`,
         all float32 (module docstring for the meaning and the non-finite rule)."""
+        with self._lock:
+            return self._host_step(time, qpos, qvel, act, warm, ctrl, mocap_pos, mocap_quat)
+
+    def _host_step(self, time, qpos, qvel, act, warm, ctrl, mocap_pos, mocap_quat):
         self.calls += 1
         m, lead = self.model, np.shape(time)
         n = int(np.prod(lead))

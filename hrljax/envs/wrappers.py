@@ -303,9 +303,11 @@ class VmapWrapper(Wrapper):
             raise ValueError(f"batch_size must be >= 1, got {batch_size!r}")
         self.batch_size = int(batch_size)
         self.batched_params = batched_params
-        self.shard = shard
+        # the C physics backend's one callback per step threads the whole batch over the cores
+        # itself: split over XLA devices, it would be called once per device (docs/backends.md)
+        self.shard = shard and getattr(env.unwrapped, "physics", "mjx") != "c"
         devices = len(jax.devices())
-        if shard and devices > 1 and self.batch_size % devices:
+        if self.shard and devices > 1 and self.batch_size % devices:
             warnings.warn(f"VmapWrapper: batch_size={self.batch_size} is not a multiple of the {devices} "
                           "devices, so the env batch is not sharded", stacklevel=2)
 
