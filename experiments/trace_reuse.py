@@ -92,8 +92,8 @@ def physics_once_mode(mode):
     if mode == "physics_off":
         from mujoco import mjx
         import hrljax.envs.mjx_env as mjx_env
-        import hrljax.envs.orchard.orchard as orchard_env
-        import hrljax.envs.panda.panda as panda_env
+        import hrljax.envs.orchard.base as orchard_env
+        import hrljax.envs.panda.base as panda_env
         for module in (mjx_env, orchard_env, panda_env):
             module.kinematics = mjx.kinematics
         mjx_env.mjx_step = mjx.step

@@ -165,7 +165,7 @@ def make_segment(manager: Manager, worker: Worker, stack: Env, c: int, learn: bo
             record = (obs, action, alive)
             carry = (
                 hs.replace(worker=wstate, env_state=nxt, steps=steps,
-                           episodes=hs.episodes.update(nxt.reward, nxt.done)),
+                           episodes=hs.episodes.update(nxt.reward, nxt.done, nxt.metrics)),
                 next_goal,
                 alive * (1.0 - nxt.done),
                 reward + alive * tr.reward,
@@ -246,9 +246,10 @@ def make_trainer(manager: Manager, worker: Worker, env: Env, num_envs: int, c: i
     `init` builds a `HierarchyState` (goals start at 0), `chunk` is a `lax.scan` of
     `chunk_steps / (num_envs · c)` segments returning float32 [] metrics (the levels' logs
     averaged over the chunk, NaN-skipping; `episode_return`, `episode_length`, `episodes`,
-    `steps`; plus `segment_metrics(segments [S, B])` if given), `evaluate` is
-    `make_evaluate`. `act(hs, obs)` defaults to raising: a hierarchy's action depends on
-    its current goal, so evaluate through `Trainer.evaluate` or `greedy_policy`.
+    `episode_<metric>` for the env's `episode_metrics`, `steps`; plus
+    `segment_metrics(segments [S, B])` if given), `evaluate` is `make_evaluate`. `act(hs, obs)`
+    defaults to raising: a hierarchy's action depends on its current goal, so evaluate through
+    `Trainer.evaluate` or `greedy_policy`.
     """
     stack = wrap(env, batch_size=num_envs)
     segment = make_segment(manager, worker, stack, c)
@@ -258,7 +259,8 @@ def make_trainer(manager: Manager, worker: Worker, env: Env, num_envs: int, c: i
         k_manager, k_worker, k_env, key = jax.random.split(key, 4)
         return HierarchyState(manager=manager.init(k_manager), worker=worker.init(k_worker),
                               env_state=stack.reset(k_env), goal=jnp.zeros((num_envs, goal_size), jnp.float32),
-                              episodes=EpisodeStats.create(num_envs), key=key, steps=jnp.zeros((), jnp.int32))
+                              episodes=EpisodeStats.create(num_envs, env.episode_metrics), key=key,
+                              steps=jnp.zeros((), jnp.int32))
 
     def chunk(hs: HierarchyState):
         hs = hs.replace(episodes=hs.episodes.reset_totals())
