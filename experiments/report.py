@@ -65,6 +65,7 @@ def cell(ci: dict, scale: float = 1.0, digits: int = 2) -> str:
 def orchard(res: dict) -> list[str]:
     """The orchard table's rows: apples, return, collisions, human collisions, travel, steps per apple."""
     cols = ("apples", "return", "collisions", "human_collisions", "base_travel_m", "steps_per_apple")
+    cols = [c for c in cols if all(c in row for row in res["results"].values())]  # older records lack some
     lines = ["| agent | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
     for name, row in res["results"].items():
         lines.append(f"| {name} | " + " | ".join(cell(interval(row[c]["per_seed"])) for c in cols) + " |")
