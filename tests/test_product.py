@@ -18,6 +18,10 @@ HISTORY = re.compile(
     r"\bsessions? \d+|\bissues? #?\d+\b|/tmp/|\.\./shared|\bzen5\b", re.IGNORECASE)
 """Words that tell how the project was made, or point outside the repository."""
 
+OUTSIDE = re.compile(r"\bSPEC\b|\bseed 00\d\b")
+"""References to the study notes the repository does not hold (each study's facts are in
+`docs/studies/`, cited by the study's title)."""
+
 NAMES = re.compile(r"session|zen5", re.IGNORECASE)
 """File-name parts that tell how a file was made (a run's date or machine, not its content)."""
 
@@ -46,7 +50,7 @@ def test_tracked_text_speaks_of_the_product_only(tracked):
         except (UnicodeDecodeError, OSError):
             continue  # binary: plots, videos
         for number, line in enumerate(text.splitlines(), 1):
-            if HISTORY.search(line):
+            if HISTORY.search(line) or OUTSIDE.search(line):
                 found.append(f"{name}:{number}: {line.strip()[:120]}")
     assert not found, f"{len(found)} line(s) speak of how the project was made:\n" + "\n".join(found[:40])
 
@@ -75,3 +79,24 @@ def test_help_for_an_env_lists_its_override_fields(capsys):
     config = hrljax.envs.make_config("mountain_car_continuous")
     for field in config.__dataclass_fields__:
         assert f"  {field} (" in text, f"--help for mountain_car_continuous does not list {field}"
+
+
+BENCH_REF = re.compile(r"(?<![:\w/])benchmarks/[A-Za-z0-9_./-]*[A-Za-z0-9_/]")
+"""A path into `benchmarks/` named in text (not one inside `git show COMMIT:path`)."""
+
+
+def test_every_benchmark_file_named_exists(tracked):
+    """Docs, docstrings and help that cite a result cite a file the repository holds."""
+    found = []
+    for name in tracked:
+        if name.startswith("benchmarks/") and name.endswith(".json"):
+            continue  # records name their own inputs and outputs
+        try:
+            text = (ROOT / name).read_text(encoding="utf-8")
+        except (UnicodeDecodeError, OSError):
+            continue
+        for number, line in enumerate(text.splitlines(), 1):
+            for ref in BENCH_REF.findall(line):
+                if "{" not in ref and "<" not in ref and not (ROOT / ref.rstrip(".")).exists():
+                    found.append(f"{name}:{number}: {ref}")
+    assert not found, "benchmark files named but not in the repository:\n" + "\n".join(found[:40])
