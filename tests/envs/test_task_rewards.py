@@ -1,12 +1,11 @@
 """The orchard and Panda tasks keep their recorded behaviour: rewards, dones, observations and
 metrics on a fixed pseudo-random action sequence.
 
-`tests/envs/data/task_rewards.npz` holds, for each case of `CASES`, what the tasks gave when
-their rewards were one inline sum per task (before the robot bases and thin task files): two
-episodes (reset keys `split(PRNGKey(7), 2)`) of `STEPS` steps of the bare env under the
-actions of `actions` (uniform in [−1, 1], the arm idle on steps 8–11 so the orchard's stowing
-runs too). The test replays them and compares to 1e-5; it also checks that the logged reward
-terms (`reward/<name>` in `State.metrics`) add up to the reward.
+`tests/envs/data/task_rewards.npz` is the golden record: for each case of `CASES`, two
+episodes (reset keys `split(PRNGKey(7), 2)`) of `STEPS` steps of the bare env under the actions
+of `actions` (uniform in [−1, 1], the arm idle on steps 8–11 so the orchard's stowing runs too).
+The test replays them and compares to 1e-5; it also checks that the logged reward terms
+(`reward/<name>` in `State.metrics`) add up to the reward.
 
 `record(name, overrides)` is the rollout both the recording and the check run.
 """
@@ -39,6 +38,9 @@ CASES = {
     "panda_margin": ("panda_reach_avoid", {"reward_margin": 0.05, "end_on_success": True}),
 }
 """Case name → (registered env, config overrides)."""
+DEFAULT = ("orchard", "panda_reach_avoid")
+"""Cases of the default suite (the others, each another env program to compile, are slow)."""
+PARAMS = [c if c in DEFAULT else pytest.param(c, marks=pytest.mark.slow) for c in CASES]
 ORCHARD_METRICS = ("picked", "apples", "touching", "collision", "human_collision", "base_travel", "arm_path")
 """The orchard's metrics before the reward terms were logged."""
 PANDA_METRICS = ("success", "collision", "colliding", "r_t", "r_o", "r_s", "d_min", "d_target", "table")
@@ -84,7 +86,7 @@ def _case(case: str) -> dict[str, np.ndarray]:
     return record(name, tuple(sorted(overrides.items())))
 
 
-@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize("case", PARAMS)
 def test_the_task_gives_the_recorded_rewards_dones_observations_and_metrics(case):
     saved = np.load(DATA)
     got = _case(case)
@@ -93,7 +95,7 @@ def test_the_task_gives_the_recorded_rewards_dones_observations_and_metrics(case
         np.testing.assert_allclose(got[key], saved[f"{case}:{key}"], rtol=1e-5, atol=1e-5, err_msg=f"{case} {key}")
 
 
-@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize("case", PARAMS)
 def test_the_logged_reward_terms_add_up_to_the_reward(case):
     got = _case(case)
     terms = [v for k, v in got.items() if k.startswith("metric/reward/")]
