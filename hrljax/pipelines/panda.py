@@ -82,7 +82,7 @@ class PipelineConfig:
     reward_margin: float = 0.0
     """:attr:`hrljax.envs.panda.PandaConfig.reward_margin` [m] of every stage whose reward has
     R_o (monolithic, avoid, the penalty sweep): the reward asks for ``τ_o + reward_margin`` of
-    clearance while every evaluation counts collisions at τ_o. 0: the seed's reward."""
+    clearance while every evaluation counts collisions at τ_o. 0: the study's reward."""
     video: bool = True
     """Render both controllers in scenario 0."""
     fresh: bool = False

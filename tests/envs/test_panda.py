@@ -263,7 +263,7 @@ def test_success_counting_and_reward_terms_on_scripted_episodes():
 def test_reward_margin_penalises_inside_the_margin_and_counts_collisions_at_tau_o():
     """`reward_margin`: a box between τ_o and τ_o + margin from the arm costs R_o and withholds
     R_s, yet is no collision and the held target still succeeds; without the margin the same
-    scene is the seed's full success reward. The evaluation env turns the margin off."""
+    scene is the study's full success reward. The evaluation env turns the margin off."""
     from hrljax.envs.panda import evaluation_env
 
     margin = 0.05

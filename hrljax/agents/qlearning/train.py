@@ -36,7 +36,7 @@ from hrljax.envs.wrappers import wrap
 @dataclasses.dataclass(frozen=True)
 class QLearningConfig:
     """Tabular Q-learning hyperparameters; buckets and final ε from the navigation study (docs/studies/mountain_car.md), α and γ
-    from common MountainCar tabular practice (the seed prints neither)."""
+    from common MountainCar tabular practice (the study prints neither)."""
 
     num_envs: int = 1
     """Environments stepped in parallel (the navigation study runs one)."""

@@ -26,7 +26,7 @@ HDDPG/HPPO, or a base worker's own env) is stowed at `HOME` (`OrchardConfig.idle
 clipped to the declared bounds):
 
 * arm reach [0:17] — 12: 3-D positions of the origins of joints 3–6 in the platform frame,
-  relative to the arm mount, norm. by `ARM_NORM` (the seed's "joints 2–6": joint 2's origin
+  relative to the arm mount, norm. by `ARM_NORM` (the study's "joints 2–6": joint 2's origin
   never moves in that frame, so the four moving origins are the 12 numbers); 1: end-effector to
   apple distance, norm. `ARM_NORM`; 4: the apple minus the end-effector in the platform
   frame (3, norm. `ARM_NORM`) and the apple's bearing from the arm's j1 direction (1, /π).
@@ -35,7 +35,7 @@ clipped to the declared bounds):
   the platform, relative to the arm mount in the platform frame, norm. `SENSE_OBSTACLES`.
 * base reach [39:45] — 1: the platform is within `base_reach` of the apple ("goal touched");
   1: platform-to-apple distance norm. `ORCHARD_NORM`; 4: the apple minus the platform,
-  twice (the seed's word): in the world frame and in the platform frame, norm. `ORCHARD_NORM`.
+  twice (the study's word): in the world frame and in the platform frame, norm. `ORCHARD_NORM`.
 * base avoid [45:49] — 1: platform distance to its nearest obstacle, norm. `SENSE_BASE`;
   1: touching flag; 2: that obstacle's centre minus the platform in the platform frame, norm.
   `SENSE_BASE`.
@@ -52,7 +52,7 @@ clipped to the declared bounds):
 * `arm_avoid`: `Σ_links d_link − 1` if any link touches;
 * `base_reach`: `−d_base + 1` on arrival within `base_reach` (ends the episode);
 * `base_avoid`: `d_nearest − 1` if the platform touches;
-* `orchard` (the task reward of the managers and the flat baselines, the seed's "combined
+* `orchard` (the task reward of the managers and the flat baselines, the study's "combined
   reward"): +`apple_bonus` (10) per apple picked, +1 the first time the platform arrives near each target apple
   (once per apple: a first pipeline run's flat DDPG learned to drive in and out for it),
   −`touch_penalty` (1) per step in which anything touches, the reach terms as progress `Φ(s′) − Φ(s)` with

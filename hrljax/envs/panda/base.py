@@ -256,7 +256,7 @@ class PandaBase(MjxEnv):
         colliding = jnp.maximum((s["d_min"] < cfg.tau_o).astype(jnp.float32), s["table"])
         reached = (s["d_target"] < cfg.tau_s).astype(jnp.float32)
         penalised = colliding
-        if cfg.reward_margin > 0:  # static: the seed's reward has none
+        if cfg.reward_margin > 0:  # static: the study's reward has none
             penalised = jnp.maximum((s["d_min"] < cfg.tau_o + cfg.reward_margin).astype(jnp.float32), s["table"])
         streak = (state.info["streak"] + 1.0) * reached * (1.0 - colliding)
         success = (streak >= cfg.success_steps).astype(jnp.float32) * (1.0 - state.info["succeeded"])

@@ -49,7 +49,7 @@ XML_PATH = pathlib.Path(__file__).resolve().parents[3] / "envs_xml" / "panda" / 
 """Where the generated file lives."""
 
 TIMESTEP = 0.025
-"""Physics step [s]; the env's 2 substeps make the seed's 50 ms control step."""
+"""Physics step [s]; the env's 2 substeps make the study's 50 ms control step."""
 
 DH = (
     # a [m], d [m], alpha [rad]  (Franka's modified DH, joints 1-7)

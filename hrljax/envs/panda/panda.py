@@ -28,13 +28,13 @@ O(1) already; observations are clipped to the declared bounds.
 **Rewards** (eqs. 4.1–4.4): `R_t = −d_T` (end-effector to target [m]); `R_o = −p_o` on a
 collision; `R_s = p_s` if `d_T < τ_s` and no collision. `d_min` is the exact minimum
 distance between any of the robot's capsules and the obstacle box (negative: penetration), and a
-*collision* is `d_min < τ_o` — the condition the seed's hybrid controller halts on — or a
+*collision* is `d_min < τ_o` — the condition the study's hybrid controller halts on — or a
 moving capsule below the table top: the model has no table contact (`.build_xml`), so
 going through the table is penalised like touching the obstacle instead of being impossible.
 
 **Success** (the Panda study, Algorithm 4): an episode succeeds once `success_steps` consecutive steps
 satisfy the `R_s` condition. In training, episodes are not cut short by success or collision
-(as in the seed's training loop); both are recorded once per episode in the metrics. The seed's
+(as in the study's training loop); both are recorded once per episode in the metrics. The study's
 *test* (Algorithm 4) ends an episode with its success, so a collision after it is never seen:
 `PandaConfig.end_on_success`, set by `evaluation_env`, which every evaluation uses.
 
@@ -43,7 +43,7 @@ uniformly in `TARGET_REGION` (in front of the robot); the obstacle moves in a st
 to a waypoint drawn in the larger `OBSTACLE_REGION` at a speed drawn in
 `[0, obstacle_speed_max]` m/s, then draws the next one. The obstacle is **not** reset between
 episodes: its position, waypoint, speed and random key carry over through an auto-reset
-(`PandaEnv.carry_over`), so only the very first reset places it. The seed gives no region
+(`PandaEnv.carry_over`), so only the very first reset places it. The study gives no region
 sizes; the thesis's real set-up tracks objects standing on a table (AprilTags on the objects and
 the table), so both regions lie on the table, and the obstacle can stand between the arm and
 every target, or on it. `PandaConfig.blocked_share` and `beside_share` (default 0) put the
@@ -92,9 +92,9 @@ class PandaConfig:
     """Physics substeps per control step (timestep 0.025 s)."""
     tau_o: float = 0.05
     """τ_o [m]: `d_min` below this is a collision (R_o, the success condition, the hybrid's halt);
-    the seed trains with 0.05 and 0.1."""
+    the study trains with 0.05 and 0.1."""
     tau_s: float = 0.05
-    """τ_s [m]: the end-effector within this of the target is a successful step (the seed gives
+    """τ_s [m]: the end-effector within this of the target is a successful step (the study gives
     no value)."""
     p_o: float = 4.0
     """Collision penalty p_o (4 monolithic, 10 avoiding; unused by `reach`)."""
@@ -103,7 +103,7 @@ class PandaConfig:
     success_steps: int = 30
     """Consecutive successful steps that make an episode a success (the Panda study, Algorithm 4)."""
     obstacle_speed_max: float = 0.04
-    """Fastest obstacle speed drawn [m/s] (the seed's range is [0, 0.04])."""
+    """Fastest obstacle speed drawn [m/s] (the study's range is [0, 0.04])."""
     blocked_share: float = 0.0
     """Random scenes: the share of episodes whose target is drawn *behind* the obstacle — of the
     `N_TARGET_DRAWS` candidates clear of it, the one whose horizontal line from the ready
@@ -129,7 +129,7 @@ class PandaConfig:
     """Extra clearance [m] the *reward* asks for: `R_o` applies, and `R_s` is withheld, while
     `d_min < τ_o + reward_margin`. The collision and success metrics (and the hybrid's halt) stay
     at τ_o, so a controller trained with a margin is tested like every other. 0 (the default):
-    the seed's reward. A training knob, like training at the seed's larger τ_o = 100 mm while
+    the study's reward. A training knob, like training at the study's larger τ_o = 100 mm while
     testing at 50 mm; evaluation uses 0. Measured (monolithic DDPG, 5 seeds, 400k steps, the hand
     model before Franka's capsules, experiments/README.md): trained at τ_o = 100 mm (the reward
     of a 50 mm margin), tested at 50 mm, obstacle collisions fell to 4.0 % of episodes and none at the

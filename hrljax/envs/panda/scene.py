@@ -13,10 +13,10 @@ from hrljax.envs.panda import build_xml as X
 TASKS = ("reach_avoid", "avoid", "reach")
 """The three tasks; the registry name is `panda_<task>`."""
 TARGET_REGION = ((0.35, -0.3, 0.05), (0.65, 0.3, 0.15))
-"""Box `(low, high)` [m] the target is drawn in: the seed's dark grey area of the table, up to
+"""Box `(low, high)` [m] the target is drawn in: the study's dark grey area of the table, up to
 15 cm above it."""
 OBSTACLE_REGION = ((0.15, -0.6, X.OBSTACLE_HALF[2]), (0.8, 0.6, X.OBSTACLE_HALF[2]))
-"""Box `(low, high)` [m] of the obstacle's waypoints: the seed's light grey area of the table,
+"""Box `(low, high)` [m] of the obstacle's waypoints: the study's light grey area of the table,
 which contains the dark grey one; the box stands on the table."""
 TARGET_CLEARANCE = 0.2
 """Random scenes: the obstacle's centre keeps at least this horizontal distance [m] from the
