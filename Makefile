@@ -21,7 +21,7 @@ setup:
 	$(BIN)/python -m pip install -q -e '.[dev]'
 	$(BIN)/python -c "import hrljax, mujoco, jax; print('hrljax', hrljax.__version__, '| jax', jax.__version__, '| mujoco', mujoco.__version__)"
 
-## test: the default suite (excludes @pytest.mark.slow); under 15 minutes cold on 2 cores (the 30
+## test: the default suite (excludes @pytest.mark.slow); under 10 minutes cold on 2 cores (the 30
 ##       slowest tests are listed at the end, so a CI log shows where the time goes)
 test:
 	$(BIN)/python -m pytest -n 2 --dist loadfile -q --durations=30
@@ -30,11 +30,12 @@ test:
 test-slow:
 	$(BIN)/python -m pytest -q -m slow
 
-## bench: MJX vs the MuJoCo C library for every registered MJCF env -> benchmarks/envs.json
+## bench: both physics backends (MJX, the C library through a callback) through the env API against
+##        the MuJoCo C library alone, with compile times, every MJCF env -> benchmarks/envs/result.json, result.md
 bench:
 	$(BIN)/python -m experiments.bench_envs $(BENCH_ARGS)
 
-## profile: where an MJX env step's time goes (ablation) -> benchmarks/profile.json
+## profile: where an MJX env step's time goes (ablation) -> benchmarks/envs/profile.json
 profile:
 	$(BIN)/python -m experiments.profile_envs $(PROFILE_ARGS)
 

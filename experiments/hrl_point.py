@@ -8,19 +8,19 @@
 train nothing (with ``--algos`` or ``--envs`` they follow the training).
 
 Each (algo, env) is one program: ``vmap`` over the seeds of the registered algorithm's default
-config (the dissertation's Point settings, SPEC §2; TD3 uses those of
+config (the dissertation's Point settings, `docs/studies/hrl.md`; TD3 uses those of
 ``experiments/point_maze_td3.py``) with ``total_steps`` per seed. After every chunk the
 100-episode average return of every seed is updated, and a run stops early once every seed's
-average is ≥ 90 (SPEC §1's "solved"; ``--keep-going`` trains on to the budget, to see whether
+average is ≥ 90 (the dissertation's "solved"; ``--keep-going`` trains on to the budget, to see whether
 they stay). For HIRO and its managers the average is exact: the
 worker keeps the returns of its last 100 finished episodes in its state (the frozen-worker
 test reads the same ring). For TD3 it counts each chunk's mean return once per episode the chunk
-finished, as in ``point_maze_td3.py``; so did every row before session 22 (``"window": "chunk
-means"``); ``--windows`` compares the two counts on the older rows whose runs are still on disk
-(``benchmarks/hrl_point_windows.json``). Rows are merged into the
+finished, as in ``point_maze_td3.py``; so do the rows marked ``"window": "chunk
+means"``; ``--windows`` compares the two counts on the older rows whose runs are still on disk
+(written to the JSON file it names). Rows are merged into the
 JSON by (label, env), the label being the algo unless ``--label`` names a variant, so runs can be
 made one at a time; the PNG (one panel per env, one line per algo at its current defaults, mean ±
-std over seeds, as seed 001's Figure 4.1) is redrawn from all rows, and the labelled variants go
+std over seeds, as the dissertation's Figure 4.1) is redrawn from all rows, and the labelled variants go
 to ``curves_variants.png``. A config trained on several draws of seeds (``--seed S``)
 gets a table of its draws in the markdown and, per draw, how many seeds are solved after each
 chunk in ``curves_draws.png`` (:func:`draws`): whether it solves every draw, and when.
@@ -238,7 +238,7 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
 
 def first_solved(curve: list[dict]) -> list[int | None]:
     """Per seed, the env steps at which its 100-episode average first reached :data:`SOLVED`
-    (None: never). The dissertation trains each model "until a set solution threshold" (seed 001
+    (None: never). The dissertation trains each model "until a set solution threshold" (its
     §4.1), so this is when its protocol would have stopped that seed; ``seeds_solved`` counts the
     seeds still at or above it at the end (or when every seed was at once)."""
     out: list[int | None] = [None] * len(curve[0]["avg100"])
@@ -347,8 +347,8 @@ def summary(rows: list[dict]) -> str:
              "when the run stopped (at its step budget, or once every seed was at once); \"ever ≥ 90\": seeds whose "
              "average reached it at some point (where the dissertation's train-until-threshold protocol would have "
              "stopped them). Overrides are `--set` (agent) and `--env-set` (env) fields; rows without are the "
-             "defaults. \"window\": `exact` averages each seed's last 100 episodes (HIRO's own ring, rows since "
-             "session 22), `chunks` counts each chunk's mean return once per episode it finished (earlier rows, TD3); "
+             "defaults. \"window\": `exact` averages each seed's last 100 episodes (HIRO's own ring, the "
+             "newer rows), `chunks` counts each chunk's mean return once per episode it finished (earlier rows, TD3); "
              "`exact from N` is a resumed row whose curve is exact from N steps on.", "",
              "| env | label | overrides | steps/seed | solved at end | ever ≥ 90 | peak avg100 per seed | "
              "final avg100 per seed | window | wall s |", "|---|---|---|---|---|---|---|---|---|---|"]
@@ -554,7 +554,7 @@ def main(argv=None) -> int:
                       stop_when_solved=not args.keep_going, seed=args.seed, **resuming)
             row["label"] = args.label or algo
             # re-read: another run may have written its row since this one started (two runs at
-            # once lost one row in session 17)
+            # once would otherwise lose a row)
             rows = _read_rows(out)
             rows = [r for r in rows if (r.get("label", r["algo"]), r["env"]) != (row["label"], env)] + [row]
             out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")

@@ -64,6 +64,10 @@ class PointConfig:
     """Time limit [steps] applied by the time-limit wrapper (docs/studies/hrl.md: 500)."""
     n_frames: int = 5
     """Physics substeps per control step (timestep 0.02 s, so dt = 0.1 s by default)."""
+    physics: str = "default"
+    """Physics backend: `mjx`, `c` (the MuJoCo C library through a callback), `auto` (C on a CPU,
+    MJX on GPU/TPU) or `default` (the `HRLJAX_PHYSICS` environment variable, else `mjx`); see
+    docs/backends.md."""
     observe_block: bool = False
     """Append the block's displacement from its start [m] on each of its slide axes (PointPush:
     x, y; PointFall: y) to the observation. Not the study's observation, whose 4 variables leave
@@ -108,7 +112,7 @@ class PointEnv(MjxEnv):
     """One of the three Point layouts; see the module docstring for dynamics and rewards."""
 
     def __init__(self, layout: Layout, config: PointConfig = PointConfig()):
-        super().__init__(f"point/{layout.name}.xml", config.n_frames)
+        super().__init__(f"point/{layout.name}.xml", config.n_frames, config.physics)
         self.layout = layout
         self.config = config
         m = self.mj_model
