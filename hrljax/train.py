@@ -24,7 +24,10 @@ else touches JAX and run the same command on every host: ``jax.devices()`` then 
 host's devices and the env batch is split over all of them.
 
 Exit codes: 0 done (or stopped by SIGTERM after saving), 1 a resume found no readable
-checkpoint, 2 a bad value (the message names the field, the value and what was expected).
+checkpoint, 2 a bad value (the message names the field, the value and what was expected),
+3 another process holds the run directory (its pid is named), 4 the disk filled up while
+writing (the earlier checkpoints are intact). Run directories, checkpoints, manifests, the
+lock, resume and fallback: ``docs/runs.md``.
 """
 
 from __future__ import annotations
@@ -51,6 +54,8 @@ from hrljax.batching import SEED_AXIS
 from hrljax.envs import make_config, train_defaults
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer, NoReadableCheckpoint
+from hrljax.io.errors import DiskFull, is_disk_full
+from hrljax.io.lock import RunLock, RunLocked
 from hrljax.io.logging import RunLogger, code_history
 
 
@@ -80,6 +85,8 @@ class RunConfig:
     """Episodes per evaluation (per seed)."""
     progress: bool = True
     """Draw the console progress bar."""
+    verbose: bool = False
+    """Print the full traceback of each unreadable checkpoint (else one line each)."""
     env_overrides: tuple[str, ...] = ()
     """Env config overrides as ``KEY=VALUE`` (``--env-overrides p_o=1 p_s=10``; values are read
     as JSON numbers/booleans, else as strings), checked like ``hrljax.make``'s keyword arguments."""
@@ -195,16 +202,21 @@ def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
     evaluate_all = jax.jit(jax.vmap(eval_returns))
 
     run_dir = _run_dir(run)
+    lock = RunLock(run_dir, log=log)  # a second process on this run is refused (hrljax.io.lock)
     ckpt = Checkpointer(run_dir / "checkpoints", run.max_checkpoints)
     state = init(keys)
     # the named seed axis lets rare branches (resets, PPO updates) stay branches: hrljax.batching
     chunk = _stable_jit(jax.vmap(trainer.chunk, axis_name=SEED_AXIS), state)
     start = 0
     if run.resume is not None:
-        start, state = ckpt.restore(state, log=log)
+        try:  # an unreadable checkpoint is set aside, so this run saves that step anew
+            start, state = ckpt.restore(state, log=log, move_aside=True, verbose=run.verbose)
+        except BaseException:
+            lock.release()
+            raise
         log(f"resumed {run_dir} at chunk {start}/{trainer.num_chunks}")
     chunk_steps = agent_config.chunk_steps
-    logger = RunLogger(run_dir, trainer.num_chunks * chunk_steps, start * chunk_steps, run.progress)
+    logger = RunLogger(run_dir, trainer.num_chunks * chunk_steps, start * chunk_steps, run.progress, log=log)
     logger.write_config(run=run, agent=agent_config, env=run.env_config(), code=code_history(run_dir, start))
     previous = signal.signal(signal.SIGTERM, _Stop.handler)
     previous_updates = float(np.mean(np.asarray(getattr(state, "updates", 0))))
@@ -233,6 +245,7 @@ def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
         signal.signal(signal.SIGTERM, previous)
         logger.close()
         ckpt.close()
+        lock.release()
     return run_dir
 
 
@@ -244,6 +257,14 @@ def main(argv: list[str] | None = None) -> int:
     except NoReadableCheckpoint as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
+    except RunLocked as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 3
+    except (DiskFull, OSError) as err:
+        if not is_disk_full(err):
+            raise
+        print(f"error: {err}", file=sys.stderr)
+        return 4
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

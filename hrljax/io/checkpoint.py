@@ -6,9 +6,18 @@ orbax ``StandardSave`` (tensorstore arrays plus JSON metadata) under ``<run>/che
 Restoring needs an abstract target (the same pytree structure, e.g. from ``trainer.init``),
 so every leaf comes back with its dtype and shape and no Python object is ever unpickled.
 
+Every checkpoint carries a manifest of its files' SHA-256 (:mod:`hrljax.io.manifest`), written
+once orbax has committed it; a restore verifies it first, and a mismatch makes the checkpoint
+unreadable like a file orbax cannot parse. A checkpoint saved before manifests existed restores
+with a one-line note.
+
 Reading falls back: if the newest checkpoint is unreadable (a crash mid-write, a corrupted
-file), the previous one is tried and a message names both; if none can be read,
-:class:`NoReadableCheckpoint` is raised rather than starting fresh silently.
+file), the previous one is tried and one line per failure names the checkpoint and the reason
+(the traceback only with ``verbose``); with ``move_aside`` (a resume) an unreadable one is
+renamed ``<step>.unreadable`` so the run saves that step again. If none can be read,
+:class:`NoReadableCheckpoint` is raised rather than starting fresh silently. A save that finds
+the disk full raises :class:`hrljax.io.errors.DiskFull`, removes its partial files and leaves
+the earlier checkpoints as they were.
 
 A resume must restore the exact structure. Evaluation need not: ``restore(like, strict=False)``
 matches leaves by their path, so a run still loads after its env's state gained a field (the
@@ -19,7 +28,9 @@ changed is still an error.
 from __future__ import annotations
 
 import pathlib
+import shutil
 import sys
+import traceback
 from collections.abc import Callable
 from typing import Any
 
@@ -27,9 +38,19 @@ import jax
 import jax.numpy as jnp
 import orbax.checkpoint as ocp
 
+from hrljax.io.errors import disk_full, is_disk_full
+from hrljax.io.manifest import verify_manifest, write_manifest
+
+UNREADABLE = ".unreadable"
+"""Suffix of a checkpoint folder a resume set aside as unreadable (``11.unreadable``)."""
+
 
 class NoReadableCheckpoint(RuntimeError):
     """No checkpoint under a run directory could be restored."""
+
+
+class StateMismatch(ValueError):
+    """A readable checkpoint whose structure, shapes or dtypes are not the run's (never set aside)."""
 
 
 class Checkpointer:
@@ -53,14 +74,34 @@ class Checkpointer:
         return sorted(self._manager.all_steps())
 
     def save(self, step: int, state: Any) -> None:
-        """Writes ``state`` as checkpoint ``step`` (synchronously: on return it is on disk)."""
-        paths, arrays = _flatten(state)
-        self._manager.save(step, force=True, args=ocp.args.Composite(
-            arrays=ocp.args.StandardSave(arrays), paths=ocp.args.JsonSave(paths)))
-        self._manager.wait_until_finished()
+        """Writes ``state`` as checkpoint ``step`` and then its manifest (synchronously: on
+        return both are on disk).
 
-    def restore(self, like: Any, log=None, strict: bool = True,
-                initial: Callable[[], Any] | None = None, step: int | None = None) -> tuple[int, Any]:
+        Raises:
+          DiskFull: the filesystem filled up; the partial checkpoint is removed and the earlier
+            ones are untouched (their steps are named).
+        """
+        paths, arrays = _flatten(state)
+        try:
+            self._manager.save(step, force=True, args=ocp.args.Composite(
+                arrays=ocp.args.StandardSave(arrays), paths=ocp.args.JsonSave(paths)))
+            self._manager.wait_until_finished()
+            write_manifest(self.directory / str(step))
+        except Exception as err:
+            if not is_disk_full(err):
+                raise
+            self._discard(step)
+            raise disk_full(f"checkpoint {step}", self.directory / str(step),
+                            f"checkpoints {self.steps() or 'none'} are intact") from err
+
+    def _discard(self, step: int) -> None:
+        """Removes checkpoint ``step`` and orbax's temporary folders for it (a failed save)."""
+        for path in [self.directory / str(step), *self.directory.glob(f"{step}.orbax-checkpoint-tmp*")]:
+            shutil.rmtree(path, ignore_errors=True)
+        self._manager.reload()
+
+    def restore(self, like: Any, log=None, strict: bool = True, initial: Callable[[], Any] | None = None,
+                step: int | None = None, move_aside: bool = False, verbose: bool = False) -> tuple[int, Any]:
         """Restores the newest readable checkpoint (or checkpoint ``step``) into the structure of ``like``.
 
         Args:
@@ -74,6 +115,10 @@ class Checkpointer:
             the checkpoint lacks keep; called only when some are missing.
           step: restore this checkpoint (a chunk number, a name under the directory) and no other:
             no fallback when it is unreadable. None: the newest readable one.
+          move_aside: rename each unreadable checkpoint ``<step>.unreadable`` (a resume, which
+            then saves that step anew); one whose structure differs (:class:`StateMismatch`)
+            is left in place. Ignored with ``step``.
+          verbose: also log the traceback of each failure (else one line each).
 
         Returns:
           ``(step, state)``.
@@ -90,29 +135,56 @@ class Checkpointer:
         if step is not None:
             if step not in candidates:
                 raise NoReadableCheckpoint(f"no checkpoint {step} in {self.directory} (saved: {sorted(candidates)})")
-            candidates = [step]
+            candidates, move_aside = [step], False
         for step in candidates:
             try:
-                if strict:
-                    saved_paths = self._saved_paths(step)
-                    if saved_paths != paths:
-                        new, gone = sorted(set(paths) - set(saved_paths))[:3], sorted(set(saved_paths) - set(paths))[:3]
-                        raise ValueError(f"state structure differs from the run's (not saved: {new}; saved but "
-                                         f"not in the state: {gone})")
-                    saved = self._manager.restore(step, args=ocp.args.Composite(arrays=ocp.args.StandardRestore(abstract)))
-                    state = _unflatten(like, saved["arrays"])
-                else:
-                    state = self._restore_by_path(step, like, paths, abstract, log, initial)
+                state = self._restore_one(step, like, paths, abstract, strict, log, initial)
             except Exception as err:  # noqa: BLE001 - any unreadable checkpoint falls back
-                failures.append(f"{self.directory / str(step)} ({type(err).__name__}: {err})")
+                failures.append(self._failed(step, err, move_aside and not isinstance(err, StateMismatch)))
+                if verbose:
+                    log(traceback.format_exc().rstrip())
                 continue
-            if failures:
-                log(f"checkpoint {failures[0]} is unreadable; restored the previous one, "
-                    f"{self.directory / str(step)}")
+            for i, failure in enumerate(failures):
+                last = i + 1 == len(failures)
+                log(f"checkpoint {failure}" + (f"; restored the previous one, {self.directory / str(step)}"
+                                               if last else ""))
             return step, state
         if not failures:
             raise NoReadableCheckpoint(f"no checkpoint in {self.directory}")
         raise NoReadableCheckpoint("no readable checkpoint; tried: " + "; ".join(failures))
+
+    def _restore_one(self, step: int, like: Any, paths: list[str], abstract: dict, strict: bool, log,
+                     initial: Callable[[], Any] | None) -> Any:
+        """Checkpoint ``step`` into ``like`` after verifying its manifest (see :meth:`restore`)."""
+        if not verify_manifest(self.directory / str(step)):
+            log(f"checkpoint {self.directory / str(step)} carries no manifest (saved before manifests, or "
+                "killed before its manifest was written): restoring it unverified")
+        if not strict:
+            return self._restore_by_path(step, like, paths, abstract, log, initial)
+        saved_paths = self._saved_paths(step)
+        if saved_paths != paths:
+            new, gone = sorted(set(paths) - set(saved_paths))[:3], sorted(set(saved_paths) - set(paths))[:3]
+            raise StateMismatch(f"state structure differs from the run's (not saved: {new}; saved but "
+                                f"not in the state: {gone})")
+        saved = self._manager.restore(step, args=ocp.args.Composite(arrays=ocp.args.StandardRestore(abstract)))
+        return _unflatten(like, saved["arrays"])
+
+    def _failed(self, step: int, err: Exception, move_aside: bool) -> str:
+        """``"<folder> is unreadable (<reason>)"``, the reason cut to one line;
+        with ``move_aside`` the folder is first renamed ``<step>.unreadable`` (``-2``, … if taken)."""
+        folder = self.directory / str(step)
+        lines = str(err).strip().splitlines() or [""]
+        reason = lines[0][:200] + (" …" if len(lines) > 1 or len(lines[0]) > 200 else "")
+        text = f"{folder} is unreadable ({type(err).__name__}: {reason})"
+        if move_aside and folder.is_dir():
+            target, n = folder.with_name(folder.name + UNREADABLE), 1
+            while target.exists():
+                n += 1
+                target = folder.with_name(f"{folder.name}{UNREADABLE}-{n}")
+            folder.rename(target)
+            self._manager.reload()
+            text += f"; moved it to {target.name}"
+        return text
 
     def _saved_paths(self, step: int) -> list[str]:
         """The leaf paths checkpoint ``step`` was saved with."""
@@ -131,7 +203,7 @@ class Checkpointer:
                    for k, v in wanted.items() if k in meta and (tuple(meta[k].shape) != tuple(v.shape)
                                                                  or meta[k].dtype != v.dtype)]
         if changed:
-            raise ValueError(f"leaves changed shape or dtype since the checkpoint: {', '.join(changed[:3])}")
+            raise StateMismatch(f"leaves changed shape or dtype since the checkpoint: {', '.join(changed[:3])}")
         restored = self._manager.restore(step, args=ocp.args.Composite(
             arrays=ocp.args.StandardRestore(wanted, strict=False)))["arrays"]
         back = {f"{i:05d}": restored[where[path]] for i, path in enumerate(paths) if where.get(path) in restored}
@@ -141,7 +213,7 @@ class Checkpointer:
                 f"keep their initial values: {', '.join(missing[:4])}{', …' if len(missing) > 4 else ''}")
             if any(isinstance(leaf, jax.ShapeDtypeStruct) for leaf in jax.tree.leaves(like)):
                 if initial is None:
-                    raise ValueError(f"{len(missing)} leaves are not in the checkpoint and the restore target is "
+                    raise StateMismatch(f"{len(missing)} leaves are not in the checkpoint and the restore target is "
                                      "abstract: pass `initial` to give them values")
                 like = initial()
         return _unflatten(like, back)

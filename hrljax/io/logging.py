@@ -1,5 +1,9 @@
 """A run directory's records: the resolved config and the code that trained it, ``metrics.jsonl``,
-TensorBoard events, and a console progress bar (steps/s, ETA, last eval return)."""
+TensorBoard events, and a console progress bar (steps/s, ETA, last eval return).
+
+A resumed run reads as one run: :class:`RunLogger` started at ``initial_steps`` > 0 first drops
+the ``metrics.jsonl`` rows past that step (those the killed process logged after its last
+checkpoint) and opens TensorBoard with ``purge_step`` so its viewer discards them too."""
 
 from __future__ import annotations
 
@@ -14,6 +18,8 @@ from typing import Any
 
 from tensorboardX import SummaryWriter
 from tqdm import tqdm
+
+from hrljax.io.errors import disk_full, is_disk_full
 
 
 def jsonable(value: Any) -> Any:
@@ -102,21 +108,51 @@ def write_config(run_dir: pathlib.Path, **configs: Any) -> pathlib.Path:
     return path
 
 
+def truncate_metrics(path: str | pathlib.Path, steps: float) -> int:
+    """Drops the rows of the ``metrics.jsonl`` at ``path`` whose ``steps`` exceed ``steps``, and
+    any line that is not a JSON row (a line cut by a kill); rewrites it whole (through a
+    temporary file) only when something goes. Returns the number of lines dropped (0 when the
+    file does not exist)."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        return 0
+    lines = path.read_text().splitlines()
+    kept = []
+    for line in lines:
+        try:
+            row = json.loads(line)
+            if float(row["steps"]) <= steps:
+                kept.append(line)
+        except (ValueError, KeyError, TypeError):
+            continue
+    if len(kept) != len(lines):
+        write_whole(path, "".join(line + "\n" for line in kept))
+    return len(lines) - len(kept)
+
+
 class RunLogger:
     """Writes one run's records under ``run_dir``.
 
     Args:
       run_dir: the run directory (created).
       total_steps: env steps of the whole run, for the progress bar.
-      initial_steps: steps already done (when resuming).
+      initial_steps: steps already done (when resuming): rows logged past it are dropped
+        (:func:`truncate_metrics`) and TensorBoard purges its events past it.
+      log: where the note on dropped rows goes (default: nowhere).
     """
 
     def __init__(self, run_dir: pathlib.Path, total_steps: int, initial_steps: int = 0,
-                 progress: bool = True):
+                 progress: bool = True, log=None):
         self.run_dir = pathlib.Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        self._metrics = open(self.run_dir / "metrics.jsonl", "a")
-        self._tb = SummaryWriter(str(self.run_dir / "tb"))
+        self._path = self.run_dir / "metrics.jsonl"
+        if initial_steps > 0:
+            dropped = truncate_metrics(self._path, initial_steps)
+            if dropped and log is not None:
+                log(f"{self._path}: dropped {dropped} rows past step {initial_steps} (logged after the "
+                    "checkpoint this run resumes from)")
+        self._metrics = open(self._path, "a")
+        self._tb = SummaryWriter(str(self.run_dir / "tb"), purge_step=initial_steps + 1 if initial_steps > 0 else None)
         self._bar = tqdm(total=total_steps, initial=initial_steps, unit="step", dynamic_ncols=True,
                          disable=not progress)
         self._last_eval = float("nan")
@@ -128,8 +164,13 @@ class RunLogger:
     def log(self, steps: int, scalars: dict[str, float]) -> None:
         """Appends one ``metrics.jsonl`` row and TensorBoard scalars at x = ``steps``; moves the bar."""
         row = {"steps": int(steps), **{k: jsonable(float(v)) for k, v in scalars.items()}}
-        self._metrics.write(json.dumps(row) + "\n")
-        self._metrics.flush()
+        try:
+            self._metrics.write(json.dumps(row) + "\n")
+            self._metrics.flush()
+        except OSError as err:
+            if is_disk_full(err):
+                raise disk_full(f"the metrics row of step {int(steps)}", self._path) from err
+            raise
         for key, value in scalars.items():
             if math.isfinite(float(value)):
                 self._tb.add_scalar(key, float(value), int(steps))
