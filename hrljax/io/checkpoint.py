@@ -117,7 +117,8 @@ class Checkpointer:
             no fallback when it is unreadable. None: the newest readable one.
           move_aside: rename each unreadable checkpoint ``<step>.unreadable`` (a resume, which
             then saves that step anew); one whose structure differs (:class:`StateMismatch`)
-            is left in place. Ignored with ``step``.
+            is left in place. Also removes the temporary folders of saves that never committed.
+            Ignored with ``step``. Only for the run's one writer (:class:`hrljax.io.lock.RunLock`).
           verbose: also log the traceback of each failure (else one line each).
 
         Returns:
@@ -136,6 +137,8 @@ class Checkpointer:
             if step not in candidates:
                 raise NoReadableCheckpoint(f"no checkpoint {step} in {self.directory} (saved: {sorted(candidates)})")
             candidates, move_aside = [step], False
+        if move_aside:
+            self._clear_uncommitted(log)
         for step in candidates:
             try:
                 state = self._restore_one(step, like, paths, abstract, strict, log, initial)
@@ -152,6 +155,14 @@ class Checkpointer:
         if not failures:
             raise NoReadableCheckpoint(f"no checkpoint in {self.directory}")
         raise NoReadableCheckpoint("no readable checkpoint; tried: " + "; ".join(failures))
+
+    def _clear_uncommitted(self, log) -> None:
+        """Removes orbax's temporary folders of saves that never committed (a process killed
+        mid-save); only a resume does this, holding the run's lock, so no live save is touched."""
+        for path in sorted(self.directory.glob("*.orbax-checkpoint-tmp*")):
+            shutil.rmtree(path, ignore_errors=True)
+            log(f"removed {path}: a save that never committed (its process stopped mid-save)")
+        self._manager.reload()
 
     def _restore_one(self, step: int, like: Any, paths: list[str], abstract: dict, strict: bool, log,
                      initial: Callable[[], Any] | None) -> Any:
