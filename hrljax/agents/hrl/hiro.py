@@ -1,21 +1,21 @@
-"""HIRO (Nachum et al. 2018) and the dissertation's manager variants, trained end to end under ``jit``.
+"""HIRO (Nachum et al. 2018) and the dissertation's manager variants, trained end to end under `jit`.
 
-A goal-setting hierarchy on :mod:`hrljax.agents.hrl.rollout`: a TD3 worker follows relative
-goals on the env's declared goal dimensions (``Env.hierarchy``), rewarded
-``−‖s + g − s'‖`` (:mod:`.goals`), and one of these managers sets a goal every ``c`` steps:
+A goal-setting hierarchy on `hrljax.agents.hrl.rollout`: a TD3 worker follows relative
+goals on the env's declared goal dimensions (`Env.hierarchy`), rewarded
+`−‖s + g − s'‖` (`.goals`), and one of these managers sets a goal every `c` steps:
 
 ==================  ======================================================================
-``manager``         what sets the goals (SPEC §2, §3)
+`manager`         what sets the goals (docs/studies/hrl.md)
 ==================  ======================================================================
-``"td3"``           HIRO's TD3 manager on the env reward, with off-policy goal relabelling
-``"dqn"``           a double DQN over the 11 × 11 vertices of a grid on the goal space
-``"random"``        uniform goals in the goal space (deterministic, nothing learned)
-``"pheromone"``     the weighted successor states of the 5 best episodes (:mod:`.pheromone`)
-``"blend"``         pheromone mixed with uniform goals, the uniform share decaying 1 → 0
+`"td3"`           HIRO's TD3 manager on the env reward, with off-policy goal relabelling
+`"dqn"`           a double DQN over the 11 × 11 vertices of a grid on the goal space
+`"random"`        uniform goals in the goal space (deterministic, nothing learned)
+`"pheromone"`     the weighted successor states of the 5 best episodes (`.pheromone`)
+`"blend"`         pheromone mixed with uniform goals, the uniform share decaying 1 → 0
 ==================  ======================================================================
 
-``freeze_worker_at`` (``hiro_frozen``) stops the worker's updates for good once its
-100-episode average env return exceeds the threshold; ``worker_pretrain_steps`` keeps the
+`freeze_worker_at` (`hiro_frozen`) stops the worker's updates for good once its
+100-episode average env return exceeds the threshold; `worker_pretrain_steps` keeps the
 manager frozen while the worker learns first. Both replay buffers live on the device; the
 whole state (both levels, buffers, env, keys) is one pytree, checkpointed as a unit.
 """
@@ -50,34 +50,34 @@ from hrljax.batching import seed_schedule
 from hrljax.envs.base import Env, Hierarchy
 
 MANAGERS = ("td3", "dqn", "random", "pheromone", "blend")
-"""Valid values of ``HIROConfig.manager``."""
+"""Valid values of `HIROConfig.manager`."""
 
 
 @dataclasses.dataclass(frozen=True)
 class HIROConfig:
-    """HIRO hyperparameters. Defaults: the dissertation's Point settings (seed 001, SPEC §2:
+    """HIRO hyperparameters. Defaults: the dissertation's Point settings (the HRL adversarial study, docs/studies/hrl.md:
     2×128 hidden, actor Adam 1e-4, batch 64, buffers 100k, γ 0.99, τ 0.005, target noise 0.2
     clipped 0.5, policy delay 2, c = 10, raw manager reward) where it gives them; HIRO's original
     code for the rest (critic Adam 1e-3, twin critics, Gaussian exploration σ 0.1 for Point, 10
     relabelling candidates). Both levels use the same learner settings."""
 
     manager: str = "td3"
-    """Who sets goals: one of ``MANAGERS`` (module docstring)."""
+    """Who sets goals: one of `MANAGERS` (module docstring)."""
     num_envs: int = 16
     """Environments stepped in parallel."""
     total_steps: int = 1_000_000
     """Env steps to train for, summed over the parallel envs."""
     chunk_steps: int = 8_000
-    """Env steps per compiled chunk; a multiple of ``num_envs * segment_steps``."""
+    """Env steps per compiled chunk; a multiple of `num_envs * segment_steps`."""
     segment_steps: int = 10
     """c: env steps per manager decision (HIRO and the dissertation: 10)."""
     learning_starts: int = 10_000
     """Env steps of uniform random worker actions and goals before either level updates (the
     dissertation warms up for 100–200 episodes; 10k steps is 20 PointMaze episodes)."""
     worker_pretrain_steps: int = 0
-    """Env steps, after ``learning_starts``, in which only the worker learns (manager frozen)."""
+    """Env steps, after `learning_starts`, in which only the worker learns (manager frozen)."""
     freeze_worker_at: float | None = None
-    """Freeze the worker once its 100-episode average env return exceeds this (SPEC §3: 70)."""
+    """Freeze the worker once its 100-episode average env return exceeds this (docs/studies/hrl.md: 70)."""
     manager_reward_scale: float = 1.0
     """Factor on the summed env reward of a segment (the dissertation: 1; HIRO's code: 0.1)."""
     manager_preact_penalty: float = 0.0
@@ -87,14 +87,14 @@ class HIROConfig:
     the maze but solves no seed."""
     scale_inputs: bool = False
     """Feed every network (both levels) its view of the observation mapped affinely from the
-    env's declared observation box to [−1, 1] (``Env.observation_bounds``); goals stay in metres.
+    env's declared observation box to [−1, 1] (`Env.observation_bounds`); goals stay in metres.
     Off (the dissertation and HIRO feed raw observations), the Point envs' time input t/10
     spans [0, 50] while the positions span a few metres. Measured on PointPush (5 seeds, 600k
     steps, experiments/README.md): no seed solved; the best peaked at 59."""
     correction: bool = True
     """HIRO's off-policy correction of sampled manager goals (TD3 manager only)."""
     correction_samples: int = 8
-    """Gaussian candidates besides the stored goal and the achieved delta (SPEC §2: 8)."""
+    """Gaussian candidates besides the stored goal and the achieved delta (docs/studies/hrl.md: 8)."""
     batch_size: int = 64
     """Transitions per gradient update, both levels."""
     buffer_size: int = 100_000
@@ -104,7 +104,7 @@ class HIROConfig:
     (best peak 42)."""
     manager_buffer_size: int | None = None
     """Replay capacity of a learned goal-setter (TD3, DQN) [its transitions, one per
-    ``segment_steps`` env steps]; None: ``buffer_size``. At ``buffer_size`` the manager keeps 10×
+    `segment_steps` env steps]; None: `buffer_size`. At `buffer_size` the manager keeps 10×
     more env steps of history than the worker (1M against 100k at c = 10): every goal since the
     start, from policies that left PointPush's unobserved block elsewhere. At 10k (as much history
     as the worker's) PointPush did no better: best peak 67 against 92 (experiments/README.md)."""
@@ -116,7 +116,7 @@ class HIROConfig:
     """Adam learning rate of the actors."""
     critic_lr: float = 1e-3
     """Adam learning rate of the critics (HIRO's code: 1e-3; the dissertation: 1e-4). Measured on
-    PointMaze, 5 seeds (``benchmarks/hrl_point.json``): with 1e-3 all five pass 90 at 248k steps;
+    PointMaze, 5 seeds (`benchmarks/hrl_point.json`): with 1e-3 all five pass 90 at 248k steps;
     with 1e-4 one of five by 600k."""
     actor_hidden: tuple[int, ...] = (128, 128)
     """Actor hidden widths."""
@@ -134,28 +134,25 @@ class HIROConfig:
     """Gaussian exploration std in normalised units, worker actions and TD3 goals."""
     exploration_decay_steps: int = 0
     """Env steps, from the level's first update, over which that std falls linearly from
-    ``exploration_noise`` to ``exploration_noise_final`` (0: constant, as HIRO's code; the
-    dissertation's ε of SPEC §2 decays to 0). Measured on PointPush with 300k (5 seeds, 600k
-    steps, experiments/README.md): two seeds passed 90 and fell back; none ended solved. With
-    1.5M, the frozen worker and ``obs_lags=[5,10,20,40]`` (session 36): all 5 seeds ≥ 90 at once
-    at 728k steps; kept going to 2M, 4 of 5 stayed there; another draw of the 5 seeds ended 3/5."""
+    `exploration_noise` to `exploration_noise_final` (0: constant, as HIRO's code; the
+    dissertation's ε decays to 0). The PointPush schedule is in docs/studies/hrl.md."""
     exploration_noise_final: float = 0.0
-    """The std once ``exploration_decay_steps`` have passed."""
+    """The std once `exploration_decay_steps` have passed."""
     updates_per_step: int = 4
-    """Worker updates per vectorised env step (``num_envs`` = 16 transitions). HIRO's code makes
-    one update per transition at each level; 4 per 16 (as ``experiments/point_maze_td3.py``)
+    """Worker updates per vectorised env step (`num_envs` = 16 transitions). HIRO's code makes
+    one update per transition at each level; 4 per 16 (as `experiments/point_maze_td3.py`)
     is a quarter of that at a quarter of the cost. Measured on PointMaze, one seed: with 1 per
     16 no seed solved in 1M steps; with 4 per 16 the average passes 90 by 400k."""
     manager_updates: int = 4
-    """Manager updates per segment (``num_envs`` manager transitions); see ``updates_per_step``."""
+    """Manager updates per segment (`num_envs` manager transitions); see `updates_per_step`."""
     dqn_grid: int = 11
-    """DQN manager: goal vertices per goal dimension (SPEC §3: 11 × 11 = 121)."""
+    """DQN manager: goal vertices per goal dimension (docs/studies/hrl.md: 11 × 11 = 121)."""
     dqn_epsilon_steps: int = 100_000
     """DQN manager: env steps over which ε decays 1 → 0.05."""
     dqn_target_every: int = 100
     """DQN manager: updates between hard target copies."""
     pheromone_top_k: int = 5
-    """Pheromone manager: best episodes kept (SPEC §3: 5)."""
+    """Pheromone manager: best episodes kept (docs/studies/hrl.md: 5)."""
     blend_decay_steps: int = 200_000
     """Blend manager: env steps over which the uniform share ε decays 1 → 0."""
 
@@ -183,15 +180,15 @@ class HIROConfig:
 
 @dataclasses.dataclass(frozen=True)
 class HIRODQNConfig(HIROConfig):
-    """``hiro_dqn``: the DQN manager over 121 grid-vertex goals (seed 001 §3.6)."""
+    """`hiro_dqn`: the DQN manager over 121 grid-vertex goals (the HRL adversarial study §3.6)."""
 
     manager: str = "dqn"
-    """Who sets goals (see :class:`HIROConfig`)."""
+    """Who sets goals (see `HIROConfig`)."""
 
 
 @dataclasses.dataclass(frozen=True)
 class HIROFrozenConfig(HIROConfig):
-    """``hiro_frozen``: HIRO whose worker freezes at a 100-episode average above 70 (SPEC §3)."""
+    """`hiro_frozen`: HIRO whose worker freezes at a 100-episode average above 70 (docs/studies/hrl.md)."""
 
     freeze_worker_at: float | None = 70.0
     """Freeze the worker once its 100-episode average env return exceeds this."""
@@ -199,26 +196,26 @@ class HIROFrozenConfig(HIROConfig):
 
 @dataclasses.dataclass(frozen=True)
 class HIRORandomConfig(HIROConfig):
-    """``hiro_random``: a uniform random goal every c steps (SPEC §3)."""
+    """`hiro_random`: a uniform random goal every c steps (docs/studies/hrl.md)."""
 
     manager: str = "random"
-    """Who sets goals (see :class:`HIROConfig`)."""
+    """Who sets goals (see `HIROConfig`)."""
 
 
 @dataclasses.dataclass(frozen=True)
 class HIROPheromoneConfig(HIROConfig):
-    """``hiro_pheromone``: the pheromone manager (SPEC §3)."""
+    """`hiro_pheromone`: the pheromone manager (docs/studies/hrl.md)."""
 
     manager: str = "pheromone"
-    """Who sets goals (see :class:`HIROConfig`)."""
+    """Who sets goals (see `HIROConfig`)."""
 
 
 @dataclasses.dataclass(frozen=True)
 class HIROBlendConfig(HIROConfig):
-    """``hiro_blend``: pheromone blended with uniform goals, ε decaying (seed 001 eq. 5.1)."""
+    """`hiro_blend`: pheromone blended with uniform goals, ε decaying (the HRL adversarial study eq. 5.1)."""
 
     manager: str = "blend"
-    """Who sets goals (see :class:`HIROConfig`)."""
+    """Who sets goals (see `HIROConfig`)."""
 
 
 # -- views -----------------------------------------------------------------------------------------
@@ -229,9 +226,9 @@ def _view(obs: jax.Array, index: tuple[int, ...] | None) -> jax.Array:
 
 
 def _net_input(env: Env, index: tuple[int, ...] | None, scaled: bool) -> Callable[[jax.Array], jax.Array]:
-    """``obs [..., env obs_dim] -> [..., n]``: what a level's networks see of the observation —
-    its view (``index``), mapped from the env's declared box to [−1, 1] when ``scaled``
-    (:attr:`HIROConfig.scale_inputs`). ValueError names the env when its box is not finite."""
+    """`obs [..., env obs_dim] -> [..., n]`: what a level's networks see of the observation —
+    its view (`index`), mapped from the env's declared box to [−1, 1] when `scaled`
+    (`HIROConfig.scale_inputs`). ValueError names the env when its box is not finite."""
     if not scaled:
         return lambda obs: _view(obs, index)
     b = env.observation_bounds
@@ -245,14 +242,14 @@ def _net_input(env: Env, index: tuple[int, ...] | None, scaled: bool) -> Callabl
 
 
 def manager_capacity(config: HIROConfig) -> int:
-    """Replay capacity of a learned goal-setter [its transitions]: ``manager_buffer_size``, else
-    ``buffer_size``."""
+    """Replay capacity of a learned goal-setter [its transitions]: `manager_buffer_size`, else
+    `buffer_size`."""
     return config.buffer_size if config.manager_buffer_size is None else config.manager_buffer_size
 
 
 def _exploration_std(config: HIROConfig, steps: jax.Array, starts: int) -> jax.Array:
-    """float32 [] — the Gaussian exploration std after ``steps`` env steps of a level that starts
-    updating at ``starts`` (:attr:`HIROConfig.exploration_decay_steps`)."""
+    """float32 [] — the Gaussian exploration std after `steps` env steps of a level that starts
+    updating at `starts` (`HIROConfig.exploration_decay_steps`)."""
     if config.exploration_decay_steps <= 0:
         return jnp.float32(config.exploration_noise)
     return linear_epsilon(jnp.maximum(steps - starts, 0), config.exploration_noise, config.exploration_noise_final,
@@ -280,7 +277,7 @@ class HIROWorkerState:
     recent: jax.Array
     """float32 [100] — env returns of the last 100 finished episodes (a ring)."""
     recent_count: jax.Array
-    """int32 [] — finished episodes written into ``recent`` so far."""
+    """int32 [] — finished episodes written into `recent` so far."""
     frozen: jax.Array
     """float32 [] — 1 once the worker is frozen (it then never updates again)."""
 
@@ -390,7 +387,7 @@ class TD3ManagerState:
     learner: LearnerState
     """Actor–critic over (manager obs → normalised goal)."""
     buffer: ReplayBuffer
-    """Manager transitions (:class:`ManagerStep`)."""
+    """Manager transitions (`ManagerStep`)."""
 
 
 def _manager_step(seg: Segment, action: jax.Array, seen: Callable[[jax.Array], jax.Array],
@@ -402,13 +399,13 @@ def _manager_step(seg: Segment, action: jax.Array, seen: Callable[[jax.Array], j
 
 
 def _repeat(update, state, key: jax.Array, n: int):
-    """``n`` successive ``update(state, key_i)`` (a scan); logs averaged over them."""
+    """`n` successive `update(state, key_i)` (a scan); logs averaged over them."""
     state, logs = jax.lax.scan(update, state, jax.random.split(key, n))
     return state, jax.tree.map(jnp.nanmean, logs)
 
 
 def _example_step(env: Env, hier: Hierarchy, c: int, action: jax.Array) -> ManagerStep:
-    """A zero :class:`ManagerStep` with ``action``'s shape and dtype (shapes for a replay buffer)."""
+    """A zero `ManagerStep` with `action`'s shape and dtype (shapes for a replay buffer)."""
     n, a = env.observation_size, env.action_size
     seg = Segment(obs=jnp.zeros((1, n)), goal=jnp.zeros((1, hier.goal_size)), reward=jnp.zeros(1),
                   next_obs=jnp.zeros((1, n)), terminal=jnp.zeros(1), done=jnp.zeros(1),
@@ -418,7 +415,7 @@ def _example_step(env: Env, hier: Hierarchy, c: int, action: jax.Array) -> Manag
 
 
 def make_td3_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
-    """HIRO's TD3 manager with off-policy correction (SPEC §2)."""
+    """HIRO's TD3 manager with off-policy correction (docs/studies/hrl.md)."""
     obs_dim = _view(jnp.zeros(env.observation_size), hier.manager_obs).shape[-1]
     learner = make_learner(config, obs_dim, hier.goal_size, preact_penalty=config.manager_preact_penalty)
     seen = _net_input(env, hier.manager_obs, config.scale_inputs)
@@ -470,7 +467,7 @@ def make_td3_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
 
 def grid_goals(hier: Hierarchy, per_dim: int) -> np.ndarray:
     """float32 [per_dim ** goal_size, goal_size]: the vertices of a regular grid over the goal
-    space (SPEC §3: 11 per dimension on a 2-D goal space gives the DQN manager's 121 goals)."""
+    space (docs/studies/hrl.md: 11 per dimension on a 2-D goal space gives the DQN manager's 121 goals)."""
     b = hier.goal_bounds
     axes = [np.linspace(lo, hi, per_dim, dtype=np.float32) for lo, hi in zip(b.low, b.high)]
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, hier.goal_size)
@@ -493,7 +490,7 @@ class DQNManagerState:
 
 
 def make_dqn_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
-    """The dissertation's DQN manager: double DQN over the grid-vertex goals (SPEC §3)."""
+    """The dissertation's DQN manager: double DQN over the grid-vertex goals (docs/studies/hrl.md)."""
     goals = jnp.asarray(grid_goals(hier, config.dqn_grid))
     obs_dim = _view(jnp.zeros(env.observation_size), hier.manager_obs).shape[-1]
     nets = dqn_networks(goals.shape[0], tuple(config.critic_hidden))
@@ -549,7 +546,7 @@ def make_dqn_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
 
 
 def make_random_manager(hier: Hierarchy) -> Manager:
-    """A uniform goal in the goal space at every decision (SPEC §3), in training and evaluation."""
+    """A uniform goal in the goal space at every decision (docs/studies/hrl.md), in training and evaluation."""
 
     def goal(ms, obs, key, steps=None):
         return _uniform_goal(key, obs.shape[0], hier)
@@ -558,7 +555,7 @@ def make_random_manager(hier: Hierarchy) -> Manager:
 
 
 def make_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
-    """The manager ``config.manager`` names."""
+    """The manager `config.manager` names."""
     if config.manager == "td3":
         return make_td3_manager(config, env, hier)
     if config.manager == "dqn":
@@ -576,8 +573,8 @@ def make_manager(config: HIROConfig, env: Env, hier: Hierarchy) -> Manager:
 
 
 def make_train(config: HIROConfig, env: Env) -> Trainer:
-    """Builds the hierarchical run of ``config`` on the bare ``env`` (which must declare
-    ``hierarchy``; continuous actions)."""
+    """Builds the hierarchical run of `config` on the bare `env` (which must declare
+    `hierarchy`; continuous actions)."""
     if env.discrete_actions:
         raise ValueError(f"HIRO's TD3 worker needs continuous actions; env {env.name!r} has discrete actions")
     hier = env.hierarchy
