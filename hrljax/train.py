@@ -27,7 +27,7 @@ Exit codes: 0 done (or stopped by SIGTERM after saving), 1 a resume found no rea
 checkpoint, 2 a bad value (the message names the field, the value and what was expected),
 3 another process holds the run directory (its pid is named), 4 the disk filled up while
 writing (the earlier checkpoints are intact). Run directories, checkpoints, manifests, the
-lock, resume and fallback: ``docs/runs.md``.
+lock, resume and fallback: `docs/runs.md`.
 """
 
 from __future__ import annotations

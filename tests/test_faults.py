@@ -102,12 +102,18 @@ def test_bit_flip_falls_back_continues_and_ends_equal_to_an_uninterrupted_run(st
     _assert_same_final(run_dir, straight)
 
 
-def test_truncated_newest_falls_back_in_one_line_and_never_logs_a_step_twice(straight, tmp_path, capsys):
+@pytest.mark.parametrize("verbose", [False, True], ids=["quiet", "verbose"])
+def test_truncated_newest_falls_back_in_one_line_and_never_logs_a_step_twice(straight, tmp_path, capsys, verbose):
     run_dir = _interrupted(straight, tmp_path)
     target = _largest(run_dir / "checkpoints" / "5")
     os.truncate(target, target.stat().st_size // 2)
-    code, err = _resume(run_dir, capsys)
+    code, err = _resume(run_dir, capsys, *(["--verbose"] if verbose else []))
     assert code == 0, err
+    traceback = [line for line in err if line.startswith("Traceback (most recent call last)")]
+    if verbose:  # the traceback first, then the same one line as without --verbose
+        assert len(traceback) == 1 and len(err) > 4 and "ManifestMismatch" in err[-4], err
+        err = err[-3:]
+    assert not traceback or verbose
     assert len(err) == 3 and "checkpoints/5 is unreadable" in err[0] and "has " in err[0], err
     assert sorted(p.name for p in (run_dir / "checkpoints").iterdir())[-3:] == ["5", "5.unreadable", "6"]
     assert _steps(run_dir) == [100, 200, 300, 400, 500, 600]

@@ -2,26 +2,26 @@
 
 A checkpoint is the whole training-state pytree of a run — parameters, target parameters,
 optimiser states, replay buffer, normaliser, RNG keys, environment state, counters — saved as
-orbax ``StandardSave`` (tensorstore arrays plus JSON metadata) under ``<run>/checkpoints/<step>``.
-Restoring needs an abstract target (the same pytree structure, e.g. from ``trainer.init``),
+orbax `StandardSave` (tensorstore arrays plus JSON metadata) under `<run>/checkpoints/<step>`.
+Restoring needs an abstract target (the same pytree structure, e.g. from `trainer.init`),
 so every leaf comes back with its dtype and shape and no Python object is ever unpickled.
 
-Every checkpoint carries a manifest of its files' SHA-256 (:mod:`hrljax.io.manifest`), written
+Every checkpoint carries a manifest of its files' SHA-256 (`hrljax.io.manifest`), written
 once orbax has committed it; a restore verifies it first, and a mismatch makes the checkpoint
 unreadable like a file orbax cannot parse. A checkpoint saved before manifests existed restores
 with a one-line note.
 
 Reading falls back: if the newest checkpoint is unreadable (a crash mid-write, a corrupted
 file), the previous one is tried and one line per failure names the checkpoint and the reason
-(the traceback only with ``verbose``); with ``move_aside`` (a resume) an unreadable one is
-renamed ``<step>.unreadable`` so the run saves that step again. If none can be read,
-:class:`NoReadableCheckpoint` is raised rather than starting fresh silently. A save that finds
-the disk full raises :class:`hrljax.io.errors.DiskFull`, removes its partial files and leaves
+(the traceback only with `verbose`); with `move_aside` (a resume) an unreadable one is
+renamed `<step>.unreadable` so the run saves that step again. If none can be read,
+`NoReadableCheckpoint` is raised rather than starting fresh silently. A save that finds
+the disk full raises `hrljax.io.errors.DiskFull`, removes its partial files and leaves
 the earlier checkpoints as they were.
 
-A resume must restore the exact structure. Evaluation need not: ``restore(like, strict=False)``
+A resume must restore the exact structure. Evaluation need not: `restore(like, strict=False)`
 matches leaves by their path, so a run still loads after its env's state gained a field (the
-new leaves keep ``like``'s values, and the message names them); a leaf whose shape or dtype
+new leaves keep `like`'s values, and the message names them); a leaf whose shape or dtype
 changed is still an error.
 """
 
@@ -42,7 +42,7 @@ from hrljax.io.errors import disk_full, is_disk_full
 from hrljax.io.manifest import verify_manifest, write_manifest
 
 UNREADABLE = ".unreadable"
-"""Suffix of a checkpoint folder a resume set aside as unreadable (``11.unreadable``)."""
+"""Suffix of a checkpoint folder a resume set aside as unreadable (`11.unreadable`)."""
 
 
 class NoReadableCheckpoint(RuntimeError):
@@ -74,7 +74,7 @@ class Checkpointer:
         return sorted(self._manager.all_steps())
 
     def save(self, step: int, state: Any) -> None:
-        """Writes ``state`` as checkpoint ``step`` and then its manifest (synchronously: on
+        """Writes `state` as checkpoint `step` and then its manifest (synchronously: on
         return both are on disk).
 
         Raises:
@@ -95,38 +95,38 @@ class Checkpointer:
                             f"checkpoints {self.steps() or 'none'} are intact") from err
 
     def _discard(self, step: int) -> None:
-        """Removes checkpoint ``step`` and orbax's temporary folders for it (a failed save)."""
+        """Removes checkpoint `step` and orbax's temporary folders for it (a failed save)."""
         for path in [self.directory / str(step), *self.directory.glob(f"{step}.orbax-checkpoint-tmp*")]:
             shutil.rmtree(path, ignore_errors=True)
         self._manager.reload()
 
     def restore(self, like: Any, log=None, strict: bool = True, initial: Callable[[], Any] | None = None,
                 step: int | None = None, move_aside: bool = False, verbose: bool = False) -> tuple[int, Any]:
-        """Restores the newest readable checkpoint (or checkpoint ``step``) into the structure of ``like``.
+        """Restores the newest readable checkpoint (or checkpoint `step`) into the structure of `like`.
 
         Args:
-          like: a pytree with the run's structure, shapes and dtypes: concrete (``trainer.init(key)``)
-            or abstract (``jax.eval_shape(trainer.init, key)``, which skips compiling and running
+          like: a pytree with the run's structure, shapes and dtypes: concrete (`trainer.init(key)`)
+            or abstract (`jax.eval_shape(trainer.init, key)`, which skips compiling and running
             the init; zero-size leaves are then rebuilt as zeros).
           log: where fallback and missing-leaf messages go (default stderr).
-          strict: the saved structure must be ``like``'s exactly (a resume). False (evaluation):
-            leaves are matched by path; those the checkpoint lacks keep ``like``'s values.
-          initial: for an abstract ``like``, ``() -> the concrete pytree`` whose values the leaves
+          strict: the saved structure must be `like`'s exactly (a resume). False (evaluation):
+            leaves are matched by path; those the checkpoint lacks keep `like`'s values.
+          initial: for an abstract `like`, `() -> the concrete pytree` whose values the leaves
             the checkpoint lacks keep; called only when some are missing.
           step: restore this checkpoint (a chunk number, a name under the directory) and no other:
             no fallback when it is unreadable. None: the newest readable one.
-          move_aside: rename each unreadable checkpoint ``<step>.unreadable`` (a resume, which
-            then saves that step anew); one whose structure differs (:class:`StateMismatch`)
+          move_aside: rename each unreadable checkpoint `<step>.unreadable` (a resume, which
+            then saves that step anew); one whose structure differs (`StateMismatch`)
             is left in place. Also removes the temporary folders of saves that never committed.
-            Ignored with ``step``. Only for the run's one writer (:class:`hrljax.io.lock.RunLock`).
+            Ignored with `step`. Only for the run's one writer (`hrljax.io.lock.RunLock`).
           verbose: also log the traceback of each failure (else one line each).
 
         Returns:
-          ``(step, state)``.
+          `(step, state)`.
 
         Raises:
           NoReadableCheckpoint: none exists, or none could be read (each failure is named), or
-            ``step`` is not among the saved ones (they are named).
+            `step` is not among the saved ones (they are named).
         """
         log = log or (lambda msg: print(msg, file=sys.stderr))
         paths, arrays = _flatten(like)
@@ -166,7 +166,7 @@ class Checkpointer:
 
     def _restore_one(self, step: int, like: Any, paths: list[str], abstract: dict, strict: bool, log,
                      initial: Callable[[], Any] | None) -> Any:
-        """Checkpoint ``step`` into ``like`` after verifying its manifest (see :meth:`restore`)."""
+        """Checkpoint `step` into `like` after verifying its manifest (see `restore`)."""
         if not verify_manifest(self.directory / str(step)):
             log(f"checkpoint {self.directory / str(step)} carries no manifest (saved before manifests, or "
                 "killed before its manifest was written): restoring it unverified")
@@ -181,8 +181,8 @@ class Checkpointer:
         return _unflatten(like, saved["arrays"])
 
     def _failed(self, step: int, err: Exception, move_aside: bool) -> str:
-        """``"<folder> is unreadable (<reason>)"``, the reason cut to one line;
-        with ``move_aside`` the folder is first renamed ``<step>.unreadable`` (``-2``, … if taken)."""
+        """`"<folder> is unreadable (<reason>)"`, the reason cut to one line;
+        with `move_aside` the folder is first renamed `<step>.unreadable` (`-2`, … if taken)."""
         folder = self.directory / str(step)
         lines = str(err).strip().splitlines() or [""]
         reason = lines[0][:200] + (" …" if len(lines) > 1 or len(lines[0]) > 200 else "")
@@ -198,12 +198,12 @@ class Checkpointer:
         return text
 
     def _saved_paths(self, step: int) -> list[str]:
-        """The leaf paths checkpoint ``step`` was saved with."""
+        """The leaf paths checkpoint `step` was saved with."""
         return self._manager.restore(step, args=ocp.args.Composite(paths=ocp.args.JsonRestore()))["paths"]
 
     def _restore_by_path(self, step: int, like: Any, paths: list[str], abstract: dict, log,
                          initial: Callable[[], Any] | None) -> Any:
-        """Checkpoint ``step`` into ``like``, leaves matched by path (``restore(strict=False)``)."""
+        """Checkpoint `step` into `like`, leaves matched by path (`restore(strict=False)`)."""
         saved_paths = self._saved_paths(step)
         where = {path: f"{i:05d}" for i, path in enumerate(saved_paths)}
         wanted = {where[path]: abstract[key] for key, path in ((f"{i:05d}", p) for i, p in enumerate(paths))
@@ -235,9 +235,9 @@ class Checkpointer:
 
 
 def _flatten(state: Any) -> tuple[list[str], dict[str, jax.Array]]:
-    """Leaf paths (``jax.tree_util.keystr``) and the non-empty leaves keyed by position.
+    """Leaf paths (`jax.tree_util.keystr`) and the non-empty leaves keyed by position.
 
-    orbax cannot store zero-size arrays (``mjx.Data`` has several); they carry no data and are
+    orbax cannot store zero-size arrays (`mjx.Data` has several); they carry no data and are
     rebuilt from the restore target.
     """
     flat, _ = jax.tree_util.tree_flatten_with_path(state)
@@ -247,7 +247,7 @@ def _flatten(state: Any) -> tuple[list[str], dict[str, jax.Array]]:
 
 
 def _unflatten(like: Any, arrays: dict[str, jax.Array]) -> Any:
-    """``like`` with its non-empty leaves replaced by the restored ``arrays`` (an abstract
+    """`like` with its non-empty leaves replaced by the restored `arrays` (an abstract
     zero-size leaf becomes an empty array)."""
     leaves, treedef = jax.tree.flatten(like)
 

@@ -8,7 +8,7 @@ import pathlib
 import shutil
 
 DISK_FULL_ERRNOS = (errno.ENOSPC, errno.EDQUOT)
-"""``errno`` values of a full disk or an exhausted quota."""
+"""`errno` values of a full disk or an exhausted quota."""
 
 
 class DiskFull(RuntimeError):
@@ -17,7 +17,7 @@ class DiskFull(RuntimeError):
 
 
 def is_disk_full(err: BaseException) -> bool:
-    """Whether ``err`` or an exception it was raised from (``__cause__``/``__context__``) is a
+    """Whether `err` or an exception it was raised from (`__cause__`/`__context__`) is a
     full disk: an OSError with ENOSPC/EDQUOT, or a wrapped one whose text says so (tensorstore
     reports write errors as ValueError text)."""
     seen = set()
@@ -33,7 +33,7 @@ def is_disk_full(err: BaseException) -> bool:
 
 
 def free_bytes(path: str | os.PathLike) -> int | None:
-    """Bytes free on the filesystem of ``path`` (or of its nearest existing parent); None if unknown."""
+    """Bytes free on the filesystem of `path` (or of its nearest existing parent); None if unknown."""
     path = pathlib.Path(path)
     while not path.exists() and path != path.parent:
         path = path.parent
@@ -44,8 +44,8 @@ def free_bytes(path: str | os.PathLike) -> int | None:
 
 
 def disk_full(what: str, path: str | os.PathLike, intact: str = "") -> DiskFull:
-    """A :class:`DiskFull` for a failed write of ``what`` at ``path``, with the free space;
-    ``intact`` (e.g. "checkpoints 3, 4 are intact") is appended."""
+    """A `DiskFull` for a failed write of `what` at `path`, with the free space;
+    `intact` (e.g. "checkpoints 3, 4 are intact") is appended."""
     free = free_bytes(path)
     room = f"{free / 2**20:.1f} MiB free" if free is not None else "free space unknown"
     return DiskFull(f"no space left on device writing {what} ({path}; {room})"

@@ -1,13 +1,13 @@
 """One writer per run directory: a lock file holding the writer's pid.
 
-:class:`RunLock` takes ``<run>/run.lock`` with ``fcntl.flock`` (the kernel releases it when the
-holder exits, however it exits) and writes ``{"pid", "host", "since"}`` into it. A second
-process on the same run is refused with :class:`RunLocked`, naming the holder's pid. A file
+`RunLock` takes `<run>/run.lock` with `fcntl.flock` (the kernel releases it when the
+holder exits, however it exits) and writes `{"pid", "host", "since"}` into it. A second
+process on the same run is refused with `RunLocked`, naming the holder's pid. A file
 left by a holder that died (SIGKILL, power loss) is stale: its flock is free, so the next
 writer takes it and says which process left it. The file is emptied on release, never deleted
 (deleting would let two processes lock two different files of the same name).
 
-Within one process the lock is re-entrant: a second :class:`RunLock` on a run this process
+Within one process the lock is re-entrant: a second `RunLock` on a run this process
 already holds shares the first one's lock (a pipeline that retries a run in-process is one
 writer); the file is released when the last holder releases it.
 """
@@ -25,7 +25,7 @@ LOCK_FILE = "run.lock"
 """The lock file's name inside a run directory."""
 
 _HELD: dict[pathlib.Path, list] = {}
-"""Run directories this process holds: ``path -> [file object, holders]``."""
+"""Run directories this process holds: `path -> [file object, holders]`."""
 
 
 class RunLocked(RuntimeError):
@@ -43,7 +43,7 @@ def _pid_alive(pid: int) -> bool:
 
 
 class RunLock:
-    """Holds ``<run_dir>/run.lock`` until :meth:`release` (or the end of a ``with`` block).
+    """Holds `<run_dir>/run.lock` until `release` (or the end of a `with` block).
 
     Args:
       run_dir: the run directory (created).
@@ -108,7 +108,7 @@ class RunLock:
 
 
 def _read(f) -> dict:
-    """The holder record in the open lock file ``f`` (``{}`` when empty or not a record)."""
+    """The holder record in the open lock file `f` (`{}` when empty or not a record)."""
     f.seek(0)
     try:
         record = json.loads(f.read() or "{}")

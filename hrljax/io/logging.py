@@ -1,9 +1,9 @@
-"""A run directory's records: the resolved config and the code that trained it, ``metrics.jsonl``,
+"""A run directory's records: the resolved config and the code that trained it, `metrics.jsonl`,
 TensorBoard events, and a console progress bar (steps/s, ETA, last eval return).
 
-A resumed run reads as one run: :class:`RunLogger` started at ``initial_steps`` > 0 first drops
-the ``metrics.jsonl`` rows past that step (those the killed process logged after its last
-checkpoint) and opens TensorBoard with ``purge_step`` so its viewer discards them too."""
+A resumed run reads as one run: `RunLogger` started at `initial_steps` > 0 first drops
+the `metrics.jsonl` rows past that step (those the killed process logged after its last
+checkpoint) and opens TensorBoard with `purge_step` so its viewer discards them too."""
 
 from __future__ import annotations
 
@@ -23,8 +23,8 @@ from hrljax.io.errors import disk_full, is_disk_full
 
 
 def jsonable(value: Any) -> Any:
-    """``value`` as JSON holds it: dataclasses and dicts as dicts, tuples as lists, non-finite
-    floats as None (what ``config.json`` stores, so configs compare in this form)."""
+    """`value` as JSON holds it: dataclasses and dicts as dicts, tuples as lists, non-finite
+    floats as None (what `config.json` stores, so configs compare in this form)."""
     if dataclasses.is_dataclass(value):
         return {f.name: jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
     if isinstance(value, dict):
@@ -37,17 +37,17 @@ def jsonable(value: Any) -> Any:
 
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
-"""The repository (``pyproject.toml``'s folder; hrljax is installed editable)."""
+"""The repository (`pyproject.toml`'s folder; hrljax is installed editable)."""
 
 SOURCE_DIRS = ("hrljax", "envs_xml")
-"""Folders of the repository (beside ``pyproject.toml``) whose files decide what a result is: the
+"""Folders of the repository (beside `pyproject.toml`) whose files decide what a result is: the
 package's Python source and the committed MJCF models."""
 
 
 def source_digest(root: str | pathlib.Path, folders: tuple[str, ...] = SOURCE_DIRS) -> str:
-    """SHA-256 (16 hex digits) over the relative path and bytes of every ``*.py`` and ``*.xml``
-    file under ``root/<folder>`` for each of ``folders``: any edit to one changes it (a
-    docstring's too); other files (``__pycache__``, logs) do not count."""
+    """SHA-256 (16 hex digits) over the relative path and bytes of every `*.py` and `*.xml`
+    file under `root/<folder>` for each of `folders`: any edit to one changes it (a
+    docstring's too); other files (`__pycache__`, logs) do not count."""
     root = pathlib.Path(root)
     digest = hashlib.sha256()
     for folder in folders:
@@ -59,11 +59,11 @@ def source_digest(root: str | pathlib.Path, folders: tuple[str, ...] = SOURCE_DI
 @functools.cache
 def code_fingerprint() -> dict:
     """What a run trained or a result computed in this process depends on besides its settings (JSON):
-    ``source``, :func:`source_digest` of this repository's :data:`SOURCE_DIRS`; the versions of
-    jax, jaxlib, mujoco and mujoco-mjx; ``XLA_FLAGS`` as :mod:`hrljax.runtime` set it (the
-    fast-compile setting of ``make test`` gives other floats); and ``cpu``,
-    :func:`hrljax.runtime.host_cpu` (XLA compiles for the machine, and two machines give other
-    floats: the module docstring of :mod:`hrljax.runtime`). Computed once per process."""
+    `source`, `source_digest` of this repository's `SOURCE_DIRS`; the versions of
+    jax, jaxlib, mujoco and mujoco-mjx; `XLA_FLAGS` as `hrljax.runtime` set it (the
+    fast-compile setting of `make test` gives other floats); and `cpu`,
+    `hrljax.runtime.host_cpu` (XLA compiles for the machine, and two machines give other
+    floats: the module docstring of `hrljax.runtime`). Computed once per process."""
     from importlib.metadata import version
 
     from hrljax.runtime import host_cpu
@@ -74,8 +74,8 @@ def code_fingerprint() -> dict:
 
 
 def code_history(run_dir: pathlib.Path, from_chunk: int) -> list[dict]:
-    """The ``code`` entry of a run's ``config.json``: the one already saved there (a list), and
-    :func:`code_fingerprint` with ``from_chunk`` (the chunk this process starts or resumes at)
+    """The `code` entry of a run's `config.json`: the one already saved there (a list), and
+    `code_fingerprint` with `from_chunk` (the chunk this process starts or resumes at)
     appended when it differs from the newest entry. So a run resumed under edited code says
     from which chunk on that code trained it."""
     path = pathlib.Path(run_dir) / "config.json"
@@ -91,7 +91,7 @@ def code_history(run_dir: pathlib.Path, from_chunk: int) -> list[dict]:
 
 
 def write_whole(path: str | pathlib.Path, text: str) -> None:
-    """Writes ``text`` to ``path`` (its folder created) through a temporary file renamed over it,
+    """Writes `text` to `path` (its folder created) through a temporary file renamed over it,
     so a crash while writing leaves the previous file, or none, never a part."""
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -101,15 +101,15 @@ def write_whole(path: str | pathlib.Path, text: str) -> None:
 
 
 def write_config(run_dir: pathlib.Path, **configs: Any) -> pathlib.Path:
-    """Saves the resolved configs (dataclasses, dicts, scalars) as ``<run_dir>/config.json``,
-    the file :func:`hrljax.eval.runs.load_run` rebuilds a run from; returns its path."""
+    """Saves the resolved configs (dataclasses, dicts, scalars) as `<run_dir>/config.json`,
+    the file `hrljax.eval.runs.load_run` rebuilds a run from; returns its path."""
     path = pathlib.Path(run_dir) / "config.json"
     write_whole(path, json.dumps(jsonable(configs), indent=2) + "\n")
     return path
 
 
 def truncate_metrics(path: str | pathlib.Path, steps: float) -> int:
-    """Drops the rows of the ``metrics.jsonl`` at ``path`` whose ``steps`` exceed ``steps``, and
+    """Drops the rows of the `metrics.jsonl` at `path` whose `steps` exceed `steps`, and
     any line that is not a JSON row (a line cut by a kill); rewrites it whole (through a
     temporary file) only when something goes. Returns the number of lines dropped (0 when the
     file does not exist)."""
@@ -131,13 +131,13 @@ def truncate_metrics(path: str | pathlib.Path, steps: float) -> int:
 
 
 class RunLogger:
-    """Writes one run's records under ``run_dir``.
+    """Writes one run's records under `run_dir`.
 
     Args:
       run_dir: the run directory (created).
       total_steps: env steps of the whole run, for the progress bar.
       initial_steps: steps already done (when resuming): rows logged past it are dropped
-        (:func:`truncate_metrics`) and TensorBoard purges its events past it.
+        (`truncate_metrics`) and TensorBoard purges its events past it.
       log: where the note on dropped rows goes (default: nowhere).
     """
 
@@ -158,11 +158,11 @@ class RunLogger:
         self._last_eval = float("nan")
 
     def write_config(self, **configs: Any) -> None:
-        """Saves the resolved configs as ``config.json`` (:func:`write_config`)."""
+        """Saves the resolved configs as `config.json` (`write_config`)."""
         write_config(self.run_dir, **configs)
 
     def log(self, steps: int, scalars: dict[str, float]) -> None:
-        """Appends one ``metrics.jsonl`` row and TensorBoard scalars at x = ``steps``; moves the bar."""
+        """Appends one `metrics.jsonl` row and TensorBoard scalars at x = `steps`; moves the bar."""
         row = {"steps": int(steps), **{k: jsonable(float(v)) for k, v in scalars.items()}}
         try:
             self._metrics.write(json.dumps(row) + "\n")

@@ -1,7 +1,7 @@
 """Content manifests of checkpoints: a SHA-256 of every file, written after orbax commits.
 
 Orbax stores no checksums: a flipped byte inside an array file restores silently and the run
-trains on garbage. So :class:`hrljax.io.checkpoint.Checkpointer` writes ``MANIFEST.json`` into
+trains on garbage. So `hrljax.io.checkpoint.Checkpointer` writes `MANIFEST.json` into
 each checkpoint folder once orbax has committed it (the file goes through a temporary file
 renamed over it, so it is whole or absent), and verifies it before every restore::
 
@@ -9,7 +9,7 @@ renamed over it, so it is whole or absent), and verifies it before every restore
      "files": {"arrays/ocdbt.process_0/d/64c9…": {"size": 1314979, "sha256": "9f2c…"}, …}}
 
 Paths are relative to the checkpoint folder, in POSIX form. A file that is missing, has another
-size or another hash fails the check (:class:`ManifestMismatch`); files the manifest does not
+size or another hash fails the check (`ManifestMismatch`); files the manifest does not
 list (none are written after it) are not read. A checkpoint without a manifest (saved before
 manifests existed, or killed between orbax's commit and the manifest) is not an error: the
 check returns False and the caller notes it.
@@ -27,7 +27,7 @@ MANIFEST = "MANIFEST.json"
 """The manifest's file name inside a checkpoint folder."""
 
 FORMAT = 1
-"""Version of the manifest layout (the ``format`` key)."""
+"""Version of the manifest layout (the `format` key)."""
 
 
 class ManifestMismatch(ValueError):
@@ -35,19 +35,19 @@ class ManifestMismatch(ValueError):
 
 
 def file_sha256(path: pathlib.Path) -> str:
-    """Hex SHA-256 of the bytes of ``path`` (read in blocks, so large files stay out of memory)."""
+    """Hex SHA-256 of the bytes of `path` (read in blocks, so large files stay out of memory)."""
     with open(path, "rb") as f:
         return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 def _files(folder: pathlib.Path) -> list[pathlib.Path]:
-    """Every regular file under ``folder`` except the manifest and its temporary file, sorted."""
+    """Every regular file under `folder` except the manifest and its temporary file, sorted."""
     skip = {MANIFEST, MANIFEST + ".tmp"}
     return sorted(p for p in folder.rglob("*") if p.is_file() and not (p.parent == folder and p.name in skip))
 
 
 def write_manifest(folder: str | pathlib.Path) -> pathlib.Path:
-    """Hashes every file under the checkpoint ``folder`` and writes ``folder/MANIFEST.json``
+    """Hashes every file under the checkpoint `folder` and writes `folder/MANIFEST.json`
     atomically; returns its path. Raises OSError when it cannot be written (disk full)."""
     folder = pathlib.Path(folder)
     files = {p.relative_to(folder).as_posix(): {"size": p.stat().st_size, "sha256": file_sha256(p)}
@@ -58,7 +58,7 @@ def write_manifest(folder: str | pathlib.Path) -> pathlib.Path:
 
 
 def verify_manifest(folder: str | pathlib.Path) -> bool:
-    """Checks every file the manifest of checkpoint ``folder`` lists.
+    """Checks every file the manifest of checkpoint `folder` lists.
 
     Returns:
       True when all match; False when the folder has no manifest (nothing to check).
