@@ -59,6 +59,7 @@ from hrljax.io.checkpoint import Checkpointer, NoReadableCheckpoint
 from hrljax.io.errors import DiskFull, is_disk_full
 from hrljax.io.lock import RunLock, RunLocked
 from hrljax.io.logging import RunLogger, code_history
+from hrljax.validation import validate
 
 EnvName = Literal[tuple(hrljax.registered())]  # type: ignore[valid-type]
 """Every registered env name: `--help` lists them as the choices of `--env`."""
@@ -108,6 +109,7 @@ class RunConfig:
 
     def __post_init__(self):
         object.__setattr__(self, "env_overrides", tuple(self.env_overrides))
+        validate(self)  # types and each field's range (hrljax.validation)
         if self.algo not in algorithms():
             raise ValueError(f"algo={self.algo!r}: expected one of {', '.join(algorithms())}")
         if self.env not in hrljax.registered():

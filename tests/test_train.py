@@ -44,7 +44,7 @@ def test_cli_and_make_build_the_same_config():
 @pytest.mark.parametrize("argv, pattern", [
     (["--algo", "sac"], "unknown algo 'sac'; expected one of: " + ", ".join(algorithms())),
     (["--algo", "ddpg", "--env", "mountain_car"], "need continuous actions; env 'mountain_car'"),
-    (["--algo", "ddpg", "--actor-lr", "-1"], "actor_lr must be > 0, got -1.0"),
+    (["--algo", "ddpg", "--actor-lr", "-1"], "DDPGConfig.actor_lr=-1.0: must be a finite number > 0"),
     (["--env", "point_mase"], "env='point_mase': expected one of"),
 ])
 def test_bad_values_exit_2_naming_field_and_value(argv, pattern, capsys, tmp_path):

@@ -79,7 +79,7 @@ class RunLock:
         f.seek(0)
         f.truncate()
         f.write(json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
-                            "since": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}) + "\n")
+                            "since": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")}) + "\n")
         f.flush()
         _HELD[self.path] = [f, 1]
 

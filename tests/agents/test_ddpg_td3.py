@@ -92,8 +92,8 @@ def test_discrete_env_rejected():
 
 
 @pytest.mark.parametrize("field, value, pattern", [
-    ("actor_lr", -1e-3, "actor_lr must be > 0"),
-    ("gamma", 1.5, r"gamma must be in \[0, 1\]"),
+    ("actor_lr", -1e-3, r"DDPGConfig.actor_lr=-0.001: must be a finite number > 0"),
+    ("gamma", 1.5, r"DDPGConfig.gamma=1.5: must be a finite number in \[0, 1\]"),
     ("noise", "pink", "noise must be 'gaussian' or 'ou'"),
     ("exploration_noise_final", -0.1, "exploration_noise_final=-0.1"),
 ])

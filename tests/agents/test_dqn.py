@@ -145,12 +145,12 @@ def test_continuous_env_rejected():
 
 
 @pytest.mark.parametrize("field, value, pattern", [
-    ("lr", -1.0, "lr must be > 0, got -1"),
-    ("gamma", 1.5, r"gamma must be in \[0, 1\]"),
-    ("tau", 0.0, r"tau must be in \(0, 1\]"),
+    ("lr", -1.0, "DQNConfig.lr=-1.0: must be a finite number > 0"),
+    ("gamma", 1.5, r"DQNConfig.gamma=1.5: must be a finite number in \[0, 1\]"),
+    ("tau", 0.0, r"DQNConfig.tau=0.0: must be a finite number in \(0, 1\]"),
     ("loss", "l1", "loss must be 'mse' or 'huber'"),
-    ("target_update_every", 0, "target_update_every must be > 0"),
-    ("exploration_fraction", -0.1, r"exploration_fraction must be in \[0, 1\]"),
+    ("target_update_every", 0, r"DQNConfig.target_update_every=0: must be an integer in \[1, 2147483647\]"),
+    ("exploration_fraction", -0.1, r"DQNConfig.exploration_fraction=-0.1: must be a finite number in \[0, 1\]"),
     ("buffer_size", 2, r"buffer_size \(2\) must be >= num_envs \(4\)"),
 ])
 def test_bad_config_names_field(field, value, pattern):

@@ -110,11 +110,11 @@ def test_seeds_vmap_like_separate_runs():
 
 
 @pytest.mark.parametrize("field, value_, pattern", [
-    ("lr", -1.0, "lr must be > 0, got -1"),
-    ("gamma", 1.5, r"gamma must be in \[0, 1\]"),
-    ("gae_lambda", -0.1, r"gae_lambda must be in \[0, 1\]"),
-    ("ent_coef", -0.01, "ent_coef must be >= 0"),
-    ("clip_eps", 0.0, "clip_eps must be > 0"),
+    ("lr", -1.0, "PPOConfig.lr=-1.0: must be a finite number > 0"),
+    ("gamma", 1.5, r"PPOConfig.gamma=1.5: must be a finite number in \[0, 1\]"),
+    ("gae_lambda", -0.1, r"PPOConfig.gae_lambda=-0.1: must be a finite number in \[0, 1\]"),
+    ("ent_coef", -0.01, "PPOConfig.ent_coef=-0.01: must be a finite number >= 0"),
+    ("clip_eps", 0.0, "PPOConfig.clip_eps=0.0: must be a finite number > 0"),
     ("num_minibatches", 3, r"num_minibatches \(3\) must divide"),
     ("chunk_steps", 1_000, r"chunk_steps \(1000\) must be a multiple"),
     ("actor_hidden", (), "actor_hidden must be non-empty"),

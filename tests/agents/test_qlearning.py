@@ -176,11 +176,11 @@ def test_bucket_count_must_match_observation():
 
 
 @pytest.mark.parametrize("field, value, pattern", [
-    ("alpha", -1.0, r"alpha must be in \(0, 1\], got -1"),
-    ("gamma", 1.5, r"gamma must be in \[0, 1\]"),
-    ("buckets", (12, 0), "buckets must be a non-empty tuple of ints >= 1"),
+    ("alpha", -1.0, r"QLearningConfig.alpha=-1.0: must be a finite number in \(0, 1\]"),
+    ("gamma", 1.5, r"QLearningConfig.gamma=1.5: must be a finite number in \[0, 1\]"),
+    ("buckets", (12, 0), r"QLearningConfig.buckets=\(12, 0\): must be integers in \[1, 10000\]"),
     ("bucket_rule", "log", "bucket_rule must be 'uniform' or 'round'"),
-    ("epsilon_end", 2.0, r"epsilon_end must be in \[0, 1\]"),
+    ("epsilon_end", 2.0, r"QLearningConfig.epsilon_end=2.0: must be a finite number in \[0, 1\]"),
 ])
 def test_bad_config_names_field(field, value, pattern):
     with pytest.raises(ValueError, match=pattern):

@@ -26,8 +26,8 @@ def test_unknown_override_lists_valid():
         ({"scale": "big"}, "scale='big'.*expected float"),
         ({"episode_length": 2.5}, "episode_length=2.5.*expected int"),
         ({"n_frames": True}, "n_frames=True.*expected int"),
-        ({"scale": -1.0}, "scale must be > 0"),
-        ({"episode_length": 0}, "episode_length must be >= 1"),
+        ({"scale": -1.0}, "PointConfig.scale=-1.0: must be a finite number > 0"),
+        ({"episode_length": 0}, r"PointConfig.episode_length=0: must be an integer in \[1, 2147483647\]"),
     ],
 )
 def test_ill_typed_or_out_of_range_override(override, pattern):

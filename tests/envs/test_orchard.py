@@ -346,5 +346,5 @@ def test_obs_lags_repeat_the_full_observation_after_the_current_one_and_keep_the
     assert env.unwrapped.config.obs_lags == (5,) and [w.obs_index for w in env.workers] == \
         [w.obs_index for w in hrljax.make("orchard").workers]
     assert not isinstance(hrljax.make("orchard"), ObservationHistory)
-    with pytest.raises(ValueError, match=r"obs_lags must be steps >= 1, got \(0,\)"):
+    with pytest.raises(ValueError, match=r"OrchardConfig.obs_lags=\(0,\): must be integers in \[1, 100000\]"):
         hrljax.make("orchard", obs_lags=[0])

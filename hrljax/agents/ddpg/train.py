@@ -28,6 +28,7 @@ from hrljax.agents.ddpg.learner import LearnerState, attack_heads, make_learner
 from hrljax.batching import seed_schedule
 from hrljax.envs.base import Env
 from hrljax.envs.wrappers import wrap
+from hrljax.validation import validate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,6 +88,7 @@ class DDPGConfig:
     """Clip of the target smoothing noise."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         check_fields(
             self,
             positive=["num_envs", "total_steps", "chunk_steps", "batch_size", "buffer_size", "actor_lr",

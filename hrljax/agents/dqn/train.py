@@ -35,6 +35,7 @@ from hrljax.attacks import Heads
 from hrljax.batching import seed_schedule
 from hrljax.envs.base import Env
 from hrljax.envs.wrappers import wrap
+from hrljax.validation import validate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,6 +83,7 @@ class DQNConfig:
     net values it. False gives CleanRL's `max_a Q_target(s', a)`."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         check_fields(
             self,
             positive=["num_envs", "total_steps", "chunk_steps", "batch_size", "buffer_size", "lr",

@@ -48,6 +48,7 @@ from hrljax.agents.hrl.rollout import Worker, WorkerStep, make_trainer
 from hrljax.attacks import Heads
 from hrljax.batching import seed_schedule
 from hrljax.envs.base import Env, Hierarchy
+from hrljax.validation import validate
 
 MANAGERS = ("td3", "dqn", "random", "pheromone", "blend")
 """Valid values of `HIROConfig.manager`."""
@@ -157,6 +158,7 @@ class HIROConfig:
     """Blend manager: env steps over which the uniform share ε decays 1 → 0."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         check_fields(
             self,
             positive=["num_envs", "total_steps", "chunk_steps", "segment_steps", "batch_size", "buffer_size",

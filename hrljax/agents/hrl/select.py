@@ -61,6 +61,7 @@ from hrljax.agents.ppo.networks import CategoricalActor, Networks, ValueCritic, 
 from hrljax.attacks import Heads
 from hrljax.batching import seed_schedule
 from hrljax.envs.base import Env
+from hrljax.validation import validate
 
 # ----------------------------------------------------------------------------------------------
 # Frozen workers and the ensemble that executes the selected one
@@ -279,6 +280,7 @@ class SelectConfig:
     """PPO: standardise advantages within each minibatch (CleanRL `norm_adv`)."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         check_fields(
             self,
             positive=["num_envs", "total_steps", "chunk_steps", "segment_steps", "batch_size", "buffer_size",

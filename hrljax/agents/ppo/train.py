@@ -38,6 +38,7 @@ from hrljax.agents.ppo.networks import Networks, init_params, make_networks, mod
 from hrljax.attacks import Heads
 from hrljax.envs.base import Env
 from hrljax.envs.wrappers import wrap
+from hrljax.validation import validate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,6 +96,7 @@ class PPOConfig:
     """Normalise observations with running statistics (CleanRL's `NormalizeObservation`)."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         check_fields(
             self,
             positive=["num_envs", "num_steps", "total_steps", "chunk_steps", "lr", "adam_eps",

@@ -31,6 +31,7 @@ from hrljax.agents.common.replay import transition
 from hrljax.agents.common.trainer import Trainer
 from hrljax.envs.base import Env
 from hrljax.envs.wrappers import wrap
+from hrljax.validation import validate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,6 +66,7 @@ class QLearningConfig:
     """Initial value of every table entry (0 is optimistic for MountainCar's −1 rewards)."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         check_fields(self, positive=["num_envs", "total_steps", "chunk_steps"],
                      unit=["gamma", "epsilon_start", "epsilon_end", "exploration_fraction"],
                      choices={"bucket_rule": ("uniform", "round")})

@@ -21,6 +21,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from hrljax.envs.base import Bounds, Env, Hierarchy, State
+from hrljax.validation import validate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,6 +36,7 @@ class GoalProbeConfig:
     """Targets are uniform in `[−target_range, target_range]²` [units]."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         if self.episode_length < 1:
             raise ValueError(f"episode_length must be >= 1, got {self.episode_length!r}")
         if not self.step_size > 0:

@@ -29,6 +29,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from hrljax.envs.base import Bounds, Env, State
+from hrljax.validation import validate
 
 MIN_POSITION = -1.2
 """Left wall [position units]."""
@@ -79,6 +80,7 @@ class MountainCarConfig:
     """Default gravity term [velocity per step]; the slope adds `−gravity·cos(3p)` (docs/studies/mountain_car.md: 0.0025)."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         if self.episode_length < 1:
             raise ValueError(f"episode_length must be >= 1, got {self.episode_length!r}")
         if not (math.isfinite(self.force) and self.force > 0):

@@ -34,6 +34,7 @@ from flax import struct
 
 from hrljax.envs.base import Bounds, Env, State
 from hrljax.envs.classic.mountain_car import discrete_index
+from hrljax.validation import validate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,6 +49,7 @@ class ProbeConfig:
     """Default factor on every reward (the right answers scale with it)."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         if self.episode_length < 1:
             raise ValueError(f"episode_length must be >= 1, got {self.episode_length!r}")
         if not math.isfinite(self.reward_scale):

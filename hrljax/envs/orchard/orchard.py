@@ -96,6 +96,7 @@ from hrljax.envs import geometry as G
 from hrljax.envs.base import Bounds, State, WorkerSpec
 from hrljax.envs.mjx_env import MjxEnv, kinematics
 from hrljax.envs.orchard import build_xml as X
+from hrljax.validation import validate
 
 TASKS = ("orchard", "arm_reach", "arm_avoid", "base_reach", "base_avoid")
 """The five tasks; the registry name is `orchard` or `orchard_<task>`."""
@@ -229,6 +230,7 @@ class OrchardConfig:
     (docs/studies/orchard.md)."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         object.__setattr__(self, "obs_lags", tuple(self.obs_lags))
         if any(int(lag) < 1 for lag in self.obs_lags):
             raise ValueError(f"obs_lags must be steps >= 1, got {self.obs_lags!r}")

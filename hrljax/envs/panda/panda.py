@@ -74,6 +74,7 @@ from hrljax.envs import geometry as G
 from hrljax.envs.base import Bounds, State, WorkerSpec
 from hrljax.envs.mjx_env import MjxEnv, kinematics
 from hrljax.envs.panda import build_xml as X
+from hrljax.validation import validate
 
 TASKS = ("reach_avoid", "avoid", "reach")
 """The three tasks; the registry name is `panda_<task>`."""
@@ -165,6 +166,7 @@ class PandaConfig:
     runs every episode to the time limit. `evaluation_env` sets it for evaluation."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         for name in ("episode_length", "n_frames", "success_steps"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected an integer >= 1")

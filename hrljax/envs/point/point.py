@@ -41,6 +41,7 @@ from hrljax.envs.base import Bounds, Hierarchy, State
 from hrljax.envs.mjx_env import MjxEnv
 from hrljax.envs.point.build_xml import block_limits
 from hrljax.envs.point.layouts import Layout
+from hrljax.validation import validate
 
 FILL_TRAVEL = 0.9
 """Block travel into the chasm [m of its 1 m run] at which it drops in and bridges it."""
@@ -81,6 +82,7 @@ class PointConfig:
     but 1/5 keep it."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         object.__setattr__(self, "obs_lags", tuple(self.obs_lags))
         if any(int(lag) < 1 for lag in self.obs_lags):
             raise ValueError(f"obs_lags must be steps >= 1, got {self.obs_lags!r}")
