@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import numbers
 import types
 import typing
 from typing import Any
@@ -137,11 +138,12 @@ def _fail(config: Any, name: str, value: Any, expected: str) -> ValueError:
 
 def _check_number(config: Any, name: str, value: Any, kind: type, where: Range | None, whole: Any,
                   item: bool = False) -> None:
-    """Raises for one number of field `name` (with `item`, one item of the tuple `whole`)."""
+    """Raises for one number of field `name` (with `item`, one item of the tuple `whole`); NumPy
+    scalars count as the Python numbers they hold."""
     expect = ("integers" if item else "an integer") if kind is int else ("finite numbers" if item else "a finite number")
     if where is not None and where != ANY:
         expect += f" {where.describe()}"
-    bad = (isinstance(value, bool) or not isinstance(value, int if kind is int else (int, float))
+    bad = (isinstance(value, bool) or not isinstance(value, numbers.Integral if kind is int else numbers.Real)
            or (kind is float and not math.isfinite(value)) or (where is not None and not where.contains(value)))
     if bad:
         raise _fail(config, name, whole, expect)
