@@ -236,10 +236,15 @@ def _mount_small_fs(path: pathlib.Path, megabytes: float) -> bool:
 
 @pytest.mark.slow
 def test_a_real_full_filesystem_gives_the_clear_error_and_keeps_the_previous_checkpoints(straight, tmp_path, capsys):
-    """A tmpfs with room for the run's records and about one and a half checkpoints (root only)."""
-    per_checkpoint = sum(p.stat().st_size for p in (straight / "checkpoints" / "1").rglob("*") if p.is_file())
+    """A tmpfs with room for the run's records and about two and a half checkpoints (root only;
+    tmpfs counts whole 4 KiB pages per file)."""
+    def pages(files):
+        return sum(-(-p.stat().st_size // 4096) * 4096 for p in files if p.is_file())
+
+    per_checkpoint = pages((straight / "checkpoints" / "1").rglob("*"))
+    records = pages(p for p in straight.rglob("*") if "checkpoints" not in p.relative_to(straight).parts)
     small = tmp_path / "small"
-    if not _mount_small_fs(small, (1.5 * per_checkpoint + 2**20) / 2**20):
+    if not _mount_small_fs(small, (2.5 * per_checkpoint + 2 * records + 64 * 1024) / 2**20):
         pytest.skip("needs root and tmpfs to mount a small filesystem")
     try:
         code = main([*SMALL, "--runs-dir", str(small)])
