@@ -128,6 +128,7 @@ from hrljax.envs.orchard.constants import (
     OrchardParams,
 )
 from hrljax.envs.orchard.tasks import TASK_CLASSES
+from hrljax.validation import validate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -205,6 +206,7 @@ class OrchardConfig:
     (docs/studies/orchard.md)."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         object.__setattr__(self, "obs_lags", tuple(self.obs_lags))
         if any(int(lag) < 1 for lag in self.obs_lags):
             raise ValueError(f"obs_lags must be steps >= 1, got {self.obs_lags!r}")

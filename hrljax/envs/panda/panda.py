@@ -78,6 +78,7 @@ from hrljax.envs.panda.scene import (
     VECTOR_BOUND,
     PandaParams,
     scenario_params,
+from hrljax.validation import validate
 )
 from hrljax.envs.panda.tasks import TASK_CLASSES
 
@@ -145,6 +146,7 @@ class PandaConfig:
     runs every episode to the time limit. `evaluation_env` sets it for evaluation."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         for name in ("episode_length", "n_frames", "success_steps"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected an integer >= 1")
