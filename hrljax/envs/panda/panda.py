@@ -78,9 +78,9 @@ from hrljax.envs.panda.scene import (
     VECTOR_BOUND,
     PandaParams,
     scenario_params,
-from hrljax.validation import validate
 )
 from hrljax.envs.panda.tasks import TASK_CLASSES
+from hrljax.validation import validate
 
 
 @dataclasses.dataclass(frozen=True)
