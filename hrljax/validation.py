@@ -84,6 +84,14 @@ RANGES: dict[str, Range] = {
     "tau_o": POSITIVE, "tau_s": POSITIVE, "p_o": NONNEGATIVE, "p_s": NONNEGATIVE,
     "obstacle_speed_max": NONNEGATIVE, "blocked_share": UNIT, "beside_share": UNIT,
     "reward_margin": NONNEGATIVE, "obs_lags": Range(1, 100_000),
+    # the control plants and scenarios (times in s; a scenario holds duration / dt steps)
+    "ControlConfig.duration": Range(0.0, 3600.0, low_open=True), "ControlConfig.dt": Range(0.0, 10.0, low_open=True),
+    "ControlConfig.substeps": Range(1, 1000), "du_weight": NONNEGATIVE, "ControlConfig.gain": POSITIVE,
+    "ControlConfig.tau": POSITIVE, "zeta": NONNEGATIVE, "dead_time": NONNEGATIVE,
+    "max_dead_time": Range(0.0, 100.0), "ControlConfig.noise": NONNEGATIVE, "setpoint": ANY,
+    "setpoint_low": ANY, "setpoint_high": ANY, "event_time_low": NONNEGATIVE,
+    "event_time_high": NONNEGATIVE, "disturbance_low": ANY, "disturbance_high": ANY,
+    "integral_limit": POSITIVE, "pid_gains": NONNEGATIVE, "initial_gains": NONNEGATIVE,
     # agents: sizes and schedules
     "num_envs": COUNT, "num_steps": COUNT, "total_steps": COUNT, "chunk_steps": COUNT,
     "learning_starts": COUNT0, "batch_size": COUNT, "buffer_size": COUNT, "manager_buffer_size": COUNT,

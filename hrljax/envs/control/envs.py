@@ -33,6 +33,7 @@ from flax import struct
 
 from hrljax.envs.base import Bounds, Env, State
 from hrljax.envs.control import plants
+from hrljax.validation import validate
 
 ORDERS = ("first", "second")
 SCENARIOS = ("constant", "setpoint_change", "input_disturbance", "output_disturbance")
@@ -92,6 +93,7 @@ class ControlConfig:
     """Largest |disturbance| (half the input range)."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         for field, valid in (("order", ORDERS), ("scenario", SCENARIOS), ("reward", REWARDS)):
             if getattr(self, field) not in valid:
                 raise ValueError(f"{field}={getattr(self, field)!r}: expected one of {', '.join(valid)}")
