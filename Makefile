@@ -43,6 +43,7 @@ xml:
 	$(BIN)/python -m hrljax.envs.point.build_xml
 	$(BIN)/python -m hrljax.envs.orchard.build_xml
 	$(BIN)/python -m hrljax.envs.panda.build_xml
+	$(BIN)/python -m hrljax.envs.house.build_xml
 
 lint:
 	$(BIN)/ruff check hrljax tests experiments
