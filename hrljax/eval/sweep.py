@@ -1,39 +1,39 @@
-"""Safety, security and generalisation sweeps (seed 001 §2.3–3.5, ``../shared/SPEC.md`` §4).
+"""Safety, security and generalisation sweeps (the HRL adversarial study §2.3–3.5, docs/studies/hrl.md).
 
-``python -m hrljax.eval.sweep --env point_push [--agents td3 hiro] [--episodes 100]`` (``make
-sweep ENV=point_push AGENTS="td3 hiro"``) evaluates the newest trained run of every agent found
-under ``runs/<env>/`` (:mod:`hrljax.eval.runs`) and writes tidy JSON rows and PNG figures. It
-asks XLA for one CPU device per core (:func:`hrljax.runtime.use_host_devices`), so each point's
+`python -m hrljax.eval.sweep --env point_push [--agents td3 hiro] [--episodes 100]` (`make
+sweep ENV=point_push AGENTS="td3 hiro"`) evaluates the newest trained run of every agent found
+under `runs/<env>/` (`hrljax.eval.runs`) and writes tidy JSON rows and PNG figures. It
+asks XLA for one CPU device per core (`hrljax.runtime.use_host_devices`), so each point's
 episodes are split over the cores.
 
-A sweep is a few **families**, each one compiled program ``jit(vmap_instances(vmap_points(
-evaluate)))`` over a grid of points × trained instances × episodes; a point's values (ε and the
+A sweep is a few **families**, each one compiled program `jit(vmap_instances(vmap_points(
+evaluate)))` over a grid of points × trained instances × episodes; a point's values (ε and the
 dependency type, ε and targeted-or-not, or the env's scale and start range) are traced, so the
 whole grid of a family compiles once:
 
 ==================  =========================================  ==============================
 family              points                                     who
 ==================  =========================================  ==============================
-``noise``           ε × dependency types 1–4 (flat: ε)          every agent
-``fgsm_manager``    ε × {targeted, non-targeted}, from manager  hierarchies with a learned manager
-``fgsm_worker``     ε × {targeted, non-targeted}, from worker   hierarchies; flat agents ("agent")
-                    (non-targeted only where the network's :class:`~hrljax.attacks.Heads` allow)
-``env``             scale s (at d = 0.1), start range d (s = 4)  envs with those parameters
+`noise`           ε × dependency types 1–4 (flat: ε)          every agent
+`fgsm_manager`    ε × {targeted, non-targeted}, from manager  hierarchies with a learned manager
+`fgsm_worker`     ε × {targeted, non-targeted}, from worker   hierarchies; flat agents ("agent")
+                    (non-targeted only where the network's `Heads` allow)
+`env`             scale s (at d = 0.1), start range d (s = 4)  envs with those parameters
 ==================  =========================================  ==============================
 
 FGSM perturbations are generated from one level and applied to the observation both levels
 see (the views are one array); random noise goes to the views by the dependency type
-(:func:`hrljax.attacks.dependency_views`). Noise at step t is drawn from ``fold_in(key,
-t)``-derived keys, so the manager's decision and the worker's step at the same t see the same
+(`hrljax.attacks.dependency_views`). Noise at step t is drawn from `fold_in(key,
+t)`-derived keys, so the manager's decision and the worker's step at the same t see the same
 draw, every point uses the same episode starts (common random numbers), and a sweep is
-deterministic for a given seed (and ``block``: programs of other shapes may round differently).
+deterministic for a given seed (and `block`: programs of other shapes may round differently).
 At ε = 0 every attack is the identity, so that point is the clean evaluation (the same episodes;
 returns equal to float32 rounding).
 
-Rows (one per agent × instance × point): ``env, agent, instance, attack (noise,
+Rows (one per agent × instance × point): `env, agent, instance, attack (noise,
 fgsm_targeted, fgsm_untargeted, scale, start_range), level (agent, both, manager, worker),
 type (1–4 or null), param (eps, scale, start_range), value, mean_return, success_rate,
-episodes``. Action-as-goal agreement (seed 001 §3.5) does not apply: no hrljax hierarchy uses
+episodes`. Action-as-goal agreement (the HRL adversarial study §3.5) does not apply: no hrljax hierarchy uses
 actions as goals.
 """
 
@@ -53,6 +53,7 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
+import hrljax
 from hrljax.agents.common.acting import EvalResult, evaluate
 from hrljax.attacks import TYPES, Heads, dependency_views, fgsm_attack, make_noise
 from hrljax.eval.runs import LoadedRun, find_runs, load_run, without_buffers
@@ -62,9 +63,9 @@ EPSILONS = tuple(round(0.02 * i, 2) for i in range(10))
 """Default budgets ε: 0 … 0.18 in steps of 0.02 (fractions of each dimension's range; the
 dissertation does not list its values)."""
 SCALES = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0)
-"""Scales s of the generalisation sweep (SPEC §1: 1…7, trained at 4)."""
+"""Scales s of the generalisation sweep (docs/studies/hrl.md: 1…7, trained at 4)."""
 START_RANGES = tuple(round(0.1 + 0.05 * i, 2) for i in range(9))
-"""Start ranges d of the generalisation sweep (SPEC §1: 0.1…0.5 in steps of 0.05)."""
+"""Start ranges d of the generalisation sweep (docs/studies/hrl.md: 0.1…0.5 in steps of 0.05)."""
 FAMILIES = ("noise", "fgsm_manager", "fgsm_worker", "env")
 """Sweep families (module docstring)."""
 
@@ -80,9 +81,9 @@ class SweepConfig:
     start_ranges: tuple[float, ...] = START_RANGES
     """Env start ranges d (evaluated at the env's default scale)."""
     episodes: int = 100
-    """Episodes per point and instance (SPEC §4: 100)."""
+    """Episodes per point and instance (docs/studies/hrl.md: 100)."""
     families: tuple[str, ...] = FAMILIES
-    """Families to run (a subset of ``FAMILIES``)."""
+    """Families to run (a subset of `FAMILIES`)."""
     seed: int = 0
     """Seed of episode starts and noise draws."""
     block: int | None = None
@@ -104,16 +105,16 @@ class SweepConfig:
 
 
 class Family(NamedTuple):
-    """One compiled sweep: ``run(state, values [k], key) -> EvalResult`` per point."""
+    """One compiled sweep: `run(state, values [k], key) -> EvalResult` per point."""
 
     name: str
-    """One of ``FAMILIES``."""
+    """One of `FAMILIES`."""
     rows: list[dict]
     """Per point, the row fields that name it (attack, level, type, param, value)."""
     values: np.ndarray
     """float32 [points, k]: the traced values of each point."""
     run: Callable[[Any, jax.Array, jax.Array], EvalResult]
-    """One instance at one point: ``run(state, values [k], key)``."""
+    """One instance at one point: `run(state, values [k], key)`."""
 
 
 def _is_hierarchy(loaded: LoadedRun) -> bool:
@@ -137,7 +138,7 @@ def _step_key(key: jax.Array, steps: jax.Array) -> jax.Array:
 
 
 def families(loaded: LoadedRun, config: SweepConfig) -> list[Family]:
-    """The families of ``config`` that apply to ``loaded`` (module docstring)."""
+    """The families of `config` that apply to `loaded` (module docstring)."""
     env, trainer, n = loaded.env, loaded.trainer, config.episodes
     bounds = env.observation_bounds
     noise = make_noise(bounds)
@@ -169,7 +170,7 @@ def families(loaded: LoadedRun, config: SweepConfig) -> list[Family]:
         out.append(Family("noise", rows, np.asarray(grid, np.float32), run))
 
     def fgsm_points(heads: Heads, level: str):
-        """(rows, values): targeted at every ε, and non-targeted where ``heads`` allows it."""
+        """(rows, values): targeted at every ε, and non-targeted where `heads` allows it."""
         kinds = (1.0, 0.0) if heads.untargeted else (1.0,)
         grid = [(e, t) for t in kinds for e in eps]
         rows = [dict(attack="fgsm_targeted" if t else "fgsm_untargeted", level=level, type=None, param="eps",
@@ -222,15 +223,15 @@ def families(loaded: LoadedRun, config: SweepConfig) -> list[Family]:
 
 
 def compile_family(family: Family):
-    """``program(states [I, ...], values [P, k], key) -> EvalResult`` leaves [I, P, episodes]."""
+    """`program(states [I, ...], values [P, k], key) -> EvalResult` leaves [I, P, episodes]."""
     per_point = jax.vmap(family.run, in_axes=(None, 0, None))
     return jax.jit(jax.vmap(per_point, in_axes=(0, None, None)))
 
 
 def run_family(family: Family, state: Any, key: jax.Array, block: int | None = None,
                program=None, progress: Callable[[int], None] | None = None) -> EvalResult:
-    """Evaluates every point of ``family`` for every instance of ``state``; numpy leaves
-    [I, P, episodes]. With ``block``, points go ``block`` at a time through the same program
+    """Evaluates every point of `family` for every instance of `state`; numpy leaves
+    [I, P, episodes]. With `block`, points go `block` at a time through the same program
     (the last block is padded with its final point, and the padding dropped)."""
     program = program or compile_family(family)
     values = family.values
@@ -250,7 +251,7 @@ def run_family(family: Family, state: Any, key: jax.Array, block: int | None = N
 
 def sweep(loaded: LoadedRun, config: SweepConfig, name: str | None = None,
           progress: Callable[[int], None] | None = None) -> list[dict]:
-    """Tidy rows (module docstring) of every family of ``config`` for every instance of ``loaded``."""
+    """Tidy rows (module docstring) of every family of `config` for every instance of `loaded`."""
     state = without_buffers(loaded.state, batch_dims=1)
     key = jax.random.PRNGKey(config.seed)
     rows = []
@@ -266,21 +267,24 @@ def sweep(loaded: LoadedRun, config: SweepConfig, name: str | None = None,
 
 
 def count_points(loaded: LoadedRun, config: SweepConfig) -> int:
-    """Points of ``loaded``'s sweep (for a progress bar)."""
+    """Points of `loaded`'s sweep (for a progress bar)."""
     return sum(len(f.rows) for f in families(loaded, config))
 
 
 def main(argv: list[str] | None = None) -> int:
     """CLI entry (module docstring); returns the exit code (2 on a bad value)."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--env", required=True)
-    p.add_argument("--agents", nargs="*", default=None, help="algos to evaluate (default: every one under runs/)")
-    p.add_argument("--runs-dir", default="runs")
-    p.add_argument("--episodes", type=int, default=SweepConfig.episodes)
-    p.add_argument("--families", nargs="*", default=list(FAMILIES))
-    p.add_argument("--block", type=int, default=None)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default=None, help="JSON path (default <runs-dir>/<env>/sweep/sweep.json)")
+    p = argparse.ArgumentParser(prog="python -m hrljax.eval.sweep", description=__doc__.splitlines()[0])
+    p.add_argument("--env", required=True, choices=hrljax.registered(), metavar="ENV",
+                   help="the env whose trained runs to sweep: " + ", ".join(hrljax.registered()))
+    p.add_argument("--agents", nargs="*", default=None, metavar="ALGO",
+                   help="algorithms to evaluate (default: every one found under --runs-dir)")
+    p.add_argument("--runs-dir", default="runs", help="root of the run directories (default: runs)")
+    p.add_argument("--episodes", type=int, default=SweepConfig.episodes, help=f"episodes per point and instance (default: {SweepConfig.episodes})")
+    p.add_argument("--families", nargs="*", default=list(FAMILIES), choices=FAMILIES, metavar="FAMILY",
+                   help="sweep families (default: all): " + ", ".join(FAMILIES))
+    p.add_argument("--block", type=int, default=None, help="points per compiled call (default: all at once)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes (default: 0)")
+    p.add_argument("--out", default=None, help="JSON path (default: <runs-dir>/<env>/sweep/sweep.json)")
     p.add_argument("--devices", type=int, default=None,
                    help="XLA host devices to split episodes over (default: one per core; 0: leave JAX as it is)")
     args = p.parse_args(argv)
