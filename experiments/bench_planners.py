@@ -1,17 +1,17 @@
 """Planner throughput: Dijkstra and A* queries per second on a 200×200 grid, 1,000 queries
-batched, against networkx on the same queries -> ``benchmarks/navigation/planners.{json,md}``.
+batched, against networkx on the same queries -> `benchmarks/navigation/planners.{json,md}`.
 
 The grid: random axis-aligned boxes (a cluttered floor, about 20 % blocked), 8-connected, no
 corner cutting. Queries: random free start and goal cells. Timed, each after a compile run:
 
-* ``field``: :func:`hrljax.nav.planners.distance_field` from each query's goal (navfn's Dijkstra
-  over the whole grid), the cost read at the start, ``lax.map`` over the queries in batches;
-* ``astar`` and ``dijkstra``: :func:`~hrljax.nav.planners.best_first` with and without its
+* `field`: `hrljax.nav.planners.distance_field` from each query's goal (navfn's Dijkstra
+  over the whole grid), the cost read at the start, `lax.map` over the queries in batches;
+* `astar` and `dijkstra`: `hrljax.nav.planners.best_first` with and without its
   heuristic, vmapped (each pop is an argmin over the 40,000 cells and a vmapped loop runs until
-  its slowest query ends, so these are timed on the first ``--open-set-queries`` queries only);
-* networkx 3's ``dijkstra_path_length`` and ``astar_path_length`` (octile heuristic) per query.
+  its slowest query ends, so these are timed on the first `--open-set-queries` queries only);
+* networkx 3's `dijkstra_path_length` and `astar_path_length` (octile heuristic) per query.
 
-Run under ``flock /work/cpu.lock`` when the figures are reported; the JSON records the load.
+Run under `flock /work/cpu.lock` when the figures are reported; the JSON records the load.
 
     python -m experiments.bench_planners [--queries 1000] [--size 200]
 """
@@ -39,7 +39,7 @@ OUT = pathlib.Path("benchmarks/navigation")
 
 
 def cluttered_grid(size: int, seed: int, n_boxes: int) -> np.ndarray:
-    """bool [size, size] free cells: ``n_boxes`` random boxes of 2–12 cells a side blocked."""
+    """bool [size, size] free cells: `n_boxes` random boxes of 2–12 cells a side blocked."""
     rng = np.random.default_rng(seed)
     free = np.ones((size, size), bool)
     for _ in range(n_boxes):
@@ -62,7 +62,7 @@ def graph(free: np.ndarray) -> nx.Graph:
 
 
 def nx_length(fn, g: nx.Graph, s, e, **kw) -> float:
-    """networkx's path length from cell ``s`` to ``e``, inf without a path."""
+    """networkx's path length from cell `s` to `e`, inf without a path."""
     try:
         return fn(g, tuple(s), tuple(e), **kw)
     except (nx.NetworkXNoPath, nx.NodeNotFound):
@@ -99,13 +99,20 @@ def main(argv=None) -> int:
     dijk = jax.jit(jax.vmap(lambda s, g: planners.dijkstra(f, s, g).cost))
     results = {}
     with tqdm(total=5, desc="planners") as bar:
-        t, c_field = timed(field, starts, goals); results["field"] = (t, args.queries); bar.update()
-        t, c_astar = timed(astar, starts[:k], goals[:k]); results["astar"] = (t, k); bar.update()
-        t, c_dijk = timed(dijk, starts[:k], goals[:k]); results["dijkstra"] = (t, k); bar.update()
+        t, c_field = timed(field, starts, goals)
+        results["field"] = (t, args.queries)
+        bar.update()
+        t, c_astar = timed(astar, starts[:k], goals[:k])
+        results["astar"] = (t, k)
+        bar.update()
+        t, c_dijk = timed(dijk, starts[:k], goals[:k])
+        results["dijkstra"] = (t, k)
+        bar.update()
         g = graph(free)
         t0 = time.perf_counter()
         nx_d = [nx_length(nx.dijkstra_path_length, g, s, e) for s, e in q.tolist()]
-        results["networkx_dijkstra"] = (time.perf_counter() - t0, args.queries); bar.update()
+        results["networkx_dijkstra"] = (time.perf_counter() - t0, args.queries)
+        bar.update()
 
         def octile(a, b):
             d = sorted((abs(a[0] - b[0]), abs(a[1] - b[1])))
@@ -113,11 +120,12 @@ def main(argv=None) -> int:
 
         t0 = time.perf_counter()
         nx_a = [nx_length(nx.astar_path_length, g, s, e, heuristic=octile) for s, e in q.tolist()]
-        results["networkx_astar"] = (time.perf_counter() - t0, args.queries); bar.update()
+        results["networkx_astar"] = (time.perf_counter() - t0, args.queries)
+        bar.update()
     nx_d = np.array(nx_d)
     agree = {name: bool(np.allclose(np.asarray(c), nx_d[:len(c)], rtol=1e-4) and
                         np.array_equal(np.isinf(np.asarray(c)), np.isinf(nx_d[:len(c)])))
-             for name, c in (("field", c_field), ("astar", c_astar), ("dijkstra", c_dijk))}
+             for name, c in (("field", c_field), ("astar", c_astar), ("dijkstra", c_dijk), ("networkx_astar", nx_a))}
     rate = {name: n / t for name, (t, n) in results.items()}
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     out = {"command": " ".join(["python -m experiments.bench_planners", *(argv if argv is not None else sys.argv[1:])]),

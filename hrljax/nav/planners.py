@@ -4,26 +4,26 @@ The navigation study ("Mobile robot navigation: A study on various DRL and tradi
 planning algorithms", 2023, §3.4) plans with ROS navfn (Dijkstra on the costmap) and names A*
 (global_planner) as supported. Both are here, on a grid of free cells, 4- or 8-connected (a move
 costs 1 cell, a diagonal √2; a diagonal never cuts a blocked corner: both cells beside it must be
-free). Cells are ``(row, col)`` int32 [2]; ``free`` is bool [H, W].
+free). Cells are `(row, col)` int32 [2]; `free` is bool [H, W].
 
-Two formulations, each where it fits (no graph library runs under ``jit``/``vmap``, so these are
+Two formulations, each where it fits (no graph library runs under `jit`/`vmap`, so these are
 written here):
 
-* :func:`best_first` — Dijkstra (``heuristic=False``) and A* (octile / Manhattan heuristic, which
+* `best_first` — Dijkstra (`heuristic=False`) and A* (octile / Manhattan heuristic, which
   is consistent, so a closed cell is never reopened) with a **fixed-size open set**: arrays over
   all H·W cells hold g, the open and closed flags and the parent; each iteration of a
-  ``lax.while_loop`` pops the open cell of least f = g + h (an ``argmin`` over the grid), closes
+  `lax.while_loop` pops the open cell of least f = g + h (an `argmin` over the grid), closes
   it and relaxes its neighbours. Exactly the textbook algorithms, so the number of expanded cells
   is meaningful (A* expands no more than Dijkstra), and the parent array gives the path. Cost per
   iteration is O(H·W), so this suits a single query on a robot-sized map.
-* :func:`distance_field` — navfn's view: the cost-to-goal of **every** cell at once, by Gauss–
+* `distance_field` — navfn's view: the cost-to-goal of **every** cell at once, by Gauss–
   Seidel fast sweeping (rows top-down and bottom-up, columns left-right and right-left, each a
-  ``lax.scan`` relaxing a whole row from the previous one, repeated until nothing changes). Its
+  `lax.scan` relaxing a whole row from the previous one, repeated until nothing changes). Its
   fixed point satisfies Bellman's equation on every edge, so it equals Dijkstra's distances; a
-  path follows the steepest descent (:func:`descend`). A few rounds of O(H·W) work replace
-  thousands of pops, so it is the fast one for many queries (``benchmarks/navigation/planners``).
+  path follows the steepest descent (`descend`). A few rounds of O(H·W) work replace
+  thousands of pops, so it is the fast one for many queries (`benchmarks/planners/`).
 
-"No path" is the cost :data:`NO_PATH` (``inf``), never an exception: an unreachable goal, a goal
+"No path" is the cost `NO_PATH` (`inf`), never an exception: an unreachable goal, a goal
 or start on an obstacle.
 """
 
@@ -51,10 +51,10 @@ def _moves(connectivity: int) -> tuple[tuple[int, int], ...]:
 
 
 class Plan(NamedTuple):
-    """Result of one :func:`best_first` query."""
+    """Result of one `best_first` query."""
 
     cost: jax.Array
-    """float32 [] — path cost [cells]; :data:`NO_PATH` (inf) when the goal is unreachable."""
+    """float32 [] — path cost [cells]; `NO_PATH` (inf) when the goal is unreachable."""
     expanded: jax.Array
     """int32 [] — cells popped from the open set (the goal's pop included)."""
     parent: jax.Array
@@ -62,8 +62,8 @@ class Plan(NamedTuple):
 
 
 def heuristic(cells: jax.Array, goal: jax.Array, connectivity: int) -> jax.Array:
-    """float32 [...] admissible, consistent cost-to-go [cells] from ``cells`` [..., 2] to
-    ``goal`` [2]: octile distance (8-connected) or Manhattan distance (4-connected)."""
+    """float32 [...] admissible, consistent cost-to-go [cells] from `cells` [..., 2] to
+    `goal` [2]: octile distance (8-connected) or Manhattan distance (4-connected)."""
     d = jnp.abs(cells - goal).astype(jnp.float32)
     if connectivity == 4:
         return d[..., 0] + d[..., 1]
@@ -82,10 +82,10 @@ class _Search(NamedTuple):
 
 def best_first(free: jax.Array, start: jax.Array, goal: jax.Array, connectivity: int = 8,
                use_heuristic: bool = True) -> Plan:
-    """A* (``use_heuristic``) or Dijkstra from ``start`` to ``goal`` on ``free`` bool [H, W].
+    """A* (`use_heuristic`) or Dijkstra from `start` to `goal` on `free` bool [H, W].
 
-    See the module docstring (fixed-size open set). ``start``, ``goal``: int32 [2] (row, col).
-    vmappable over maps and queries; under ``vmap`` the loop runs until every query has ended.
+    See the module docstring (fixed-size open set). `start`, `goal`: int32 [2] (row, col).
+    vmappable over maps and queries; under `vmap` the loop runs until every query has ended.
     """
     H, W = free.shape
     n = H * W
@@ -132,7 +132,7 @@ def best_first(free: jax.Array, start: jax.Array, goal: jax.Array, connectivity:
 
 
 def dijkstra(free: jax.Array, start: jax.Array, goal: jax.Array, connectivity: int = 8) -> Plan:
-    """Dijkstra's algorithm (:func:`best_first` without a heuristic)."""
+    """Dijkstra's algorithm (`best_first` without a heuristic)."""
     return best_first(free, start, goal, connectivity, use_heuristic=False)
 
 
@@ -142,9 +142,9 @@ def astar(free: jax.Array, start: jax.Array, goal: jax.Array, connectivity: int 
 
 
 def extract_path(parent: jax.Array, start: jax.Array, goal: jax.Array, width: int, max_len: int) -> jax.Array:
-    """int32 [max_len, 2] cells of the path from ``start`` to ``goal`` read back from ``parent``
-    [H·W] (a :class:`Plan`'s); the rows after the path end repeat ``goal`` (so a follower stays
-    there). Without a path it holds ``start`` only (then ``goal`` repeated is never reached)."""
+    """int32 [max_len, 2] cells of the path from `start` to `goal` read back from `parent`
+    [H·W] (a `Plan`'s); the rows after the path end repeat `goal` (so a follower stays
+    there). Without a path it holds `start` only (then `goal` repeated is never reached)."""
     s = start[0] * width + start[1]
 
     def back(i, _):
@@ -186,9 +186,9 @@ def _sweep_rows(d: jax.Array, free: jax.Array, diagonal: bool) -> jax.Array:
 
 
 def distance_field(free: jax.Array, goal: jax.Array, connectivity: int = 8, max_rounds: int = 64) -> jax.Array:
-    """float32 [H, W] shortest-path cost [cells] from every cell to ``goal`` [2] (inf where
+    """float32 [H, W] shortest-path cost [cells] from every cell to `goal` [2] (inf where
     blocked or unreachable), by fast sweeping (module docstring); stops when a round of four
-    sweeps changes nothing or after ``max_rounds`` rounds."""
+    sweeps changes nothing or after `max_rounds` rounds."""
     diagonal = _moves(connectivity) is _MOVES8
     d0 = jnp.full(free.shape, jnp.inf).at[goal[0], goal[1]].set(0.0)
     d0 = jnp.where(free[goal[0], goal[1]], d0, jnp.inf)
@@ -209,7 +209,7 @@ def distance_field(free: jax.Array, goal: jax.Array, connectivity: int = 8, max_
 
 
 def descend(field: jax.Array, start: jax.Array, max_len: int, connectivity: int = 8) -> jax.Array:
-    """int32 [max_len, 2] a path down ``field`` (a :func:`distance_field`) from ``start``: each
+    """int32 [max_len, 2] a path down `field` (a `distance_field`) from `start`: each
     step to the neighbour minimising move cost + field (so it is a shortest path); once at the
     goal (field 0), or from a cell with no path (field inf), the path stays put."""
     H, W = field.shape
@@ -234,8 +234,8 @@ def descend(field: jax.Array, start: jax.Array, max_len: int, connectivity: int 
 
 
 def inflate(occupied: np.ndarray | jax.Array, radius_cells: float) -> jax.Array:
-    """bool [H, W] the costmap's lethal cells: ``occupied`` bool [H, W] grown by a disk of
-    ``radius_cells`` (the robot's radius over the cell size), so planning for a point on it keeps
+    """bool [H, W] the costmap's lethal cells: `occupied` bool [H, W] grown by a disk of
+    `radius_cells` (the robot's radius over the cell size), so planning for a point on it keeps
     the robot's footprint off obstacles (navfn's inflation layer, lethal part)."""
     r = int(math.ceil(radius_cells))
     occ = jnp.asarray(occupied, bool)

@@ -10,7 +10,8 @@ import scipy.ndimage as ndi
 
 import hrljax
 from hrljax.envs.house import build_xml as X
-from hrljax.envs.house import geometry, house, layout as L
+from hrljax.envs.house import geometry, house
+from hrljax.envs.house import layout as L
 
 
 @pytest.fixture(scope="module")

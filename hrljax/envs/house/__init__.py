@@ -1,4 +1,4 @@
-"""The house of the navigation study: ``house_nav`` (a Waffle-class robot, lidar, point goals)."""
+"""The house of the navigation study: `house_nav` (a Waffle-class robot, lidar, point goals)."""
 
 from hrljax.envs.house.house import HouseConfig, HouseNavEnv, HouseParams
 from hrljax.envs.registry import register

@@ -1,20 +1,20 @@
-"""Writes the house MJCF (``envs_xml/house/house.xml``) from the floor plan in :mod:`.layout`.
+"""Writes the house MJCF (`envs_xml/house/house.xml`) from the floor plan in `layout`.
 
 The XML is committed so a reader can open it; it is generated: change the plan or a constant
-and run ``python -m hrljax.envs.house.build_xml`` (a test fails when they disagree).
+and run `python -m hrljax.envs.house.build_xml` (a test fails when they disagree).
 
 The robot is a TurtleBot3 Waffle-sized differential drive (the navigation study's platform;
 public Waffle facts: wheel separation 0.287 m, wheel radius 0.033 m, base 0.281 × 0.306 m, top
 speeds 0.26 m/s and 1.82 rad/s). It moves on two slide joints and a yaw hinge, each held at the
 velocity the wheel kinematics give by a velocity servo; its wheels and lidar turret are visual.
-No geom collides (``contype = conaffinity = 0``): the env tests the robot's disc against the
-boxes analytically (:mod:`.geometry`), which is exact for axis-aligned boxes and discs and costs
-nothing next to MJX's box contacts. The lidar is 360 ``rangefinder`` sensors, one site per degree
+No geom collides (`contype = conaffinity = 0`): the env tests the robot's disc against the
+boxes analytically (`geometry`), which is exact for axis-aligned boxes and discs and costs
+nothing next to MJX's box contacts. The lidar is 360 `rangefinder` sensors, one site per degree
 at the turret (0.2 m up), cutoff 3.5 m: the MuJoCo C library evaluates them natively; the MJX env
-uses the analytic cast of :mod:`.geometry` instead (costs in its docstring).
+uses the analytic cast of `geometry` instead (why: its docstring).
 
 Furniture, door panels and walkers are mocap bodies, so a reset moves them through
-``mjx.Data.mocap_pos`` without recompiling. Obstacle geoms are in group 1 (what the lidar and the
+`mjx.Data.mocap_pos` without recompiling. Obstacle geoms are in group 1 (what the lidar and the
 ground-truth map see); the robot's in group 2.
 """
 
@@ -128,7 +128,7 @@ def build() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Writes (or with ``--check`` compares) the house XML; returns a process exit code."""
+    """Writes (or with `--check` compares) the house XML; returns a process exit code."""
     return generate({XML_DIR / "house.xml": build()}, argv, __doc__.splitlines()[0])
 
 

@@ -1,16 +1,14 @@
 """Analytic 2-D geometry of the house: lidar ray casting, the robot's collision test, ground truth.
 
-The world seen in the lidar's plane is axis-aligned boxes ``(cx, cy, hx, hy)`` [m] (walls, shut
-doors, furniture) and discs ``(cx, cy, r)`` (walkers). A ray against a box is the slab test, against
+The world seen in the lidar's plane is axis-aligned boxes `(cx, cy, hx, hy)` [m] (walls, shut
+doors, furniture) and discs `(cx, cy, r)` (walkers). A ray against a box is the slab test, against
 a disc a quadratic: 360 rays × ~50 shapes is one small fused array program.
 
-Why analytic rather than MuJoCo's: the C library evaluates the MJCF's 360 ``rangefinder``
-sensors natively and ``mjx.ray`` casts them under JAX, but both test every ray against every
-geom through the general geom code. Measured on this house (2 shared CPU cores; ``python -m
-experiments.bench_lidar``, ``benchmarks/navigation/lidar.json``): one 360-ray scan costs the C
-library's ``mj_forward`` with sensors, MJX's ``vmap(mjx.ray)`` and this cast as recorded there;
-the analytic cast is the fastest under ``jit``/``vmap`` and gives the same ranges to 1e-5 m
-(``tests/envs/test_house.py``), so the env uses it.
+Why analytic rather than MuJoCo's: the C library evaluates the MJCF's 360 `rangefinder`
+sensors natively and `mjx.ray` casts them under JAX, but both test every ray against every
+geom through the general geom code, and MJX's cast needs the model's kinematics first. Here
+the world is known to be boxes and discs in one plane, so the closed-form cast is exact for it:
+it gives the C library's rangefinder ranges to 1e-4 m (`tests/envs/test_house.py`).
 """
 
 from __future__ import annotations
@@ -25,7 +23,7 @@ EPS = 1e-9
 def ray_box(origin: jax.Array, direction: jax.Array, boxes: jax.Array) -> jax.Array:
     """float32 [R, K] distance [m] along each ray to each box (inf: missed; 0 from inside).
 
-    ``origin`` [2]; ``direction`` [R, 2] unit vectors; ``boxes`` [K, 4] (cx, cy, hx, hy).
+    `origin` [2]; `direction` [R, 2] unit vectors; `boxes` [K, 4] (cx, cy, hx, hy).
     """
     inv = 1.0 / jnp.where(jnp.abs(direction) < EPS, EPS, direction)            # [R, 2]
     lo = (boxes[:, :2] - boxes[:, 2:] - origin)[None] * inv[:, None]          # [R, K, 2]
@@ -37,7 +35,7 @@ def ray_box(origin: jax.Array, direction: jax.Array, boxes: jax.Array) -> jax.Ar
 
 
 def ray_disc(origin: jax.Array, direction: jax.Array, discs: jax.Array) -> jax.Array:
-    """float32 [R, P] distance [m] along each ray to each disc ``discs`` [P, 3] (cx, cy, r)."""
+    """float32 [R, P] distance [m] along each ray to each disc `discs` [P, 3] (cx, cy, r)."""
     rel = discs[:, :2] - origin                                                # [P, 2]
     b = direction @ rel.T                                                      # [R, P]
     c = jnp.sum(rel ** 2, -1) - discs[:, 2] ** 2                               # [P]
@@ -48,7 +46,7 @@ def ray_disc(origin: jax.Array, direction: jax.Array, discs: jax.Array) -> jax.A
 
 def scan(pose: jax.Array, boxes: jax.Array, discs: jax.Array, n_rays: int, range_min: float,
          range_max: float) -> jax.Array:
-    """float32 [n_rays] lidar ranges [m] from ``pose`` (x, y, θ): ray k at θ + 2πk/n_rays; the
+    """float32 [n_rays] lidar ranges [m] from `pose` (x, y, θ): ray k at θ + 2πk/n_rays; the
     nearest hit, clipped to [range_min, range_max] (range_max: nothing within range)."""
     ang = pose[2] + jnp.arange(n_rays) * (2 * jnp.pi / n_rays)
     d = jnp.stack([jnp.cos(ang), jnp.sin(ang)], -1)
@@ -59,7 +57,7 @@ def scan(pose: jax.Array, boxes: jax.Array, discs: jax.Array, n_rays: int, range
 
 
 def clearance(xy: jax.Array, boxes: jax.Array, discs: jax.Array) -> jax.Array:
-    """float32 [] distance [m] from point ``xy`` [2] to the nearest box or disc (≤ 0 inside)."""
+    """float32 [] distance [m] from point `xy` [2] to the nearest box or disc (≤ 0 inside)."""
     q = jnp.abs(xy - boxes[:, :2]) - boxes[:, 2:]                              # [K, 2]
     outside = jnp.sqrt(jnp.sum(jnp.maximum(q, 0.0) ** 2, -1))
     d = jnp.min(outside + jnp.minimum(jnp.max(q, -1), 0.0))
@@ -69,9 +67,9 @@ def clearance(xy: jax.Array, boxes: jax.Array, discs: jax.Array) -> jax.Array:
 
 
 def occupancy(boxes: np.ndarray, discs: np.ndarray, resolution: float, width: float, height: float) -> np.ndarray:
-    """bool [H, W] ground truth: cell (i, j) — the square ``[j·res, (j+1)·res) × [i·res, (i+1)·res)``
+    """bool [H, W] ground truth: cell (i, j) — the square `[j·res, (j+1)·res) × [i·res, (i+1)·res)`
     — is occupied when a box overlaps it (by more than 1 µm) or a disc covers its centre.
-    ``H = ceil(height/res)``, ``W = ceil(width/res)``."""
+    `H = ceil(height/res)`, `W = ceil(width/res)`."""
     H, W = int(np.ceil(height / resolution)), int(np.ceil(width / resolution))
     ys, xs = (np.arange(H) + 0.5) * resolution, (np.arange(W) + 0.5) * resolution
     X, Y = np.meshgrid(xs, ys)

@@ -1,35 +1,35 @@
-"""``house_nav``: a TurtleBot3 Waffle-class differential-drive robot navigating the house.
+"""`house_nav`: a TurtleBot3 Waffle-class differential-drive robot navigating the house.
 
 The navigation study ("Mobile robot navigation: A study on various DRL and traditional path
 planning algorithms", 2023) drives a TurtleBot3 Waffle (360-ray lidar, 0.12–3.5 m) in a Gazebo
-house. Here (floor plan: :mod:`.layout`; MJCF: :mod:`.build_xml`):
+house. Here (floor plan: `layout`; MJCF: `build_xml`):
 
-* **Action** float32 [2]: ``(v [m/s], ω [rad/s])`` in ``[−0.26, 0.26] × [−1.82, 1.82]`` (the
-  Waffle's limits). The wheel speeds ``(v ∓ ω·b/2)/r`` (b = 0.287 m, r = 0.033 m) are clipped to
+* **Action** float32 [2]: `(v [m/s], ω [rad/s])` in `[−0.26, 0.26] × [−1.82, 1.82]` (the
+  Waffle's limits). The wheel speeds `(v ∓ ω·b/2)/r` (b = 0.287 m, r = 0.033 m) are clipped to
   what 0.26 m/s allows, then the change from the current velocity to the acceleration limits
-  :data:`ACC_LIMITS` × dt (so the dynamic window a DWA plans in is the one the robot obeys).
+  `ACC_LIMITS` × dt (so the dynamic window a DWA plans in is the one the robot obeys).
   The robot then moves for dt = 0.25 s at that velocity along the chord of its arc (heading
-  at mid-step). This is what ``mjx.step`` of the MJCF gives (contacts off; the velocity servos
-  hold the set velocity exactly, so Euler's ``qpos + dt·qvel``), but ``MjxEnv.physics_step`` on
+  at mid-step). This is what `mjx.step` of the MJCF gives (contacts off; the velocity servos
+  hold the set velocity exactly, so Euler's `qpos + dt·qvel`), but `MjxEnv.physics_step` on
   this model measured 26 s to compile and 6.5 ms a step for one env (2 shared cores, the 360
   lidar sites and 18 mocap bodies go through MJX's kinematics), against 0.4 ms for the whole
-  lidar scan; so the env writes the same Euler update into ``mjx.Data`` itself, keeping the
+  lidar scan; so the env writes the same Euler update into `mjx.Data` itself, keeping the
   MJCF's joints, servos and mocap bodies for rendering and the C library's rangefinders.
-* **Collision**: the robot's disc of radius :data:`ROBOT_RADIUS` (the Waffle base's circumscribed
-  circle) against the obstacle boxes and walker discs, analytically (:mod:`.geometry`). A
-  collision ends the episode (termination, ``metrics["collision"] = 1``).
-* **Lidar**: 360 rays, 0.12–3.5 m, by the analytic cast of :mod:`.geometry`.
-* **Worlds** (``HouseParams``, pytree leaves: switching worlds never recompiles): furniture
-  shifted by up to ``furniture_shift`` m from the mapped places, each door shut with
-  probability ``door_shut``, walkers on or off — all drawn from the reset key.
-* **Observation** float32 [n_beams + 5]: the scan's minimum over each of ``n_beams`` equal
+* **Collision**: the robot's disc of radius `ROBOT_RADIUS` (the Waffle base's circumscribed
+  circle) against the obstacle boxes and walker discs, analytically (`geometry`). A
+  collision ends the episode (termination, `metrics["collision"] = 1`).
+* **Lidar**: 360 rays, 0.12–3.5 m, by the analytic cast of `geometry`.
+* **Worlds** (`HouseParams`, pytree leaves: switching worlds never recompiles): furniture
+  shifted by up to `furniture_shift` m from the mapped places, each door shut with
+  probability `door_shut`, walkers on or off — all drawn from the reset key.
+* **Observation** float32 [n_beams + 5]: the scan's minimum over each of `n_beams` equal
   sectors ÷ 3.5 m (sector 0 centred straight ahead), the goal's distance ÷ 10 m, the cosine and
-  sine of its bearing in the robot frame, ``v / 0.26`` and ``ω / 1.82``. With ``observe_full``
-  (what the map-based stack reads, :mod:`hrljax.nav.dwa`) it is followed by the pose
-  ``(x [m], y [m], θ [rad])``, the goal ``(x, y)`` [m] and the full 360-ray scan ÷ 3.5 m:
-  [n_beams + 10 + 360]; see :data:`FULL_POSE` and friends.
+  sine of its bearing in the robot frame, `v / 0.26` and `ω / 1.82`. With `observe_full`
+  (what the map-based stack reads, `hrljax.nav.dwa`) it is followed by the pose
+  `(x [m], y [m], θ [rad])`, the goal `(x, y)` [m] and the full 360-ray scan ÷ 3.5 m:
+  [n_beams + 10 + 360]; see `FULL_POSE` and friends.
 * **Reward**: 10 × the decrease of the goal distance [m] per step, +10 on reaching the goal
-  (within ``goal_radius``), −10 on a collision, −0.01 per step.
+  (within `goal_radius`), −10 on a collision, −0.01 per step.
 """
 
 from __future__ import annotations
@@ -45,7 +45,8 @@ from mujoco import mjx
 
 from hrljax.envs.base import Bounds, State
 from hrljax.envs.house import build_xml as X
-from hrljax.envs.house import geometry, layout as L
+from hrljax.envs.house import geometry
+from hrljax.envs.house import layout as L
 from hrljax.envs.mjx_env import MjxEnv
 
 V_MAX = 0.26
@@ -54,22 +55,22 @@ W_MAX = 1.82
 """Waffle top angular speed [rad/s]."""
 ACC_LIMITS = (2.5, 3.2)
 """Linear [m/s²] and angular [rad/s²] acceleration limits (TurtleBot3's DWA settings for the
-Waffle, ``acc_lim_x`` and ``acc_lim_theta``)."""
+Waffle, `acc_lim_x` and `acc_lim_theta`)."""
 ROBOT_RADIUS = 0.21
 """Collision radius [m]: the circle around the 0.281 × 0.306 m base (0.208 m), rounded up."""
 RANGE_MIN = 0.12
 """Lidar minimum range [m]."""
 FULL_POSE = 0
-"""Offset, after the compact observation, of ``(x, y, θ)`` in the ``observe_full`` extension."""
+"""Offset, after the compact observation, of `(x, y, θ)` in the `observe_full` extension."""
 FULL_GOAL = 3
-"""Offset of the goal ``(x, y)`` in the extension."""
+"""Offset of the goal `(x, y)` in the extension."""
 FULL_SCAN = 5
 """Offset of the 360 ranges ÷ 3.5 m in the extension."""
 
 
 @dataclasses.dataclass(frozen=True)
 class HouseConfig:
-    """Construction-time settings of ``house_nav`` (``hrljax.make("house_nav", n_beams=24)``)."""
+    """Construction-time settings of `house_nav` (`hrljax.make("house_nav", n_beams=24)`)."""
 
     n_beams: int = 24
     """Lidar sectors in the compact observation (divides 360)."""
@@ -88,7 +89,7 @@ class HouseConfig:
     door_shut: float = 0.0
     """Default world: probability that each door is shut."""
     walkers: bool = False
-    """Default world: people walk their routes (:data:`~.layout.WALKER_ROUTES`)."""
+    """Default world: people walk their routes (`layout.WALKER_ROUTES`)."""
     observe_full: bool = False
     """Append pose, goal and the full scan to the observation (for the map-based stack)."""
 
@@ -122,7 +123,7 @@ class HouseParams:
 
 
 def start_candidates(spacing: float = 0.25, margin: float = 0.1) -> np.ndarray:
-    """float32 [N, 2] lattice points [m] at least ``ROBOT_RADIUS + margin`` from every wall and
+    """float32 [N, 2] lattice points [m] at least `ROBOT_RADIUS + margin` from every wall and
     piece of furniture at its mapped place (where resets draw starts and goals)."""
     xs = np.arange(spacing, L.WIDTH, spacing)
     ys = np.arange(spacing, L.HEIGHT, spacing)
@@ -173,7 +174,7 @@ class HouseNavEnv(MjxEnv):
 
     @property
     def action_bounds(self) -> Bounds:
-        """``(v, ω)`` within the Waffle's limits."""
+        """`(v, ω)` within the Waffle's limits."""
         return Bounds(low=[-V_MAX, -W_MAX], high=[V_MAX, W_MAX])
 
     @property
@@ -195,8 +196,8 @@ class HouseNavEnv(MjxEnv):
     # -- the world ----------------------------------------------------------------------------
 
     def world(self, key: jax.Array, params: HouseParams) -> dict:
-        """The obstacles a reset draws: ``boxes`` [K, 4] (walls, doors — open ones far away —
-        and furniture) and the walkers' ``phase`` [P] ∈ [0, 2) and ``active`` []."""
+        """The obstacles a reset draws: `boxes` [K, 4] (walls, doors — open ones far away —
+        and furniture) and the walkers' `phase` [P] ∈ [0, 2) and `active` []."""
         k_f, k_d, k_w = jax.random.split(key, 3)
         shift = jax.random.uniform(k_f, (len(L.FURNITURE), 2), minval=-1, maxval=1) * params.furniture_shift
         furn = jnp.asarray(L.FURNITURE).at[:, :2].add(shift)
@@ -208,7 +209,7 @@ class HouseNavEnv(MjxEnv):
                 "walkers_on": params.walkers}
 
     def walkers(self, info: dict) -> jax.Array:
-        """float32 [P, 3] walker discs (x, y, r) at the step count ``info["t"]`` (far away when off)."""
+        """float32 [P, 3] walker discs (x, y, r) at the step count `info["t"]` (far away when off)."""
         dist = jnp.linalg.norm(L.WALKER_ROUTES[:, 1] - L.WALKER_ROUTES[:, 0], axis=-1)
         s = jnp.mod(info["phase"] + info["t"] * self.dt * L.WALKER_SPEED / dist, 2.0)
         frac = jnp.where(s < 1, s, 2 - s)[:, None]
@@ -222,7 +223,7 @@ class HouseNavEnv(MjxEnv):
         return jnp.stack([q[0] + self._origin[0], q[1] + self._origin[1], jnp.arctan2(jnp.sin(q[2]), jnp.cos(q[2]))])
 
     def scan(self, pose: jax.Array, info: dict) -> jax.Array:
-        """float32 [360] lidar ranges [m] at ``pose``."""
+        """float32 [360] lidar ranges [m] at `pose`."""
         return geometry.scan(pose, info["boxes"], self.walkers(info), X.N_RAYS, RANGE_MIN, X.RANGE_MAX)
 
     def _draw_pair(self, key: jax.Array, info: dict) -> tuple[jax.Array, jax.Array]:
@@ -264,8 +265,8 @@ class HouseNavEnv(MjxEnv):
         return pos.at[self._m_goal].set(jnp.stack([info["goal"][0], info["goal"][1], 0.01]))
 
     def command(self, vel: jax.Array, action: jax.Array) -> jax.Array:
-        """float32 [2] the ``(v, ω)`` the robot runs this step: ``action`` within the wheel-speed
-        and acceleration limits (module docstring) from the current ``vel`` [2]."""
+        """float32 [2] the `(v, ω)` the robot runs this step: `action` within the wheel-speed
+        and acceleration limits (module docstring) from the current `vel` [2]."""
         a = jnp.clip(action, jnp.array([-V_MAX, -W_MAX]), jnp.array([V_MAX, W_MAX]))
         half = X.WHEEL_SEPARATION / 2
         wheels = jnp.clip(jnp.stack([a[0] - a[1] * half, a[0] + a[1] * half]), -V_MAX, V_MAX)

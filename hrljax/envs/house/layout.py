@@ -3,10 +3,10 @@
 A 10 m × 8 m single-storey house (the navigation study's Gazebo "house" world is a furnished
 multi-room floor; its plan is not published, so this one is ours): a living room and a kitchen
 along the bottom, a 1.2 m hallway across the middle, two bedrooms and a bathroom along the top —
-five rooms and the hallway. Every doorway is :data:`DOOR_WIDTH` wide, about twice the TurtleBot3
-Waffle's 0.306 m width. Every obstacle is an axis-aligned box ``(cx, cy, hx, hy)`` (centre and
-half sizes [m]); walkers are circles. The MJCF (:mod:`.build_xml`), the analytic lidar and
-collision test (:mod:`.geometry`) and the ground-truth map all read these tables.
+five rooms and the hallway. Every doorway is `DOOR_WIDTH` wide, about twice the TurtleBot3
+Waffle's 0.306 m width. Every obstacle is an axis-aligned box `(cx, cy, hx, hy)` (centre and
+half sizes [m]); walkers are circles. The MJCF (`build_xml`), the analytic lidar and
+collision test (`geometry`) and the ground-truth map all read these tables.
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ DOORS: tuple[tuple[str, float, float], ...] = (
     ("y", 4.7, 4.75),   # hallway ↔ bathroom
     ("y", 4.7, 8.2),    # hallway ↔ bedroom 2
 )
-"""Each doorway: ``(axis, c, s)``: on the wall ``axis = c`` (``"y"``: a horizontal wall at
-y = c), centred at ``s`` along it."""
+"""Each doorway: `(axis, c, s)`: on the wall `axis = c` (`"y"`: a horizontal wall at
+y = c), centred at `s` along it."""
 
 # Wall centre lines: (axis, c, from, to).
 _WALL_LINES = (
