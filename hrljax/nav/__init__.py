@@ -1,1 +1,1 @@
-"""Map-based navigation: occupancy mapping, global planners (Dijkstra, A*), the DWA local planner."""
+"""Map-based navigation: occupancy mapping (`mapping`), global planners (Dijkstra, A*: `planners`), the DWA local planner (`dwa`)."""
