@@ -1,5 +1,5 @@
 """Planner throughput: Dijkstra and A* queries per second on a 200×200 grid, 1,000 queries
-batched, against networkx on the same queries -> `benchmarks/navigation/planners.{json,md}`.
+batched, against networkx on the same queries -> `benchmarks/planners/result.{json,md}`.
 
 The grid: random axis-aligned boxes (a cluttered floor, about 20 % blocked), 8-connected, no
 corner cutting. Queries: random free start and goal cells. Timed, each after a compile run:
@@ -9,9 +9,13 @@ corner cutting. Queries: random free start and goal cells. Timed, each after a c
 * `astar` and `dijkstra`: `hrljax.nav.planners.best_first` with and without its
   heuristic, vmapped (each pop is an argmin over the 40,000 cells and a vmapped loop runs until
   its slowest query ends, so these are timed on the first `--open-set-queries` queries only);
-* networkx 3's `dijkstra_path_length` and `astar_path_length` (octile heuristic) per query.
+* networkx 3's `dijkstra_path_length` and `astar_path_length` (octile heuristic) per query,
+  on the first `--networkx-queries` queries (a Python loop; its rate does not depend on the
+  batch).
 
-Run under `flock /work/cpu.lock` when the figures are reported; the JSON records the load.
+Costs are checked against networkx's on every query both ran.
+
+The JSON records the command, commit, CPU, stack and the load average at the start.
 
     python -m experiments.bench_planners [--queries 1000] [--size 200]
 """
@@ -20,10 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import pathlib
-import subprocess
-import sys
 import time
 
 import jax
@@ -32,10 +33,10 @@ import networkx as nx
 import numpy as np
 from tqdm import tqdm
 
-from hrljax.io.logging import code_fingerprint
+from experiments.report import with_provenance
 from hrljax.nav import planners
 
-OUT = pathlib.Path("benchmarks/navigation")
+OUT = pathlib.Path("benchmarks/planners")
 
 
 def cluttered_grid(size: int, seed: int, n_boxes: int) -> np.ndarray:
@@ -80,11 +81,11 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--size", type=int, default=200)
     p.add_argument("--queries", type=int, default=1000)
-    p.add_argument("--open-set-queries", type=int, default=50)
+    p.add_argument("--open-set-queries", type=int, default=10)
+    p.add_argument("--networkx-queries", type=int, default=200)
     p.add_argument("--batch", type=int, default=100, help="queries per lax.map batch of the field")
     p.add_argument("--out", type=pathlib.Path, default=OUT)
     args = p.parse_args(argv)
-    load = os.getloadavg()
     free = cluttered_grid(args.size, 0, args.size * args.size // 400)
     rng = np.random.default_rng(1)
     cells = np.argwhere(free)
@@ -110,8 +111,9 @@ def main(argv=None) -> int:
         bar.update()
         g = graph(free)
         t0 = time.perf_counter()
-        nx_d = [nx_length(nx.dijkstra_path_length, g, s, e) for s, e in q.tolist()]
-        results["networkx_dijkstra"] = (time.perf_counter() - t0, args.queries)
+        m = args.networkx_queries
+        nx_d = [nx_length(nx.dijkstra_path_length, g, s, e) for s, e in q[:m].tolist()]
+        results["networkx_dijkstra"] = (time.perf_counter() - t0, m)
         bar.update()
 
         def octile(a, b):
@@ -119,31 +121,37 @@ def main(argv=None) -> int:
             return d[1] + (np.sqrt(2) - 1) * d[0]
 
         t0 = time.perf_counter()
-        nx_a = [nx_length(nx.astar_path_length, g, s, e, heuristic=octile) for s, e in q.tolist()]
-        results["networkx_astar"] = (time.perf_counter() - t0, args.queries)
+        nx_a = [nx_length(nx.astar_path_length, g, s, e, heuristic=octile) for s, e in q[:m].tolist()]
+        results["networkx_astar"] = (time.perf_counter() - t0, m)
         bar.update()
     nx_d = np.array(nx_d)
-    agree = {name: bool(np.allclose(np.asarray(c), nx_d[:len(c)], rtol=1e-4) and
-                        np.array_equal(np.isinf(np.asarray(c)), np.isinf(nx_d[:len(c)])))
+
+    def same(c):
+        c = np.asarray(c)[:len(nx_d)]
+        return bool(np.allclose(c, nx_d[:len(c)], rtol=1e-4) and np.array_equal(np.isinf(c), np.isinf(nx_d[:len(c)])))
+
+    agree = {name: same(c)
              for name, c in (("field", c_field), ("astar", c_astar), ("dijkstra", c_dijk), ("networkx_astar", nx_a))}
     rate = {name: n / t for name, (t, n) in results.items()}
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
-    out = {"command": " ".join(["python -m experiments.bench_planners", *(argv if argv is not None else sys.argv[1:])]),
-           "commit": commit, "loadavg_at_start": load, "code": code_fingerprint(), "grid": [args.size, args.size],
-           "blocked_fraction": float(1 - free.mean()), "queries": args.queries,
-           "queries_per_s": rate, "seconds": {k_: t for k_, (t, _) in results.items()},
+    out = {"grid": [args.size, args.size], "connectivity": 8, "blocked_fraction": float(1 - free.mean()),
+           "queries": args.queries, "queries_per_s": rate, "seconds": {k_: t for k_, (t, _) in results.items()},
            "queries_timed": {k_: n for k_, (_, n) in results.items()}, "costs_equal_networkx": agree,
            "speedup_field_vs_networkx_dijkstra": rate["field"] / rate["networkx_dijkstra"],
            "speedup_astar_vs_networkx_astar": rate["astar"] / rate["networkx_astar"],
-           "unreachable_queries": int(np.isinf(nx_d).sum())}
+           "unreachable_queries_of_networkx_set": int(np.isinf(nx_d).sum())}
+    out = with_provenance("experiments.bench_planners", out)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "planners.json").write_text(json.dumps(out, indent=2) + "\n")
-    rows = "\n".join(f"| {k_} | {results[k_][1]} | {results[k_][0]:.2f} | {rate[k_]:.1f} |" for k_ in results)
-    (args.out / "planners.md").write_text(
+    (args.out / "result.json").write_text(json.dumps(out, indent=2) + "\n")
+    prov = out["provenance"]
+    rows = "\n".join(f"| {k_} | {results[k_][1]} | {results[k_][0]:.3f} | {rate[k_]:.1f} |" for k_ in results)
+    (args.out / "result.md").write_text(
         f"# Planner throughput ({args.size}×{args.size} grid, 8-connected, {args.queries} queries)\n\n"
-        f"Command: `{out['command']}` at {commit[:10]}; load average at start {load[0]:.2f}.\n\n"
+        f"Made by `{prov['command']}` at commit `{prov['commit']}`; CPU: {prov['cpu']}; "
+        f"stack: {prov['versions']}; load average at start {prov['loadavg'][0]:.2f}.\n\n"
         "| planner | queries timed | seconds | queries/s |\n|---|---|---|---|\n" + rows +
-        f"\n\nCosts equal networkx's: {agree}.\n")
+        f"\n\nField vs networkx Dijkstra: {out['speedup_field_vs_networkx_dijkstra']:.1f}×; "
+        f"open-set A* vs networkx A*: {out['speedup_astar_vs_networkx_astar']:.2f}×. "
+        f"Costs equal networkx's: {agree}.\n")
     print(json.dumps({"queries_per_s": rate, "agree": agree}, indent=1))
     return 0
 
