@@ -11,9 +11,8 @@ house. Here (floor plan: `layout`; MJCF: `build_xml`):
   The robot then moves for dt = 0.25 s at that velocity along the chord of its arc (heading
   at mid-step). This is what `mjx.step` of the MJCF gives (contacts off; the velocity servos
   hold the set velocity exactly, so Euler's `qpos + dt·qvel`), but `MjxEnv.physics_step` on
-  this model measured 26 s to compile and 6.5 ms a step for one env (2 shared cores, the 360
-  lidar sites and 18 mocap bodies go through MJX's kinematics), against 0.4 ms for the whole
-  lidar scan; so the env writes the same Euler update into `mjx.Data` itself, keeping the
+  this model runs MJX's kinematics over the 360 lidar sites and 18 mocap bodies every step, which
+  costs far more than the whole analytic scan; so the env writes the same Euler update into `mjx.Data` itself, keeping the
   MJCF's joints, servos and mocap bodies for rendering and the C library's rangefinders.
 * **Collision**: the robot's disc of radius `ROBOT_RADIUS` (the Waffle base's circumscribed
   circle) against the obstacle boxes and walker discs, analytically (`geometry`). A
