@@ -224,6 +224,35 @@ def straight_line(n_points: int = 64) -> Callable[[jax.Array, jax.Array], jax.Ar
     return plan
 
 
+def grid_planner(free: jax.Array, origin: tuple[float, float], resolution: float, max_len: int = 400,
+                 connectivity: int = 8, n_points: int = 64) -> Callable[[jax.Array, jax.Array], jax.Array]:
+    """A global planner on a map: `plan(start [2], goal [2]) -> [n_points, 2]` [m], navfn's
+    Dijkstra (`planners.distance_field` from the goal's cell, then steepest descent from the
+    start's) on `free` bool [H, W] (the inflated costmap's free cells; cell (i, j) spans
+    `[x0 + j·res, x0 + (j+1)·res) × [y0 + i·res, y0 + (i+1)·res)`), the cells' centres
+    resampled to `n_points` (every `max_len / n_points`-th of `max_len` cells) and the goal
+    itself last. Without a path the plan stays at the start (DWA then holds still)."""
+    from hrljax.nav import planners
+
+    H, W = free.shape
+    x0 = jnp.asarray(origin, jnp.float32)
+    stride = max(1, max_len // n_points)
+
+    def cell(xy):
+        ij = jnp.floor((xy - x0) / resolution).astype(jnp.int32)
+        return jnp.stack([jnp.clip(ij[1], 0, H - 1), jnp.clip(ij[0], 0, W - 1)])
+
+    def plan(start, goal):
+        field = planners.distance_field(free, cell(goal), connectivity)
+        cells = planners.descend(field, cell(start), max_len, connectivity)[::stride][:n_points]
+        pts = x0 + (cells[:, ::-1].astype(jnp.float32) + 0.5) * resolution
+        pts = jnp.concatenate([pts, jnp.broadcast_to(pts[-1], (n_points - pts.shape[0], 2))])
+        reached = jnp.isfinite(field[cell(start)[0], cell(start)[1]])
+        return jnp.where(reached, pts.at[-1].set(goal), start[None] * jnp.ones((n_points, 1)))
+
+    return plan
+
+
 def split_observation(obs: jax.Array, v_max: float = 0.26, w_max: float = 1.82) -> tuple[jax.Array, ...]:
     """`house_nav`'s full observation (`observe_full=True`) [n_beams + 10 + 360] -> pose [3],
     goal [2], ranges [360] [m], velocity [2] (v [m/s], ω [rad/s]); read from its end, so any

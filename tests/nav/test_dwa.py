@@ -10,6 +10,7 @@ import hrljax
 from hrljax.envs.house import geometry
 from hrljax.eval.episodes import episode_metrics
 from hrljax.nav import dwa as D
+from hrljax.nav import planners
 
 CFG = D.DWAConfig(vx_samples=10, vth_samples=16)
 NO_DISCS = jnp.zeros((0, 3))
@@ -17,11 +18,11 @@ FAR = jnp.array([(100.0, 100.0, 0.1, 0.1)])           # an empty world: one box 
 WALL = jnp.array([(1.5, 0.0, 0.05, 2.0)])             # a 4 m wall across the way, face at x = 1.45
 
 
-def drive(boxes, start, goal, n_steps):
+def drive(boxes, start, goal, n_steps, plan=None):
     """`n_steps` DWA decisions, the robot moving as `house_nav` moves it (0.25 s chords). Returns
     poses [T, 3], commands [T, 2] and, per step, the true clearance of the chosen trajectory's
     poses and of the pose reached [T] [m]."""
-    path = D.straight_line()(start[:2], goal)
+    path = (plan or D.straight_line())(start[:2], goal)
 
     def step(carry, _):
         pose, vel = carry
@@ -51,6 +52,20 @@ def test_never_collides_and_stops_at_a_wall_it_cannot_pass(y0, heading):
     assert (clear >= CFG.robot_radius).all()              # nor does the robot
     assert (poses[:, 0] < 1.45).all()                     # it never gets past the wall
     assert np.abs(commands[-10:, 0]).max() < 0.05         # and ends (nearly) stopped before it
+
+
+def test_with_a_planned_path_it_follows_the_plan_towards_the_wall_end():
+    origin, res = (-1.0, -3.0), 0.05                       # a 5 m × 6 m map around the wall
+    occ = geometry.occupancy(np.asarray(WALL) + [1.0, 3.0, 0.0, 0.0], np.zeros((0, 3)), res, 5.0, 6.0)
+    free = ~planners.inflate(occ, 0.4 / res)                # keep the plan 0.4 m off the wall
+    plan = D.grid_planner(free, origin, res)
+    path = np.asarray(plan(jnp.zeros(2), jnp.array([3.0, 0.0])))
+    assert np.abs(path[:, 1]).max() > 2.0                  # the plan rounds an end of the wall
+    poses, _, traj_clear, clear = drive(WALL, jnp.array([0.0, 0.0, 0.0]), jnp.array([3.0, 0.0]), 160, plan)
+    assert (traj_clear >= CFG.robot_radius).all() and (clear >= CFG.robot_radius).all()
+    assert poses[:, 1].max() > 1.5                         # it leaves the straight line for the plan
+    # (with the Waffle's weights it then stalls by the wall's end, in a local minimum of the cost:
+    # docs/studies/navigation.md)
 
 
 def test_a_boxed_in_robot_stops():
