@@ -44,6 +44,7 @@ xml:
 	$(BIN)/python -m hrljax.envs.point.build_xml
 	$(BIN)/python -m hrljax.envs.orchard.build_xml
 	$(BIN)/python -m hrljax.envs.panda.build_xml
+	$(BIN)/python -m hrljax.envs.house.build_xml
 
 ## docs: the documentation site from docs/ (offline) -> .cache/site/index.html
 docs:

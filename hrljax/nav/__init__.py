@@ -1,0 +1,1 @@
+"""Map-based navigation: occupancy mapping (`mapping`), global planners (Dijkstra, A*: `planners`), the DWA local planner (`dwa`)."""
