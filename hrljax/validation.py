@@ -91,6 +91,10 @@ RANGES: dict[str, Range] = {
     "max_dead_time": Range(0.0, 100.0), "ControlConfig.noise": NONNEGATIVE, "setpoint": ANY,
     "setpoint_low": ANY, "setpoint_high": ANY, "event_time_low": NONNEGATIVE,
     "event_time_high": NONNEGATIVE, "disturbance_low": ANY, "disturbance_high": ANY,
+    # the house navigation env (distances in m)
+    "n_beams": Range(1, 360), "goal_radius": Range(0.0, 2.0, low_open=True, high_open=True),
+    "min_goal_distance": NONNEGATIVE, "max_goal_distance": POSITIVE, "furniture_shift": Range(0.0, 1.5),
+    "door_shut": UNIT,
     "integral_limit": POSITIVE, "pid_gains": NONNEGATIVE, "initial_gains": NONNEGATIVE,
     # agents: sizes and schedules
     "num_envs": COUNT, "num_steps": COUNT, "total_steps": COUNT, "chunk_steps": COUNT,

@@ -81,7 +81,7 @@ def test_help_for_an_env_lists_its_override_fields(capsys):
         assert f"  {field} (" in text, f"--help for mountain_car_continuous does not list {field}"
 
 
-BENCH_REF = re.compile(r"(?<![:\w/])benchmarks/[A-Za-z0-9_./-]*[A-Za-z0-9_/]")
+BENCH_REF = re.compile(r"(?<![:\w/])benchmarks/[A-Za-z0-9_./{},<>-]*[A-Za-z0-9_/}>]")
 """A path into `benchmarks/` named in text (not one inside `git show COMMIT:path`)."""
 
 

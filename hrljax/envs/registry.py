@@ -64,11 +64,12 @@ def _check_type(env: str, field: dataclasses.Field, value: Any, hints: dict[str,
     kind = hints[field.name]
     if typing.get_origin(kind) is tuple:  # tuple[int, ...] (a JSON list from the command line)
         item = typing.get_args(kind)[0]
+        accepted = (int, float) if item is float else item  # an int is a float, as for scalars
         if not isinstance(value, (list, tuple)) or not all(
-                isinstance(v, item) and not isinstance(v, bool) for v in value):
+                isinstance(v, accepted) and not isinstance(v, bool) for v in value):
             raise ValueError(f"override {field.name}={value!r} for env {env!r}: expected a list of "
                              f"{item.__name__}")
-        return tuple(value)
+        return tuple(float(v) for v in value) if item is float else tuple(value)
     ok = {
         bool: lambda v: isinstance(v, bool),
         int: lambda v: isinstance(v, int) and not isinstance(v, bool),

@@ -73,7 +73,9 @@ def test_backends_agree_on_reset_and_a_contact_free_step(name):
     d_c = jax.jit(c.physics_step)(s_c.data, u)
     d_m = _mjx_physics(m.xml_path, m.n_frames)(s_m.data, u)
     for f in FIELDS + ("time", "mocap_pos", "mocap_quat"):
-        np.testing.assert_allclose(np.asarray(getattr(d_c, f)), np.asarray(getattr(d_m, f)), atol=1e-5, err_msg=f)
+        # float32 rounding of large values (the house robot under a random control): relative 1e-6
+        np.testing.assert_allclose(np.asarray(getattr(d_c, f)), np.asarray(getattr(d_m, f)), rtol=1e-6, atol=1e-5,
+                                   err_msg=f)
     assert np.abs(np.asarray(d_c.qpos) - np.asarray(s_c.data.qpos)).max() > 1e-4  # it moved
 
 

@@ -47,6 +47,7 @@ from hrljax.envs.house import build_xml as X
 from hrljax.envs.house import geometry
 from hrljax.envs.house import layout as L
 from hrljax.envs.mjx_env import MjxEnv
+from hrljax.validation import validate
 
 V_MAX = 0.26
 """Waffle top linear speed [m/s]."""
@@ -77,6 +78,10 @@ class HouseConfig:
     """Time limit [control steps] (100 s at dt = 0.25 s)."""
     n_frames: int = 1
     """Physics steps per control step (timestep 0.25 s, so dt = 0.25 s)."""
+    physics: str = "default"
+    """Physics backend: `mjx`, `c` (the MuJoCo C library through a callback), `auto` (C on a CPU,
+    MJX on GPU/TPU) or `default` (the `HRLJAX_PHYSICS` environment variable, else `mjx`); see
+    docs/backends.md."""
     goal_radius: float = 0.25
     """Distance to the goal [m] that counts as reaching it."""
     min_goal_distance: float = 1.0
@@ -93,6 +98,7 @@ class HouseConfig:
     """Append pose, goal and the full scan to the observation (for the map-based stack)."""
 
     def __post_init__(self):
+        validate(self)  # types, finiteness and each field's range (hrljax.validation)
         if self.n_beams < 1 or X.N_RAYS % self.n_beams:
             raise ValueError(f"n_beams must divide {X.N_RAYS}, got {self.n_beams!r}")
         for name in ("episode_length", "n_frames"):
@@ -136,7 +142,7 @@ class HouseNavEnv(MjxEnv):
     """Point-to-point navigation in the house; see the module docstring."""
 
     def __init__(self, config: HouseConfig = HouseConfig()):
-        super().__init__("house/house.xml", config.n_frames)
+        super().__init__("house/house.xml", config.n_frames, config.physics)
         self.config = config
         # The MJX model skips the 360 rangefinders (the analytic cast replaces them); the C
         # model keeps them.
