@@ -1,9 +1,9 @@
-"""Speed of the skin distances: closed forms against golden-section search → ``benchmarks/geometry/result.json``.
+"""Speed of the skin distances: closed forms against golden-section search → `benchmarks/geometry/result.json`.
 
-Times ``segment_box_distance`` and ``segment_segment_distance`` (closed forms) and the same
-distances by :func:`hrljax.envs.geometry.segment_min` (golden section over a convex point
-distance) on ``[batch, 9]`` random segments — the Panda's 9 capsules per env — sharded over the
-host devices as in ``make bench``, inside a jitted ``lax.scan`` of ``--chunk`` calls. Also
+Times `segment_box_distance` and `segment_segment_distance` (closed forms) and the same
+distances by `hrljax.envs.geometry.segment_min` (golden section over a convex point
+distance) on `[batch, 9]` random segments — the Panda's 9 capsules per env — sharded over the
+host devices as in `make bench`, inside a jitted `lax.scan` of `--chunk` calls. Also
 reports the largest difference between the two methods.
 
     python -m experiments.bench_geometry [--batch 1024]

@@ -1,12 +1,12 @@
 """The Panda's env step with and without reusing the last step's kinematics, interleaved.
 
-``PandaEnv._step`` senses at the new joint angles (``mjx.kinematics`` after the physics), so its
-next physics step can skip that stage in its first substep (``MjxEnv.physics_step(...,
-kinematics_done=True)``; same result, ``tests/envs/test_physics_step.py``). This times the whole
-wrapped, batched step both ways in one process, alternating ``--rounds`` times so that the
+`PandaEnv._step` senses at the new joint angles (`mjx.kinematics` after the physics), so its
+next physics step can skip that stage in its first substep (`MjxEnv.physics_step(...,
+kinematics_done=True)`; same result, `tests/envs/test_physics_step.py`). This times the whole
+wrapped, batched step both ways in one process, alternating `--rounds` times so that the
 machine's drift hits both alike, and reports the fastest and the median round of each.
 
-``python -m experiments.bench_kinematics_reuse`` → ``benchmarks/kinematics_reuse/result.json``.
+`python -m experiments.bench_kinematics_reuse` → `benchmarks/kinematics_reuse/result.json`.
 """
 
 from __future__ import annotations

@@ -1,16 +1,16 @@
-"""Compile time and steady throughput of agent chunks on PointMaze → ``benchmarks/compile/result.json``.
+"""Compile time and steady throughput of agent chunks on PointMaze → `benchmarks/compile/result.json`.
 
-``python -m experiments.compile_times [--algos ppo td3] [--devices 1 2]``
+`python -m experiments.compile_times [--algos ppo td3] [--devices 1 2]`
 
 Each case runs in a fresh process (XLA flags and the device count are fixed when JAX starts)
 with the compilation cache off, so every compile is cold:
 
-* ``xla_defaults``: hrljax's XLA settings (:mod:`hrljax.runtime`) on, or off
-  (``HRLJAX_XLA_DEFAULTS=0``) to show what they buy;
-* ``devices``: 1 or 2 host devices; with 2 the env batch is sharded (``VmapWrapper``).
+* `xla_defaults`: hrljax's XLA settings (`hrljax.runtime`) on, or off
+  (`HRLJAX_XLA_DEFAULTS=0`) to show what they buy;
+* `devices`: 1 or 2 host devices; with 2 the env batch is sharded (`VmapWrapper`).
 
-Configs: PPO as ``experiments/ppo_vs_brax.py`` (256 envs × 32 steps, 8 minibatches, 4 epochs,
-one chunk = 10 iterations = 81,920 steps); TD3 as ``experiments/point_maze_td3.py`` (16 envs,
+Configs: PPO as `experiments/ppo_vs_brax.py` (256 envs × 32 steps, 8 minibatches, 4 epochs,
+one chunk = 10 iterations = 81,920 steps); TD3 as `experiments/point_maze_td3.py` (16 envs,
 2×128 networks, batch 64, 4 updates per env step, chunk 8,000 steps).
 """
 

@@ -1,16 +1,16 @@
-"""Where a test's time goes on an MJX env: tracing, compiling, running → ``benchmarks/env_program_times/result.json``.
+"""Where a test's time goes on an MJX env: tracing, compiling, running → `benchmarks/env_program_times/result.json`.
 
-``python -m experiments.env_program_times [--envs orchard panda_avoid point_maze]``
+`python -m experiments.env_program_times [--envs orchard panda_avoid point_maze]`
 
 Each env runs in a fresh process with the persistent compilation cache off, so every compile is
-cold, as in a clean-clone ``make test``. Two programs per env, the two kinds the registry
-contract compiles (``tests/envs/test_registry_loop.py``, ``test_registry_siblings.py``):
+cold, as in a clean-clone `make test`. Two programs per env, the two kinds the registry
+contract compiles (`tests/envs/test_registry_loop.py`, `test_registry_siblings.py`):
 
-* ``batched``: the wrapped (time limit, auto-reset, vmap) ``reset`` and ``step`` at B = 4, what
-  ``make train`` runs; timed as trace + lower, then XLA compile, per program, and the step's
+* `batched`: the wrapped (time limit, auto-reset, vmap) `reset` and `step` at B = 4, what
+  `make train` runs; timed as trace + lower, then XLA compile, per program, and the step's
   steady time per call.
-* ``unbatched_rollout``: the bare env's ``reset`` and a 12-step ``lax.scan`` of ``step`` in one
-  program, built by the siblings' test itself (``_sibling_rollout``).
+* `unbatched_rollout`: the bare env's `reset` and a 12-step `lax.scan` of `step` in one
+  program, built by the siblings' test itself (`_sibling_rollout`).
 """
 
 from __future__ import annotations

@@ -1,36 +1,36 @@
 """HIRO, its manager variants and TD3 on the Point envs, 5 vmapped seeds per run →
-``benchmarks/hrl_point/result.json`` (its summary table ``result.md``) and ``benchmarks/hrl_point/curves.png``.
+`benchmarks/hrl_point/result.json` (its summary table `result.md`) and `benchmarks/hrl_point/curves.png`.
 
-``python -m experiments.hrl_point --algos hiro hiro_random --envs point_maze [--seeds 5]
+`python -m experiments.hrl_point --algos hiro hiro_random --envs point_maze [--seeds 5]
 [--total-steps 1000000] [--set critic_lr=1e-3 ...] [--env-set observe_block=true ...] [--runs-dir runs]
 [--plot-only] [--seed-lines point_push:hiro point_push:hiro_obs_lags10_20 ...] [--windows OUT_JSON]
-[--greedy point_push:hiro ... --episodes 100]``; ``--greedy``, ``--windows`` and ``--seed-lines`` alone
-train nothing (with ``--algos`` or ``--envs`` they follow the training).
+[--greedy point_push:hiro ... --episodes 100]`; `--greedy`, `--windows` and `--seed-lines` alone
+train nothing (with `--algos` or `--envs` they follow the training).
 
-Each (algo, env) is one program: ``vmap`` over the seeds of the registered algorithm's default
+Each (algo, env) is one program: `vmap` over the seeds of the registered algorithm's default
 config (the dissertation's Point settings, `docs/studies/hrl.md`; TD3 uses those of
-``experiments/point_maze_td3.py``) with ``total_steps`` per seed. After every chunk the
+`experiments/point_maze_td3.py`) with `total_steps` per seed. After every chunk the
 100-episode average return of every seed is updated, and a run stops early once every seed's
-average is ≥ 90 (the dissertation's "solved"; ``--keep-going`` trains on to the budget, to see whether
+average is ≥ 90 (the dissertation's "solved"; `--keep-going` trains on to the budget, to see whether
 they stay). For HIRO and its managers the average is exact: the
 worker keeps the returns of its last 100 finished episodes in its state (the frozen-worker
 test reads the same ring). For TD3 it counts each chunk's mean return once per episode the chunk
-finished, as in ``point_maze_td3.py``; so do the rows marked ``"window": "chunk
-means"``; ``--windows`` compares the two counts on the older rows whose runs are still on disk
+finished, as in `point_maze_td3.py`; so do the rows marked `"window": "chunk
+means"`; `--windows` compares the two counts on the older rows whose runs are still on disk
 (written to the JSON file it names). Rows are merged into the
-JSON by (label, env), the label being the algo unless ``--label`` names a variant, so runs can be
+JSON by (label, env), the label being the algo unless `--label` names a variant, so runs can be
 made one at a time; the PNG (one panel per env, one line per algo at its current defaults, mean ±
 std over seeds, as the dissertation's Figure 4.1) is redrawn from all rows, and the labelled variants go
-to ``curves_variants.png``. A config trained on several draws of seeds (``--seed S``)
+to `curves_variants.png`. A config trained on several draws of seeds (`--seed S`)
 gets a table of its draws in the markdown and, per draw, how many seeds are solved after each
-chunk in ``curves_draws.png`` (:func:`draws`): whether it solves every draw, and when.
+chunk in `curves_draws.png` (`draws`): whether it solves every draw, and when.
 
-The trained seeds are kept as a run directory, ``<runs-dir>/<env>/<algo>/<time>-hrl_point/``
-(``config.json``, a checkpoint of the final state, the layout of ``make train``, and
-``returns.json``, the window), so ``make sweep`` (:mod:`hrljax.eval.sweep`) finds them as five
-instances. ``--resume RUN_DIR --extend LABEL --total-steps N --label NEW`` continues such a run
-from its checkpoint to ``N`` steps per seed (its algo, env, env overrides, seeds and config are
-read from the run directory) and writes row ``NEW``: row ``LABEL``'s curve followed by the new
+The trained seeds are kept as a run directory, `<runs-dir>/<env>/<algo>/<time>-hrl_point/`
+(`config.json`, a checkpoint of the final state, the layout of `make train`, and
+`returns.json`, the window), so `make sweep` (`hrljax.eval.sweep`) finds them as five
+instances. `--resume RUN_DIR --extend LABEL --total-steps N --label NEW` continues such a run
+from its checkpoint to `N` steps per seed (its algo, env, env overrides, seeds and config are
+read from the run directory) and writes row `NEW`: row `LABEL`'s curve followed by the new
 chunks. A chunk does not depend on the step budget, so the result is bit for bit the run that
 the longer budget would have made, without training its first part again.
 """
@@ -63,16 +63,16 @@ OUT = ROOT / "benchmarks" / "hrl_point" / "result.json"
 PLOT = ROOT / "benchmarks" / "hrl_point" / "curves.png"
 SOLVED = 90.0
 DEFAULT_ALGOS = ["hiro"]
-"""What a run trains when ``--algos`` is not given (and ``--envs`` is, or no evaluation flag is)."""
+"""What a run trains when `--algos` is not given (and `--envs` is, or no evaluation flag is)."""
 DEFAULT_ENVS = ["point_maze"]
-"""Where it trains when ``--envs`` is not given."""
+"""Where it trains when `--envs` is not given."""
 RING = 100
-"""Length of HIRO's own ring of finished episodes' returns (``HIROWorkerState.recent``)."""
+"""Length of HIRO's own ring of finished episodes' returns (`HIROWorkerState.recent`)."""
 
 
 def config_for(algo: str, total_steps: int, overrides: dict | None = None):
-    """The run's config: the algorithm's defaults, or the dissertation TD3 settings for ``td3``,
-    with ``overrides`` (field → value) on top."""
+    """The run's config: the algorithm's defaults, or the dissertation TD3 settings for `td3`,
+    with `overrides` (field → value) on top."""
     if algo == "td3":
         config = TD3Config(num_envs=16, total_steps=total_steps, chunk_steps=8_000, learning_starts=10_000,
                            batch_size=64, buffer_size=100_000, actor_lr=3e-4, critic_lr=1e-3,
@@ -84,7 +84,7 @@ def config_for(algo: str, total_steps: int, overrides: dict | None = None):
 
 
 def parse_overrides(items: list[str], algo: str) -> dict:
-    """``["critic_lr=1e-3", …]`` → typed field values of ``algo``'s config (ValueError names a bad one)."""
+    """`["critic_lr=1e-3", …]` → typed field values of `algo`'s config (ValueError names a bad one)."""
     fields = {f.name: f for f in dataclasses.fields(agent(algo)[0])}
     out = {}
     for item in items:
@@ -101,9 +101,9 @@ def parse_overrides(items: list[str], algo: str) -> dict:
 def save_run(runs_dir: pathlib.Path, algo: str, env_name: str, seeds: int, config, state, num_chunks: int,
              env_overrides: tuple[str, ...] = (), returns: list[list[float]] | None = None,
              seed: int = 0) -> pathlib.Path:
-    """The trained seeds as a ``make train``-style run directory (config + final checkpoint), with
-    ``returns.json``: per seed, the episode returns of the last window, as :func:`run` counts them
-    (what ``--resume`` carries on from)."""
+    """The trained seeds as a `make train`-style run directory (config + final checkpoint), with
+    `returns.json`: per seed, the episode returns of the last window, as `run` counts them
+    (what `--resume` carries on from)."""
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = runs_dir / env_name / algo / f"{stamp}-hrl_point"
     write_config(run_dir, run=RunConfig(env=env_name, algo=algo, seed=seed, num_seeds=seeds, runs_dir=str(runs_dir),
@@ -119,7 +119,7 @@ def save_run(runs_dir: pathlib.Path, algo: str, env_name: str, seeds: int, confi
 
 def window_from_ring(state, window: int) -> list[list[float]] | None:
     """Per seed, the returns in the trainer's own ring of finished episodes (HIRO's worker keeps
-    the last 100, ``recent`` [seeds, 100] and ``recent_count`` [seeds]), oldest first; None for
+    the last 100, `recent` [seeds, 100] and `recent_count` [seeds]), oldest first; None for
     a trainer without one."""
     ws = getattr(state, "worker", None)
     if ws is None or not hasattr(ws, "recent"):
@@ -133,7 +133,7 @@ def window_from_ring(state, window: int) -> list[list[float]] | None:
 
 
 def _overrides_of(algo: str, config) -> dict:
-    """The fields of ``config`` that differ from :func:`config_for`'s (``total_steps`` aside)."""
+    """The fields of `config` that differ from `config_for`'s (`total_steps` aside)."""
     base = config_for(algo, config.total_steps)
     return {f.name: getattr(config, f.name) for f in dataclasses.fields(config)
             if getattr(config, f.name) != getattr(base, f.name)}
@@ -143,17 +143,17 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
         runs_dir: pathlib.Path | None = None, env_overrides: tuple[str, ...] = (),
         resume: pathlib.Path | None = None, previous: dict | None = None, stop_when_solved: bool = True,
         seed: int = 0) -> dict:
-    """Trains ``seeds`` seeds of ``algo`` on ``env_name`` (its config changed by ``env_overrides``,
-    ``"field=value"`` strings as ``make train``'s) in one vmapped program (saved under
-    ``runs_dir`` when given). It stops after the first chunk at which every seed's average is
-    ≥ :data:`SOLVED` (the row's ``solved_at``), unless ``stop_when_solved`` is False: then it
-    trains to ``total_steps``, so the row shows whether the seeds stay there. Seed i of the run
-    starts from ``split(PRNGKey(seed), seeds)[i]`` (as ``make train``'s ``--seed``), so another
-    ``seed`` is another draw of every seed.
+    """Trains `seeds` seeds of `algo` on `env_name` (its config changed by `env_overrides`,
+    `"field=value"` strings as `make train`'s) in one vmapped program (saved under
+    `runs_dir` when given). It stops after the first chunk at which every seed's average is
+    ≥ `SOLVED` (the row's `solved_at`), unless `stop_when_solved` is False: then it
+    trains to `total_steps`, so the row shows whether the seeds stay there. Seed i of the run
+    starts from `split(PRNGKey(seed), seeds)[i]` (as `make train`'s `--seed`), so another
+    `seed` is another draw of every seed.
 
-    With ``resume`` (a run directory of this script), the run's own algo, env, env overrides,
-    seeds and config are used instead (``total_steps`` replaced), training continues from its
-    checkpoint, and ``previous`` (its row) supplies the curve and wall-clock so far.
+    With `resume` (a run directory of this script), the run's own algo, env, env overrides,
+    seeds and config are used instead (`total_steps` replaced), training continues from its
+    checkpoint, and `previous` (its row) supplies the curve and wall-clock so far.
     """
     resumed_from = None
     if resume is not None:
@@ -237,9 +237,9 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
 
 
 def first_solved(curve: list[dict]) -> list[int | None]:
-    """Per seed, the env steps at which its 100-episode average first reached :data:`SOLVED`
+    """Per seed, the env steps at which its 100-episode average first reached `SOLVED`
     (None: never). The dissertation trains each model "until a set solution threshold" (its
-    §4.1), so this is when its protocol would have stopped that seed; ``seeds_solved`` counts the
+    §4.1), so this is when its protocol would have stopped that seed; `seeds_solved` counts the
     seeds still at or above it at the end (or when every seed was at once)."""
     out: list[int | None] = [None] * len(curve[0]["avg100"])
     for point in curve:
@@ -250,12 +250,12 @@ def first_solved(curve: list[dict]) -> list[int | None]:
 
 
 def _sets(row: dict) -> str:
-    """``row``'s agent and env overrides as ``--set`` and ``--env-set`` words ("" for none)."""
+    """`row`'s agent and env overrides as `--set` and `--env-set` words ("" for none)."""
     return " ".join([f"{k}={v}" for k, v in row.get("overrides", {}).items()] + list(row.get("env_overrides", [])))
 
 
 def crossing(curve: list[dict]) -> int | None:
-    """The env steps of the first chunk at which every seed's 100-episode average was ≥ :data:`SOLVED`
+    """The env steps of the first chunk at which every seed's 100-episode average was ≥ `SOLVED`
     at once, the script's stopping rule (None: never)."""
     for point in curve:
         if np.all(np.asarray(point["avg100"], float) >= SOLVED):  # NaN (no episode finished yet) is not
@@ -264,14 +264,14 @@ def crossing(curve: list[dict]) -> int | None:
 
 
 def draws(rows: list[dict], min_draws: int = 2) -> list[dict]:
-    """The configs trained on at least ``min_draws`` draws of seeds (``--seed S``: seed i trains
-    from ``split(PRNGKey(S), seeds)[i]``; rows before ``--seed`` existed are draw 0). A config is
+    """The configs trained on at least `min_draws` draws of seeds (`--seed S`: seed i trains
+    from `split(PRNGKey(S), seeds)[i]`; rows before `--seed` existed are draw 0). A config is
     (env, algo, agent overrides, env overrides); the label and the budget are not part of it. Per
     draw the row that trained furthest stands for it (a resumed row's curve includes the run it
-    extends). Each entry: ``env``, ``algo``, ``sets`` (the overrides as ``--set``/``--env-set``
-    words) and ``draws``, one dict per draw in seed order with its row's ``label``, ``curve``,
-    ``budget`` and ``trained`` [env steps per seed], ``crossed_at`` (:func:`crossing`),
-    ``solved_at_end`` and ``seeds``, and ``greedy_success`` (per seed, or None if not evaluated)."""
+    extends). Each entry: `env`, `algo`, `sets` (the overrides as `--set`/`--env-set`
+    words) and `draws`, one dict per draw in seed order with its row's `label`, `curve`,
+    `budget` and `trained` [env steps per seed], `crossed_at` (`crossing`),
+    `solved_at_end` and `seeds`, and `greedy_success` (per seed, or None if not evaluated)."""
     groups: dict[tuple, dict[int, dict]] = {}
     for r in rows:
         key = (r["env"], r["algo"], json.dumps(r.get("overrides", {}), sort_keys=True),
@@ -296,7 +296,7 @@ def draws(rows: list[dict], min_draws: int = 2) -> list[dict]:
 def exact_finals(rows: list[dict]) -> list[dict]:
     """For every row counted by chunk means whose run directory still exists and whose trainer
     keeps a ring (HIRO's), its final averages both ways: how far the old count was from the exact
-    one (``--windows``)."""
+    one (`--windows`)."""
     out = []
     for r in rows:
         d = r.get("run_dir")
@@ -317,8 +317,8 @@ def exact_finals(rows: list[dict]) -> list[dict]:
 
 
 def greedy(run_dir: str | pathlib.Path, episodes: int, seed: int = 0) -> dict:
-    """Per trained seed of ``run_dir``, the greedy policy (no exploration noise, no learning) on
-    ``episodes`` fresh episodes: its success rate (the task ended the episode) and mean return.
+    """Per trained seed of `run_dir`, the greedy policy (no exploration noise, no learning) on
+    `episodes` fresh episodes: its success rate (the task ended the episode) and mean return.
     The training average mixes in exploration and a policy that changes as it learns; this is
     what the policy that training stopped with does."""
     loaded = load_run(run_dir)
@@ -330,7 +330,7 @@ def greedy(run_dir: str | pathlib.Path, episodes: int, seed: int = 0) -> dict:
 
 
 def window_of(row: dict) -> str:
-    """How ``row``'s 100-episode averages were counted (:func:`summary`'s "window" column)."""
+    """How `row`'s 100-episode averages were counted (`summary`'s "window" column)."""
     if row.get("window") != "exact":
         return "chunks"
     resumed = row.get("resumed_from")
@@ -426,7 +426,7 @@ def plot(rows: list[dict], path: pathlib.Path) -> None:
 
 
 def plot_seeds(rows: list[dict], path: pathlib.Path) -> None:
-    """One panel per row, one line per seed: where the mean ± std of :func:`plot` hides whether
+    """One panel per row, one line per seed: where the mean ± std of `plot` hides whether
     seeds learn and stay, or learn and collapse."""
     import matplotlib
 
@@ -452,9 +452,9 @@ def plot_seeds(rows: list[dict], path: pathlib.Path) -> None:
 
 
 def plot_draws(groups: list[dict], path: pathlib.Path) -> None:
-    """One panel per config of :func:`draws`, one step line per draw of seeds: how many of its seeds
-    had a 100-episode average ≥ :data:`SOLVED` after each chunk. It shows what the mean ± std of
-    :func:`plot` cannot: whether a config solves every draw, and when."""
+    """One panel per config of `draws`, one step line per draw of seeds: how many of its seeds
+    had a 100-episode average ≥ `SOLVED` after each chunk. It shows what the mean ± std of
+    `plot` cannot: whether a config solves every draw, and when."""
     import textwrap
 
     import matplotlib
@@ -484,12 +484,12 @@ def plot_draws(groups: list[dict], path: pathlib.Path) -> None:
 
 
 def _read_rows(out: pathlib.Path) -> list[dict]:
-    """The rows of ``out`` (``hrl_point.json``), or none when it does not exist yet."""
+    """The rows of `out` (`hrl_point.json`), or none when it does not exist yet."""
     return json.loads(out.read_text())["runs"] if out.exists() else []
 
 
 def _by_key(rows: list[dict]) -> dict[str, dict]:
-    """Rows by ``ENV:LABEL``, as ``--greedy`` and ``--seed-lines`` name them."""
+    """Rows by `ENV:LABEL`, as `--greedy` and `--seed-lines` name them."""
     return {f"{r['env']}:{r.get('label', r['algo'])}": r for r in rows}
 
 

@@ -1,6 +1,6 @@
-"""Seed 003 reproduced: how fast each agent solves MountainCar on 2 CPU cores → ``benchmarks/mountain_car/result.json``.
+"""Seed 003 reproduced: how fast each agent solves MountainCar on 2 CPU cores → `benchmarks/mountain_car/result.json`.
 
-``python -m experiments.mountain_car [--algos td3 ddpg ...] [--seeds N]``
+`python -m experiments.mountain_car [--algos td3 ddpg ...] [--seeds N]`
 
 Each entry trains with the host loop's chunk function and, after every chunk, evaluates the
 deterministic policy on 100 episodes (`docs/studies/mountain_car.md`: solved = mean ≥ 90 on the continuous env, ≥ −110

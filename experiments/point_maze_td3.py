@@ -1,6 +1,6 @@
-"""TD3 on PointMaze (s = 4), 5 seeds in one vmapped run, against 1 seed → ``benchmarks/point_maze_td3/result.json``.
+"""TD3 on PointMaze (s = 4), 5 seeds in one vmapped run, against 1 seed → `benchmarks/point_maze_td3/result.json`.
 
-``python -m experiments.point_maze_td3 [--seeds 5] [--total-steps N]``
+`python -m experiments.point_maze_td3 [--seeds 5] [--total-steps N]`
 
 Reports, per seed, the 100-episode training average (the dissertation's "solved" ≥ 90,
 `docs/studies/hrl.md`) after every chunk, the env steps and wall-clock at which every seed was solved, and the

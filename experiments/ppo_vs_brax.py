@@ -1,15 +1,15 @@
-"""Our PPO against Brax's PPO, same env and budget, in one process → ``benchmarks/ppo_vs_brax/result.json``.
+"""Our PPO against Brax's PPO, same env and budget, in one process → `benchmarks/ppo_vs_brax/result.json`.
 
-``python -m experiments.ppo_vs_brax [--env point_maze] [--steps 1000000]``
+`python -m experiments.ppo_vs_brax [--env point_maze] [--steps 1000000]`
 
 Both use 256 envs, 32-step rollouts, 8 minibatches, 4 epochs, (64, 64) MLPs as each
 library builds them, lr 3e-4, γ 0.99, λ 0.95, clip 0.2, observation normalisation. Brax trains
-the hrljax env through :class:`hrljax.envs.brax_adapter.BraxAdapter` with its own wrappers. Ours
+the hrljax env through `hrljax.envs.brax_adapter.BraxAdapter` with its own wrappers. Ours
 also takes Brax's defaults of no value clipping and no gradient clipping (CleanRL's clips, our
-defaults, keep PPO from solving PointMaze; see ``PPOConfig.max_grad_norm``). Run it with a fresh
-``HRLJAX_CACHE_DIR`` so both compile cold.
+defaults, keep PPO from solving PointMaze; see `PPOConfig.max_grad_norm`). Run it with a fresh
+`HRLJAX_CACHE_DIR` so both compile cold.
 Reported: wall-clock (compile included) and env steps/s of each overall and in steady state
-(ours: median chunk after the first; Brax: its ``training/sps`` past the first epochs), the ratios,
+(ours: median chunk after the first; Brax: its `training/sps` past the first epochs), the ratios,
 and the deterministic policy's mean return over 100 evaluation episodes (the same evaluator
 for both).
 """

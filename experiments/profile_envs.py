@@ -1,22 +1,22 @@
-"""Where an MJX env step's time goes, by ablation (``make profile``) → ``benchmarks/envs/profile.json``.
+"""Where an MJX env step's time goes, by ablation (`make profile`) → `benchmarks/envs/profile.json`.
 
-For each MJCF env at one batch size (sharded over all host devices, as in ``make bench``) it
-times the same ``lax.scan`` of steps with parts of the pipeline switched off:
+For each MJCF env at one batch size (sharded over all host devices, as in `make bench`) it
+times the same `lax.scan` of steps with parts of the pipeline switched off:
 
-* ``env``: the full stack (time limit, auto-reset, reward, observation, physics);
-* ``physics``: ``n_frames`` × ``mjx.step`` only, random controls;
-* ``no_solver``: physics with the constraint solver off (collision detection still runs);
-* ``no_contacts``: physics with contacts off (joint limits still solved);
-* ``smooth``: physics with contacts and constraints off (kinematics, inertia, integration).
+* `env`: the full stack (time limit, auto-reset, reward, observation, physics);
+* `physics`: `n_frames` × `mjx.step` only, random controls;
+* `no_solver`: physics with the constraint solver off (collision detection still runs);
+* `no_contacts`: physics with contacts off (joint limits still solved);
+* `smooth`: physics with contacts and constraints off (kinematics, inertia, integration).
 
 Differences between rows attribute time to env logic, the solver, collision detection and
 smooth dynamics. Times are milliseconds per env step for the whole batch, and env steps/s.
 
-``stages`` then times each stage of one ``mjx.step`` alone (``mjx.kinematics``,
-:data:`hrljax.envs.mjx_env.FORWARD_STAGES`, the solver, the integrator), each as a scan of its
+`stages` then times each stage of one `mjx.step` alone (`mjx.kinematics`,
+`hrljax.envs.mjx_env.FORWARD_STAGES`, the solver, the integrator), each as a scan of its
 own, on the batch's physics data after the env's reset: milliseconds per *physics* step for the
-whole batch. Their sum exceeds one fused ``mjx.step`` (XLA fuses across stage boundaries), so
-read them as shares. ``model`` records the sizes they scale with: bodies, geoms, degrees of
+whole batch. Their sum exceeds one fused `mjx.step` (XLA fuses across stage boundaries), so
+read them as shares. `model` records the sizes they scale with: bodies, geoms, degrees of
 freedom, the contacts MJX evaluates every step (it has no broad phase: every listed pair, near or
 far) and the constraint rows.
 """
@@ -84,7 +84,7 @@ def main(argv=None) -> int:
 
     results = {"batch": B, "devices": len(jax.local_devices()), "envs": {}}
     def stage_times(env, data) -> dict:
-        """ms per physics step of each stage of ``mjx.step`` alone, on ``data`` [B]."""
+        """ms per physics step of each stage of `mjx.step` alone, on `data` [B]."""
         from hrljax.envs.mjx_env import FORWARD_STAGES, integrate, solve
 
         m = env.mjx_model

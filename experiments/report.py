@@ -1,15 +1,15 @@
-"""The headline intervals of the canonical results, and a ``result.md`` for the benchmark folders
-whose script writes JSON only → ``benchmarks/<study>/intervals.md``, ``benchmarks/<name>/result.md``.
+"""The headline intervals of the canonical results, and a `result.md` for the benchmark folders
+whose script writes JSON only → `benchmarks/<study>/intervals.md`, `benchmarks/<name>/result.md`.
 
-``python -m experiments.report [--root benchmarks]``
+`python -m experiments.report [--root benchmarks]`
 
-Reads the committed ``result.json`` files (nothing is trained or run) and, wherever a result
+Reads the committed `result.json` files (nothing is trained or run) and, wherever a result
 holds per-seed values, gives the mean over seeds with its 95 % bootstrap confidence interval
-(:func:`interval`: ``rliable.library.get_interval_estimates``, the percentile bootstrap over
-seeds). The study pages in ``docs/studies/`` quote these files. Verdicts follow the intervals:
+(`interval`: `rliable.library.get_interval_estimates`, the percentile bootstrap over
+seeds). The study pages in `docs/studies/` quote these files. Verdicts follow the intervals:
 two rows are "separable" only where their intervals do not overlap.
 
-It also holds :func:`with_provenance`, which every kept experiments script uses to write its
+It also holds `with_provenance`, which every kept experiments script uses to write its
 result with the command, commit, CPU and stack versions that made it.
 """
 
@@ -30,15 +30,15 @@ REPS = 2000
 
 
 def with_provenance(module: str, result: dict) -> dict:
-    """``result`` with a leading ``provenance`` (:func:`hrljax.pipelines.stages.provenance`)."""
+    """`result` with a leading `provenance` (`hrljax.pipelines.stages.provenance`)."""
     return {"provenance": provenance(module), **{k: v for k, v in result.items() if k != "provenance"}}
 
 
 def interval(values, reps: int = REPS, seed: int = 0) -> dict:
-    """Mean over seeds of ``values`` (one number per seed; NaN dropped) with its 95 % bootstrap
-    CI: ``{"mean", "low", "high", "n", "method"}``. Uses rliable's ``get_interval_estimates``
-    (aggregate: mean, one task); where rliable cannot be imported (its ``arch`` dependency fails
-    to import under pandas 3) the same percentile bootstrap over seeds in NumPy, and ``method``
+    """Mean over seeds of `values` (one number per seed; NaN dropped) with its 95 % bootstrap
+    CI: `{"mean", "low", "high", "n", "method"}`. Uses rliable's `get_interval_estimates`
+    (aggregate: mean, one task); where rliable cannot be imported (its `arch` dependency fails
+    to import under pandas 3) the same percentile bootstrap over seeds in NumPy, and `method`
     says which."""
     x = np.asarray([v for v in values if v is not None and math.isfinite(v)], float)
     if x.size == 0:
@@ -56,7 +56,7 @@ def interval(values, reps: int = REPS, seed: int = 0) -> dict:
 
 
 def cell(ci: dict, scale: float = 1.0, digits: int = 2) -> str:
-    """``mean [low, high]`` (× ``scale``)."""
+    """`mean [low, high]` (× `scale`)."""
     if not ci["n"]:
         return "–"
     return f"{scale * ci['mean']:.{digits}f} [{scale * ci['low']:.{digits}f}, {scale * ci['high']:.{digits}f}]"
@@ -109,11 +109,11 @@ TITLES = {
     "xla_cpu_runtime": "The orchard bench under jaxlib's two CPU runtimes",
     "env_program_times": "Tracing, compiling and running a test's MJX programs",
 }
-"""The benchmark folders whose script writes JSON only, and the title of their ``result.md``."""
+"""The benchmark folders whose script writes JSON only, and the title of their `result.md`."""
 
 
 def _leaves(tree, prefix: str = "", limit: int = 12):
-    """``(path, value)`` of the scalar leaves of ``tree``; lists longer than ``limit`` (curves) skipped."""
+    """`(path, value)` of the scalar leaves of `tree`; lists longer than `limit` (curves) skipped."""
     if isinstance(tree, dict):
         for k, v in tree.items():
             yield from _leaves(v, f"{prefix}.{k}" if prefix else str(k), limit)
@@ -132,7 +132,7 @@ def _fmt(v) -> str:
 
 
 def generic(name: str, res: dict) -> str:
-    """A ``result.md`` listing a JSON-only result: its provenance, then every scalar."""
+    """A `result.md` listing a JSON-only result: its provenance, then every scalar."""
     prov = res.get("provenance", {})
     lines = [f"# {TITLES[name]}", "", f"Made by `{prov.get('command', 'not recorded')}` at commit "
              f"`{prov.get('commit', 'not recorded')}`; CPU: {prov.get('cpu', 'not recorded')}.", "",

@@ -1,46 +1,46 @@
 """What tracing costs an orchard program: two ways to trace less that were measured and left out
 because they change the orchard's floats, and two that keep them and were kept
-→ ``benchmarks/trace_reuse/result.json``.
+→ `benchmarks/trace_reuse/result.json`.
 
-``python -m experiments.trace_reuse [--rounds 2]``
+`python -m experiments.trace_reuse [--rounds 2]`
 
-Every case runs in a fresh process with ``HRLJAX_FAST_COMPILE=1`` (as ``make test``) and an empty
-compilation cache. Times are of ``jax.make_jaxpr`` (tracing only: no lowering, no compile).
+Every case runs in a fresh process with `HRLJAX_FAST_COMPILE=1` (as `make test`) and an empty
+compilation cache. Times are of `jax.make_jaxpr` (tracing only: no lowering, no compile).
 
-* ``layers`` (``--env``, default ``orchard_arm_reach``): the env's step one layer at a time: the
-  bare env; ``vmap`` over 16 envs; the training stack (time limit, auto-reset, 16 envs,
-  :func:`hrljax.envs.wrap`); that stack under a 2-seed ``vmap`` named
-  :data:`~hrljax.batching.SEED_AXIS`, as :mod:`hrljax.train` runs seeds. A fresh env each.
-* ``repeats`` (the full ``orchard``): ``plain`` as the code is; ``jitted`` with ``MjxEnv.step``
-  and ``reset`` wrapped in a ``jax.jit`` made once per env instance, so that JAX keeps their
+* `layers` (`--env`, default `orchard_arm_reach`): the env's step one layer at a time: the
+  bare env; `vmap` over 16 envs; the training stack (time limit, auto-reset, 16 envs,
+  `hrljax.envs.wrap`); that stack under a 2-seed `vmap` named
+  `SEED_AXIS`, as `hrljax.train` runs seeds. A fresh env each.
+* `repeats` (the full `orchard`): `plain` as the code is; `jitted` with `MjxEnv.step`
+  and `reset` wrapped in a `jax.jit` made once per env instance, so that JAX keeps their
   jaxprs (and their batched forms) and a second program over the same env does not trace the
   physics again. The seed-vmapped stack's step twice on one env, the same stack at 4 envs, then a
   DDPG chunk (the pipeline's worker settings, 2 seeds) twice over that env.
-* ``one_seed`` (``--env``): the pipeline's DDPG chunk for one seed, traced under
-  ``jax.vmap(..., axis_name=SEED_AXIS)`` as :mod:`hrljax.train` runs it, and without the vmap.
-* ``same_floats``: whether each change computes the same floats as the code does, bit for bit:
-  a 2-seed × 8-env, 100-step rollout with auto-resets of ``orchard``, ``panda_avoid`` and
-  ``point_push`` with and without the per-instance jit; one 256-step DDPG chunk on
-  ``point_maze`` (no updates yet: env steps and exploration only) with and without the seed vmap.
-* ``batched_once`` (``--cases batched_once`` runs only this part and keeps the rest of ``--out``):
-  the saving that was kept, :func:`hrljax.batching.batched_once` around
-  :class:`~hrljax.envs.wrappers.AutoReset`'s reset branch. ``off`` puts the plain branch back.
-  The pipeline's DDPG chunk for ``--env`` under a 2-seed ``vmap``, traced in both modes
-  (``rounds`` alternating pairs), and the rollout above in both modes for the same three envs,
-  under ``make test``'s fast compiles and under the default code generation. The other parts'
-  ``plain`` mode is the code as it is, which includes this saving; their figures in the JSON
+* `one_seed` (`--env`): the pipeline's DDPG chunk for one seed, traced under
+  `jax.vmap(..., axis_name=SEED_AXIS)` as `hrljax.train` runs it, and without the vmap.
+* `same_floats`: whether each change computes the same floats as the code does, bit for bit:
+  a 2-seed × 8-env, 100-step rollout with auto-resets of `orchard`, `panda_avoid` and
+  `point_push` with and without the per-instance jit; one 256-step DDPG chunk on
+  `point_maze` (no updates yet: env steps and exploration only) with and without the seed vmap.
+* `batched_once` (`--cases batched_once` runs only this part and keeps the rest of `--out`):
+  the saving that was kept, `hrljax.batching.batched_once` around
+  `AutoReset`'s reset branch. `off` puts the plain branch back.
+  The pipeline's DDPG chunk for `--env` under a 2-seed `vmap`, traced in both modes
+  (`rounds` alternating pairs), and the rollout above in both modes for the same three envs,
+  under `make test`'s fast compiles and under the default code generation. The other parts'
+  `plain` mode is the code as it is, which includes this saving; their figures in the JSON
   were measured without it.
-* ``physics_once`` (``--cases physics_once``): :func:`hrljax.envs.mjx_env.kinematics`, one jitted
+* `physics_once` (`--cases physics_once`): `hrljax.envs.mjx_env.kinematics`, one jitted
   call for every place an env computes MJX's kinematics (the Panda has four in a wrapped step:
   each substep, after the step, the reset and the auto-reset's carry-over; the orchard two).
-  ``physics_off`` puts ``mjx.kinematics`` and ``mjx.step`` back. The seed-vmapped training stack's
-  step (2 seeds × 16 envs) of ``panda_avoid``, ``orchard`` and ``point_push``, traced, lowered and
-  compiled in both modes (``rounds`` alternating pairs), and the rollout above in both modes.
-  Jitting :func:`~hrljax.envs.mjx_env.step_on_kinematics` too was measured and left out: the
+  `physics_off` puts `mjx.kinematics` and `mjx.step` back. The seed-vmapped training stack's
+  step (2 seeds × 16 envs) of `panda_avoid`, `orchard` and `point_push`, traced, lowered and
+  compiled in both modes (`rounds` alternating pairs), and the rollout above in both modes.
+  Jitting `step_on_kinematics` too was measured and left out: the
   Panda's trace fell a little further, but the orchard's rollout changed (1e-6 after one step).
-* ``jitted_now`` (``--cases jitted_now``): ``repeats`` and the orchard's ``same_floats`` of the
-  per-instance jit once more, on the code as it is (with ``batched_once`` and
-  ``physics_once``), to learn what that jit would still save the whole-pipeline test.
+* `jitted_now` (`--cases jitted_now`): `repeats` and the orchard's `same_floats` of the
+  per-instance jit once more, on the code as it is (with `batched_once` and
+  `physics_once`), to learn what that jit would still save the whole-pipeline test.
 """
 
 from __future__ import annotations
@@ -219,8 +219,8 @@ print("RESULT{}")
 """
 
 def _child(code: str, *args: str, fast: bool = True) -> dict:
-    """Runs ``code`` in a fresh Python with an empty compilation cache (``fast``: with
-    ``HRLJAX_FAST_COMPILE=1``, as ``make test``); its RESULT line."""
+    """Runs `code` in a fresh Python with an empty compilation cache (`fast`: with
+    `HRLJAX_FAST_COMPILE=1`, as `make test`); its RESULT line."""
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "HRLJAX_FAST_COMPILE": "1" if fast else "0", "HRLJAX_CACHE_DIR": cache,
                "PYTHONPATH": str(ROOT)}
@@ -232,7 +232,7 @@ def _child(code: str, *args: str, fast: bool = True) -> dict:
 
 
 def _same_floats(code: str, modes: tuple[str, str], *args: str, fast: bool = True) -> dict:
-    """Runs ``code`` once per mode, each saving its floats; whether they are equal bit for bit."""
+    """Runs `code` once per mode, each saving its floats; whether they are equal bit for bit."""
     import numpy as np
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -249,8 +249,8 @@ def _same_floats(code: str, modes: tuple[str, str], *args: str, fast: bool = Tru
 
 
 def _rollouts_alike(off: str) -> dict:
-    """:data:`ROLLOUT` in mode ``off`` against ``on`` for the orchard, ``panda_avoid`` and
-    ``point_push``, under ``make test``'s fast compiles and the default code generation."""
+    """`ROLLOUT` in mode `off` against `on` for the orchard, `panda_avoid` and
+    `point_push`, under `make test`'s fast compiles and the default code generation."""
     out = {}
     for fast in (True, False):
         for name in ("orchard", "panda_avoid", "point_push"):
@@ -261,7 +261,7 @@ def _rollouts_alike(off: str) -> dict:
 
 
 def _batched_once(args) -> dict:
-    """The ``batched_once`` part (module docstring)."""
+    """The `batched_once` part (module docstring)."""
     part = {"command": "python -m experiments.trace_reuse --cases batched_once --env "
                        f"{args.env} --rounds {args.rounds}", "env": args.env, "chunk_trace": []}
     for r in range(args.rounds):
@@ -273,7 +273,7 @@ def _batched_once(args) -> dict:
 
 
 def _physics_once(args) -> dict:
-    """The ``physics_once`` part (module docstring)."""
+    """The `physics_once` part (module docstring)."""
     part = {"command": f"python -m experiments.trace_reuse --cases physics_once --rounds {args.rounds}",
             "seed_vmapped_stack_step": []}
     for r in range(args.rounds):
@@ -286,7 +286,7 @@ def _physics_once(args) -> dict:
 
 
 def _repeats(r: int) -> list[dict]:
-    """Round ``r`` of ``repeats``: :data:`REPEATS` plain, then with the per-instance jit."""
+    """Round `r` of `repeats`: `REPEATS` plain, then with the per-instance jit."""
     rows = []
     for mode in ("plain", "jitted"):
         rows.append({"round": r, **_child(REPEATS, mode)})
@@ -295,7 +295,7 @@ def _repeats(r: int) -> list[dict]:
 
 
 def _jitted_now(args) -> dict:
-    """The ``jitted_now`` part (module docstring): ``repeats`` and the orchard's ``same_floats``
+    """The `jitted_now` part (module docstring): `repeats` and the orchard's `same_floats`
     of the per-instance jit again, on the code as it is now."""
     part = {"command": f"python -m experiments.trace_reuse --cases jitted_now --rounds {args.rounds}",
             "repeats": [row for r in range(args.rounds) for row in _repeats(r)]}
@@ -305,10 +305,10 @@ def _jitted_now(args) -> dict:
 
 
 PARTS = {"batched_once": _batched_once, "physics_once": _physics_once}
-"""The parts ``--cases`` can run alone (each merged into ``--out``), which ``all`` runs too."""
+"""The parts `--cases` can run alone (each merged into `--out`), which `all` runs too."""
 
 REMEASURES = {"jitted_now": _jitted_now}
-"""Parts ``--cases`` runs alone that measure again what ``all`` measures itself (not run by ``all``)."""
+"""Parts `--cases` runs alone that measure again what `all` measures itself (not run by `all`)."""
 
 
 def main(argv: list[str] | None = None) -> int:

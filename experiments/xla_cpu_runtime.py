@@ -1,12 +1,12 @@
 """Is XLA:CPU's runtime what holds MJX back? The orchard bench under both of jaxlib 0.6.2's CPU
-runtimes. → ``benchmarks/xla_cpu_runtime/result.json``.
+runtimes. → `benchmarks/xla_cpu_runtime/result.json`.
 
 jaxlib 0.6.2 (the pin, `docs/performance.md`) runs compiled CPU programs on its "thunk" runtime by default and
-still accepts ``--xla_cpu_use_thunk_runtime=false`` for the older one that newer JAX removed. This
-runs ``experiments.bench_envs`` (``make bench``) once under each, in its own process (XLA reads
+still accepts `--xla_cpu_use_thunk_runtime=false` for the older one that newer JAX removed. This
+runs `experiments.bench_envs` (`make bench`) once under each, in its own process (XLA reads
 its flags once, at start), one XLA host device each: the old runtime cannot run programs sharded
 over several devices (it aborts with "Legacy XLA:CPU runtime does not support collective
-execution"). Each process measures MJX and the C library back to back (``--pairs``), so the two
+execution"). Each process measures MJX and the C library back to back (`--pairs`), so the two
 quotients are comparable even if the machine's speed drifts between them.
 
     python -m experiments.xla_cpu_runtime [--env orchard] [--batch 1024] [--pairs 3]
@@ -28,7 +28,7 @@ from experiments.report import with_provenance
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "xla_cpu_runtime" / "result.json"
 RUNTIMES = {"thunk (default)": "", "legacy": "--xla_cpu_use_thunk_runtime=false"}
-"""Each measured runtime and the ``XLA_FLAGS`` entry that selects it."""
+"""Each measured runtime and the `XLA_FLAGS` entry that selects it."""
 
 
 def main(argv=None) -> int:

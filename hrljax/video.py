@@ -1,15 +1,15 @@
-"""``make video ENV=orchard RUN=<run dir>``: render a trained policy's episode to MP4 or GIF.
+"""`make video ENV=orchard RUN=<run dir>`: render a trained policy's episode to MP4 or GIF.
 
-The episode runs under ``jit`` (MJX) and records ``qpos`` and the mocap poses per step; the
+The episode runs under `jit` (MJX) and records `qpos` and the mocap poses per step; the
 frames are then drawn on the host by MuJoCo's offscreen renderer from the same MJCF model. On a
-CPU machine the renderer needs OSMesa (Debian ``libosmesa6``, installed by ``make setup``) and
-``MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa`` set before MuJoCo is imported (importing hrljax
-sets both when no display is set, :func:`hrljax.runtime.configure`). Without a working GL context :func:`render` raises :class:`NoGL`, whose message says what
+CPU machine the renderer needs OSMesa (Debian `libosmesa6`, installed by `make setup`) and
+`MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa` set before MuJoCo is imported (importing hrljax
+sets both when no display is set, `hrljax.runtime.configure`). Without a working GL context `render` raises `NoGL`, whose message says what
 to install or set, instead of a bare OpenGL traceback.
 
-MP4 needs ``imageio-ffmpeg`` (a dependency); any other suffix is written by imageio/pillow
-(``.gif``). The MP4 encoder runs ``ffmpeg`` as a child process; it is started from a fresh
-process of the ``spawn`` start method (:func:`write_frames`), never forked from a process that
+MP4 needs `imageio-ffmpeg` (a dependency); any other suffix is written by imageio/pillow
+(`.gif`). The MP4 encoder runs `ffmpeg` as a child process; it is started from a fresh
+process of the `spawn` start method (`write_frames`), never forked from a process that
 runs JAX (JAX is multithreaded, and a fork of it can deadlock).
 """
 
@@ -45,10 +45,10 @@ def _renderer(mj_model, height: int, width: int):
 
 
 def record_episode(env, policy: Callable, key: jax.Array, params=None, on_state: bool = False) -> dict:
-    """One episode of ``policy(obs, key) -> action`` on the bare MJX ``env``; host arrays
-    ``qpos`` [T, nq], ``mocap_pos`` [T, nmocap, 3], ``mocap_quat`` [T, nmocap, 4] (T = its length)
-    and its ``metrics`` sums. ``params`` (the env's sweepable parameters, e.g. a fixed scenario)
-    and ``on_state`` as in :func:`hrljax.eval.episodes.episode_metrics`."""
+    """One episode of `policy(obs, key) -> action` on the bare MJX `env`; host arrays
+    `qpos` [T, nq], `mocap_pos` [T, nmocap, 3], `mocap_quat` [T, nmocap, 4] (T = its length)
+    and its `metrics` sums. `params` (the env's sweepable parameters, e.g. a fixed scenario)
+    and `on_state` as in `hrljax.eval.episodes.episode_metrics`."""
     from hrljax.eval.episodes import episode_metrics
 
     def record(state, action, nxt):  # the state each step reaches
@@ -63,8 +63,8 @@ def record_episode(env, policy: Callable, key: jax.Array, params=None, on_state:
 
 def render(env, episode: dict, path: str | pathlib.Path, camera: str | int = -1, fps: int | None = None,
            height: int = 240, width: int = 320, max_frames: int | None = None) -> pathlib.Path:
-    """Writes the recorded ``episode`` (its first ``max_frames`` steps if given) to ``path``
-    (``.mp4`` or ``.gif``) at ``fps`` (default: real time, 1/dt); returns the path."""
+    """Writes the recorded `episode` (its first `max_frames` steps if given) to `path`
+    (`.mp4` or `.gif`) at `fps` (default: real time, 1/dt); returns the path."""
     import mujoco
 
     m = env.mj_model
@@ -87,7 +87,7 @@ def render(env, episode: dict, path: str | pathlib.Path, camera: str | int = -1,
 
 
 def _encode(path: str, frames: np.ndarray, fps: int) -> None:
-    """Writes ``frames`` [T, H, W, 3] uint8 to ``path`` at ``fps`` (MP4 by imageio-ffmpeg, any
+    """Writes `frames` [T, H, W, 3] uint8 to `path` at `fps` (MP4 by imageio-ffmpeg, any
     other suffix by imageio/pillow)."""
     import imageio.v2 as imageio
 
@@ -98,8 +98,8 @@ def _encode(path: str, frames: np.ndarray, fps: int) -> None:
 
 
 def write_frames(path: str | pathlib.Path, frames: np.ndarray, fps: int) -> None:
-    """:func:`_encode`; for MP4 in a child process of the ``spawn`` start method, because
-    imageio-ffmpeg starts ``ffmpeg`` with a ``preexec_fn`` (so ``subprocess`` forks the calling
+    """`_encode`; for MP4 in a child process of the `spawn` start method, because
+    imageio-ffmpeg starts `ffmpeg` with a `preexec_fn` (so `subprocess` forks the calling
     process) and a fork of a process that runs JAX can deadlock (JAX warns so). The spawned
     child runs no JAX computation, so its fork is safe. A GIF starts no process and is written here."""
     if pathlib.Path(path).suffix != ".mp4":
@@ -110,9 +110,9 @@ def write_frames(path: str | pathlib.Path, frames: np.ndarray, fps: int) -> None
 
 
 def camera_of(mj_model, camera: str | None) -> str | int:
-    """The camera to draw from: ``camera`` (a name in the model, or an index; -1 is MuJoCo's free
-    camera), by default the model's first camera (the orchard's ``overview``, the Panda's ``side``,
-    the Point envs' ``top``), or the free camera when it has none. ValueError naming the
+    """The camera to draw from: `camera` (a name in the model, or an index; -1 is MuJoCo's free
+    camera), by default the model's first camera (the orchard's `overview`, the Panda's `side`,
+    the Point envs' `top`), or the free camera when it has none. ValueError naming the
     model's cameras for one it does not have."""
     import mujoco
 
@@ -129,7 +129,7 @@ def camera_of(mj_model, camera: str | None) -> str | int:
 
 
 def default_suffix() -> str:
-    """``".mp4"`` when imageio-ffmpeg is installed (``make setup`` installs it), else ``".gif"``."""
+    """`".mp4"` when imageio-ffmpeg is installed (`make setup` installs it), else `".gif"`."""
     try:
         import imageio_ffmpeg  # noqa: F401
     except ImportError:
@@ -138,9 +138,9 @@ def default_suffix() -> str:
 
 
 def policy_of(loaded) -> Callable:
-    """The greedy ``policy(obs, key)`` of a loaded run's first seed (:func:`hrljax.eval.runs.load_run`),
-    or for a hierarchy that carries its goal (HIRO) a :class:`~hrljax.eval.episodes.WithMemory`
-    (:func:`hrljax.eval.runs.seed_policy`)."""
+    """The greedy `policy(obs, key)` of a loaded run's first seed (`hrljax.eval.runs.load_run`),
+    or for a hierarchy that carries its goal (HIRO) a `WithMemory`
+    (`hrljax.eval.runs.seed_policy`)."""
     from hrljax.eval.episodes import WithMemory
     from hrljax.eval.runs import first_instance, seed_policy
 

@@ -1,4 +1,4 @@
-"""``make bench``'s C side replays the MJX rollout's scene (``experiments.bench_envs.replay_inputs``)."""
+"""`make bench`'s C side replays the MJX rollout's scene (`experiments.bench_envs.replay_inputs`)."""
 
 import mujoco
 import numpy as np
@@ -10,7 +10,7 @@ from hrljax.envs.orchard import build_xml
 
 
 def _scene(m, human_at, T=3):
-    """Two envs of the orchard model at rest, zero controls; env 1 has human 0 at ``human_at``."""
+    """Two envs of the orchard model at rest, zero controls; env 1 has human 0 at `human_at`."""
     B = 2
     xml_pose = np.zeros((m.nmocap, 3))  # each mocap body where the XML puts it
     for body, mocap in enumerate(m.body_mocapid):

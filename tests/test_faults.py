@@ -65,8 +65,8 @@ def _steps(run_dir: pathlib.Path) -> list[float]:
 
 
 def _interrupted(straight: pathlib.Path, tmp_path: pathlib.Path, newest: int = 5) -> pathlib.Path:
-    """A copy of the straight run as a process killed right after saving chunk ``newest`` leaves
-    it: checkpoints up to ``newest``, every metrics row up to chunk 6
+    """A copy of the straight run as a process killed right after saving chunk `newest` leaves
+    it: checkpoints up to `newest`, every metrics row up to chunk 6
     (rows logged after the last checkpoint are what a resume must drop)."""
     run_dir = tmp_path / "probe_two_step" / "td3" / "run"
     shutil.copytree(straight, run_dir)

@@ -1,5 +1,5 @@
-"""``experiments/hrl_point.py``'s bookkeeping: the exact 100-episode window read from HIRO's ring,
-and ``--resume``, which must continue a run bit for bit and extend its row, and which flags train."""
+"""`experiments/hrl_point.py`'s bookkeeping: the exact 100-episode window read from HIRO's ring,
+and `--resume`, which must continue a run bit for bit and extend its row, and which flags train."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ TINY = dict(num_envs=8, segment_steps=5, chunk_steps=800, learning_starts=400, b
 
 
 def _ring_after(returns: list[float], size: int = 100) -> types.SimpleNamespace:
-    """A state whose worker ring holds ``returns`` written in order, as HIROWorkerState's update does."""
+    """A state whose worker ring holds `returns` written in order, as HIROWorkerState's update does."""
     ring = np.zeros(size, np.float32)
     for n, r in enumerate(returns):
         ring[n % size] = r
@@ -63,7 +63,7 @@ def test_resume_continues_the_run_bit_for_bit_and_extends_its_row(tmp_path):
 
 
 def test_evaluation_flags_alone_train_nothing(tmp_path, monkeypatch):
-    """``--greedy`` without ``--algos`` or ``--envs`` evaluates rows already in the JSON; it must
+    """`--greedy` without `--algos` or `--envs` evaluates rows already in the JSON; it must
     not train the default (HIRO on PointMaze), which would overwrite its row."""
     trained = []
     monkeypatch.setattr(hrl_point, "run", lambda *a, **k: trained.append(a) or pytest.fail("trained"))

@@ -101,7 +101,7 @@ def test_the_harvest_rule_drives_reaches_and_avoids_from_the_observation():
 
 
 def test_a_row_depends_on_its_run_checkpoint_and_for_the_managers_and_rule_on_the_workers(tmp_path):
-    """What decides whether a kept evaluation is read back (``_row_inputs``)."""
+    """What decides whether a kept evaluation is read back (`_row_inputs`)."""
     workers = [_fake_run(tmp_path, spec.env, "ddpg", "20260101-000000", [1, 2, 3])
                for spec in hrljax.make("orchard").unwrapped.workers]
     hddpg = _fake_run(tmp_path, "orchard", "hddpg", "20260102-000000", [1])
@@ -124,8 +124,8 @@ def test_a_tiny_budget_run_of_the_whole_pipeline_writes_its_table(tmp_path):
     """Every stage at a tiny budget (50-step episodes on the full task), then the same command
     again: it trains and evaluates nothing and writes the same table, which names the CPU. It
     traces and compiles 23 orchard programs (8 training chunks and their 8 inits, 6 evaluations,
-    the video): about 200–400 s on 2 cores, so it is in ``make test-slow``; the default suite has
-    :func:`test_the_pipeline_trains_a_tiny_stage_writes_its_record_and_skips_it_on_a_rerun`."""
+    the video): about 200–400 s on 2 cores, so it is in `make test-slow`; the default suite has
+    `test_the_pipeline_trains_a_tiny_stage_writes_its_record_and_skips_it_on_a_rerun`."""
     args = ["--runs-dir", str(tmp_path / "runs"), "--seeds", "2", "--worker-steps", "512", "--manager-steps", "512",
             "--flat-steps", "2048", "--episode-length", "50", "--eval-episodes", "1", "--no-progress"]
     assert pipeline.main([*args, "--out", str(tmp_path / "out")]) == 0
@@ -151,11 +151,11 @@ def _fake_row(cfg, name):
 
 
 def test_the_pipeline_trains_a_tiny_stage_writes_its_record_and_skips_it_on_a_rerun(tmp_path, monkeypatch, capsys):
-    """The default suite's end-to-end check (the whole pipeline is in ``make test-slow``): the
-    real ``main`` with one real training stage (DDPG on a probe env, 64 env steps, through the
+    """The default suite's end-to-end check (the whole pipeline is in `make test-slow`): the
+    real `main` with one real training stage (DDPG on a probe env, 64 env steps, through the
     pipeline's own stage function) and the six table rows
-    stubbed; it writes ``result.json`` (with its provenance and run paths relative to the
-    working directory), ``result.md`` and the curves into ``--out``, prints the table and the
+    stubbed; it writes `result.json` (with its provenance and run paths relative to the
+    working directory), `result.md` and the curves into `--out`, prints the table and the
     files, and a rerun skips the finished stage."""
     from hrljax.agents.ddpg import DDPGConfig
     from hrljax.pipelines.stages import Task
@@ -189,8 +189,8 @@ def test_the_pipeline_trains_a_tiny_stage_writes_its_record_and_skips_it_on_a_re
 
 @pytest.mark.parametrize("module", ["orchard", "panda"])
 def test_a_pipelines_default_out_lies_under_runs(module):
-    """``make train`` never writes the committed record: with no flags a pipeline's ``--out`` is
-    under ``runs/`` (``make reproduce STUDY=<study>`` passes ``--out benchmarks/<study>``)."""
+    """`make train` never writes the committed record: with no flags a pipeline's `--out` is
+    under `runs/` (`make reproduce STUDY=<study>` passes `--out benchmarks/<study>`)."""
     import importlib
 
     mod = importlib.import_module(f"hrljax.pipelines.{module}")
@@ -201,8 +201,8 @@ def test_a_pipelines_default_out_lies_under_runs(module):
 
 
 def test_an_mp4_is_encoded_without_forking_this_jax_process(tmp_path):
-    """imageio-ffmpeg starts ffmpeg with a ``preexec_fn``, so ``subprocess`` forks; in a process
-    that runs JAX, JAX warns that the fork may deadlock. :func:`hrljax.video.write_frames`
+    """imageio-ffmpeg starts ffmpeg with a `preexec_fn`, so `subprocess` forks; in a process
+    that runs JAX, JAX warns that the fork may deadlock. `hrljax.video.write_frames`
     encodes in a spawned child, so no such warning comes from here."""
     import warnings
 
@@ -267,7 +267,7 @@ def test_the_managers_wait_for_the_four_workers_and_each_evaluation_for_its_trai
 
 
 def test_env_set_and_episode_length_reach_the_full_task_stages_and_rows_but_not_the_workers(monkeypatch):
-    """``--env-set`` overrides the full task's env (managers, flat baselines, rule, random), never
+    """`--env-set` overrides the full task's env (managers, flat baselines, rule, random), never
     the workers' envs; without it every stage trains on the defaults."""
     seen = []
     monkeypatch.setattr(pipeline.stages_lib, "run_stage", lambda runs, env, algo, *a, env_overrides=(), **k:

@@ -100,3 +100,16 @@ def test_every_benchmark_file_named_exists(tracked):
                 if "{" not in ref and "<" not in ref and not (ROOT / ref.rstrip(".")).exists():
                     found.append(f"{name}:{number}: {ref}")
     assert not found, "benchmark files named but not in the repository:\n" + "\n".join(found[:40])
+
+
+REST = re.compile(r"``|:(?:func|class|meth|mod|data|attr):`")
+"""reST inline markup; docstrings use Markdown backticks, as the docs and `--help` do."""
+
+
+def test_docstrings_use_markdown_not_rest(tracked):
+    me = pathlib.Path(__file__).relative_to(ROOT).as_posix()
+    found = [f"{name}:{number}" for name in tracked
+             if name.endswith(".py") and name != me and name.split("/")[0] in ("hrljax", "tests", "experiments")
+             for number, line in enumerate((ROOT / name).read_text(encoding="utf-8").splitlines(), 1)
+             if REST.search(line)]
+    assert not found, f"reST markup at {found[:20]}"

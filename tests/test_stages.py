@@ -87,7 +87,7 @@ def test_sigterm_during_a_stage_stops_the_pipeline(tmp_path, monkeypatch):
 
 def test_a_stage_is_reused_by_its_resolved_env_config(tmp_path):
     """An override naming a default resolves to the finished run's env config, so it is reused; a
-    run saved under another registered default (here ``reward_scale`` 2) is trained afresh."""
+    run saved under another registered default (here `reward_scale` 2) is trained afresh."""
     import json
 
     first = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lambda m: None)
@@ -112,7 +112,7 @@ def test_a_stage_is_reused_by_its_resolved_env_config(tmp_path):
 
 
 def _mark(folder: str, name: str, needs: tuple[str, ...]) -> str:
-    """A task: fails unless every file in ``needs`` exists, then writes its own."""
+    """A task: fails unless every file in `needs` exists, then writes its own."""
     missing = [n for n in needs if not (pathlib.Path(folder) / n).exists()]
     if missing:
         raise RuntimeError(f"{name} started before {missing}")
@@ -138,7 +138,7 @@ def test_tasks_run_after_their_dependencies_in_this_or_child_processes(tmp_path,
 
 
 def _wait_for_stop(folder: str) -> None:
-    """A task: writes its pid, then waits for a ``stop`` file (at most 120 s) or, as a training
+    """A task: writes its pid, then waits for a `stop` file (at most 120 s) or, as a training
     stage does, catches SIGTERM and returns normally."""
     import signal
 
@@ -152,7 +152,7 @@ def _wait_for_stop(folder: str) -> None:
 
 
 def _running(pid: int) -> bool:
-    """Whether process ``pid`` exists and is not a zombie (an orphan's zombie may wait unreaped)."""
+    """Whether process `pid` exists and is not a zombie (an orphan's zombie may wait unreaped)."""
     try:
         return pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
     except FileNotFoundError:
@@ -239,7 +239,7 @@ def test_the_source_digest_changes_with_every_py_and_xml_file_and_nothing_else(t
 
 
 def test_a_workers_folder_is_the_same_however_it_is_spelt(tmp_path, monkeypatch):
-    """A manager trained with ``workers_dir="runs"`` from the repository root is the stage of a
+    """A manager trained with `workers_dir="runs"` from the repository root is the stage of a
     pipeline given that folder's absolute path (and the orchard's stages save it absolute)."""
     import dataclasses
 

@@ -1,14 +1,14 @@
 """The dissertation's full SSG study (its §4.2–4.4) from our own trained agents.
 
-``python -m experiments.ssg [--envs point_maze ...] [--agents td3 hiro ...] [--train-missing]``
-(``make ssg``)
+`python -m experiments.ssg [--envs point_maze ...] [--agents td3 hiro ...] [--train-missing]`
+(`make ssg`)
 
-1. Agents: the newest run of each agent under ``runs/<env>/`` — 5 vmapped seeds each, trained by
-   ``experiments/hrl_point.py`` (``--train-missing`` trains the absent ones with its settings).
-2. Sweeps (:mod:`hrljax.eval.sweep`): noise, FGSM from manager and worker, scale, start range,
-   and the dependency types; 100 episodes per point and instance → ``benchmarks/ssg/<env>.json``.
-3. Figures of all envs together → ``benchmarks/ssg/`` (:mod:`hrljax.eval.plots`).
-4. ``benchmarks/ssg/result.json`` and ``result.md``: per env and agent, the clean return and the
+1. Agents: the newest run of each agent under `runs/<env>/` — 5 vmapped seeds each, trained by
+   `experiments/hrl_point.py` (`--train-missing` trains the absent ones with its settings).
+2. Sweeps (`hrljax.eval.sweep`): noise, FGSM from manager and worker, scale, start range,
+   and the dependency types; 100 episodes per point and instance → `benchmarks/ssg/<env>.json`.
+3. Figures of all envs together → `benchmarks/ssg/` (`hrljax.eval.plots`).
+4. `benchmarks/ssg/result.json` and `result.md`: per env and agent, the clean return and the
    mean return over the attacked or changed points of each family (mean over instances), and the
    dissertation's claims checked against them.
 """

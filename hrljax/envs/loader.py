@@ -15,7 +15,7 @@ import re
 import mujoco
 
 XML_ROOT = pathlib.Path(__file__).resolve().parents[2] / "envs_xml"
-"""The repository's ``envs_xml/`` folder; relative model paths are resolved against it."""
+"""The repository's `envs_xml/` folder; relative model paths are resolved against it."""
 
 _LINE = re.compile(r"[Ll]ine(?: number=| )(\d+)")
 _MISSING_FILE = re.compile(r"Error opening file '([^']+)'")
@@ -40,7 +40,7 @@ class MjcfError(ValueError):
 
 
 def resolve(path: str | pathlib.Path) -> pathlib.Path:
-    """Absolute path of an MJCF file; a relative ``path`` is taken under :data:`XML_ROOT`."""
+    """Absolute path of an MJCF file; a relative `path` is taken under `XML_ROOT`."""
     path = pathlib.Path(path)
     return path if path.is_absolute() else XML_ROOT / path
 
@@ -49,7 +49,7 @@ def load_model(path: str | pathlib.Path) -> mujoco.MjModel:
     """Parses and compiles one MJCF file.
 
     Args:
-      path: absolute, or relative to ``envs_xml/`` (e.g. ``"point/point_maze.xml"``).
+      path: absolute, or relative to `envs_xml/` (e.g. `"point/point_maze.xml"`).
 
     Raises:
       FileNotFoundError: naming the path, if there is no such file.

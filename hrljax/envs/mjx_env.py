@@ -1,7 +1,7 @@
-"""``MjxEnv``: an :class:`~hrljax.envs.base.Env` whose physics is an MJCF model stepped by MJX.
+"""`MjxEnv`: an `Env` whose physics is an MJCF model stepped by MJX.
 
-A subclass supplies ``_reset(key, params) -> State`` and ``_step(state, action) -> State`` and
-uses :meth:`MjxEnv.make_data` / :meth:`MjxEnv.physics_step`. This base adds what every robot
+A subclass supplies `_reset(key, params) -> State` and `_step(state, action) -> State` and
+uses `MjxEnv.make_data` / `MjxEnv.physics_step`. This base adds what every robot
 env needs and none should write twice:
 
 * the physics backend seam: `MjxEnv.physics_step` runs `mjx.step` (`physics="mjx"`) or the
@@ -10,14 +10,14 @@ env needs and none should write twice:
   is an `mjx.Data` either way, and the fields the envs read (`qpos`, `qvel`, `mocap_*`, `xpos`,
   `xmat`, `site_xpos`) mean the same on both (docs/backends.md);
 
-* loading ``envs_xml/<path>`` (errors name the file and line) and putting it on the device;
-* ``n_frames`` physics substeps per control step (``dt = n_frames · timestep``);
-* a non-finite guard: a step whose ``qpos``/``qvel`` went NaN or ±inf ends the episode
-  (``done = 1``), keeps the last finite observation, zeroes the reward and counts the event in
-  ``metrics["nonfinite"]``; auto-reset then restores a finite state. Nothing continues silently.
+* loading `envs_xml/<path>` (errors name the file and line) and putting it on the device;
+* `n_frames` physics substeps per control step (`dt = n_frames · timestep`);
+* a non-finite guard: a step whose `qpos`/`qvel` went NaN or ±inf ends the episode
+  (`done = 1`), keeps the last finite observation, zeroes the reward and counts the event in
+  `metrics["nonfinite"]`; auto-reset then restores a finite state. Nothing continues silently.
 
-Note (`docs/performance.md`): the numpy fields of ``mjx.Model`` are compile-time constants. Per-episode
-variation belongs in ``mjx.Data`` (``qpos``, ``mocap_pos``) or in the env's ``params`` pytree.
+Note (`docs/performance.md`): the numpy fields of `mjx.Model` are compile-time constants. Per-episode
+variation belongs in `mjx.Data` (`qpos`, `mocap_pos`) or in the env's `params` pytree.
 """
 
 from __future__ import annotations
@@ -40,13 +40,13 @@ class MjxEnv(Env):
     """Base for MJX environments.
 
     Args:
-      xml_path: MJCF file, absolute or relative to ``envs_xml/``.
+      xml_path: MJCF file, absolute or relative to `envs_xml/`.
       n_frames: physics substeps per control step (≥ 1).
       physics: `"mjx"`, `"c"`, `"auto"` or `"default"` (`hrljax.envs.physics.resolve_physics`).
     """
 
     unroll_substeps: bool = True
-    """Unroll the ``n_frames`` substeps in :meth:`physics_step` (faster steps, longer compiles)."""
+    """Unroll the `n_frames` substeps in `physics_step` (faster steps, longer compiles)."""
 
     def __init__(self, xml_path: str | pathlib.Path, n_frames: int, physics: str = "default"):
         if int(n_frames) < 1:
@@ -62,11 +62,11 @@ class MjxEnv(Env):
 
     @property
     def dt(self) -> float:
-        """Control period [s]: ``n_frames`` × the model's timestep."""
+        """Control period [s]: `n_frames` × the model's timestep."""
         return self.n_frames * float(self.mj_model.opt.timestep)
 
     def make_data(self, qpos: jax.Array, qvel: jax.Array | None = None, **fields: jax.Array) -> mjx.Data:
-        """Fresh physics data at ``qpos`` [nq] (and ``qvel`` [nv], default 0; e.g. ``mocap_pos``).
+        """Fresh physics data at `qpos` [nq] (and `qvel` [nv], default 0; e.g. `mocap_pos`).
 
         Every other field (warm start, contacts, actuator state) is the model's initial value, so
         no trace of a previous episode leaks into a reset.
@@ -75,12 +75,12 @@ class MjxEnv(Env):
         return self._data_template.replace(qpos=qpos, qvel=qvel, **fields)
 
     def physics_step(self, data: mjx.Data, ctrl: jax.Array, kinematics_done: bool = False) -> mjx.Data:
-        """Runs ``n_frames`` ``mjx.step`` calls with ``ctrl`` [nu] held fixed (the scan unrolled), or
+        """Runs `n_frames` `mjx.step` calls with `ctrl` [nu] held fixed (the scan unrolled), or
         on the C backend `n_frames` `mj_step` calls in one callback (`CPhysics`).
 
-        ``kinematics_done``: ``data`` already holds the kinematics of its ``qpos`` (it comes from
-        ``mjx.kinematics``, e.g. an env that senses at the new joint angles after every step, as
-        the Panda does), so the first substep skips that stage (:func:`step_on_kinematics`): the
+        `kinematics_done`: `data` already holds the kinematics of its `qpos` (it comes from
+        `mjx.kinematics`, e.g. an env that senses at the new joint angles after every step, as
+        the Panda does), so the first substep skips that stage (`step_on_kinematics`): the
         same result, one kinematics pass fewer. A mocap body moved since that pass is seen at its
         old pose during the first substep, which matters only if its geoms take part in contacts.
         """
@@ -92,9 +92,9 @@ class MjxEnv(Env):
             data, n = step_on_kinematics(self.mjx_model, data), n - 1
 
         # Unrolled: XLA then fuses across substeps (+23 % env steps/s on PointMaze, 2 CPU cores);
-        # a large model may turn it off (``unroll_substeps``) to compile in a fraction of the time.
+        # a large model may turn it off (`unroll_substeps`) to compile in a fraction of the time.
         unroll = n if self.unroll_substeps else 1
-        # A rolled substep's kinematics are the program's one jitted call (:func:`kinematics`). An
+        # A rolled substep's kinematics are the program's one jitted call (`kinematics`). An
         # unrolled one stays plain mjx.step: the envs that unroll (the points) compute kinematics
         # nowhere else, so there is nothing to share, and n inlined copies of the call looked slower
         # to compile (experiments/trace_reuse.py, physics_once)
@@ -108,12 +108,12 @@ class MjxEnv(Env):
         return data
 
     def reset(self, key: jax.Array, params: Any = None) -> State:
-        """See :meth:`Env.reset`; adds ``metrics["nonfinite"] = 0``."""
+        """See `Env.reset`; adds `metrics["nonfinite"] = 0`."""
         state = self._reset(key, self._params(params))
         return state.replace(metrics={**state.metrics, "nonfinite": jnp.zeros(())})
 
     def step(self, state: State, action: jax.Array) -> State:
-        """See :meth:`Env.step`; applies the non-finite guard described in the module docstring."""
+        """See `Env.step`; applies the non-finite guard described in the module docstring."""
         new = self._step(state, action)
         finite = jnp.all(jnp.isfinite(new.data.qpos)) & jnp.all(jnp.isfinite(new.data.qvel))
         finite &= jnp.all(jnp.isfinite(new.obs))
@@ -126,46 +126,46 @@ class MjxEnv(Env):
 
     @abc.abstractmethod
     def _reset(self, key: jax.Array, params: Any) -> State:
-        """Env-specific reset; ``params`` already resolved."""
+        """Env-specific reset; `params` already resolved."""
 
     @abc.abstractmethod
     def _step(self, state: State, action: jax.Array) -> State:
-        """Env-specific step; must carry every metric key that ``_reset`` creates."""
+        """Env-specific step; must carry every metric key that `_reset` creates."""
 
 
 FORWARD_STAGES = (mjx.com_pos, mjx.camlight, mjx.tendon, mjx.crb, mjx.tendon_armature, mjx.factor_m, mjx.collision,
                   mjx.make_constraint, mjx.transmission, mjx.sensor_pos, mjx.fwd_velocity, mjx.sensor_vel,
                   mjx.fwd_actuation, mjx.fwd_acceleration, mjx.sensor_acc)
-"""MJX 3.3.3's ``forward`` after ``mjx.kinematics`` and before the constraint solver, in its order
-(all public ``mjx`` functions, each ``(Model, Data) -> Data``). The pinned stack (`docs/performance.md`) keeps
-it current; :func:`step_on_kinematics` runs them and ``make profile`` times each one."""
+"""MJX 3.3.3's `forward` after `mjx.kinematics` and before the constraint solver, in its order
+(all public `mjx` functions, each `(Model, Data) -> Data`). The pinned stack (`docs/performance.md`) keeps
+it current; `step_on_kinematics` runs them and `make profile` times each one."""
 
 
 @jax.jit
 def kinematics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
-    """``mjx.kinematics(m, d)``, traced once per program and batched once per ``vmap``.
+    """`mjx.kinematics(m, d)`, traced once per program and batched once per `vmap`.
 
-    Why a ``jax.jit`` call: an env computes the kinematics at several places in one program (the
+    Why a `jax.jit` call: an env computes the kinematics at several places in one program (the
     Panda: each substep, after the step, in the reset and in the auto-reset's carry-over); as a
     plain function each place traced MJX's body-tree scan again, several seconds each on 2 cores.
-    JAX keeps one jitted call's jaxpr per argument shapes and its batched form per ``vmap``
-    (:func:`hrljax.batching.batched_once` says where), so the later places cost nothing to
-    trace, and XLA inlines the call (``experiments/trace_reuse.py``, ``physics_once``).
+    JAX keeps one jitted call's jaxpr per argument shapes and its batched form per `vmap`
+    (`hrljax.batching.batched_once` says where), so the later places cost nothing to
+    trace, and XLA inlines the call (`experiments/trace_reuse.py`, `physics_once`).
     """
     return mjx.kinematics(m, d)
 
 
 def step_on_kinematics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
-    """``mjx.step(m, d)`` for a ``d`` whose kinematics (:func:`kinematics`) are already done.
+    """`mjx.step(m, d)` for a `d` whose kinematics (`kinematics`) are already done.
 
-    :data:`FORWARD_STAGES`, then the solver and the model's integrator (:func:`solve_and_integrate`).
-    ``tests/envs/test_physics_step.py`` compares it with ``mjx.step`` (an arm built like the Panda,
+    `FORWARD_STAGES`, then the solver and the model's integrator (`solve_and_integrate`).
+    `tests/envs/test_physics_step.py` compares it with `mjx.step` (an arm built like the Panda,
     at a joint limit; PointMaze in contact), so a changed MJX fails there instead of drifting.
 
-    Not a ``jax.jit`` call, as :func:`kinematics` is: that would trace the Panda's physics once per
+    Not a `jax.jit` call, as `kinematics` is: that would trace the Panda's physics once per
     step instead of twice, but the orchard's rollouts then differ from the plain function's in
     the sixth decimal after one step (XLA compiles the call into other code), and the committed
-    tables would no longer come back bit for bit (``experiments/trace_reuse.py``, ``physics_once``).
+    tables would no longer come back bit for bit (`experiments/trace_reuse.py`, `physics_once`).
     """
     for stage in FORWARD_STAGES:
         d = stage(m, d)
@@ -173,19 +173,19 @@ def step_on_kinematics(m: mjx.Model, d: mjx.Data) -> mjx.Data:
 
 
 def mjx_step(m: mjx.Model, d: mjx.Data) -> mjx.Data:
-    """``mjx.step(m, d)`` as :func:`kinematics`, then :func:`step_on_kinematics`: the same stages
+    """`mjx.step(m, d)` as `kinematics`, then `step_on_kinematics`: the same stages
     in the same order (the same floats), with the kinematics traced once for the whole program."""
     return step_on_kinematics(m, kinematics(m, d))
 
 
 def solve(m: mjx.Model, d: mjx.Data) -> mjx.Data:
-    """MJX's constraint solver as its ``forward`` runs it: with no constraint rows, no solver
-    (``qacc = qacc_smooth``; MJX offers no public count of the rows)."""
+    """MJX's constraint solver as its `forward` runs it: with no constraint rows, no solver
+    (`qacc = qacc_smooth`; MJX offers no public count of the rows)."""
     return d.replace(qacc=d.qacc_smooth) if d._impl.efc_J.size == 0 else mjx.solve(m, d)
 
 
 def integrate(m: mjx.Model, d: mjx.Data) -> mjx.Data:
-    """The model's integrator, one step (``mjx.euler``, ``mjx.implicit`` or ``mjx.rungekutta4``)."""
+    """The model's integrator, one step (`mjx.euler`, `mjx.implicit` or `mjx.rungekutta4`)."""
     integrator = m.opt.integrator
     if integrator == mjx.IntegratorType.EULER:
         return mjx.euler(m, d)
@@ -197,5 +197,5 @@ def integrate(m: mjx.Model, d: mjx.Data) -> mjx.Data:
 
 
 def solve_and_integrate(m: mjx.Model, d: mjx.Data) -> mjx.Data:
-    """:func:`solve`, then :func:`integrate`: the end of ``mjx.step``."""
+    """`solve`, then `integrate`: the end of `mjx.step`."""
     return integrate(m, solve(m, d))

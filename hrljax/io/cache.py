@@ -1,8 +1,8 @@
 """The persistent XLA compilation cache shared by tests, benchmarks and training runs.
 
 MJX programs take seconds to compile on CPU; caching the compiled executables on disk makes a
-second run (or a second test process) skip that. The folder is ``$HRLJAX_CACHE_DIR`` if set,
-else ``~/.cache/hrljax/xla``.
+second run (or a second test process) skip that. The folder is `$HRLJAX_CACHE_DIR` if set,
+else `~/.cache/hrljax/xla`.
 """
 
 from __future__ import annotations

@@ -1,1 +1,1 @@
-"""Multi-stage pipelines behind ``make train`` (e.g. :mod:`.orchard`: workers, then managers, then a table)."""
+"""Multi-stage pipelines behind `make train` (e.g. `.orchard`: workers, then managers, then a table)."""

@@ -1,35 +1,35 @@
-"""``make train ENV=orchard``: the orchard study's whole pipeline, from nothing to a comparison table.
+"""`make train ENV=orchard`: the orchard study's whole pipeline, from nothing to a comparison table.
 
-Stages, each an ordinary training run (:func:`hrljax.train.train`: progress bar, TensorBoard,
-``metrics.jsonl``, checkpoints) under ``<runs_dir>/<env>/<algo>/``:
+Stages, each an ordinary training run (`hrljax.train.train`: progress bar, TensorBoard,
+`metrics.jsonl`, checkpoints) under `<runs_dir>/<env>/<algo>/`:
 
-1. the four workers W1–W4, DDPG each on its own env (``orchard_arm_reach``, ``orchard_arm_avoid``,
-   ``orchard_base_reach``, ``orchard_base_avoid``), one seed each — they are frozen parts;
+1. the four workers W1–W4, DDPG each on its own env (`orchard_arm_reach`, `orchard_arm_avoid`,
+   `orchard_base_reach`, `orchard_base_avoid`), one seed each — they are frozen parts;
 2. HDDPG and HPPO: a DDPG / PPO manager choosing among the frozen workers every step on the full
-   task (:mod:`hrljax.agents.hrl.pretrained`), ``seeds`` seeds in one vmapped program;
-3. the flat baselines: DDPG and PPO on the full task with its combined reward, ``seeds`` seeds;
-4. evaluation of the four, of :func:`~hrljax.envs.orchard.orchard.harvest_rule` switching the
+   task (`hrljax.agents.hrl.pretrained`), `seeds` seeds in one vmapped program;
+3. the flat baselines: DDPG and PPO on the full task with its combined reward, `seeds` seeds;
+4. evaluation of the four, of `harvest_rule` switching the
    same frozen workers (the reference: what the workers allow a manager that knows the task)
-   and of a uniform random policy: ``eval_episodes`` greedy episodes per
-   seed; the metrics of :mod:`hrljax.envs.orchard.orchard` summed per episode, then mean ± std
-   over seeds, written to ``<out>/result.json`` and ``result.md``, and a video of one HDDPG
-   episode (``<out>/hddpg.mp4``, GIF without imageio-ffmpeg, or a clear message when no GL is
-   available) and the training curves (``<out>/curves.png``).
+   and of a uniform random policy: `eval_episodes` greedy episodes per
+   seed; the metrics of `hrljax.envs.orchard.orchard` summed per episode, then mean ± std
+   over seeds, written to `<out>/result.json` and `result.md`, and a video of one HDDPG
+   episode (`<out>/hddpg.mp4`, GIF without imageio-ffmpeg, or a clear message when no GL is
+   available) and the training curves (`<out>/curves.png`).
 
-Stages run two at a time (``--jobs``), each in a process of its own, as their inputs allow: the
+Stages run two at a time (`--jobs`), each in a process of its own, as their inputs allow: the
 four workers, then the two managers and the flat baselines; each evaluation once its training
-has finished, and the video once HDDPG's has (:func:`tasks`,
-:func:`hrljax.pipelines.stages.run_tasks`). Nothing is lost on a crash: a stage whose run
-finished is skipped, one that stopped part-way is resumed from its newest checkpoint (``--fresh``
+has finished, and the video once HDDPG's has (`tasks`,
+`hrljax.pipelines.stages.run_tasks`). Nothing is lost on a crash: a stage whose run
+finished is skipped, one that stopped part-way is resumed from its newest checkpoint (`--fresh`
 retrains everything). A killed pipeline, even by SIGKILL, takes its child processes with it:
-each training child saves its chunk and exits (:func:`hrljax.pipelines.stages.run_tasks`), so
+each training child saves its chunk and exits (`hrljax.pipelines.stages.run_tasks`), so
 none trains on beside the rerun. A finished evaluation is not repeated either: its row is kept under
-``<runs_dir>/orchard/_evaluations/`` with the runs, settings and code it came from, and read back
-while they are unchanged (``--reevaluate`` evaluates again). The default budget is sized to finish on
-2 CPU cores in about 30 minutes (``result.json`` records the time).
+`<runs_dir>/orchard/_evaluations/` with the runs, settings and code it came from, and read back
+while they are unchanged (`--reevaluate` evaluates again). The default budget is sized to finish on
+2 CPU cores in about 30 minutes (`result.json` records the time).
 
-``--out`` defaults to ``runs/studies/orchard``; ``make reproduce STUDY=orchard`` writes the
-canonical record, ``benchmarks/orchard/``, in place. One progress bar counts the stages; at the
+`--out` defaults to `runs/studies/orchard`; `make reproduce STUDY=orchard` writes the
+canonical record, `benchmarks/orchard/`, in place. One progress bar counts the stages; at the
 end the table is printed with the list of files written.
 """
 
@@ -56,8 +56,8 @@ class PipelineConfig:
     runs_dir: str = "runs"
     """Root of the run directories (workers, managers, baselines)."""
     out: str = "runs/studies/orchard"
-    """Where ``result.json``, ``result.md``, the curves and the video go (``make reproduce
-    STUDY=orchard`` gives ``benchmarks/orchard``, the canonical record)."""
+    """Where `result.json`, `result.md`, the curves and the video go (`make reproduce
+    STUDY=orchard` gives `benchmarks/orchard`, the canonical record)."""
     seeds: int = 5
     """Seeds of each manager and baseline (one vmapped program each)."""
     worker_steps: int = 60_000
@@ -68,7 +68,7 @@ class PipelineConfig:
     flat_steps: int = 120_000
     """Env steps per seed of the flat DDPG and PPO: fewer than the managers', to keep the whole
     pipeline within 30 minutes on 2 cores (so the managers also have the workers' training
-    behind them; ``result.md`` says so)."""
+    behind them; `result.md` says so)."""
     eval_episodes: int = 20
     """Greedy evaluation episodes per seed."""
     episode_length: int = 600
@@ -78,19 +78,19 @@ class PipelineConfig:
     fresh: bool = False
     """Retrain every stage even when a finished run exists (and so evaluate every row again)."""
     reevaluate: bool = False
-    """Evaluate every row again even when ``<runs_dir>/orchard/_evaluations/`` holds its result
+    """Evaluate every row again even when `<runs_dir>/orchard/_evaluations/` holds its result
     for the same runs, settings and code (an edited file of hrljax or envs_xml already makes
-    every row count as new: :func:`hrljax.pipelines.stages.code_fingerprint`)."""
+    every row count as new: `hrljax.pipelines.stages.code_fingerprint`)."""
     progress: bool = True
     """The pipeline's progress bar."""
     env_set: tuple[str, ...] = ()
-    """Overrides of the full task's env config (``touch_penalty=3 observe_humans=true``,
-    :class:`~hrljax.envs.orchard.OrchardConfig` fields) for the managers, the flat baselines and the
-    rule and random rows; the workers' envs keep their defaults. Give a separate ``--out`` and
-    ``--runs-dir``: the committed table is the defaults'."""
+    """Overrides of the full task's env config (`touch_penalty=3 observe_humans=true`,
+    `OrchardConfig` fields) for the managers, the flat baselines and the
+    rule and random rows; the workers' envs keep their defaults. Give a separate `--out` and
+    `--runs-dir`: the committed table is the defaults'."""
     jobs: int = 2
     """Stages (trainings, evaluations) run side by side, each in a process of its own, as their
-    inputs allow (:func:`hrljax.pipelines.stages.run_tasks`); 1 runs them one after another in
+    inputs allow (`hrljax.pipelines.stages.run_tasks`); 1 runs them one after another in
     this process."""
 
     def __post_init__(self):
@@ -102,8 +102,8 @@ class PipelineConfig:
 
 
 def full_task_overrides(cfg: PipelineConfig) -> tuple[str, ...]:
-    """The env overrides of every stage and row on the full task: ``episode_length`` when it is
-    not the env's default, then ``env_set``."""
+    """The env overrides of every stage and row on the full task: `episode_length` when it is
+    not the env's default, then `env_set`."""
     from hrljax.envs.orchard import OrchardConfig
 
     length = () if cfg.episode_length == OrchardConfig().episode_length else (f"episode_length={cfg.episode_length}",)
@@ -118,7 +118,7 @@ def _off_policy(steps: int, chunk: int, starts: int, **over):
 
 
 def stages(cfg: PipelineConfig) -> list[tuple[str, str, int, object]]:
-    """``(env, algo, num_seeds, agent config)`` of every training stage, in order."""
+    """`(env, algo, num_seeds, agent config)` of every training stage, in order."""
     from hrljax.agents.ddpg import DDPGConfig
     from hrljax.agents.hrl.pretrained import HDDPGConfig, HPPOConfig
     from hrljax.agents.ppo import PPOConfig
@@ -150,18 +150,18 @@ def stages(cfg: PipelineConfig) -> list[tuple[str, str, int, object]]:
 
 
 def run_stage(cfg: PipelineConfig, env: str, algo: str, seeds: int, agent_config, log=print) -> pathlib.Path:
-    """Trains one stage, or resumes / skips it (:func:`hrljax.pipelines.stages.run_stage`)."""
+    """Trains one stage, or resumes / skips it (`hrljax.pipelines.stages.run_stage`)."""
     return stages_lib.run_stage(cfg.runs_dir, env, algo, seeds, agent_config, fresh=cfg.fresh,
                                 progress=cfg.progress, log=log, tag="orchard",
                                 env_overrides=full_task_overrides(cfg) if env == "orchard" else ())
 
 
 def run_episodes(loaded, episodes: int, env=None):
-    """The jitted evaluation of a loaded run's seeds: ``(state, key) -> metrics [seeds, episodes]``,
-    its greedy policy on ``episodes`` episodes per seed, in ``env`` (default: the run's own; another
-    must take the same observation). ``state`` is any state of the run's structure with its buffers
-    cut (:func:`~hrljax.eval.runs.without_buffers`), so one compiled program serves every checkpoint
-    of the run (the checkpoint-by-checkpoint evaluation of ``docs/studies/orchard.md``)."""
+    """The jitted evaluation of a loaded run's seeds: `(state, key) -> metrics [seeds, episodes]`,
+    its greedy policy on `episodes` episodes per seed, in `env` (default: the run's own; another
+    must take the same observation). `state` is any state of the run's structure with its buffers
+    cut (`without_buffers`), so one compiled program serves every checkpoint
+    of the run (the checkpoint-by-checkpoint evaluation of `docs/studies/orchard.md`)."""
     from hrljax.eval.episodes import seeds_episode_metrics
     from hrljax.eval.runs import seed_policy
 
@@ -170,8 +170,8 @@ def run_episodes(loaded, episodes: int, env=None):
 
 
 def policy_episodes(env, policy, episodes: int):
-    """The jitted evaluation of a fixed ``policy(obs, key) -> action``: ``keys [seeds] -> metrics
-    [seeds, episodes]``, one group of ``episodes`` per key."""
+    """The jitted evaluation of a fixed `policy(obs, key) -> action`: `keys [seeds] -> metrics
+    [seeds, episodes]`, one group of `episodes` per key."""
     from hrljax.eval.episodes import episode_metrics
 
     return jax.jit(jax.vmap(lambda k: episode_metrics(env, policy, k, episodes)))
@@ -187,21 +187,21 @@ def evaluate_run(run_dir: pathlib.Path, episodes: int, key: jax.Array) -> dict:
 
 
 def evaluate_policy(env, policy, seeds: int, episodes: int, key: jax.Array) -> dict:
-    """The same metrics for a fixed ``policy(obs, key) -> action`` (``seeds`` groups of ``episodes``)."""
+    """The same metrics for a fixed `policy(obs, key) -> action` (`seeds` groups of `episodes`)."""
     out, wall = stages_lib.timed(policy_episodes(env, policy, episodes), jax.random.split(key, seeds))
     return summarise(out, wall / (seeds * episodes))
 
 
 def random_policy(env):
-    """``policy(obs, key)``: a uniform random action in the env's box."""
+    """`policy(obs, key)`: a uniform random action in the env's box."""
     low, high = env.action_bounds.low, env.action_bounds.high
     return lambda obs, k: jax.random.uniform(k, (env.action_size,), minval=low, maxval=high)
 
 
 def rule_policy(env, workers_dir: str, rule=None):
-    """``policy(obs, key)``: ``rule(obs) -> worker index`` (default
-    :func:`~hrljax.envs.orchard.orchard.harvest_rule`) switching the env's frozen workers, loaded
-    from their newest runs under ``workers_dir``."""
+    """`policy(obs, key)`: `rule(obs) -> worker index` (default
+    `harvest_rule`) switching the env's frozen workers, loaded
+    from their newest runs under `workers_dir`."""
     from hrljax.agents.hrl.pretrained import load_workers
     from hrljax.agents.hrl.select import ensemble_worker, rule_manager
     from hrljax.envs.orchard import harvest_rule
@@ -299,7 +299,7 @@ def check_claims(results: dict) -> list[dict]:
 
 
 def plot_curves(dirs: dict, path: pathlib.Path) -> pathlib.Path:
-    """Training curves (mean over seeds of the chunk's episode return, from ``metrics.jsonl``):
+    """Training curves (mean over seeds of the chunk's episode return, from `metrics.jsonl`):
     one panel for the workers on their own envs, one for the four agents on the full task."""
     import matplotlib
 
@@ -332,12 +332,12 @@ def _log(msg: str) -> None:
 
 
 def _train(cfg: PipelineConfig, env: str, algo: str, seeds: int, agent_config) -> str:
-    """One training stage (a :class:`~hrljax.pipelines.stages.Task`); its run directory."""
+    """One training stage (a `Task`); its run directory."""
     return str(run_stage(cfg, env, algo, seeds, agent_config, log=_log))
 
 
 def _row_inputs(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
-    """Everything the table row ``name`` depends on (:func:`~hrljax.pipelines.stages.kept_result`):
+    """Everything the table row `name` depends on (`kept_result`):
     the settings, the trained run by its newest checkpoint, and, for the rows that act through
     the frozen workers (HDDPG, HPPO, the rule), the four worker runs."""
     import hrljax
@@ -358,9 +358,9 @@ def _row_inputs(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
 
 
 def _evaluate(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
-    """The table row of ``name``: a trained run's, or the rule's or random policy's; read back from
-    ``<runs_dir>/orchard/_evaluations/<name>.json`` when nothing it depends on changed
-    (:func:`_row_inputs`), so running the pipeline again costs no evaluation."""
+    """The table row of `name`: a trained run's, or the rule's or random policy's; read back from
+    `<runs_dir>/orchard/_evaluations/<name>.json` when nothing it depends on changed
+    (`_row_inputs`), so running the pipeline again costs no evaluation."""
 
     def compute() -> dict:
         key = jax.random.PRNGKey(EVAL_KEY)
@@ -379,7 +379,7 @@ def _evaluate(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
 
 
 def _trained_run(cfg: PipelineConfig, env: str, algo: str) -> str:
-    """The finished run of the training stage ``(env, algo)`` (:func:`stages`), for the tasks that
+    """The finished run of the training stage `(env, algo)` (`stages`), for the tasks that
     come after it."""
     for stage_env, stage_algo, seeds, agent_config in stages(cfg):
         if (stage_env, stage_algo) == (env, algo):
@@ -393,12 +393,12 @@ def _trained_run(cfg: PipelineConfig, env: str, algo: str) -> str:
 
 
 def _evaluate_row(cfg: PipelineConfig, name: str) -> dict:
-    """:func:`_evaluate` of a trained agent (its stage's finished run) or of ``rule``/``random``."""
+    """`_evaluate` of a trained agent (its stage's finished run) or of `rule`/`random`."""
     return _evaluate(cfg, name, None if name in ("rule", "random") else _trained_run(cfg, "orchard", name))
 
 
 def _video(cfg: PipelineConfig) -> str | None:
-    """One HDDPG episode rendered into ``<out>`` (None, with the reason logged, without GL)."""
+    """One HDDPG episode rendered into `<out>` (None, with the reason logged, without GL)."""
     from hrljax.eval.runs import load_run
     from hrljax.video import NoGL, default_suffix, policy_of, record_episode, render
 
@@ -419,7 +419,7 @@ ROWS = ("hddpg", "hppo", "ddpg", "ppo", "rule", "random")
 
 
 def tasks(cfg: PipelineConfig) -> list:
-    """Every training, evaluation and the video as :class:`~hrljax.pipelines.stages.Task` s: the
+    """Every training, evaluation and the video as `Task` s: the
     managers after the four workers; each evaluation after its training (the rule's after the
     workers', the random policy's at once); the video after HDDPG's training."""
     from hrljax.pipelines.stages import Task
@@ -441,7 +441,7 @@ def tasks(cfg: PipelineConfig) -> list:
 
 
 def parse(argv=None) -> PipelineConfig:
-    """The pipeline's settings from the command line (``argv``; default ``sys.argv[1:]``)."""
+    """The pipeline's settings from the command line (`argv`; default `sys.argv[1:]`)."""
     return tyro.cli(PipelineConfig, args=argv, description=__doc__.splitlines()[0])
 
 

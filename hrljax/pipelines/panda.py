@@ -1,31 +1,31 @@
-"""``make train ENV=panda ALGO=hybrid``: the Panda study, from nothing to its tables and figures.
+"""`make train ENV=panda ALGO=hybrid`: the Panda study, from nothing to its tables and figures.
 
-Stages, each an ordinary training run (:func:`hrljax.train.train`: progress bar, TensorBoard,
-``metrics.jsonl``, checkpoints), ``seeds`` vmapped seeds each, skipped when finished and resumed
-when cut short (:mod:`hrljax.pipelines.stages`):
+Stages, each an ordinary training run (`hrljax.train.train`: progress bar, TensorBoard,
+`metrics.jsonl`, checkpoints), `seeds` vmapped seeds each, skipped when finished and resumed
+when cut short (`hrljax.pipelines.stages`):
 
-1. the **monolithic** controller: DDPG on ``panda_reach_avoid`` (p_o = p_s = 4);
-2. the hybrid's **sub-controllers**: DDPG on ``panda_reach`` (µ2) and on ``panda_avoid`` (µ1);
+1. the **monolithic** controller: DDPG on `panda_reach_avoid` (p_o = p_s = 4);
+2. the hybrid's **sub-controllers**: DDPG on `panda_reach` (µ2) and on `panda_avoid` (µ1);
 3. the **penalty sweep** (the thesis's Table 6.1): the monolithic controller retrained with each
-   ``(p_o, p_s)`` of ``penalties`` (``penalty_seeds`` seeds, under ``<runs_dir>/panda_penalties``).
+   `(p_o, p_s)` of `penalties` (`penalty_seeds` seeds, under `<runs_dir>/panda_penalties`).
 
-Then, with no more training, on :func:`hrljax.envs.panda.evaluation_env` (the Panda study's
+Then, with no more training, on `hrljax.envs.panda.evaluation_env` (the Panda study's
 test, Algorithm 4: an episode ends with its success, so a collision after it does not count):
 
-4. **random episodes** (``eval_episodes`` per seed, the monolithic env's τ_o = 50 mm): success
+4. **random episodes** (`eval_episodes` per seed, the monolithic env's τ_o = 50 mm): success
    and collision rates of the monolithic and the hybrid controller (seed i's hybrid switches
    between seed i's sub-controllers), and of either sub-controller alone; the **τ_hyb sweep** of
    the hybrid; the penalty sweep's controllers;
-5. the **5 fixed scenarios** (:data:`hrljax.envs.panda.SCENARIOS`), monolithic against hybrid;
+5. the **5 fixed scenarios** (`hrljax.envs.panda.SCENARIOS`), monolithic against hybrid;
 6. figures: training curves of the three controllers (return, success, collision), the average
    minimum distance per episode during training (the thesis's Figure 6.6), and a video of both
-   controllers in the same scenario; ``<out>/result.json`` and ``result.md`` hold every number.
+   controllers in the same scenario; `<out>/result.json` and `result.md` hold every number.
 
-The Panda study's finding, checked plainly in ``result.md``: the hybrid has a higher success rate, a
+The Panda study's finding, checked plainly in `result.md`: the hybrid has a higher success rate, a
 lower collision rate and is cheaper to train than the monolithic controller.
 
-``--out`` defaults to ``runs/studies/panda``; ``make reproduce STUDY=panda`` writes the canonical
-record, ``benchmarks/panda/``, in place. One progress bar counts the stages; at the end the
+`--out` defaults to `runs/studies/panda`; `make reproduce STUDY=panda` writes the canonical
+record, `benchmarks/panda/`, in place. One progress bar counts the stages; at the end the
 tables are printed with the list of files written.
 """
 
@@ -54,8 +54,8 @@ class PipelineConfig:
     runs_dir: str = "runs"
     """Root of the run directories."""
     out: str = "runs/studies/panda"
-    """Where ``result.json``, ``result.md``, the figures and the video go (``make reproduce
-    STUDY=panda`` gives ``benchmarks/panda``, the canonical record)."""
+    """Where `result.json`, `result.md`, the figures and the video go (`make reproduce
+    STUDY=panda` gives `benchmarks/panda`, the canonical record)."""
     seeds: int = 5
     """Seeds of every controller (one vmapped program each)."""
     mono_steps: int = 400_000
@@ -66,22 +66,22 @@ class PipelineConfig:
     """Env steps per seed of the avoiding sub-controller."""
     eval_episodes: int = 1000
     """Random evaluation episodes per seed. Measured: one monolithic run's 5 seeds collided in
-    5.0 % of 100 episodes each and in 6.5 % of 1000 (``docs/studies/panda.md``), so 100
+    5.0 % of 100 episodes each and in 6.5 % of 1000 (`docs/studies/panda.md`), so 100
     leaves about ±1 % of evaluation noise on a rate near 5 %."""
     tau_hyb: float = 0.15
     """The hybrid's switching distance τ_hyb [m] for the main comparison."""
     tau_hyb_sweep: tuple[float, ...] = (0.07, 0.1, 0.15, 0.2, 0.3)
     """τ_hyb values of the sweep [m] (each must exceed the env's τ_o)."""
     penalties: tuple[str, ...] = ("4,4", "1,1", "10,10", "1,10", "10,1")
-    """``p_o,p_s`` pairs of the penalty sweep, each trained with the sweep's budget (the main run's
+    """`p_o,p_s` pairs of the penalty sweep, each trained with the sweep's budget (the main run's
     4,4 is listed besides them with its own, larger budget); empty: no sweep."""
     penalty_seeds: int = 2
     """Seeds per penalty pair."""
     penalty_steps: int = 200_000
     """Env steps per seed of each penalty pair."""
     reward_margin: float = 0.0
-    """:attr:`hrljax.envs.panda.PandaConfig.reward_margin` [m] of every stage whose reward has
-    R_o (monolithic, avoid, the penalty sweep): the reward asks for ``τ_o + reward_margin`` of
+    """`hrljax.envs.panda.PandaConfig.reward_margin` [m] of every stage whose reward has
+    R_o (monolithic, avoid, the penalty sweep): the reward asks for `τ_o + reward_margin` of
     clearance while every evaluation counts collisions at τ_o. 0: the study's reward."""
     video: bool = True
     """Render both controllers in scenario 0."""
@@ -102,7 +102,7 @@ class PipelineConfig:
 
 
 def _pair(text: str) -> tuple[float, float]:
-    """``"1,10"`` → ``(1.0, 10.0)``; ValueError naming the bad entry."""
+    """`"1,10"` → `(1.0, 10.0)`; ValueError naming the bad entry."""
     try:
         p_o, p_s = (float(x) for x in text.split(","))
     except ValueError:
@@ -111,9 +111,9 @@ def _pair(text: str) -> tuple[float, float]:
 
 
 def ddpg_config(env: str, steps: int):
-    """The DDPG settings registered for ``env`` (:func:`hrljax.envs.train_defaults`, the same ones
-    ``make train ENV=<env> ALGO=ddpg`` uses; see :mod:`hrljax.envs.panda`) for a budget of
-    ``steps`` env steps."""
+    """The DDPG settings registered for `env` (`hrljax.envs.train_defaults`, the same ones
+    `make train ENV=<env> ALGO=ddpg` uses; see `hrljax.envs.panda`) for a budget of
+    `steps` env steps."""
     from hrljax.agents.ddpg import DDPGConfig
     from hrljax.envs import train_defaults
 
@@ -124,8 +124,8 @@ def ddpg_config(env: str, steps: int):
 
 
 def stages(cfg: PipelineConfig) -> list[dict]:
-    """Every training stage, in order: ``name``, ``env``, ``seeds``, ``config``, ``runs_dir``,
-    ``env_overrides``; a penalty-sweep stage also ``penalty``, its ``(p_o, p_s)``."""
+    """Every training stage, in order: `name`, `env`, `seeds`, `config`, `runs_dir`,
+    `env_overrides`; a penalty-sweep stage also `penalty`, its `(p_o, p_s)`."""
     margin = (f"reward_margin={cfg.reward_margin:g}",) if cfg.reward_margin > 0 else ()
 
     def stage(name, env, steps, env_overrides, seeds=cfg.seeds, runs_dir=cfg.runs_dir, **extra):
@@ -155,7 +155,7 @@ def _seed_params(loaded) -> object:
 
 def _rates(out: dict) -> dict:
     """Per-seed success rate, collision rate, mean return and mean minimum distance from the
-    episode sums ``out`` (each [seeds, episodes])."""
+    episode sums `out` (each [seeds, episodes])."""
     return {"success": out["success"].mean(-1), "collision": out["collision"].mean(-1),
             "return": out["return"].mean(-1), "d_min_avg": (out["d_min"] / out["length"]).mean(-1),
             "table": (out["table"] > 0).mean(-1)}
@@ -168,8 +168,8 @@ def _summary(per_seed: dict) -> dict:
 
 class Controllers:
     """The trained controllers of a pipeline run, as per-seed jittable policies on
-    ``panda_reach_avoid``; ``env`` is the monolithic run's env as the Panda study tests on it
-    (:func:`hrljax.envs.panda.evaluation_env`)."""
+    `panda_reach_avoid`; `env` is the monolithic run's env as the Panda study tests on it
+    (`hrljax.envs.panda.evaluation_env`)."""
 
     def __init__(self, dirs: dict):
         from hrljax.eval.runs import load_run
@@ -181,7 +181,7 @@ class Controllers:
         self.params = {name: _seed_params(run) for name, run in self.loaded.items()}
 
     def flat(self, name: str, obs_slice: slice = slice(None)):
-        """``policy(params_i, state, key)`` of a DDPG run acting on (a slice of) the 20-state."""
+        """`policy(params_i, state, key)` of a DDPG run acting on (a slice of) the 20-state."""
         act = self.loaded[name].trainer.act
 
         def policy(params, state, key):
@@ -190,7 +190,7 @@ class Controllers:
         return policy
 
     def hybrid(self):
-        """``policy((reach_i, avoid_i, tau_hyb), state, key)``: Algorithm 2 over seed i's pair."""
+        """`policy((reach_i, avoid_i, tau_hyb), state, key)`: Algorithm 2 over seed i's pair."""
         from hrljax.agents.hrl.hybrid import hybrid_action
         from hrljax.agents.hrl.select import FrozenWorker
 
@@ -209,8 +209,8 @@ class Controllers:
 
 
 def evaluate(env, policy, params, key: jax.Array, episodes: int, env_params=None) -> tuple[dict, float]:
-    """Episode sums for every seed: ``policy(params_i, state, key)`` with ``params`` stacked
-    [seeds, ...]; returns ``(dict of [seeds, episodes], seconds per episode)``."""
+    """Episode sums for every seed: `policy(params_i, state, key)` with `params` stacked
+    [seeds, ...]; returns `(dict of [seeds, episodes], seconds per episode)`."""
     from hrljax.eval.episodes import seeds_episode_metrics
 
     seeds = int(jax.tree.leaves(params)[0].shape[0])
@@ -236,7 +236,7 @@ def evaluate_scenarios(env, policy, params, key: jax.Array) -> dict:
 
 
 def steps_to(rows: list[dict], key: str, level: float) -> float:
-    """First logged env step at which ``rows[key]`` reached ``level`` (NaN: never)."""
+    """First logged env step at which `rows[key]` reached `level` (NaN: never)."""
     for r in rows:
         v = r.get(key)
         if v is not None and math.isfinite(v) and v >= level:
@@ -245,7 +245,7 @@ def steps_to(rows: list[dict], key: str, level: float) -> float:
 
 
 def read_metrics(run_dir) -> list[dict]:
-    """The rows of a run's ``metrics.jsonl``."""
+    """The rows of a run's `metrics.jsonl`."""
     return [json.loads(line) for line in (pathlib.Path(run_dir) / "metrics.jsonl").read_text().splitlines()]
 
 
@@ -277,7 +277,7 @@ def plot_training(dirs: dict, path: pathlib.Path) -> pathlib.Path:
 
 
 def markdown(res: dict) -> str:
-    """The tables of ``result.md``."""
+    """The tables of `result.md`."""
     meta = res["meta"]
 
     def cell(row, k, pct=True):
@@ -334,7 +334,7 @@ def markdown(res: dict) -> str:
 def check_claims(res: dict) -> list[dict]:
     """The Panda study's claim: the hybrid has higher success, lower collision and cheaper training. A rate claim
     holds when the hybrid's mean over seeds is on the claimed side; its detail also says whether
-    the gap exceeds two standard errors of the difference over the seeds (``clear``)."""
+    the gap exceeds two standard errors of the difference over the seeds (`clear`)."""
     out = []
     for where, rows in (("random episodes", res["random"]), ("fixed scenarios", res["scenarios"]["all"])):
         mono, hyb = rows["monolithic"], rows["hybrid"]
@@ -355,7 +355,7 @@ def check_claims(res: dict) -> list[dict]:
 
 
 def parse(argv=None) -> PipelineConfig:
-    """The pipeline's settings from the command line (``argv``; default ``sys.argv[1:]``)."""
+    """The pipeline's settings from the command line (`argv`; default `sys.argv[1:]`)."""
     return tyro.cli(PipelineConfig, args=argv, description=__doc__.splitlines()[0])
 
 

@@ -1,4 +1,4 @@
-"""What every pipeline (``make train ENV=orchard``, ``make train ENV=panda ALGO=hybrid``) shares:
+"""What every pipeline (`make train ENV=orchard`, `make train ENV=panda ALGO=hybrid`) shares:
 a training stage that is skipped when finished and resumed when cut short, a result kept on disk
 with the inputs it came from (so a rerun skips what did not change), timing a compiled
 evaluation, and running stages side by side."""
@@ -22,14 +22,14 @@ from hrljax.io.logging import code_fingerprint, write_whole
 
 PATH_FIELDS = ("workers_dir",)
 """Agent-config fields that name a folder: equal when they name the same folder, however spelt
-(``runs`` from the repository root and its absolute path; a relative one resolves against the
+(`runs` from the repository root and its absolute path; a relative one resolves against the
 working directory)."""
 
 
 def _same_config(saved, config, paths: tuple[str, ...] = PATH_FIELDS) -> bool:
-    """Whether a saved config (a dict from ``config.json``) is the dataclass ``config``, field by
-    field; a field the saved run predates counts as that field's default; the fields in ``paths``
-    compare as folders (:data:`PATH_FIELDS`). Anything else (not a dataclass, or saved as
+    """Whether a saved config (a dict from `config.json`) is the dataclass `config`, field by
+    field; a field the saved run predates counts as that field's default; the fields in `paths`
+    compare as folders (`PATH_FIELDS`). Anything else (not a dataclass, or saved as
     something other than a dict) is compared whole."""
     from hrljax.io.logging import jsonable
 
@@ -48,9 +48,9 @@ def _same_config(saved, config, paths: tuple[str, ...] = PATH_FIELDS) -> bool:
 
 
 def _same_env(saved: dict, env: str, env_overrides: tuple[str, ...]) -> bool:
-    """Whether a saved run trained on the env config ``env`` with ``env_overrides`` resolves to
-    now. A run that saved its env config (``config.json``'s ``env``) is compared field by field
-    (:func:`_same_config`), so a changed registered default retrains it; an older run by its
+    """Whether a saved run trained on the env config `env` with `env_overrides` resolves to
+    now. A run that saved its env config (`config.json`'s `env`) is compared field by field
+    (`_same_config`), so a changed registered default retrains it; an older run by its
     overrides alone."""
     from hrljax.train import resolved_env_config
 
@@ -61,9 +61,9 @@ def _same_env(saved: dict, env: str, env_overrides: tuple[str, ...]) -> bool:
 
 def stage_run(runs_dir: str, env: str, algo: str, seeds: int, agent_config,
               env_overrides: tuple[str, ...] = ()) -> tuple[pathlib.Path, bool] | None:
-    """``(run directory, finished)`` of the stage's run: the newest run under
-    ``<runs_dir>/<env>/<algo>/`` if it has a checkpoint and the same agent config, seeds and env
-    config; None if there is none (:func:`run_stage` trains it afresh)."""
+    """`(run directory, finished)` of the stage's run: the newest run under
+    `<runs_dir>/<env>/<algo>/` if it has a checkpoint and the same agent config, seeds and env
+    config; None if there is none (`run_stage` trains it afresh)."""
     from hrljax.eval.runs import run_progress
 
     base = pathlib.Path(runs_dir) / env / algo
@@ -79,8 +79,8 @@ def stage_run(runs_dir: str, env: str, algo: str, seeds: int, agent_config,
 
 
 def trained_source(run_dir) -> str | None:
-    """The :func:`~hrljax.io.logging.source_digest` of the code that last trained ``run_dir`` (the
-    newest entry of its ``config.json``'s ``code``), or None for a run saved before runs recorded it."""
+    """The `source_digest` of the code that last trained `run_dir` (the
+    newest entry of its `config.json`'s `code`), or None for a run saved before runs recorded it."""
     history = json.loads((pathlib.Path(run_dir) / "config.json").read_text()).get("code")
     return history[-1].get("source") if isinstance(history, list) and history else None
 
@@ -88,13 +88,13 @@ def trained_source(run_dir) -> str | None:
 def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fresh: bool = False,
               progress: bool = True, log=print, tag: str = "pipeline",
               env_overrides: tuple[str, ...] = ()) -> pathlib.Path:
-    """Trains one stage with :func:`hrljax.train.train` under ``<runs_dir>/<env>/<algo>/``; returns
+    """Trains one stage with `hrljax.train.train` under `<runs_dir>/<env>/<algo>/`; returns
     its run directory.
 
     The newest run there is reused when it has the same agent config, seeds and env config: skipped
-    if it finished, resumed from its newest checkpoint if it stopped part-way (``fresh``
+    if it finished, resumed from its newest checkpoint if it stopped part-way (`fresh`
     retrains). A SIGTERM during the stage saves it and exits the process with status 0 (later
-    stages would otherwise each run one chunk and stop). ``tag`` prefixes the log lines.
+    stages would otherwise each run one chunk and stop). `tag` prefixes the log lines.
     """
     from hrljax.agents.registry import agent
     from hrljax.train import RunConfig, stop_requested, train
@@ -124,15 +124,15 @@ def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fres
 
 def kept_result(path: str | pathlib.Path, inputs: dict, compute: typing.Callable[[], typing.Any],
                 fresh: bool = False, log=print, tag: str = "pipeline") -> typing.Any:
-    """``compute()``, saved to ``path`` (JSON) together with ``inputs``; when ``path`` already
-    holds a result saved with equal ``inputs`` (and not ``fresh``), that result is returned
-    instead and ``compute`` is not called.
+    """`compute()`, saved to `path` (JSON) together with `inputs`; when `path` already
+    holds a result saved with equal `inputs` (and not `fresh`), that result is returned
+    instead and `compute` is not called.
 
     This is how a pipeline run again (after a crash, or after it finished) skips the
-    evaluations whose inputs did not change. ``inputs`` must be JSON and name everything the
-    result depends on: each run it reads by :func:`~hrljax.eval.runs.newest_checkpoint` (so a
+    evaluations whose inputs did not change. `inputs` must be JSON and name everything the
+    result depends on: each run it reads by `newest_checkpoint` (so a
     resumed or retrained run counts as new), and every setting. The code is added to them here
-    (:func:`~hrljax.io.logging.code_fingerprint`), so a result computed by other code (an edited
+    (`code_fingerprint`), so a result computed by other code (an edited
     hrljax or MJCF file, another physics stack, other XLA flags) is computed again, never read back. The
     result must be JSON too (NaN allowed). The file is written to a temporary name and renamed,
     so a crash while writing leaves the previous file or none.
@@ -154,7 +154,7 @@ def kept_result(path: str | pathlib.Path, inputs: dict, compute: typing.Callable
 
 
 def timed(fn, *args):
-    """``(host result, seconds)`` of ``fn(*args)``, compiled first so the time is execution only."""
+    """`(host result, seconds)` of `fn(*args)`, compiled first so the time is execution only."""
     compiled = fn.lower(*args).compile()
     t0 = time.perf_counter()
     out = jax.tree.map(np.asarray, jax.block_until_ready(compiled(*args)))
@@ -162,9 +162,9 @@ def timed(fn, *args):
 
 
 def run_seconds(run_dir, fallback: float = math.nan) -> float:
-    """Training wall-clock [s] of a run, from its ``metrics.jsonl``: the sum over chunks of
-    ``chunk_steps × num_seeds / env_steps_per_s`` (every chunk's time, the first one's compile
-    included; a resumed run adds up its parts). ``fallback`` when nothing was logged."""
+    """Training wall-clock [s] of a run, from its `metrics.jsonl`: the sum over chunks of
+    `chunk_steps × num_seeds / env_steps_per_s` (every chunk's time, the first one's compile
+    included; a resumed run adds up its parts). `fallback` when nothing was logged."""
     run_dir = pathlib.Path(run_dir)
     saved = json.loads((run_dir / "config.json").read_text())
     per_chunk = saved["agent"]["chunk_steps"] * saved["run"].get("num_seeds", 1)
@@ -179,8 +179,8 @@ def run_seconds(run_dir, fallback: float = math.nan) -> float:
 
 
 class Task(typing.NamedTuple):
-    """One unit of a pipeline for :func:`run_tasks`: ``fn(*args)`` once every task named in
-    ``after`` has finished. ``fn`` and ``args`` must be picklable (a module-level function and
+    """One unit of a pipeline for `run_tasks`: `fn(*args)` once every task named in
+    `after` has finished. `fn` and `args` must be picklable (a module-level function and
     plain values) when the tasks run in child processes."""
 
     name: str
@@ -195,17 +195,17 @@ class Task(typing.NamedTuple):
 
 def run_tasks(tasks: typing.Sequence[Task], jobs: int = 1, log=None, progress: bool = True,
               desc: str = "pipeline") -> tuple[dict, dict]:
-    """Runs ``tasks`` respecting their ``after``; returns ``({name: result}, {name: seconds})``.
+    """Runs `tasks` respecting their `after`; returns `({name: result}, {name: seconds})`.
 
     A task starts once its dependencies are done, the earliest in the list first: with
-    ``jobs == 1`` one after another in this process; with ``jobs > 1`` up to ``jobs`` at a time,
-    each in a fresh process of the ``spawn`` start method (never a fork of this JAX process). On
+    `jobs == 1` one after another in this process; with `jobs > 1` up to `jobs` at a time,
+    each in a fresh process of the `spawn` start method (never a fork of this JAX process). On
     2 cores the gain is real because a training stage spends most of its time compiling (one
-    thread) and its small batches keep the second core idle. One progress bar (``desc``) counts
-    finished tasks and names the running ones; the tasks' own bars should be off. ``log``
-    (default :func:`log_line`) gets a line per started and finished task. A failing task stops
+    thread) and its small batches keep the second core idle. One progress bar (`desc`) counts
+    finished tasks and names the running ones; the tasks' own bars should be off. `log`
+    (default `log_line`) gets a line per started and finished task. A failing task stops
     the pipeline with its name; finished tasks keep their results on disk, so a rerun resumes.
-    The children end with this process, however it ends (:func:`_stop_with_parent`).
+    The children end with this process, however it ends (`_stop_with_parent`).
     """
     from tqdm import tqdm
 
@@ -254,17 +254,17 @@ def run_tasks(tasks: typing.Sequence[Task], jobs: int = 1, log=None, progress: b
 
 
 def log_line(msg: str) -> None:
-    """A log line on stderr that leaves the pipeline's progress bar whole (``tqdm.write``)."""
+    """A log line on stderr that leaves the pipeline's progress bar whole (`tqdm.write`)."""
     from tqdm import tqdm
 
     tqdm.write(msg, file=sys.stderr)
 
 
 def provenance(module: str, argv: typing.Sequence[str] | None = None) -> dict:
-    """What a result file records of how it was made: the ``command`` (``python -m <module>`` and
-    its arguments), the git ``commit`` of the checkout (None outside a git checkout), the ``cpu``
-    (:func:`hrljax.runtime.host_cpu`: model and flags of note), ``xla_flags``, the ``versions``
-    of the stack and ``loadavg`` (``os.getloadavg()``, 1, 5 and 15 minutes) when it started."""
+    """What a result file records of how it was made: the `command` (`python -m <module>` and
+    its arguments), the git `commit` of the checkout (None outside a git checkout), the `cpu`
+    (`hrljax.runtime.host_cpu`: model and flags of note), `xla_flags`, the `versions`
+    of the stack and `loadavg` (`os.getloadavg()`, 1, 5 and 15 minutes) when it started."""
     import subprocess
     from importlib.metadata import version
 
@@ -283,8 +283,8 @@ def provenance(module: str, argv: typing.Sequence[str] | None = None) -> dict:
 
 
 def relative(path) -> str:
-    """``path`` relative to the working directory when it lies under it (so a result names its
-    runs as ``runs/...``), else as given."""
+    """`path` relative to the working directory when it lies under it (so a result names its
+    runs as `runs/...`), else as given."""
     path = pathlib.Path(path)
     try:
         return str(path.resolve().relative_to(pathlib.Path.cwd().resolve()))
@@ -293,7 +293,7 @@ def relative(path) -> str:
 
 
 def written(out: str | pathlib.Path, runs_dir: str | pathlib.Path) -> str:
-    """The closing lines of a pipeline: every file it wrote under ``out``, and where the runs are."""
+    """The closing lines of a pipeline: every file it wrote under `out`, and where the runs are."""
     out = pathlib.Path(out)
     files = sorted(p for p in out.rglob("*") if p.is_file())
     lines = [f"wrote {out}/:"] + [f"  {p.relative_to(out)}" for p in files]
@@ -301,25 +301,25 @@ def written(out: str | pathlib.Path, runs_dir: str | pathlib.Path) -> str:
 
 
 _PARENT: int | None = None
-"""In a child of :func:`run_tasks`: the pipeline's pid (:func:`_stop_with_parent`)."""
+"""In a child of `run_tasks`: the pipeline's pid (`_stop_with_parent`)."""
 
 
 def _orphaned() -> bool:
-    """Whether this is a child of :func:`run_tasks` whose pipeline has died."""
+    """Whether this is a child of `run_tasks` whose pipeline has died."""
     return _PARENT is not None and os.getppid() != _PARENT
 
 
 def _stop_with_parent(parent: int) -> None:
-    """Initializer of :func:`run_tasks`' child processes: a daemon thread (:func:`_watch_parent`)
+    """Initializer of `run_tasks`' child processes: a daemon thread (`_watch_parent`)
     sends the child SIGTERM once the pipeline's process has died, however it died. Without it, a
-    pipeline killed by ``kill`` or SIGKILL left its children training on, orphaned, for the rest
+    pipeline killed by `kill` or SIGKILL left its children training on, orphaned, for the rest
     of their stages, and a rerun resumed those same run directories beside them. With it, a
-    training child saves its chunk and exits (:func:`hrljax.train.train`'s SIGTERM handling) and
-    any other task ends at once; either way its process then exits (:func:`_timed_call`).
+    training child saves its chunk and exits (`hrljax.train.train`'s SIGTERM handling) and
+    any other task ends at once; either way its process then exits (`_timed_call`).
 
-    Why a thread that polls and not the kernel's ``prctl(PR_SET_PDEATHSIG)``: an earlier version used
+    Why a thread that polls and not the kernel's `prctl(PR_SET_PDEATHSIG)`: an earlier version used
     the prctl, and on a CI machine (and once in a dozen runs on the development machine) the child
-    outlived its SIGKILLed parent (``tests/test_stages.py``); the cause was not found. A child's
+    outlived its SIGKILLed parent (`tests/test_stages.py`); the cause was not found. A child's
     parent pid changes when its parent dies, on every POSIX system, so the poll needs nothing of
     the kernel or sandbox beyond that; it costs a wake-up every half second."""
     import threading
@@ -330,7 +330,7 @@ def _stop_with_parent(parent: int) -> None:
 
 
 def _watch_parent(period: float = 0.5) -> None:
-    """Checks every ``period`` seconds whether the pipeline has died (:func:`_orphaned`); then
+    """Checks every `period` seconds whether the pipeline has died (`_orphaned`); then
     sends this process SIGTERM once and returns."""
     while not _orphaned():
         time.sleep(period)
@@ -347,15 +347,15 @@ def _ready(pending: list, results: dict, running: int) -> list:
 
 
 def _call(fn, args) -> tuple[typing.Any, float]:
-    """``(fn(*args), seconds)``."""
+    """`(fn(*args), seconds)`."""
     t0 = time.perf_counter()
     return fn(*args), time.perf_counter() - t0
 
 
 def _timed_call(fn, args) -> tuple[typing.Any, float]:
-    """:func:`_call` in a child process, with the persistent compilation cache on. A task that
+    """`_call` in a child process, with the persistent compilation cache on. A task that
     ends after the pipeline died (a training stage saves on the SIGTERM of
-    :func:`_stop_with_parent`) ends its process too: the pool would wait for work forever."""
+    `_stop_with_parent`) ends its process too: the pool would wait for work forever."""
     from hrljax.io.cache import enable_compilation_cache
 
     enable_compilation_cache()

@@ -20,7 +20,7 @@ CONFIG = TD3Config(num_envs=2, total_steps=400, chunk_steps=100, learning_starts
 
 @functools.cache
 def _trainer(normalise_obs: bool = False):
-    """TD3 on PointMaze (MJX physics data in the state); with ``normalise_obs`` (observation
+    """TD3 on PointMaze (MJX physics data in the state); with `normalise_obs` (observation
     statistics in the state) on a pure-JAX probe, whose chunk compiles in seconds, not ~50 s."""
     config = dataclasses.replace(CONFIG, normalise_obs=normalise_obs)
     return make_train(config, hrljax.make("probe_obs_action" if normalise_obs else "point_maze"))
@@ -35,8 +35,8 @@ def _assert_trees_equal(a, b):
 
 @pytest.mark.parametrize("normalise_obs", [False, True])
 def test_save_restore_gives_identical_state_and_next_action(tmp_path, normalise_obs):
-    """Also with observation statistics in the state (``normalise_obs``), and without (None);
-    and an MJX env's physics data (see :func:`_trainer`)."""
+    """Also with observation statistics in the state (`normalise_obs`), and without (None);
+    and an MJX env's physics data (see `_trainer`)."""
     trainer = _trainer(normalise_obs)
     chunk = jax.jit(trainer.chunk)
     state, _ = chunk(trainer.init(jax.random.PRNGKey(0)))
@@ -112,7 +112,7 @@ def test_no_pickle_in_checkpoint_files(tmp_path):
 
 
 def test_restore_by_path_survives_a_new_state_field(tmp_path):
-    """An evaluation (``strict=False``) of a run whose state has since gained a leaf: every saved
+    """An evaluation (`strict=False`) of a run whose state has since gained a leaf: every saved
     leaf comes back by its path, the new one keeps its initial value and is named; a resume
     (strict) refuses; a leaf whose shape changed is still an error."""
     old = {"actor": {"w": np.arange(6.0, dtype=np.float32).reshape(2, 3)},
@@ -137,10 +137,10 @@ def test_restore_by_path_survives_a_new_state_field(tmp_path):
 
 
 def test_restore_into_an_abstract_target(tmp_path):
-    """``restore(jax.eval_shape(...), strict=False)`` (what :func:`hrljax.eval.runs.load_run` does,
+    """`restore(jax.eval_shape(...), strict=False)` (what `hrljax.eval.runs.load_run` does,
     skipping the init's compile): saved leaves come back, a zero-size leaf (orbax stores none) is
-    rebuilt empty; a leaf the checkpoint lacks takes its value from ``initial``, and without
-    ``initial`` the restore refuses, naming why."""
+    rebuilt empty; a leaf the checkpoint lacks takes its value from `initial`, and without
+    `initial` the restore refuses, naming why."""
     saved = {"w": jax.numpy.arange(6.0).reshape(2, 3), "empty": jax.numpy.zeros((0, 4), jax.numpy.int32)}
     ckpt = Checkpointer(tmp_path / "ckpt")
     ckpt.save(2, saved)
