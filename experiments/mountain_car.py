@@ -1,4 +1,4 @@
-"""Seed 003 reproduced: how fast each agent solves MountainCar on 2 CPU cores → `benchmarks/mountain_car/result.json`.
+"""The navigation study reproduced: how fast each agent solves MountainCar on 2 CPU cores → `benchmarks/mountain_car/result.json`.
 
 `python -m experiments.mountain_car [--algos td3 ddpg ...] [--seeds N]`
 
@@ -6,7 +6,7 @@ Each entry trains with the host loop's chunk function and, after every chunk, ev
 deterministic policy on 100 episodes (`docs/studies/mountain_car.md`: solved = mean ≥ 90 on the continuous env, ≥ −110
 on the discrete one). It records the env steps and the wall-clock (compile included and
 excluded) at which the threshold was first met, or the best evaluation if the budget ran out.
-Seed 003's figures to beat: Q-learning 283,600 episodes (22 min), DQN 1,356 episodes (1.75 h),
+The navigation study's figures to beat: Q-learning 283,600 episodes (22 min), DQN 1,356 episodes (1.75 h),
 TD3 1,156 episodes (10 h), PPO 21 iterations (4 min, 16 processes).
 """
 
@@ -48,7 +48,7 @@ ENTRIES = {
             dict(num_envs=16, chunk_steps=8_000, learning_starts=1_000, lr=4e-3, batch_size=128,
                  buffer_size=10_000, gamma=0.98, updates_per_step=8, target_update_every=300,
                  exploration_fraction=0.2, epsilon_end=0.07, hidden=(256, 256))),
-    # Seed 003: 12 x 12 buckets; α 0.1, γ 0.99; 16 envs.
+    # The navigation study: 12 x 12 buckets; α 0.1, γ 0.99; 16 envs.
     "qlearning": ("mountain_car", -110.0, 20_000_000,
                   dict(num_envs=16, chunk_steps=500_000, exploration_fraction=0.5)),
 }

@@ -18,7 +18,7 @@ HISTORY = re.compile(
     r"\bsessions? \d+|\bissues? #?\d+\b|/tmp/|\.\./shared|\bzen5\b", re.IGNORECASE)
 """Words that tell how the project was made, or point outside the repository."""
 
-OUTSIDE = re.compile(r"\bSPEC\b|\bseed 00\d\b")
+OUTSIDE = re.compile(r"\bSPEC\b|\b[Ss]eed 00\d\b")
 """References to the study notes the repository does not hold (each study's facts are in
 `docs/studies/`, cited by the study's title)."""
 

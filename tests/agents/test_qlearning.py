@@ -59,7 +59,7 @@ def test_uniform_buckets_on_probe_box():
 
 
 def test_round_rule_matches_seed_003_code():
-    """Seed 003's `discretize_state`, transcribed (its `abs(lower)` is `-lower` here)."""
+    """The navigation study's `discretize_state`, transcribed (its `abs(lower)` is `-lower` here)."""
     grid = _car_grid("round")
     lower, upper = grid.low.astype(np.float64), grid.high.astype(np.float64)
 

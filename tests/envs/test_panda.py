@@ -351,7 +351,7 @@ def test_beside_share_puts_the_target_next_to_the_obstacle():
 
 
 def test_evaluation_env_ends_the_episode_with_its_success():
-    """Seed 002's test (Algorithm 4): the episode ends on the step it succeeds, so a collision
+    """The Panda study's test (Algorithm 4): the episode ends on the step it succeeds, so a collision
     after the success is never counted; the training knobs are off. Both envs are stepped by
     their own jitted reset/step (the training env's are this file's shared programs)."""
     from hrljax.envs.panda import evaluation_env

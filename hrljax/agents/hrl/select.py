@@ -12,7 +12,7 @@ worker index (`selection`).
 * `make_ddpg_selector` (HDDPG): a DDPG manager with one output `u ∈ [−1, 1]`; the
   interval is cut into K consecutive ranges and range k executes worker k
   (`select_from_output`). Range widths are proportional to the **preference factors**
-  `p_k`: `width_k = 2 p_k / Σ_j p_j` (equal ranges when all `p_k = 1`). Seed 000 only
+  `p_k`: `width_k = 2 p_k / Σ_j p_j` (equal ranges when all `p_k = 1`). The orchard study only
   says "if in given action probability range: range k: execute worker_k" and names the workers
   by their "preferred task" (the task each was trained for); it gives no formula for the bias,
   so proportional widths are this module's reading of the orchard study's "preference factors can bias
@@ -214,7 +214,7 @@ def resolve_preferences(preferences: Sequence[float] | None, workers: Sequence[F
 class SelectConfig:
     """A selector run's hyperparameters. The DDPG manager's defaults are Spinning Up's DDPG
     (as `DDPGConfig`); the PPO manager's are CleanRL's discrete
-    `ppo.py` (Huang et al. 2022). Seed 000 gives no manager hyperparameters."""
+    `ppo.py` (Huang et al. 2022). The orchard study gives no manager hyperparameters."""
 
     num_envs: int = 1
     """B: environments stepped in parallel (the orchard study trains on one)."""
