@@ -17,8 +17,12 @@ import pytest
 
 import hrljax
 from hrljax.envs import physics as P
+from tests.envs import FULL
 
 MJCF = hrljax.registered(mjx_only=True)
+CASES = [n if n in FULL else pytest.param(n, marks=pytest.mark.slow) for n in MJCF]
+"""Every MJCF env; the default suite checks one task per model (`tests.envs.FULL`), the sibling
+tasks on the same model are slow."""
 FIELDS = ("qpos", "qvel", "xpos", "xmat", "site_xpos")
 
 
@@ -61,7 +65,7 @@ def test_resolve_physics_default_auto_env_var_and_errors(monkeypatch):
         P.resolve_physics("cuda")
 
 
-@pytest.mark.parametrize("name", MJCF)
+@pytest.mark.parametrize("name", CASES)
 def test_backends_agree_on_reset_and_a_contact_free_step(name):
     c, m = _env(name, "c"), _env(name, "mjx")
     assert (c.physics, m.physics) == ("c", "mjx")

@@ -1,5 +1,8 @@
 """The orchard's reward terms reach a training run's `metrics.jsonl`: summed per episode
-(`Env.episode_metrics`) in the chunk metrics of the trainer, as `episode_reward/<term>`."""
+(`Env.episode_metrics`) in the chunk metrics of the trainer, as `episode_reward/<term>`.
+
+The run steps the orchard on the C backend (`--physics c`): the terms are the same JAX code on
+either backend, and the C backend's program compiles in half the time."""
 
 from __future__ import annotations
 
@@ -12,7 +15,7 @@ from hrljax.train import main
 TINY = ["--env", "orchard", "--algo", "ddpg", "--env-overrides", "episode_length=10", "--num-envs", "2",
         "--total-steps", "40", "--chunk-steps", "20", "--learning-starts", "20", "--batch-size", "8",
         "--buffer-size", "64", "--actor-hidden", "8", "--critic-hidden", "8", "--eval-every", "0",
-        "--no-progress"]
+        "--no-progress", "--physics", "c"]
 
 
 def test_a_tiny_orchard_run_logs_every_reward_term_per_episode(tmp_path):

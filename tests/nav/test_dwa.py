@@ -54,6 +54,7 @@ def test_never_collides_and_stops_at_a_wall_it_cannot_pass(y0, heading):
     assert np.abs(commands[-10:, 0]).max() < 0.05         # and ends (nearly) stopped before it
 
 
+@pytest.mark.slow
 def test_with_a_planned_path_it_follows_the_plan_towards_the_wall_end():
     origin, res = (-1.0, -3.0), 0.05                       # a 5 m × 6 m map around the wall
     occ = geometry.occupancy(np.asarray(WALL) + [1.0, 3.0, 0.0, 0.0], np.zeros((0, 3)), res, 5.0, 6.0)
