@@ -22,10 +22,10 @@ setup:
 	$(BIN)/python -c "import hrljax, mujoco, jax; print('hrljax', hrljax.__version__, '| jax', jax.__version__, '| mujoco', mujoco.__version__)"
 
 ## test: the default suite (excludes @pytest.mark.slow); under 10 minutes cold on 2 cores (the 30
-##       slowest tests are listed at the end, so a CI log shows where the time goes; worksteal keeps a
-##       file on one worker, sharing its compiled programs, until the other worker runs dry)
+##       slowest tests are listed at the end, so a CI log shows where the time goes; each file runs
+##       whole on one worker, so its tests share their compiled programs)
 test:
-	$(BIN)/python -m pytest -n 2 --dist worksteal -q --durations=30
+	$(BIN)/python -m pytest -n 2 --dist loadfile -q --durations=30
 
 ## test-slow: only the long checks
 test-slow:
