@@ -19,13 +19,22 @@ Controllers (the rows of the table):
 * **PID RL online** — DDPG on `online_tuning` (ΔK every step, from gains 0);
 * **DDPG output adjustment** (E5) — DDPG on `output_adjustment` (added to the hand PID).
 
+Optional stages (`--experiments e1 e2`), each a DDPG direct-control row on the same scenarios,
+against the **DDPG direct** row (hidden (128, 64), polyak 0.995 i.e. `tau` 0.005, learning rates
+10⁻³) as their reference:
+
+* **E1 hidden (400, 300)**, **E1 hidden (64, 32)** — the network sizes (actor and critic);
+* **E2 polyak 0.99, lr 10⁻²** — `tau` 0.01 (the target takes 1 − polyak of the online weights per
+  update) with actor and critic learning rates 10⁻².
+
 Each DDPG row trains `seeds` seeds as one vmapped program with running-normalised observations
 and a replay buffer the size of the run (see `ddpg_config`). Metrics per scenario
 (`hrljax.eval.control_metrics`, the event at the setpoint step), averaged over the scenarios
 of a seed; the table gives the mean over seeds with its 95 % bootstrap CI
 (`experiments.report.interval`). Writes `<out>/result.json`, `result.md`,
 `responses.png` (step responses and u(t) of every controller in one scenario) and
-`training.png` (training return, mean ± std over seeds).
+`training.png` (training return, mean ± std over seeds) and, with the optional stages,
+`experiments.png` (their training returns against the reference's).
 """
 
 from __future__ import annotations
@@ -34,6 +43,7 @@ import dataclasses
 import json
 import pathlib
 import time
+from typing import Literal
 
 import jax
 import jax.numpy as jnp
@@ -43,6 +53,14 @@ import tyro
 from hrljax.pipelines import stages as stages_lib
 
 SCENARIO = "setpoint_change"
+
+EXPERIMENTS = {
+    "e1": (("E1 hidden (400, 300)", {"actor_hidden": (400, 300), "critic_hidden": (400, 300)}),
+           ("E1 hidden (64, 32)", {"actor_hidden": (64, 32), "critic_hidden": (64, 32)})),
+    "e2": (("E2 polyak 0.99, lr 10⁻²", {"tau": 0.01, "actor_lr": 1e-2, "critic_lr": 1e-2}),),
+}
+"""The optional stages: `{name: ((row, DDPGConfig overrides), ...)}`; the reference of each is the
+DDPG direct row."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,23 +88,34 @@ class PipelineConfig:
     """Random scenarios per gradient step."""
     figures: bool = True
     """Write the figures."""
+    experiments: tuple[Literal["e1", "e2"], ...] = ()
+    """Optional stages: `e1` (hidden sizes (400, 300) and (64, 32)), `e2` (polyak 0.99 with
+    learning rates 10⁻²); each row costs about one DDPG direct row, (400, 300) several."""
 
     def __post_init__(self):
         for field in ("seeds", "episodes", "ddpg_steps", "tuning_steps", "num_envs", "grad_iterations", "grad_batch"):
             if not getattr(self, field) >= 1:
                 raise ValueError(f"PipelineConfig.{field} must be >= 1, got {getattr(self, field)!r}")
+        for name in self.experiments:
+            if name not in EXPERIMENTS:
+                raise ValueError(f"PipelineConfig.experiments: {name!r} is not one of {sorted(EXPERIMENTS)}")
+        if self.experiments and tuple(self.hidden) != (128, 64):
+            raise ValueError(f"PipelineConfig.hidden must be (128, 64) with experiments (their reference), "
+                             f"got {tuple(self.hidden)!r}")
 
 
-def ddpg_config(cfg: PipelineConfig, steps: int):
+def ddpg_config(cfg: PipelineConfig, steps: int, **overrides):
     """Spinning Up's DDPG (batch 100, γ 0.99, polyak 0.995, lr 10⁻³, noise 0.1) at a small budget:
     `steps` env steps, a replay buffer of the whole run, `min(2000, steps/5)` random steps first,
-    running-normalised observations, `cfg.hidden` networks, 20 chunks (the training curve)."""
+    running-normalised observations, `cfg.hidden` networks, 20 chunks (the training curve);
+    `overrides` replace DDPGConfig fields (the optional stages)."""
     from hrljax.agents.ddpg.train import DDPGConfig
 
     chunk = max(cfg.num_envs, (steps // 20) // cfg.num_envs * cfg.num_envs)
-    return DDPGConfig(num_envs=cfg.num_envs, total_steps=chunk * 20, chunk_steps=chunk,
-                      learning_starts=min(2000, steps // 5), batch_size=100, buffer_size=chunk * 20,
-                      actor_hidden=tuple(cfg.hidden), critic_hidden=tuple(cfg.hidden), normalise_obs=True)
+    base = dict(num_envs=cfg.num_envs, total_steps=chunk * 20, chunk_steps=chunk,
+                learning_starts=min(2000, steps // 5), batch_size=100, buffer_size=chunk * 20,
+                actor_hidden=tuple(cfg.hidden), critic_hidden=tuple(cfg.hidden), normalise_obs=True)
+    return DDPGConfig(**(base | overrides))
 
 
 def _start(state) -> jax.Array:
@@ -141,20 +170,22 @@ def summarise(traces: dict, dt: float) -> dict:
     return out
 
 
-def train_ddpg(name: str, steps: int, cfg: PipelineConfig, row: int, log=print, **env_overrides):
+def train_ddpg(name: str, steps: int, cfg: PipelineConfig, row: int, log=print, agent_overrides=None,
+               **env_overrides):
     """(env, trainer, states [seeds], curve [seeds, 20], wall_s, config) of DDPG on `name`;
-    the seeds' keys come from `row` (each row its own)."""
+    the seeds' keys come from `row` (each row its own); `agent_overrides` replace DDPGConfig fields."""
     import hrljax
     from hrljax.agents.registry import agent
 
     env = hrljax.make(name, **env_overrides)
-    config = ddpg_config(cfg, steps)
+    config = ddpg_config(cfg, steps, **(agent_overrides or {}))
     trainer = agent("ddpg")[1](config, env)
     t0 = time.perf_counter()
     keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(100), row), cfg.seeds)
     states, metrics = jax.block_until_ready(jax.jit(jax.vmap(trainer.train))(keys))
     wall = time.perf_counter() - t0
-    log(f"[control] DDPG on {name}{' ' + str(env_overrides) if env_overrides else ''}: "
+    log(f"[control] DDPG on {name}{' ' + str(env_overrides) if env_overrides else ''}"
+        f"{' ' + str(agent_overrides) if agent_overrides else ''}: "
         f"{cfg.seeds} seeds × {config.total_steps:,} steps in {wall:.0f} s")
     return env, trainer, states, np.asarray(metrics["episode_return"], np.float64), wall, config
 
@@ -188,6 +219,28 @@ def pid_rows(cfg: PipelineConfig, keys: jax.Array, log=print) -> tuple[dict, dic
     return env, traces, {k: v.tolist() for k, v in gains.items()}, notes
 
 
+def _record(name, overrides, agent_overrides, config, wall, curve) -> dict:
+    """The training record of one DDPG row (`result.json["training"][row]`)."""
+    return {"env": name, "env_overrides": overrides, "agent_overrides": agent_overrides or {},
+            "total_steps": config.total_steps, "chunk_steps": config.chunk_steps, "wall_s": wall,
+            "episode_return": [[None if not np.isfinite(v) else float(v) for v in row] for row in curve]}
+
+
+def experiment_rows(cfg: PipelineConfig, keys: jax.Array, log=print) -> tuple[dict, dict]:
+    """Traces and training records of the optional stages `cfg.experiments` (DDPG direct control
+    on `SCENARIO` at `cfg.ddpg_steps`; each row's seeds fixed by its place in `EXPERIMENTS`, from 5 on)."""
+    traces, training = {}, {}
+    every = [r for rows in EXPERIMENTS.values() for r in rows]
+    rows = [(5 + every.index(r), *r) for name in cfg.experiments for r in EXPERIMENTS[name]]
+    for row, label, agent_overrides in rows:
+        env, trainer, states, curve, wall, config = train_ddpg(SCENARIO, cfg.ddpg_steps, cfg, row, log,
+                                                               agent_overrides)
+        traces[label] = jax.jit(jax.vmap(lambda s, k: policy_traces(env, lambda o: trainer.act(s, o), k)))(states, keys)
+        training[label] = _record(SCENARIO, {}, {k: list(v) if isinstance(v, tuple) else v
+                                                 for k, v in agent_overrides.items()}, config, wall, curve)
+    return traces, training
+
+
 def rl_rows(cfg: PipelineConfig, keys: jax.Array, log=print) -> tuple[dict, dict, dict]:
     """Traces, learned gains and training records of the DDPG rows."""
     import hrljax
@@ -207,9 +260,7 @@ def rl_rows(cfg: PipelineConfig, keys: jax.Array, log=print) -> tuple[dict, dict
             traces[label] = jax.jit(jax.vmap(lambda gg, k: pid_traces(direct, gg, k)))(g, keys)
         else:
             traces[label] = jax.jit(jax.vmap(lambda s, k: policy_traces(env, lambda o: trainer.act(s, o), k)))(states, keys)
-        training[label] = {"env": name, "env_overrides": overrides, "total_steps": config.total_steps,
-                           "chunk_steps": config.chunk_steps, "wall_s": wall,
-                           "episode_return": [[None if not np.isfinite(v) else float(v) for v in row] for row in curve]}
+        training[label] = _record(name, overrides, None, config, wall, curve)
     return traces, gains, training
 
 
@@ -223,11 +274,16 @@ def run(cfg: PipelineConfig, log=print) -> tuple[dict, dict]:
     rl_traces, rl_gains, training = rl_rows(cfg, keys, log)
     traces.update(rl_traces)
     gains.update(rl_gains)
+    ex_traces, ex_training = experiment_rows(cfg, keys, log)
+    traces.update(ex_traces)
+    training.update(ex_training)
     rows = {label: summarise(tr, env.dt) for label, tr in traces.items()}
+    for label, t in training.items():  # the training return of the last chunk, per seed
+        rows[label]["final_return"] = [None if v is None else float(v) for v in (s[-1] for s in t["episode_return"])]
     meta = {"seeds": cfg.seeds, "episodes": cfg.episodes, "scenario": SCENARIO,
             "env": dataclasses.asdict(env.config), "dt": env.dt, "episode_length": env.episode_length,
             "config": dataclasses.asdict(cfg), "ddpg": dataclasses.asdict(ddpg_config(cfg, cfg.ddpg_steps)),
-            **notes}
+            "experiments": list(cfg.experiments), **notes}
     return {"meta": meta, "gains": gains, "training": training, "per_seed": rows}, traces
 
 
@@ -251,8 +307,12 @@ def main(argv=None) -> int:
     res["intervals"] = report.intervals(res["per_seed"])
     res["claims"] = report.check_claims(res["intervals"])
     if cfg.figures:
-        res["meta"]["figures"] = [report.plot_responses(traces, res["meta"]["dt"], out / "responses.png").name,
-                                  report.plot_training(res["training"], out / "training.png").name]
+        main_rows = {k: v for k, v in traces.items() if not k.startswith(("E1 ", "E2 "))}
+        main_training = {k: v for k, v in res["training"].items() if k in main_rows}
+        res["meta"]["figures"] = [report.plot_responses(main_rows, res["meta"]["dt"], out / "responses.png").name,
+                                  report.plot_training(main_training, out / "training.png").name]
+        if cfg.experiments:
+            res["meta"]["figures"].append(report.plot_experiments(res["training"], out / "experiments.png").name)
     res["meta"]["wall_s"] = time.perf_counter() - t0
     (out / "result.json").write_text(json.dumps(res, indent=1) + "\n")
     (out / "result.md").write_text(report.markdown(res))

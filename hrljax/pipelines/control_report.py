@@ -41,8 +41,41 @@ def _cmp(ci: dict, a: str, b: str, metric: str) -> str:
     return "lower" if x["mean"] < y["mean"] else "higher"
 
 
+E1_ROWS = (("(400, 300)", "E1 hidden (400, 300)"), ("(128, 64)", "DDPG direct"), ("(64, 32)", "E1 hidden (64, 32)"))
+"""(hidden sizes, row) of E1: the (128, 64) row is DDPG direct itself."""
+E2_ROWS = (("default: polyak 0.995, lr 10⁻³", "DDPG direct"), ("polyak 0.99, lr 10⁻²", "E2 polyak 0.99, lr 10⁻²"))
+"""(setting, row) of E2: the default is DDPG direct itself."""
+
+
+def _verdict(comparison: str, held: str) -> str:
+    """'held' where `comparison` is `held` ('lower' / 'higher'), 'not separable' where it ties,
+    'refuted' otherwise."""
+    if comparison.startswith("not"):
+        return "not separable" if comparison.startswith("not separable") else "not measured"
+    return "held" if comparison == held else "refuted"
+
+
+def experiment_claims(ci: dict) -> list[dict]:
+    """E1 and E2 with their verdicts on IAE (lower is better), for the rows present in `ci`."""
+    out = []
+    if "E1 hidden (400, 300)" in ci:
+        c = _cmp(ci, "DDPG direct", "E1 hidden (400, 300)", "iae")
+        out.append({"claim": "E1: hidden (128, 64) learns as well as the default (400, 300) (IAE)", "comparison": c,
+                    "verdict": "held (not separable)" if c.startswith("not sep") else _verdict(c, "lower")})
+    if "E1 hidden (64, 32)" in ci:
+        c = _cmp(ci, "E1 hidden (64, 32)", "DDPG direct", "iae")
+        out.append({"claim": "E1: hidden (64, 32) slightly worse than (128, 64) (IAE)", "comparison": c,
+                    "verdict": _verdict(c, "higher")})
+    if "E2 polyak 0.99, lr 10⁻²" in ci:
+        c = _cmp(ci, "E2 polyak 0.99, lr 10⁻²", "DDPG direct", "iae")
+        out.append({"claim": "E2: polyak 0.99 with learning rates 10⁻² fails on average (IAE against the default)",
+                    "comparison": c, "verdict": _verdict(c, "higher")})
+    return out
+
+
 def check_claims(ci: dict) -> list[dict]:
-    """The study's claims E3–E5 and the gradient tuning, each with its verdict from the intervals."""
+    """The study's claims E3–E5 and the gradient tuning, each with its verdict from the intervals,
+    then E1 and E2 where their rows are present (`experiment_claims`)."""
     e3_iae, e3_tv = _cmp(ci, "DDPG direct", "PID hand", "iae"), _cmp(ci, "DDPG direct", "PID hand", "tv_u")
     e4_tv = _cmp(ci, "DDPG Δu reward", "DDPG direct", "tv_u")
     e4_rise = _cmp(ci, "DDPG Δu reward", "PID hand", "rise_time")
@@ -72,7 +105,7 @@ def check_claims(ci: dict) -> list[dict]:
          "comparison": {"vs PID ZN": g_zn, "vs PID hand": g_hand},
          "verdict": "held" if g_zn == "lower" and g_hand == "lower" else
          ("held against ZN only" if g_zn == "lower" else "refuted")},
-    ]
+    ] + experiment_claims(ci)
 
 
 def _cell(ci: dict, digits: int) -> str:
@@ -102,12 +135,32 @@ def markdown(res: dict) -> str:
               "|---|---|---|---|"]
     for row, t in res["training"].items():
         lines.append(f"| {row} | `{t['env']}` | {t['total_steps']:,} | {t['wall_s']:.0f} |")
+    lines += _experiments_md(res)
     lines += ["", "## The study's claims", "", "| claim | comparison | verdict |", "|---|---|---|"]
     for c in res["claims"]:
         comp = c["comparison"] if isinstance(c["comparison"], str) else \
             "; ".join(f"{k}: {v}" for k, v in c["comparison"].items())
         lines.append(f"| {c['claim']} | {comp} | {c['verdict']} |")
     return "\n".join(lines) + "\n"
+
+
+def _experiments_md(res: dict) -> list[str]:
+    """The E1 and E2 section of `result.md` (empty without their rows)."""
+    ci, training = res["intervals"], res["training"]
+    rows = [("E1", s, r) for s, r in E1_ROWS] + [("E2", s, r) for s, r in E2_ROWS]
+    if not any(r in ci and r != "DDPG direct" for _, _, r in rows):
+        return []
+    lines = ["", "## E1 (hidden sizes) and E2 (polyak, learning rates): DDPG direct control", "",
+             "The reference of both is the DDPG direct row. `final return`: training episode return in the "
+             "last of the 20 chunks.", "",
+             "| experiment | setting | row | IAE | TV(u) | settled | final return | wall-clock [s] |",
+             "|---|---|---|---|---|---|---|---|"]
+    for e, setting, r in rows:
+        if r in ci:
+            m = ci[r]
+            lines.append(f"| {e} | {setting} | {r} | {_cell(m['iae'], 2)} | {_cell(m['tv_u'], 1)} | "
+                         f"{_cell(m['settled'], 2)} | {_cell(m['final_return'], 1)} | {training[r]['wall_s']:.0f} |")
+    return lines
 
 
 def _example(traces: dict) -> tuple[int, int]:
@@ -159,6 +212,36 @@ def plot_training(training: dict, path: pathlib.Path) -> pathlib.Path:
         ax.fill_between(x, mean - std, mean + std, alpha=0.3)
         ax.set_title(f"{row}\n({t['env']})", fontsize=8)
         ax.set_xlabel("env steps")
+    axes[0][0].set_ylabel("training episode return")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_experiments(training: dict, path: pathlib.Path) -> pathlib.Path:
+    """E1 and E2 training returns against env steps, mean ± std over seeds, each panel's rows on one
+    axis (the study's Figs 4.1 and 4.2)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = [(title, [(s, r) for s, r in rows if r in training]) for title, rows in
+              (("E1: hidden sizes", E1_ROWS), ("E2: polyak and learning rates", E2_ROWS))]
+    panels = [p for p in panels if len(p[1]) > 1]
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 3.6), squeeze=False)
+    for ax, (title, rows) in zip(axes[0], panels):
+        for setting, row in rows:
+            t = training[row]
+            r = np.array([[np.nan if v is None else v for v in s] for s in t["episode_return"]], float)
+            x = t["chunk_steps"] * (1 + np.arange(r.shape[1]))
+            mean, std = np.nanmean(r, 0), np.nanstd(r, 0)
+            ax.plot(x, mean, label=setting)
+            ax.fill_between(x, mean - std, mean + std, alpha=0.25)
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("env steps")
+        ax.legend(fontsize=7)
     axes[0][0].set_ylabel("training episode return")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

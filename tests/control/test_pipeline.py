@@ -54,19 +54,38 @@ def test_verdicts_follow_the_intervals():
     assert verdicts[6] == "held against ZN only"
 
 
+def test_e1_e2_verdicts_follow_the_intervals_and_need_their_rows():
+    e1_big, e1_small, e2 = "E1 hidden (400, 300)", "E1 hidden (64, 32)", "E2 polyak 0.99, lr 10⁻²"
+    rows = ROWS + (e1_big, e1_small, e2)
+    iae = dict.fromkeys(rows, 10.0) | {e1_big: 10.4, e1_small: 12.0, e2: 8.5}
+    ci = {r: {"iae": _ci(iae[r]), "tv_u": _ci(1.0), "rise_time": _ci(1.0)} for r in rows}
+    claims = control_report.check_claims(ci)
+    assert [c["verdict"] for c in claims[-3:]] == ["held (not separable)", "held", "refuted"]
+    ci[e1_big]["iae"], ci[e2]["iae"] = _ci(8.0), _ci(10.3)
+    assert [c["verdict"] for c in control_report.check_claims(ci)[-3:]] == ["refuted", "held", "not separable"]
+    assert len(control_report.check_claims({r: ci[r] for r in ROWS})) == len(claims) - 3
+
+
 def test_pipeline_config_names_the_field():
     with pytest.raises(ValueError, match="episodes"):
         control.PipelineConfig(episodes=0)
+    with pytest.raises(ValueError, match="hidden"):
+        control.PipelineConfig(experiments=("e1",), hidden=(32, 32))
+    cfg = control.parse(["--experiments", "e1", "e2"])
+    assert cfg.experiments == ("e1", "e2")
+    assert control.ddpg_config(cfg, 800, **control.EXPERIMENTS["e2"][0][1]).tau == 0.01
 
 
 @pytest.mark.slow
 def test_the_pipeline_at_a_tiny_budget_writes_every_row(tmp_path):
     argv = ["--out", str(tmp_path), "--seeds", "2", "--episodes", "4", "--ddpg-steps", "800",
-            "--tuning-steps", "320", "--grad-iterations", "3", "--num-envs", "4"]
+            "--tuning-steps", "320", "--grad-iterations", "3", "--num-envs", "4", "--experiments", "e2"]
     assert control.main(argv) == 0
     res = json.loads((tmp_path / "result.json").read_text())
-    assert set(res["intervals"]) == set(ROWS)
-    assert all(res["intervals"][r]["iae"]["n"] == 2 for r in ROWS)
+    assert set(res["intervals"]) == set(ROWS) | {"E2 polyak 0.99, lr 10⁻²"}
+    assert all(res["intervals"][r]["iae"]["n"] == 2 for r in res["intervals"])
+    assert res["training"]["E2 polyak 0.99, lr 10⁻²"]["agent_overrides"]["tau"] == 0.01
+    assert res["claims"][-1]["claim"].startswith("E2") and (tmp_path / "experiments.png").exists()
     assert res["provenance"]["command"].startswith("python -m hrljax.pipelines.control")
     assert (tmp_path / "responses.png").stat().st_size > 0 and (tmp_path / "training.png").exists()
     assert "| PID hand |" in (tmp_path / "result.md").read_text()
