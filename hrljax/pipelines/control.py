@@ -19,7 +19,7 @@ Controllers (the rows of the table):
 * **PID RL online** — DDPG on `online_tuning` (ΔK every step, from gains 0);
 * **DDPG output adjustment** (E5) — DDPG on `output_adjustment` (added to the hand PID).
 
-Optional stages (`--experiments e1 e2`), each a DDPG direct-control row on the same scenarios,
+Extra stages (`--experiments e1 e2`, the default), each a DDPG direct-control row on the same scenarios,
 against the **DDPG direct** row (hidden (128, 64), polyak 0.995 i.e. `tau` 0.005, learning rates
 10⁻³) as their reference:
 
@@ -33,7 +33,7 @@ and a replay buffer the size of the run (see `ddpg_config`). Metrics per scenari
 of a seed; the table gives the mean over seeds with its 95 % bootstrap CI
 (`experiments.report.interval`). Writes `<out>/result.json`, `result.md`,
 `responses.png` (step responses and u(t) of every controller in one scenario) and
-`training.png` (training return, mean ± std over seeds) and, with the optional stages,
+`training.png` (training return, mean ± std over seeds) and, with the extra stages,
 `experiments.png` (their training returns against the reference's).
 """
 
@@ -59,7 +59,7 @@ EXPERIMENTS = {
            ("E1 hidden (64, 32)", {"actor_hidden": (64, 32), "critic_hidden": (64, 32)})),
     "e2": (("E2 polyak 0.99, lr 10⁻²", {"tau": 0.01, "actor_lr": 1e-2, "critic_lr": 1e-2}),),
 }
-"""The optional stages: `{name: ((row, DDPGConfig overrides), ...)}`; the reference of each is the
+"""The extra stages: `{name: ((row, DDPGConfig overrides), ...)}`; the reference of each is the
 DDPG direct row."""
 
 
@@ -88,9 +88,10 @@ class PipelineConfig:
     """Random scenarios per gradient step."""
     figures: bool = True
     """Write the figures."""
-    experiments: tuple[Literal["e1", "e2"], ...] = ()
-    """Optional stages: `e1` (hidden sizes (400, 300) and (64, 32)), `e2` (polyak 0.99 with
-    learning rates 10⁻²); each row costs about one DDPG direct row, (400, 300) several."""
+    experiments: tuple[Literal["e1", "e2"], ...] = ("e1", "e2")
+    """Extra stages: `e1` (hidden sizes (400, 300) and (64, 32)), `e2` (polyak 0.99 with
+    learning rates 10⁻²); each row costs about one DDPG direct row, (400, 300) several. They need
+    the reference's `hidden` (128, 64)."""
 
     def __post_init__(self):
         for field in ("seeds", "episodes", "ddpg_steps", "tuning_steps", "num_envs", "grad_iterations", "grad_batch"):
@@ -108,7 +109,7 @@ def ddpg_config(cfg: PipelineConfig, steps: int, **overrides):
     """Spinning Up's DDPG (batch 100, γ 0.99, polyak 0.995, lr 10⁻³, noise 0.1) at a small budget:
     `steps` env steps, a replay buffer of the whole run, `min(2000, steps/5)` random steps first,
     running-normalised observations, `cfg.hidden` networks, 20 chunks (the training curve);
-    `overrides` replace DDPGConfig fields (the optional stages)."""
+    `overrides` replace DDPGConfig fields (the extra stages)."""
     from hrljax.agents.ddpg.train import DDPGConfig
 
     chunk = max(cfg.num_envs, (steps // 20) // cfg.num_envs * cfg.num_envs)
@@ -227,7 +228,7 @@ def _record(name, overrides, agent_overrides, config, wall, curve) -> dict:
 
 
 def experiment_rows(cfg: PipelineConfig, keys: jax.Array, log=print) -> tuple[dict, dict]:
-    """Traces and training records of the optional stages `cfg.experiments` (DDPG direct control
+    """Traces and training records of the extra stages `cfg.experiments` (DDPG direct control
     on `SCENARIO` at `cfg.ddpg_steps`; each row's seeds fixed by its place in `EXPERIMENTS`, from 5 on)."""
     traces, training = {}, {}
     every = [r for rows in EXPERIMENTS.values() for r in rows]
