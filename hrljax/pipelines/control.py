@@ -31,7 +31,7 @@ Each DDPG row trains `seeds` seeds as one vmapped program with running-normalise
 and a replay buffer the size of the run (see `ddpg_config`). Metrics per scenario
 (`hrljax.eval.control_metrics`, the event at the setpoint step), averaged over the scenarios
 of a seed; the table gives the mean over seeds with its 95 % bootstrap CI
-(`experiments.report.interval`). Writes `<out>/result.json`, `result.md`,
+(`hrljax.eval.stats.interval`). Writes `<out>/result.json`, `result.md`,
 `responses.png` (step responses and u(t) of every controller in one scenario) and
 `training.png` (training return, mean ± std over seeds) and, with the extra stages,
 `experiments.png` (their training returns against the reference's).

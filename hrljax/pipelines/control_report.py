@@ -1,7 +1,7 @@
 """The control pipeline's intervals, verdicts, `result.md` and figures (`hrljax.pipelines.control`).
 
 Intervals: the mean over seeds of each row's per-seed metric with its 95 % percentile-bootstrap
-CI (`experiments.report.interval`). Two rows are "separable" on a metric only where their
+CI (`hrljax.eval.stats.interval`). Two rows are "separable" on a metric only where their
 intervals do not overlap; a verdict says "not separable at n seeds" otherwise.
 """
 
@@ -12,6 +12,8 @@ import pathlib
 
 import numpy as np
 
+from hrljax.eval.stats import interval
+
 COLUMNS = (("rise_time", "rise 10–90 % [s]", 2), ("overshoot", "overshoot [%]", 1),
            ("settling_time", "settling 2 % [s]", 2), ("settled", "settled", 2),
            ("steady_state_error", "steady-state error", 3), ("iae", "IAE", 2), ("ise", "ISE", 1),
@@ -21,8 +23,6 @@ COLUMNS = (("rise_time", "rise 10–90 % [s]", 2), ("overshoot", "overshoot [%]"
 
 def intervals(per_seed: dict) -> dict:
     """`{row: {metric: interval}}` of `{row: {metric: [per-seed values]}}`."""
-    from experiments.report import interval
-
     return {row: {k: interval(v) for k, v in metrics.items()} for row, metrics in per_seed.items()}
 
 
