@@ -155,6 +155,7 @@ def runs():
     return _child(1), _child(2)
 
 
+@pytest.mark.slow  # two child processes with their own XLA devices (~30 s)
 def test_env_batch_is_split_over_two_devices(runs):
     one, two = runs
     assert one["devices"] == 1 and two["devices"] == 2
@@ -163,6 +164,7 @@ def test_env_batch_is_split_over_two_devices(runs):
     assert [shape[0] for shape in two["qpos_shards"]] == [2, 2]  # 4 envs, 2 per device
 
 
+@pytest.mark.slow  # two child processes with their own XLA devices (~30 s)
 def test_sharded_run_matches_single_device(runs):
     one, two = runs
     np.testing.assert_allclose(two["obs"], one["obs"], rtol=1e-5, atol=1e-6)
@@ -170,12 +172,14 @@ def test_sharded_run_matches_single_device(runs):
         np.testing.assert_allclose(b, a, rtol=1e-4, atol=1e-5)
 
 
+@pytest.mark.slow  # two child processes with their own XLA devices (~30 s)
 def test_seed_vmapped_auto_resets_match_single_device(runs):
     one, two = runs
     assert one["seeded_dones"] == two["seeded_dones"] == 2 * 4 * 2  # 2 seeds × 4 envs × 2 time limits
     np.testing.assert_allclose(two["seeded_obs"], one["seeded_obs"], rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.slow  # two child processes with their own XLA devices (~30 s)
 def test_indivisible_batch_warns(runs):
     one, two = runs
     assert one["warned"] == []

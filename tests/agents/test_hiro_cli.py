@@ -40,6 +40,7 @@ def test_every_hierarchy_trains_through_the_cli(algo, tmp_path):
     assert np.all(np.asarray(out["length"]) == loaded.env.episode_length) and np.all(np.isfinite(out["return"]))
 
 
+@pytest.mark.slow
 def test_make_train_point_push_hiro_runs(tmp_path):
     # `make train ENV=point_push ALGO=hiro`, on a tiny budget: the MJX env through the same path.
     # Without evaluation (tested through the CLI on probe_goal above): compiling the hierarchy's

@@ -61,6 +61,7 @@ def test_observation_and_action_sizes_match_the_documented_blocks(name, obs, act
         assert b - a == obs
 
 
+@pytest.mark.slow
 def test_the_arm_worker_tasks_meet_the_sibling_contract():
     # the registry contract of these two siblings (tests/envs/__init__.py), on this file's programs
     for name in ("orchard_arm_reach", "orchard_arm_avoid"):

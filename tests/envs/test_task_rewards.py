@@ -38,7 +38,7 @@ CASES = {
     "panda_margin": ("panda_reach_avoid", {"reward_margin": 0.05, "end_on_success": True}),
 }
 """Case name → (registered env, config overrides)."""
-DEFAULT = ("orchard", "panda_reach_avoid")
+DEFAULT = ("orchard",)
 """Cases of the default suite (the others, each another env program to compile, are slow)."""
 PARAMS = [c if c in DEFAULT else pytest.param(c, marks=pytest.mark.slow) for c in CASES]
 ORCHARD_METRICS = ("picked", "apples", "touching", "collision", "human_collision", "base_travel", "arm_path")

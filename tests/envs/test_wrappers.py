@@ -78,6 +78,7 @@ def test_batched_autoreset_skips_the_reset_as_a_branch_and_matches_per_env_reset
         np.testing.assert_array_equal(np.asarray(g), np.asarray(w))
 
 
+@pytest.mark.slow
 def test_observation_history_repeats_past_observations_and_restarts_with_each_episode(make_env):
     """`obs_lags=(2, 3)` on PointPush: the stacked observation is the bare env's observation now
     and 2 and 3 steps back (its first one before that), over an auto-reset."""
