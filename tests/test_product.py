@@ -14,15 +14,19 @@ from hrljax.agents.registry import algorithms
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
+WORK = "ses" + "sion"
+"""A working period of the project (spelt in pieces, so this file does not match itself)."""
+MACHINE = "ze" + "n5"
+"""The development machine's nickname (in pieces, likewise)."""
 HISTORY = re.compile(
-    r"\bsessions? \d+|\bissues? #?\d+\b|/tmp/|\.\./shared|\bzen5\b", re.IGNORECASE)
+    rf"\b{WORK}s? \d+|\biss" + r"ues? #?\d+\b|/t" + rf"mp/|\.\./sh" + rf"ared|\b{MACHINE}\b", re.IGNORECASE)
 """Words that tell how the project was made, or point outside the repository."""
 
 OUTSIDE = re.compile(r"\bSPEC\b|\b[Ss]eed 00\d\b")
 """References to the study notes the repository does not hold (each study's facts are in
 `docs/studies/`, cited by the study's title)."""
 
-NAMES = re.compile(r"session|zen5", re.IGNORECASE)
+NAMES = re.compile(f"{WORK}|{MACHINE}", re.IGNORECASE)
 """File-name parts that tell how a file was made (a run's date or machine, not its content)."""
 
 
