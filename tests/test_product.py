@@ -19,7 +19,7 @@ WORK = "ses" + "sion"
 MACHINE = "ze" + "n5"
 """The development machine's nickname (in pieces, likewise)."""
 HISTORY = re.compile(
-    rf"\b{WORK}s? \d+|\biss" + r"ues? #?\d+\b|/t" + rf"mp/|\.\./sh" + rf"ared|\b{MACHINE}\b", re.IGNORECASE)
+    rf"\b{WORK}s? \d+|\biss" + r"ues? #?\d+\b|/t" + r"mp/|\.\./sh" + rf"ared|\b{MACHINE}\b", re.IGNORECASE)
 """Words that tell how the project was made, or point outside the repository."""
 
 OUTSIDE = re.compile(r"\bSPEC\b|\b[Ss]eed 00\d\b")
