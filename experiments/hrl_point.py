@@ -56,7 +56,7 @@ from hrljax.eval.runs import load_run, without_buffers
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer
 from hrljax.io.logging import write_config
-from hrljax.train import RunConfig
+from hrljax.runner import RunConfig
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "hrl_point" / "result.json"

@@ -1,7 +1,7 @@
 """The names of the `vmap` axes hrljax batches over, and a vote across whichever are bound.
 
 Two batch axes nest in a training run: the trainers' seeds (`jax.vmap(trainer.chunk,
-axis_name=SEED_AXIS)` in `hrljax.train`) around the parallel envs
+axis_name=SEED_AXIS)` in `hrljax.runner`) around the parallel envs
 (`VmapWrapper`, `ENV_AXIS`). Under `vmap` a `lax.cond` whose
 predicate is batched becomes a select that computes *both* branches for every member, so a
 branch meant to run rarely (an episode reset, a PPO update once the rollout is full) would run
@@ -18,7 +18,7 @@ import jax.numpy as jnp
 ENV_AXIS = "envs"
 """`vmap` axis name of the parallel envs (`VmapWrapper`)."""
 SEED_AXIS = "seeds"
-"""`vmap` axis name of the independent seeds of one training program (`hrljax.train`)."""
+"""`vmap` axis name of the independent seeds of one training program (`hrljax.runner`)."""
 
 
 def any_over(pred: jax.Array, axes: Sequence[str | None] = (ENV_AXIS, SEED_AXIS)) -> jax.Array:

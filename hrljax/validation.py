@@ -115,7 +115,7 @@ RANGES: dict[str, Range] = {
     "epsilon_start": UNIT, "epsilon_end": UNIT, "exploration_fraction": UNIT, "alpha": UNIT_OPEN_LOW,
     "init_log_std": Range(-20.0, 2.0), "initial_q": ANY, "preferences": POSITIVE,
     "freeze_worker_at": ANY, "manager_reward_scale": ANY, "manager_preact_penalty": NONNEGATIVE,
-    # the command line's run options (`hrljax.train.RunConfig`); eval keys use seed + 1
+    # the command line's run options (`hrljax.runner.RunConfig`); eval keys use seed + 1
     "RunConfig.seed": Range(0, INT_MAX - 1), "num_seeds": COUNT, "checkpoint_every": COUNT,
     "max_checkpoints": COUNT, "eval_every": COUNT0, "eval_episodes": COUNT,
 }

@@ -16,7 +16,8 @@ from hypothesis import strategies as st
 import hrljax
 from hrljax.agents.registry import agent, algorithms
 from hrljax.envs import make_config, train_defaults
-from hrljax.train import RunConfig, parse
+from hrljax.runner import RunConfig
+from hrljax.train import parse
 from hrljax.validation import INT_MAX, range_of
 
 BOUNDED = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])

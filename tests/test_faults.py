@@ -24,7 +24,8 @@ from hrljax.agents.td3 import make_train
 from hrljax.io.checkpoint import Checkpointer
 from hrljax.io.errors import DiskFull
 from hrljax.io.manifest import MANIFEST
-from hrljax.train import main, parse, train
+from hrljax.runner import train
+from hrljax.train import main, parse
 from tests.io import HOLD, LOCK_PY
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]

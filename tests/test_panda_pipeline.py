@@ -9,7 +9,7 @@ import pytest
 import hrljax
 from hrljax.pipelines import panda as pipeline
 from hrljax.pipelines.stages import run_seconds
-from hrljax.train import RunConfig, parse_overrides
+from hrljax.runner import RunConfig, parse_overrides
 
 
 def test_panda_reach_avoid_declares_the_two_sub_controllers():

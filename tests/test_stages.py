@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-import hrljax.train
+import hrljax.runner
 from hrljax.agents.ddpg import DDPGConfig
 from hrljax.pipelines.stages import Task, run_stage, run_tasks
 
@@ -77,7 +77,7 @@ def test_a_stage_with_other_settings_is_trained_afresh(tmp_path):
 
 
 def test_sigterm_during_a_stage_stops_the_pipeline(tmp_path, monkeypatch):
-    monkeypatch.setattr(hrljax.train._Stop, "requested", True)  # as if SIGTERM arrived mid-stage
+    monkeypatch.setattr(hrljax.runner._Stop, "requested", True)  # as if SIGTERM arrived mid-stage
     lines = []
     with pytest.raises(SystemExit) as stop:
         run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append)

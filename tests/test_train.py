@@ -21,7 +21,8 @@ from hrljax.agents.ddpg import DDPGConfig, make_train
 from hrljax.agents.registry import algorithms
 from hrljax.agents.td3 import TD3Config
 from hrljax.io.checkpoint import Checkpointer
-from hrljax.train import RunConfig, main, parse, train
+from hrljax.runner import RunConfig, train
+from hrljax.train import main, parse
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SMALL = ["--env", "probe_two_step", "--algo", "td3", "--num-envs", "2", "--total-steps", "600",

@@ -13,7 +13,8 @@ import pytest
 
 from hrljax.eval.runs import load_run
 from hrljax.io.checkpoint import Checkpointer
-from hrljax.train import RunConfig, main, parse, train
+from hrljax.runner import RunConfig, train
+from hrljax.train import main, parse
 
 TINY = ["--env", "point_maze", "--algo", "td3", "--physics", "c", "--num-seeds", "2", "--num-envs", "2",
         "--total-steps", "160", "--chunk-steps", "40", "--learning-starts", "20", "--batch-size", "8",

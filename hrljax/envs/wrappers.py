@@ -203,7 +203,7 @@ class AutoReset(Wrapper):
     **The reset runs only on steps where some env ended.** With `batch_axis` set (`wrap`
     does, inside `VmapWrapper`), "some" means any env of the batch, and of every seed
     when the trainers' seed `vmap` is named `SEED_AXIS` (as in
-    `hrljax.train`): `any_over` gives an unbatched predicate, so
+    `hrljax.runner`): `any_over` gives an unbatched predicate, so
     `lax.cond` skips the reset and carry-over for the whole batch on the other steps (for the
     Panda, these compute the kinematics and capsule distances again). Batches whose episodes
     end together (fixed-length episodes, started together) then reset once per episode instead

@@ -133,7 +133,7 @@ def load_run(run_dir: str | pathlib.Path, step: int | None = None) -> LoadedRun:
     run, agent_values = saved["run"], saved["agent"]
     config_cls, make_train = agent(run["algo"])
     config = _typed(config_cls, agent_values)
-    from hrljax.train import parse_overrides
+    from hrljax.runner import parse_overrides
 
     env_overrides = tuple(run.get("env_overrides", ()))
     if run.get("physics") and not any(str(o).startswith("physics=") for o in env_overrides):

@@ -1,6 +1,6 @@
 """`make train ENV=orchard`: the orchard study's whole pipeline, from nothing to a comparison table.
 
-Stages, each an ordinary training run (`hrljax.train.train`: progress bar, TensorBoard,
+Stages, each an ordinary training run (`hrljax.runner.train`: progress bar, TensorBoard,
 `metrics.jsonl`, checkpoints) under `<runs_dir>/<env>/<algo>/`:
 
 1. the four workers W1–W4, DDPG each on its own env (`orchard_arm_reach`, `orchard_arm_avoid`,
@@ -367,7 +367,7 @@ def _evaluate(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
         if run_dir is not None:
             return evaluate_run(pathlib.Path(run_dir), cfg.eval_episodes, key)
         import hrljax
-        from hrljax.train import parse_overrides
+        from hrljax.runner import parse_overrides
 
         full = hrljax.make("orchard", **parse_overrides(full_task_overrides(cfg)))
         policy = rule_policy(full, cfg.runs_dir) if name == "rule" else random_policy(full)

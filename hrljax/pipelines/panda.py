@@ -1,6 +1,6 @@
 """`make train ENV=panda ALGO=hybrid`: the Panda study, from nothing to its tables and figures.
 
-Stages, each an ordinary training run (`hrljax.train.train`: progress bar, TensorBoard,
+Stages, each an ordinary training run (`hrljax.runner.train`: progress bar, TensorBoard,
 `metrics.jsonl`, checkpoints), `seeds` vmapped seeds each, skipped when finished and resumed
 when cut short (`hrljax.pipelines.stages`):
 

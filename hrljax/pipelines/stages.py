@@ -52,7 +52,7 @@ def _same_env(saved: dict, env: str, env_overrides: tuple[str, ...]) -> bool:
     now. A run that saved its env config (`config.json`'s `env`) is compared field by field
     (`_same_config`), so a changed registered default retrains it; an older run by its
     overrides alone."""
-    from hrljax.train import resolved_env_config
+    from hrljax.runner import resolved_env_config
 
     if "env" not in saved:
         return tuple(saved["run"].get("env_overrides", ())) == tuple(env_overrides)
@@ -88,7 +88,7 @@ def trained_source(run_dir) -> str | None:
 def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fresh: bool = False,
               progress: bool = True, log=print, tag: str = "pipeline",
               env_overrides: tuple[str, ...] = ()) -> pathlib.Path:
-    """Trains one stage with `hrljax.train.train` under `<runs_dir>/<env>/<algo>/`; returns
+    """Trains one stage with `hrljax.runner.train` under `<runs_dir>/<env>/<algo>/`; returns
     its run directory.
 
     The newest run there is reused when it has the same agent config, seeds and env config: skipped
@@ -97,7 +97,7 @@ def run_stage(runs_dir: str, env: str, algo: str, seeds: int, agent_config, fres
     stages would otherwise each run one chunk and stop). `tag` prefixes the log lines.
     """
     from hrljax.agents.registry import agent
-    from hrljax.train import RunConfig, stop_requested, train
+    from hrljax.runner import RunConfig, stop_requested, train
 
     found = None if fresh else stage_run(runs_dir, env, algo, seeds, agent_config, env_overrides)
     if found is not None and found[1]:
@@ -314,7 +314,7 @@ def _stop_with_parent(parent: int) -> None:
     sends the child SIGTERM once the pipeline's process has died, however it died. Without it, a
     pipeline killed by `kill` or SIGKILL left its children training on, orphaned, for the rest
     of their stages, and a rerun resumed those same run directories beside them. With it, a
-    training child saves its chunk and exits (`hrljax.train.train`'s SIGTERM handling) and
+    training child saves its chunk and exits (`hrljax.runner.train`'s SIGTERM handling) and
     any other task ends at once; either way its process then exits (`_timed_call`).
 
     Why a thread that polls and not the kernel's `prctl(PR_SET_PDEATHSIG)`: an earlier version used

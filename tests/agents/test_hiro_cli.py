@@ -11,7 +11,8 @@ import pytest
 import hrljax
 from hrljax.agents.registry import agent
 from hrljax.io.checkpoint import Checkpointer
-from hrljax.train import parse, train
+from hrljax.runner import train
+from hrljax.train import parse
 
 TINY = ["--num-envs", "4", "--segment-steps", "5", "--total-steps", "800", "--chunk-steps", "400",
         "--learning-starts", "200", "--batch-size", "16", "--buffer-size", "512", "--actor-hidden", "8",

@@ -23,7 +23,8 @@ from hrljax.agents.registry import agent
 from hrljax.envs.wrappers import TimeLimit, VmapWrapper, Wrapper
 from hrljax.eval import sweep as sw
 from hrljax.eval.runs import LoadedRun, find_runs, load_run, without_buffers
-from hrljax.train import parse, train
+from hrljax.runner import train
+from hrljax.train import parse
 
 TINY_DDPG = dict(num_envs=4, total_steps=4_800, chunk_steps=1_200, learning_starts=200, batch_size=32,
                  buffer_size=2_000, gamma=0.9, actor_lr=3e-3, critic_lr=3e-3, tau=0.05, actor_hidden=(32, 32),

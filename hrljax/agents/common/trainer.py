@@ -1,7 +1,7 @@
 """The one interface every agent's `make_train(config, env)` returns.
 
 A run's whole state is one pytree (the agent's `*State` dataclass). The host loop
-(`hrljax.train`) only calls `init` once and `chunk` repeatedly — logging, checkpointing
+(`hrljax.runner.train`) only calls `init` once and `chunk` repeatedly — logging, checkpointing
 and drawing progress between chunks — so a run can stop and resume at any chunk boundary;
 `train` is the same run as one program (`jax.vmap(trainer.train, axis_name=hrljax.batching.SEED_AXIS)`
 trains several seeds; the name keeps rare branches branches, see `hrljax.batching`).
