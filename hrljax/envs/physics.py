@@ -128,48 +128,58 @@ class CPhysics:
         self.calls = 0
         """Host calls so far (each one batch of one control step), for tests and profiles."""
 
-    def host_step(self, time, qpos, qvel, act, warm, ctrl, mocap_pos, mocap_quat):
-        """The callback: numpy arrays with any leading batch shape `L` → the new
-        `(time [L], qpos [L, nq], qvel [L, nv], act [L, na], warm [L, nv], frames [L, n_frames_out])`,
-        all float32 (module docstring for the meaning and the non-finite rule)."""
-        with self._lock:
-            return self._host_step(time, qpos, qvel, act, warm, ctrl, mocap_pos, mocap_quat)
+    def sizes(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """Column counts of the packed callback input `(time, qpos, qvel, act, warm, ctrl, mocap_pos,
+        mocap_quat)` and output `(time, qpos, qvel, act, warm, frames)` rows."""
+        m = self.model
+        nf = 16 * (m.nbody - 1) + 12 * m.nsite
+        return (1, m.nq, m.nv, m.na, m.nv, m.nu, 3 * m.nmocap, 4 * m.nmocap), (1, m.nq, m.nv, m.na, m.nv, nf)
 
-    def _host_step(self, time, qpos, qvel, act, warm, ctrl, mocap_pos, mocap_quat):
+    def host_step(self, packed: np.ndarray) -> np.ndarray:
+        """The callback: `packed` float32 [L..., sum(sizes()[0])], the input fields side by side
+        (one array, so the transfer is one buffer each way) → the new `(time, qpos, qvel, act, warm,
+        frames)` side by side, float32 [L..., sum(sizes()[1])] (module docstring for the meaning and
+        the non-finite rule)."""
+        with self._lock:
+            return self._host_step(packed)
+
+    def _host_step(self, packed):
         self.calls += 1
-        m, lead = self.model, np.shape(time)
+        m, lead = self.model, np.shape(packed)[:-1]
         n = int(np.prod(lead))
-        flat = [np.asarray(x, np.float64).reshape(n, int(np.prod(np.shape(x)[len(lead):])))
-                for x in (time, qpos, qvel, act, warm, ctrl, mocap_pos, mocap_quat)]
-        t0, q, v, a, w, u, mp, mq = flat
-        state = np.ascontiguousarray(np.concatenate([t0, q, v, a], 1))
-        u = np.concatenate([u, mp, mq], 1) if m.nmocap else u
-        control = np.ascontiguousarray(np.repeat(u[:, None], self.n_frames, 1))
+        x = np.asarray(packed, np.float64).reshape(n, -1)
+        ins = np.cumsum((0,) + self.sizes()[0])
+        t0, w = x[:, :1], x[:, ins[4]:ins[5]]
+        state = np.ascontiguousarray(x[:, :ins[4]])  # time, qpos, qvel, act: mjSTATE_FULLPHYSICS
+        u = x[:, ins[5]:] if m.nmocap else x[:, ins[5]:ins[6]]
+        control = np.ascontiguousarray(np.broadcast_to(u[:, None], (n, self.n_frames, u.shape[1])))
         states, sens = rollout.rollout(m, self._datas, state, control, control_spec=self._spec,
                                        initial_warmstart=np.ascontiguousarray(w), persistent_pool=True)
         last = states[:, -1]
+        v = x[:, ins[2]:ins[3]]
         prev_v = states[:, -2, 1 + m.nq:1 + m.nq + m.nv] if self.n_frames > 1 else v
-        t1 = last[:, 0]
         # an element MuJoCo reset (its state went non-finite) restarts its clock: report NaN instead
-        bad = ~(np.abs(t1 - t0[:, 0] - self.n_frames * self._h) < 0.5 * self._h)
+        bad = ~(np.abs(last[:, 0] - t0[:, 0] - self.n_frames * self._h) < 0.5 * self._h)
         bad |= ~np.all(np.isfinite(state), 1)
-        q1, v1 = last[:, 1:1 + m.nq].copy(), last[:, 1 + m.nq:1 + m.nq + m.nv].copy()
-        q1[bad], v1[bad] = np.nan, np.nan
-        out = (t1, q1, v1, last[:, 1 + m.nq + m.nv:], (v1 - prev_v) / self._h, sens[:, -1, self._sensor_adr:])
-        return tuple(np.asarray(x, np.float32).reshape(lead + x.shape[1:]) for x in out)
+        out = np.empty((n, sum(self.sizes()[1])), np.float32)
+        k = 1 + m.nq + m.nv + m.na
+        out[:, :k] = last[:, :k]
+        out[bad, 1:1 + m.nq + m.nv] = np.nan
+        out[:, k:k + m.nv] = (last[:, 1 + m.nq:1 + m.nq + m.nv] - prev_v) / self._h
+        out[:, k + m.nv:] = sens[:, -1, self._sensor_adr:]
+        return out.reshape(lead + out.shape[1:])
 
     def step(self, data: mjx.Data, ctrl: jax.Array) -> mjx.Data:
         """`n_frames` C substeps of `data` with `ctrl` [nu]; returns the fields the module
         docstring lists (any `vmap` around it batches into the one callback)."""
         m = self.model
-        args = (data.time, data.qpos, data.qvel, data.act, data.qacc_warmstart, ctrl, data.mocap_pos, data.mocap_quat)
-        args = tuple(jnp.asarray(x, jnp.float32) for x in args)
-        nf = 16 * (m.nbody - 1) + 12 * m.nsite
-        shapes = (jax.ShapeDtypeStruct((), jnp.float32), jax.ShapeDtypeStruct((m.nq,), jnp.float32),
-                  jax.ShapeDtypeStruct((m.nv,), jnp.float32), jax.ShapeDtypeStruct((m.na,), jnp.float32),
-                  jax.ShapeDtypeStruct((m.nv,), jnp.float32), jax.ShapeDtypeStruct((nf,), jnp.float32))
-        t, q, v, a, w, frames = jax.pure_callback(self.host_step, shapes, *args, vmap_method="broadcast_all")
-        return data.replace(time=t, qpos=q, qvel=v, act=a, qacc_warmstart=w, ctrl=ctrl,
+        fields = (data.time, data.qpos, data.qvel, data.act, data.qacc_warmstart, ctrl, data.mocap_pos, data.mocap_quat)
+        packed = jnp.concatenate([jnp.ravel(jnp.asarray(x, jnp.float32)) for x in fields])
+        out_cols = self.sizes()[1]
+        out = jax.pure_callback(self.host_step, jax.ShapeDtypeStruct((sum(out_cols),), jnp.float32), packed,
+                                vmap_method="broadcast_all")
+        t, q, v, a, w, frames = jnp.split(out, np.cumsum(out_cols)[:-1])
+        return data.replace(time=t[0], qpos=q, qvel=v, act=a, qacc_warmstart=w, ctrl=ctrl,
                             **unpack_frames(frames, m.nbody, m.nsite))
 
 

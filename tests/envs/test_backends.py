@@ -188,7 +188,9 @@ def test_c_host_reports_a_reset_element_as_nonfinite():
     args = [np.stack([np.asarray(x)] * 2) for x in (d.time, d.qpos, d.qvel, d.act, d.qacc_warmstart,
                                                       jnp.zeros(env.mj_model.nu), d.mocap_pos, d.mocap_quat)]
     args[5][0] = np.nan
-    t, q, v, *_ = env._c.host_step(*args)
+    out = env._c.host_step(np.concatenate([a.reshape(2, -1) for a in args], 1).astype(np.float32))
+    nq, nv = env.mj_model.nq, env.mj_model.nv
+    t, q, v = out[:, 0], out[:, 1:1 + nq], out[:, 1 + nq:1 + nq + nv]
     assert np.isnan(q[0]).all() and np.isnan(v[0]).all()
     assert np.isfinite(q[1]).all() and t[1] == pytest.approx(env.dt)
 
