@@ -144,7 +144,7 @@ ONE_SEED = COMMON + r"""
 from hrljax.pipelines import orchard
 name, mode = sys.argv[1], sys.argv[2]
 cfg = orchard.PipelineConfig(worker_steps=512)
-_, _, _, agent_config = next(s for s in orchard.stages(cfg) if s[0] == name)
+agent_config = next(s.agent for s in orchard.stages(cfg) if s.env == name)
 from hrljax.agents.ddpg import make_train
 trainer = make_train(agent_config, hrljax.make(name))
 if mode == "seed_vmap":
@@ -160,7 +160,7 @@ from hrljax.pipelines import orchard
 name, mode = sys.argv[1], sys.argv[2]
 batched_once_mode(mode)
 cfg = orchard.PipelineConfig(worker_steps=512)
-_, _, _, agent_config = next(s for s in orchard.stages(cfg) if s[0] == name)
+agent_config = next(s.agent for s in orchard.stages(cfg) if s.env == name)
 from hrljax.agents.ddpg import make_train
 trainer = make_train(agent_config, hrljax.make(name))
 states = jax.eval_shape(jax.vmap(trainer.init), jax.random.split(key, 2))

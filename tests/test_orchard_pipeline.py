@@ -158,13 +158,15 @@ def test_the_pipeline_trains_a_tiny_stage_writes_its_record_and_skips_it_on_a_re
     working directory), `result.md` and the curves into `--out`, prints the table and the
     files, and a rerun skips the finished stage."""
     from hrljax.agents.ddpg import DDPGConfig
-    from hrljax.pipelines.stages import Task
+    from hrljax.pipelines.stages import Stage
+    from hrljax.pipelines.tasks import Task
 
     tiny = DDPGConfig(num_envs=2, total_steps=64, chunk_steps=32, learning_starts=16, batch_size=8,
                       actor_hidden=(8,), critic_hidden=(8,), buffer_size=128)
 
     def few(cfg):
-        return [Task("train probe_obs_action/ddpg", pipeline._train, (cfg, "probe_obs_action", "ddpg", 1, tiny))] + [
+        stage = Stage("probe_obs_action/ddpg", "probe_obs_action", "ddpg", tiny, runs_dir=cfg.runs_dir)
+        return [Task("train probe_obs_action/ddpg", pipeline._train, (cfg, stage))] + [
             Task(f"evaluate {row}", _fake_row, (cfg, row), ("train probe_obs_action/ddpg",)) for row in pipeline.ROWS]
 
     monkeypatch.setattr(pipeline, "tasks", few)
@@ -270,31 +272,33 @@ def test_env_set_and_episode_length_reach_the_full_task_stages_and_rows_but_not_
     """`--env-set` overrides the full task's env (managers, flat baselines, rule, random), never
     the workers' envs; without it every stage trains on the defaults."""
     seen = []
-    monkeypatch.setattr(pipeline.stages_lib, "run_stage", lambda runs, env, algo, *a, env_overrides=(), **k:
-                        seen.append((env, algo, env_overrides)))
+    monkeypatch.setattr(pipeline.stages_lib, "run_stage", lambda stage, **k: seen.append(stage))
     cfg = pipeline.PipelineConfig(runs_dir="runs", env_set=("touch_penalty=3", "observe_humans=true"))
-    for env, algo, seeds, agent_config in pipeline.stages(cfg):
-        pipeline.run_stage(cfg, env, algo, seeds, agent_config)
-    for env, algo, overrides in seen:
-        assert overrides == (cfg.env_set if env == "orchard" else ()), (env, algo)
-    assert sum(env == "orchard" for env, _, _ in seen) == 4
+    for stage in pipeline.stages(cfg):
+        pipeline.run_stage(cfg, stage)
+    for stage in seen:
+        assert stage.env_overrides == ({"touch_penalty": 3, "observe_humans": True} if stage.env == "orchard"
+                                       else {}), stage.name
+        # what the run trains on: the same overrides as RunConfig's KEY=VALUE strings
+        assert stage.run_config().env_overrides == (cfg.env_set if stage.env == "orchard" else ()), stage.name
+    assert sum(stage.env == "orchard" for stage in seen) == 4
     made = []
     monkeypatch.setattr(pipeline, "evaluate_policy", lambda env, *a: made.append(env.unwrapped.config))
     pipeline._evaluate(cfg, "random", None)
     assert made[0].touch_penalty == 3.0 and made[0].observe_humans is True
-    seen.clear()
-    plain = pipeline.PipelineConfig(runs_dir="runs")
-    pipeline.run_stage(plain, "orchard", "hddpg", 1, None)
-    assert seen == [("orchard", "hddpg", ())]
+    plain = {s.name: s for s in pipeline.stages(pipeline.PipelineConfig(runs_dir="runs"))}
+    assert plain["orchard/hddpg"].env_overrides == {} and plain["orchard/hddpg"].run_config().env_overrides == ()
     # a shorter time limit reaches the full task's stages and rows too, not the workers'
     short = pipeline.PipelineConfig(runs_dir="runs", episode_length=300)
-    pipeline.run_stage(short, "orchard", "ppo", 1, None)
-    pipeline.run_stage(short, "orchard_base_avoid", "ddpg", 1, None)
-    assert seen[1:] == [("orchard", "ppo", ("episode_length=300",)), ("orchard_base_avoid", "ddpg", ())]
+    by_name = {s.name: s for s in pipeline.stages(short)}
+    assert by_name["orchard/ppo"].run_config().env_overrides == ("episode_length=300",)
+    assert by_name["orchard_base_avoid/ddpg"].env_overrides == {}
     pipeline._evaluate(short, "random", None)
     assert made[1].episode_length == 300
     with pytest.raises(ValueError, match="episode_length"):
         pipeline.PipelineConfig(env_set=("episode_length=300",))
+    with pytest.raises(ValueError, match="env_set.*KEY=VALUE"):
+        pipeline.PipelineConfig(env_set=("touch_penalty",))
 
 
 def test_make_video_picks_the_models_first_camera_and_names_the_cameras_of_a_wrong_one():

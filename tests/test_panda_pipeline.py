@@ -33,18 +33,20 @@ def test_env_overrides_are_parsed_checked_and_named():
 def test_penalty_stages_go_to_their_own_runs_dirs():
     cfg = pipeline.PipelineConfig(runs_dir="R", penalties=("1,10",), seeds=2, penalty_seeds=1)
     stages = pipeline.stages(cfg)
-    assert [s["name"] for s in stages] == ["monolithic", "reach", "avoid", "penalty 1,10"]
-    assert stages[3]["env_overrides"] == ("p_o=1", "p_s=10") and stages[3]["runs_dir"].endswith("po1_ps10")
+    assert [s.name for s in stages] == ["monolithic", "reach", "avoid", "penalty 1,10"]
+    assert stages[3].env_overrides == {"p_o": 1.0, "p_s": 10.0} and stages[3].runs_dir.endswith("po1_ps10")
+    assert stages[3].run_config().env_overrides == ("p_o=1", "p_s=10") and stages[3].seeds == 1
     with pytest.raises(ValueError, match="penalties entry '1;10'"):
         pipeline.PipelineConfig(penalties=("1;10",))
 
 
 def test_reward_margin_goes_to_every_stage_with_a_collision_penalty():
-    stages = {s["name"]: s for s in pipeline.stages(pipeline.PipelineConfig(penalties=("1,10",), reward_margin=0.05))}
-    assert stages["monolithic"]["env_overrides"] == stages["avoid"]["env_overrides"] == ("reward_margin=0.05",)
-    assert stages["reach"]["env_overrides"] == ()  # the reaching controller's reward has no R_o
-    assert stages["penalty 1,10"]["env_overrides"] == ("p_o=1", "p_s=10", "reward_margin=0.05")
-    assert all(s["env_overrides"] == () for s in pipeline.stages(pipeline.PipelineConfig(penalties=())))
+    stages = {s.name: s for s in pipeline.stages(pipeline.PipelineConfig(penalties=("1,10",), reward_margin=0.05))}
+    assert stages["monolithic"].env_overrides == stages["avoid"].env_overrides == {"reward_margin": 0.05}
+    assert stages["monolithic"].run_config().env_overrides == ("reward_margin=0.05",)
+    assert stages["reach"].env_overrides == {}  # the reaching controller's reward has no R_o
+    assert stages["penalty 1,10"].run_config().env_overrides == ("p_o=1", "p_s=10", "reward_margin=0.05")
+    assert all(s.env_overrides == {} for s in pipeline.stages(pipeline.PipelineConfig(penalties=())))
     with pytest.raises(ValueError, match="reward_margin"):
         pipeline.PipelineConfig(reward_margin=-0.1)
 
@@ -101,7 +103,7 @@ def test_make_train_uses_the_registered_panda_ddpg_settings_and_flags_still_win(
     assert (cfg.num_envs, cfg.updates_per_step, cfg.gamma, cfg.actor_lr) == (16, 8, 0.95, 1e-4)
     _, cfg = parse(["--env", "panda_avoid", "--algo", "ddpg"])  # the sub-controllers keep the actor's 1e-3
     assert cfg == pipeline.ddpg_config("panda_avoid", 400_000) and cfg.actor_lr == 1e-3
-    assert {s["name"]: s["config"].actor_lr for s in pipeline.stages(pipeline.PipelineConfig(penalties=("1,10",)))} \
+    assert {s.name: s.agent.actor_lr for s in pipeline.stages(pipeline.PipelineConfig(penalties=("1,10",)))} \
         == {"monolithic": 1e-4, "reach": 1e-3, "avoid": 1e-3, "penalty 1,10": 1e-4}
     _, cfg = parse(["--env", "panda_reach_avoid", "--algo", "ddpg", "--gamma", "0.9"])
     assert cfg.gamma == 0.9 and cfg.num_envs == 16

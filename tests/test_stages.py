@@ -14,30 +14,37 @@ import pytest
 
 import hrljax.runner
 from hrljax.agents.ddpg import DDPGConfig
-from hrljax.pipelines.stages import Task, run_stage, run_tasks
+from hrljax.pipelines.stages import Stage, run_stage
+from hrljax.pipelines.tasks import Task, run_tasks
 
 TINY = DDPGConfig(num_envs=2, total_steps=64, chunk_steps=32, learning_starts=16, batch_size=8,
                   actor_hidden=(8,), critic_hidden=(8,), buffer_size=128)
 
 
+def _stage(tmp_path, agent=TINY, log=lambda m: None, env_overrides=None) -> pathlib.Path:
+    """`run_stage` of DDPG on a probe env under `tmp_path`, without a bar; its run directory."""
+    stage = Stage("probe", "probe_obs_action", "ddpg", agent, env_overrides=env_overrides or {}, runs_dir=str(tmp_path))
+    return run_stage(stage, progress=False, log=log).run_dir
+
+
 def test_a_finished_stage_is_skipped_with_a_note_when_other_code_trained_it(tmp_path):
     from hrljax.io.logging import code_fingerprint
 
-    first = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lambda m: None)
+    first = _stage(tmp_path, TINY, log=lambda m: None)
     lines = []
-    again = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append)
+    again = _stage(tmp_path, TINY, log=lines.append)
     assert again == first and "skipping" in lines[0] and len(lines) == 1
     saved = json.loads((first / "config.json").read_text())
     assert [entry["source"] for entry in saved["code"]] == [code_fingerprint()["source"]]
     saved["code"][-1]["source"] = "0" * 16  # as if trained before an edit
     (first / "config.json").write_text(json.dumps(saved))
     lines.clear()
-    assert run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append) == first
+    assert _stage(tmp_path, TINY, log=lines.append) == first
     assert "skipping" in lines[0] and "trained by other code (source 0000000000000000" in lines[1]
     del saved["code"]  # a run saved before runs recorded their code: no note
     (first / "config.json").write_text(json.dumps(saved))
     lines.clear()
-    run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append)
+    _stage(tmp_path, TINY, log=lines.append)
     assert len(lines) == 1
 
 
@@ -64,15 +71,14 @@ def test_a_stage_with_other_settings_is_trained_afresh(tmp_path):
     import dataclasses
     import json
 
-    first = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lambda m: None)
-    other = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, dataclasses.replace(TINY, normalise_obs=True),
-                      progress=False, log=lambda m: None)
+    first = _stage(tmp_path, TINY, log=lambda m: None)
+    other = _stage(tmp_path, dataclasses.replace(TINY, normalise_obs=True), log=lambda m: None)
     assert other != first
     saved = json.loads((other / "config.json").read_text())
     del saved["agent"]["normalise_obs"]  # as written before the field existed: it means False
     (other / "config.json").write_text(json.dumps(saved))
     lines = []
-    assert run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append) == other
+    assert _stage(tmp_path, TINY, log=lines.append) == other
     assert "skipping" in lines[0]
 
 
@@ -80,7 +86,7 @@ def test_sigterm_during_a_stage_stops_the_pipeline(tmp_path, monkeypatch):
     monkeypatch.setattr(hrljax.runner._Stop, "requested", True)  # as if SIGTERM arrived mid-stage
     lines = []
     with pytest.raises(SystemExit) as stop:
-        run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append)
+        _stage(tmp_path, TINY, log=lines.append)
     assert stop.value.code == 0 and "run the same command again to resume" in lines[-1]
     assert list((tmp_path / "probe_obs_action" / "ddpg").glob("*/checkpoints/1"))
 
@@ -90,12 +96,12 @@ def test_a_stage_is_reused_by_its_resolved_env_config(tmp_path):
     run saved under another registered default (here `reward_scale` 2) is trained afresh."""
     import json
 
-    first = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lambda m: None)
+    first = _stage(tmp_path, TINY, log=lambda m: None)
     saved = json.loads((first / "config.json").read_text())
     assert saved["env"]["reward_scale"] == 1.0
     lines = []
-    same = run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False, log=lines.append,
-                     env_overrides=("reward_scale=1.0",))
+    same = _stage(tmp_path, TINY, log=lines.append,
+                     env_overrides={"reward_scale": 1.0})
     assert same == first and "skipping" in lines[0]
     # a field the run predates (its env config gained it since) counts as that field's default
     older = json.loads(json.dumps(saved))
@@ -103,12 +109,10 @@ def test_a_stage_is_reused_by_its_resolved_env_config(tmp_path):
     del older["env"][newer_field]
     (first / "config.json").write_text(json.dumps(older))
     lines.clear()
-    assert run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False,
-                     log=lines.append) == first and "skipping" in lines[0]
+    assert _stage(tmp_path, TINY, log=lines.append) == first and "skipping" in lines[0]
     saved["env"]["reward_scale"] = 2.0  # as if the registry's default had been 2 when it trained
     (first / "config.json").write_text(json.dumps(saved))
-    assert run_stage(str(tmp_path), "probe_obs_action", "ddpg", 1, TINY, progress=False,
-                     log=lambda m: None) != first
+    assert _stage(tmp_path, TINY, log=lambda m: None) != first
 
 
 def _mark(folder: str, name: str, needs: tuple[str, ...]) -> str:
@@ -161,7 +165,7 @@ def _running(pid: int) -> bool:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_a_killed_pipeline_takes_its_child_processes_with_it(tmp_path):
-    code = ("import sys; from hrljax.pipelines.stages import Task, run_tasks; from tests.test_stages import _wait_for_stop; "
+    code = ("import sys; from hrljax.pipelines.tasks import Task, run_tasks; from tests.test_stages import _wait_for_stop; "
             "run_tasks([Task('wait', _wait_for_stop, (sys.argv[1],))], 2, progress=False)")
     root = pathlib.Path(__file__).resolve().parents[1]
     parent = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], cwd=root)
@@ -255,5 +259,32 @@ def test_a_workers_folder_is_the_same_however_it_is_spelt(tmp_path, monkeypatch)
     assert _same_config(saved, HDDPGConfig(workers_dir="./runs/"))
     assert not _same_config(saved, HDDPGConfig(workers_dir=str(tmp_path / "other")))
     assert not _same_config(saved, dataclasses.replace(HDDPGConfig(workers_dir="runs"), gamma=0.5))
-    hddpg = next(c for env, algo, _, c in orchard.stages(orchard.PipelineConfig(runs_dir="runs")) if algo == "hddpg")
+    hddpg = next(s.agent for s in orchard.stages(orchard.PipelineConfig(runs_dir="runs")) if s.algo == "hddpg")
     assert hddpg.workers_dir == str(tmp_path / "runs")
+
+
+def test_a_stages_env_overrides_become_run_config_strings_that_read_back_to_them(tmp_path):
+    from hrljax.pipelines.stages import StageResult, override_text
+    from hrljax.runner import parse_overrides
+
+    stage = Stage("penalty 1,10", "panda_reach_avoid", "ddpg", TINY, seeds=2,
+                  env_overrides={"p_o": 1.0, "p_s": 10.0, "tau_o": 0.05})
+    run = stage.run_config(progress=False)
+    assert run.env_overrides == ("p_o=1", "p_s=10", "tau_o=0.05") and run.num_seeds == 2 and run.eval_every == 0
+    assert (run.env_config().p_o, run.env_config().tau_o) == (1.0, 0.05)
+    for key, value in (("observe_humans", True), ("reward", "squared_du"), ("name", "3"), ("tau_o", 1e-7),
+                       ("steps", 300)):
+        text = override_text(key, value)
+        assert parse_overrides((text,)) == {key: value}, text
+    assert override_text("observe_humans", True) == "observe_humans=true"
+    with pytest.raises(ValueError, match="Stage.seeds=0"):
+        Stage("s", "probe_obs_action", "ddpg", TINY, seeds=0)
+    with pytest.raises(ValueError, match="not env config field names"):
+        Stage("s", "probe_obs_action", "ddpg", TINY, env_overrides={"p_o=1": 1})
+    with pytest.raises(ValueError, match="p_x"):
+        Stage("s", "panda_reach_avoid", "ddpg", TINY, env_overrides={"p_x": 1}).run_config()
+    (tmp_path / "config.json").write_text(json.dumps({"agent": {"chunk_steps": 32}, "run": {"num_seeds": 2}}))
+    result = StageResult(stage, tmp_path, reused=True, seconds=2.5)
+    assert result.train_seconds() == 2.5  # nothing logged: the call's own time
+    (tmp_path / "metrics.jsonl").write_text(json.dumps({"env_steps_per_s": 16.0}) + "\n")
+    assert result.train_seconds() == 4.0

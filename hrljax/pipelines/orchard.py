@@ -19,10 +19,10 @@ Stages, each an ordinary training run (`hrljax.runner.train`: progress bar, Tens
 Stages run two at a time (`--jobs`), each in a process of its own, as their inputs allow: the
 four workers, then the two managers and the flat baselines; each evaluation once its training
 has finished, and the video once HDDPG's has (`tasks`,
-`hrljax.pipelines.stages.run_tasks`). Nothing is lost on a crash: a stage whose run
+`hrljax.pipelines.tasks.run_tasks`). Nothing is lost on a crash: a stage whose run
 finished is skipped, one that stopped part-way is resumed from its newest checkpoint (`--fresh`
 retrains everything). A killed pipeline, even by SIGKILL, takes its child processes with it:
-each training child saves its chunk and exits (`hrljax.pipelines.stages.run_tasks`), so
+each training child saves its chunk and exits (`hrljax.pipelines.tasks.run_tasks`), so
 none trains on beside the rerun. A finished evaluation is not repeated either: its row is kept under
 `<runs_dir>/orchard/_evaluations/` with the runs, settings and code it came from, and read back
 while they are unchanged (`--reevaluate` evaluates again). The default budget is sized to finish on
@@ -37,16 +37,27 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
+import os
 import pathlib
 import time
 
 import jax
-import numpy as np
 import tyro
 
+import hrljax
+from hrljax.agents.hrl.pretrained import load_workers
+from hrljax.agents.hrl.select import ensemble_worker, rule_manager
+from hrljax.agents.registry import agent
+from hrljax.envs.orchard import OrchardConfig, OrchardEnv, harvest_rule
+from hrljax.eval.episodes import episode_metrics, seeds_episode_metrics
+from hrljax.eval.runs import find_runs, load_run, newest_checkpoint, seed_policy, without_buffers
+from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.logging import code_fingerprint
 from hrljax.pipelines import stages as stages_lib
+from hrljax.pipelines.orchard_report import check_claims, markdown, plot_curves, summarise
+from hrljax.pipelines.stages import Stage, StageResult
+from hrljax.pipelines.tasks import Task, log_line, run_tasks
+from hrljax.runner import parse_overrides
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,7 +95,7 @@ class PipelineConfig:
     progress: bool = True
     """The pipeline's progress bar."""
     env_set: tuple[str, ...] = ()
-    """Overrides of the full task's env config (`touch_penalty=3 observe_humans=true`,
+    """Overrides of the full task's env config as `KEY=VALUE` (`touch_penalty=3 observe_humans=true`,
     `OrchardConfig` fields) for the managers, the flat baselines and the
     rule and random rows; the workers' envs keep their defaults. Give a separate `--out` and
     `--runs-dir`: the committed table is the defaults'."""
@@ -97,63 +108,67 @@ class PipelineConfig:
         for name in ("seeds", "worker_steps", "manager_steps", "flat_steps", "eval_episodes", "episode_length", "jobs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected an integer >= 1")
-        if any(str(item).startswith("episode_length=") for item in self.env_set):
+        try:
+            given = parse_overrides(self.env_set)
+        except ValueError as err:
+            raise ValueError(f"env_set={self.env_set!r}: {err}") from None
+        if "episode_length" in given:
             raise ValueError(f"env_set={self.env_set!r}: set the time limit with episode_length, not env_set")
 
 
-def full_task_overrides(cfg: PipelineConfig) -> tuple[str, ...]:
+def full_task_overrides(cfg: PipelineConfig) -> dict:
     """The env overrides of every stage and row on the full task: `episode_length` when it is
     not the env's default, then `env_set`."""
-    from hrljax.envs.orchard import OrchardConfig
-
-    length = () if cfg.episode_length == OrchardConfig().episode_length else (f"episode_length={cfg.episode_length}",)
-    return length + tuple(cfg.env_set)
+    length = {} if cfg.episode_length == OrchardConfig().episode_length else {"episode_length": cfg.episode_length}
+    return {**length, **parse_overrides(cfg.env_set)}
 
 
-def _off_policy(steps: int, chunk: int, starts: int, **over):
+def agent_config(algo: str, **fields):
+    """The agent config of `algo` (its class in `hrljax.agents.registry`) with `fields`; every
+    stage's config is built here."""
+    return agent(algo)[0](**fields)
+
+
+def _off_policy(steps: int, chunk: int, starts: int, **over) -> dict:
     """The DDPG settings every orchard stage shares: 16 envs, 4 updates per vectorised step,
     128×128 networks (measured: W1 touches its apple in ~26 steps after 40k env steps)."""
     return dict(num_envs=16, total_steps=steps, chunk_steps=chunk, learning_starts=starts, batch_size=128,
                 actor_hidden=(128, 128), critic_hidden=(128, 128), buffer_size=200_000, **over)
 
 
-def stages(cfg: PipelineConfig) -> list[tuple[str, str, int, object]]:
-    """`(env, algo, num_seeds, agent config)` of every training stage, in order."""
-    from hrljax.agents.ddpg import DDPGConfig
-    from hrljax.agents.hrl.pretrained import HDDPGConfig, HPPOConfig
-    from hrljax.agents.ppo import PPOConfig
-    from hrljax.envs.orchard.orchard import OrchardEnv
+def _chunk_of(steps: int, per: int) -> int:
+    """Env steps per chunk: at most 4000, a multiple of `per` (the parallel envs)."""
+    return max(per, min(4_000, steps) // per * per)
 
-    def chunk_of(steps, per):
-        return max(per, min(4_000, steps) // per * per)
 
-    out = []
-    w = cfg.worker_steps
-    for spec in OrchardEnv("orchard").workers:
-        out.append((spec.env, "ddpg", 1, DDPGConfig(**_off_policy(w, chunk_of(w, 16), min(4_000, w // 4),
-                                                                  updates_per_step=4))))
-    m = cfg.manager_steps
+def stages(cfg: PipelineConfig) -> list[Stage]:
+    """Every training stage, in order: the four workers, HDDPG, HPPO, flat DDPG and PPO. A stage
+    is named `<env>/<algo>`; those on the full task get `full_task_overrides`."""
+    def stage(env, algo, seeds, **fields) -> Stage:
+        overrides = full_task_overrides(cfg) if env == "orchard" else {}
+        return Stage(f"{env}/{algo}", env, algo, agent_config(algo, **fields), seeds=seeds, env_overrides=overrides,
+                     runs_dir=cfg.runs_dir)
+
+    w, m, f = cfg.worker_steps, cfg.manager_steps, cfg.flat_steps
+    out = [stage(spec.env, "ddpg", 1, **_off_policy(w, _chunk_of(w, 16), min(4_000, w // 4), updates_per_step=4))
+           for spec in OrchardEnv("orchard").workers]
     # the workers' folder saved absolute, so the run loads them from any working directory
-    select = dict(num_envs=16, total_steps=m, chunk_steps=chunk_of(m, 16),
+    select = dict(num_envs=16, total_steps=m, chunk_steps=_chunk_of(m, 16),
                   workers_dir=str(pathlib.Path(cfg.runs_dir).resolve()))
-    out.append(("orchard", "hddpg", cfg.seeds, HDDPGConfig(
-        **select, learning_starts=min(4_000, m // 4), batch_size=128, actor_hidden=(128, 128),
-        critic_hidden=(128, 128), buffer_size=200_000, updates_per_segment=2)))
-    out.append(("orchard", "hppo", cfg.seeds, HPPOConfig(**select, num_segments=64, num_minibatches=4)))
-    f = cfg.flat_steps
-    out.append(("orchard", "ddpg", cfg.seeds, DDPGConfig(**_off_policy(f, chunk_of(f, 16), min(4_000, f // 4),
-                                                                         updates_per_step=4))))
+    out.append(stage("orchard", "hddpg", cfg.seeds, **select, learning_starts=min(4_000, m // 4), batch_size=128,
+                     actor_hidden=(128, 128), critic_hidden=(128, 128), buffer_size=200_000, updates_per_segment=2))
+    out.append(stage("orchard", "hppo", cfg.seeds, **select, num_segments=64, num_minibatches=4))
+    out.append(stage("orchard", "ddpg", cfg.seeds, **_off_policy(f, _chunk_of(f, 16), min(4_000, f // 4),
+                                                                 updates_per_step=4)))
     ppo_chunk = 16 * 128
-    out.append(("orchard", "ppo", cfg.seeds, PPOConfig(num_envs=16, num_steps=128, total_steps=max(f, ppo_chunk),
-                                                       chunk_steps=ppo_chunk, num_minibatches=8)))
+    out.append(stage("orchard", "ppo", cfg.seeds, num_envs=16, num_steps=128, total_steps=max(f, ppo_chunk),
+                     chunk_steps=ppo_chunk, num_minibatches=8))
     return out
 
 
-def run_stage(cfg: PipelineConfig, env: str, algo: str, seeds: int, agent_config, log=print) -> pathlib.Path:
+def run_stage(cfg: PipelineConfig, stage: Stage, log=print) -> StageResult:
     """Trains one stage, or resumes / skips it (`hrljax.pipelines.stages.run_stage`)."""
-    return stages_lib.run_stage(cfg.runs_dir, env, algo, seeds, agent_config, fresh=cfg.fresh,
-                                progress=cfg.progress, log=log, tag="orchard",
-                                env_overrides=full_task_overrides(cfg) if env == "orchard" else ())
+    return stages_lib.run_stage(stage, fresh=cfg.fresh, progress=cfg.progress, log=log, tag="orchard")
 
 
 def run_episodes(loaded, episodes: int, env=None):
@@ -162,9 +177,6 @@ def run_episodes(loaded, episodes: int, env=None):
     must take the same observation). `state` is any state of the run's structure with its buffers
     cut (`without_buffers`), so one compiled program serves every checkpoint
     of the run (the checkpoint-by-checkpoint evaluation of `docs/studies/orchard.md`)."""
-    from hrljax.eval.episodes import seeds_episode_metrics
-    from hrljax.eval.runs import seed_policy
-
     policy, env = seed_policy(loaded), loaded.env if env is None else env
     return jax.jit(lambda st, k: seeds_episode_metrics(env, policy, st, k, episodes))
 
@@ -172,15 +184,11 @@ def run_episodes(loaded, episodes: int, env=None):
 def policy_episodes(env, policy, episodes: int):
     """The jitted evaluation of a fixed `policy(obs, key) -> action`: `keys [seeds] -> metrics
     [seeds, episodes]`, one group of `episodes` per key."""
-    from hrljax.eval.episodes import episode_metrics
-
     return jax.jit(jax.vmap(lambda k: episode_metrics(env, policy, k, episodes)))
 
 
 def evaluate_run(run_dir: pathlib.Path, episodes: int, key: jax.Array) -> dict:
     """Per-seed means of the episode metrics of a trained run (greedy policy)."""
-    from hrljax.eval.runs import load_run, without_buffers
-
     loaded = load_run(run_dir)
     out, wall = stages_lib.timed(run_episodes(loaded, episodes), without_buffers(loaded.state, batch_dims=1), key)
     return summarise(out, wall / (loaded.instances * episodes))
@@ -202,153 +210,31 @@ def rule_policy(env, workers_dir: str, rule=None):
     """`policy(obs, key)`: `rule(obs) -> worker index` (default
     `harvest_rule`) switching the env's frozen workers, loaded
     from their newest runs under `workers_dir`."""
-    from hrljax.agents.hrl.pretrained import load_workers
-    from hrljax.agents.hrl.select import ensemble_worker, rule_manager
-    from hrljax.envs.orchard import harvest_rule
-
     worker = ensemble_worker(load_workers(env, workers_dir), env)
     manager = rule_manager(harvest_rule if rule is None else rule)
     return lambda obs, k: worker.env_action(worker.act((), obs, manager.act((), obs, k)))
-
-
-def summarise(out: dict, wall_per_episode: float) -> dict:
-    """Metrics [seeds, episodes] → per-seed means, then mean and std over seeds."""
-    per_seed = {
-        "return": out["return"].mean(1),
-        "apples": out["picked"].mean(1),
-        "collisions": out["collision"].mean(1),
-        "human_collisions": out["human_collision"].mean(1),
-        "base_travel_m": out["base_travel"].mean(1),
-        "arm_path_m": out["arm_path"].mean(1),
-        "steps": out["length"].mean(1),
-        # NaN for a seed that picked nothing: its time per apple is undefined, not huge
-        "steps_per_apple": np.where(out["picked"].sum(1) > 0,
-                                    out["length"].sum(1) / np.maximum(out["picked"].sum(1), 1.0), np.nan),
-    }
-    rows = {k: {"mean": float(np.nanmean(v)) if np.isfinite(v).any() else math.nan,
-                "std": float(np.nanstd(v)) if np.isfinite(v).any() else math.nan,
-                "per_seed": [float(x) for x in v]} for k, v in per_seed.items()}
-    rows["wall_s_per_episode"] = {"mean": wall_per_episode, "std": 0.0, "per_seed": []}
-    return rows
-
-
-COLUMNS = ("return", "apples", "collisions", "human_collisions", "base_travel_m", "arm_path_m", "steps_per_apple",
-           "wall_s_per_episode")
-
-
-def markdown(results: dict, meta: dict) -> str:
-    """The comparison table."""
-    lines = ["# Orchard harvesting: HDDPG, HPPO, DDPG, PPO, a hand-written rule and a random policy", "",
-             f"{meta['seeds']} seeds × {meta['eval_episodes']} greedy episodes of up to {meta['episode_length']} "
-             f"steps; mean ± std over seeds. Pipeline wall-clock {meta['wall_s']:.0f} s on {meta['cpus']} CPU cores"
-             + (f" ({meta['code']['cpu']})." if "code" in meta else "."),
-             ""]
-    if meta.get("phase_s"):
-        jobs = meta.get("config", {}).get("jobs", 1)
-        side = (f"; {jobs} stages ran side by side, so these overlap and add up to more than the wall-clock, "
-                "and `wall_s_per_episode`, which times an evaluation's compiled run, may include another "
-                "stage's load" if jobs > 1 else "")
-        lines += [f"Where the time went [s] (a finished stage found on disk costs ~0{side}): "
-                  + ", ".join(f"{k} {v:.0f}" for k, v in meta["phase_s"].items()) + ".", ""]
-    if meta.get("config"):
-        c = meta["config"]
-        lines += [f"Budgets, env steps: each worker {c['worker_steps']:,} on its own env; HDDPG and HPPO "
-                  f"{c['manager_steps']:,} per seed on the full task, with the four trained workers behind them; "
-                  f"flat DDPG and PPO {c['flat_steps']:,} per seed (fewer, to fit the 30-minute budget).", ""]
-        if c.get("env_set"):
-            lines += [f"The full task's env config differs from its defaults: `{' '.join(c['env_set'])}` "
-                      "(the workers' envs keep theirs).", ""]
-    lines += ["| agent | " + " | ".join(COLUMNS) + " |", "|---|" + "---|" * len(COLUMNS)]
-    for name, row in results.items():
-        cells = ["–" if not math.isfinite(row[c]["mean"]) else
-                 f"{row[c]['mean']:.3f}" if c == "wall_s_per_episode" else f"{row[c]['mean']:.2f} ± {row[c]['std']:.2f}"
-                 for c in COLUMNS]
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    lines += ["", "`collisions` counts contacts that begin (one per contact, however long it lasts); "
-              "`human_collisions` are those in which a walking human is touched (the humans keep to their "
-              "paths and walk into a robot in their way)."]
-    if "rule" in results:
-        lines += ["", "`rule` is not a learner: `hrljax.envs.orchard.harvest_rule` switches the same four frozen "
-                  "workers by hand (base reach until arrival, then arm reach; an avoid worker near an obstacle). "
-                  "It shows what the workers allow, and is left out of the claim below."]
-    claims = meta.get("claims", [])
-    if claims:
-        lines += ["", "## The orchard study's claim: HDDPG best in reward gain, travel distance and execution time", "",
-                  "| measure | best | HDDPG | holds |", "|---|---|---|---|"]
-        lines += [f"| {c['measure']} | {c['best']} ({c['best_value']:.2f}) | {c['hddpg']:.2f} | "
-                  f"{'yes' if c['holds'] else 'no'} |" for c in claims]
-    return "\n".join(lines) + "\n"
-
-
-def check_claims(results: dict) -> list[dict]:
-    """The orchard study's claim: HDDPG beats HPPO, PPO and DDPG in reward gain (return, higher), travel distance
-    (base travel, lower) and execution time (steps per apple, lower)."""
-    learned = {k: v for k, v in results.items() if k not in ("random", "rule")}
-    out = []
-    for measure, column, better in (("reward gain", "return", max), ("travel distance", "base_travel_m", min),
-                                    ("execution time", "steps_per_apple", min)):
-        finite = {k: v for k, v in learned.items() if math.isfinite(v[column]["mean"])}
-        if "hddpg" not in finite:
-            out.append({"measure": measure, "column": column, "best": "–", "best_value": math.nan,
-                        "hddpg": math.nan, "holds": False})
-            continue
-        best = better(finite, key=lambda k: finite[k][column]["mean"])
-        out.append({"measure": measure, "column": column, "best": best, "best_value": learned[best][column]["mean"],
-                    "hddpg": learned["hddpg"][column]["mean"], "holds": best == "hddpg"})
-    return out
-
-
-def plot_curves(dirs: dict, path: pathlib.Path) -> pathlib.Path:
-    """Training curves (mean over seeds of the chunk's episode return, from `metrics.jsonl`):
-    one panel for the workers on their own envs, one for the four agents on the full task."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from hrljax.eval.plots import save_figure
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    for (env, algo), run_dir in dirs.items():
-        rows = [json.loads(line) for line in (pathlib.Path(run_dir) / "metrics.jsonl").read_text().splitlines()]
-        rows = [r for r in rows if r.get("episode_return") is not None and math.isfinite(r["episode_return"])]
-        steps, ret = [r["steps"] for r in rows], [r["episode_return"] for r in rows]
-        ax = axes[1] if env == "orchard" else axes[0]
-        ax.plot(steps, ret, label=algo if env == "orchard" else env.removeprefix("orchard_"))
-    axes[0].set(title="workers (DDPG, own env)", xlabel="env steps", ylabel="episode return")
-    axes[1].set(title="full task (orchard)", xlabel="env steps per seed", ylabel="episode return (mean of seeds)")
-    for ax in axes:
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7)
-    return save_figure(fig, path)
 
 
 EVAL_KEY = 12345
 """Seed of the evaluation key: every agent meets the same episodes."""
 
 
-def _log(msg: str) -> None:
-    stages_lib.log_line(msg)
-
-
-def _train(cfg: PipelineConfig, env: str, algo: str, seeds: int, agent_config) -> str:
-    """One training stage (a `Task`); its run directory."""
-    return str(run_stage(cfg, env, algo, seeds, agent_config, log=_log))
+def _train(cfg: PipelineConfig, stage: Stage) -> StageResult:
+    """One training stage (a `Task`)."""
+    return run_stage(cfg, stage, log=log_line)
 
 
 def _row_inputs(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
     """Everything the table row `name` depends on (`kept_result`):
     the settings, the trained run by its newest checkpoint, and, for the rows that act through
     the frozen workers (HDDPG, HPPO, the rule), the four worker runs."""
-    import hrljax
-    from hrljax.eval.runs import find_runs, newest_checkpoint
 
     def run_id(path) -> dict:
         path = pathlib.Path(path).resolve()
         return {"dir": str(path), "checkpoint": list(newest_checkpoint(path))}
 
     inputs = {"row": name, "eval_episodes": cfg.eval_episodes, "eval_key": EVAL_KEY,
-              "env_overrides": list(full_task_overrides(cfg)),
+              "env_overrides": full_task_overrides(cfg),
               "seeds": cfg.seeds if run_dir is None else None,  # a run evaluates the seeds it trained
               "run": None if run_dir is None else run_id(run_dir)}
     if name in ("hddpg", "hppo", "rule"):
@@ -366,29 +252,25 @@ def _evaluate(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
         key = jax.random.PRNGKey(EVAL_KEY)
         if run_dir is not None:
             return evaluate_run(pathlib.Path(run_dir), cfg.eval_episodes, key)
-        import hrljax
-        from hrljax.runner import parse_overrides
-
-        full = hrljax.make("orchard", **parse_overrides(full_task_overrides(cfg)))
+        full = hrljax.make("orchard", **full_task_overrides(cfg))
         policy = rule_policy(full, cfg.runs_dir) if name == "rule" else random_policy(full)
         return evaluate_policy(full, policy, cfg.seeds, cfg.eval_episodes, key)
 
     path = pathlib.Path(cfg.runs_dir) / "orchard" / "_evaluations" / f"{name}.json"
     return stages_lib.kept_result(path, _row_inputs(cfg, name, run_dir), compute, fresh=cfg.fresh or cfg.reevaluate,
-                                  log=_log, tag="orchard")
+                                  log=log_line, tag="orchard")
 
 
 def _trained_run(cfg: PipelineConfig, env: str, algo: str) -> str:
-    """The finished run of the training stage `(env, algo)` (`stages`), for the tasks that
+    """The finished run of the training stage `<env>/<algo>` (`stages`), for the tasks that
     come after it."""
-    for stage_env, stage_algo, seeds, agent_config in stages(cfg):
-        if (stage_env, stage_algo) == (env, algo):
-            found = stages_lib.stage_run(cfg.runs_dir, env, algo, seeds, agent_config,
-                                         full_task_overrides(cfg) if env == "orchard" else ())
-            if found is None or not found[1]:
+    for stage in stages(cfg):
+        if (stage.env, stage.algo) == (env, algo):
+            found = stages_lib.stage_run(stage)
+            if found is None or not found.finished:
                 raise RuntimeError(f"{env}/{algo}: no finished run of this stage under {cfg.runs_dir} "
                                    f"(found {found})")
-            return str(found[0])
+            return str(found.run_dir)
     raise ValueError(f"{env}/{algo}: not a training stage of the pipeline")
 
 
@@ -399,7 +281,7 @@ def _evaluate_row(cfg: PipelineConfig, name: str) -> dict:
 
 def _video(cfg: PipelineConfig) -> str | None:
     """One HDDPG episode rendered into `<out>` (None, with the reason logged, without GL)."""
-    from hrljax.eval.runs import load_run
+    # lazy: the renderer lives in the `make video` module, and only a pipeline with a video needs it
     from hrljax.video import NoGL, default_suffix, policy_of, record_episode, render
 
     loaded = load_run(_trained_run(cfg, "orchard", "hddpg"))
@@ -407,10 +289,10 @@ def _video(cfg: PipelineConfig) -> str | None:
     try:
         video = str(render(loaded.env, episode, pathlib.Path(cfg.out) / f"hddpg{default_suffix()}",
                            camera="overview"))
-        _log(f"[orchard] video: {video}")
+        log_line(f"[orchard] video: {video}")
         return video
     except NoGL as err:
-        _log(f"[orchard] no video: {err}")
+        log_line(f"[orchard] no video: {err}")
         return None
 
 
@@ -418,19 +300,17 @@ ROWS = ("hddpg", "hppo", "ddpg", "ppo", "rule", "random")
 """The rows of the comparison table, in its order."""
 
 
-def tasks(cfg: PipelineConfig) -> list:
+def tasks(cfg: PipelineConfig) -> list[Task]:
     """Every training, evaluation and the video as `Task` s: the
     managers after the four workers; each evaluation after its training (the rule's after the
     workers', the random policy's at once); the video after HDDPG's training."""
-    from hrljax.pipelines.stages import Task
-
     child = dataclasses.replace(cfg, progress=False)  # the pipeline's bar is the only one
     out, workers = [], []
-    for env, algo, seeds, agent_config in stages(cfg):
-        name = f"train {env}/{algo}"
-        out.append(Task(name, _train, (child, env, algo, seeds, agent_config),
-                        tuple(workers) if env == "orchard" and algo in ("hddpg", "hppo") else ()))
-        if env != "orchard":
+    for stage in stages(cfg):
+        name = f"train {stage.name}"
+        managers = stage.env == "orchard" and stage.algo in ("hddpg", "hppo")
+        out.append(Task(name, _train, (child, stage), tuple(workers) if managers else ()))
+        if stage.env != "orchard":
             workers.append(name)
     after = {"rule": tuple(workers), "random": ()}
     out += [Task(f"evaluate {row}", _evaluate_row, (child, row), after.get(row, (f"train orchard/{row}",)))
@@ -445,36 +325,35 @@ def parse(argv=None) -> PipelineConfig:
     return tyro.cli(PipelineConfig, args=argv, description=__doc__.splitlines()[0])
 
 
+def _meta(cfg: PipelineConfig, trained: list[StageResult], phase_s: dict, wall_s: float) -> dict:
+    """`result.json`'s `meta`, less the video, the curves and the claims."""
+    return {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": cfg.episode_length,
+            "wall_s": wall_s, "phase_s": phase_s, "cpus": os.cpu_count(), "code": code_fingerprint(),
+            "config": {**dataclasses.asdict(cfg), "out": stages_lib.relative(cfg.out),
+                       "runs_dir": stages_lib.relative(cfg.runs_dir)},
+            "runs": {r.stage.name: stages_lib.relative(r.run_dir) for r in trained}}
+
+
 def main(argv=None) -> int:
-    import os
-
-    from hrljax.io.cache import enable_compilation_cache
-    from hrljax.pipelines.stages import provenance, run_tasks, written
-
     cfg = parse(argv)
     enable_compilation_cache()
-    made = provenance("hrljax.pipelines.orchard", argv)
+    made = stages_lib.provenance("hrljax.pipelines.orchard", argv)
     t0 = time.perf_counter()
-    done, phase_s = run_tasks(tasks(cfg), cfg.jobs, log=_log, progress=cfg.progress, desc="orchard")
-    dirs = {tuple(name.removeprefix("train ").split("/")): pathlib.Path(d) for name, d in done.items()
-            if name.startswith("train ")}
+    done, phase_s = run_tasks(tasks(cfg), cfg.jobs, log=log_line, progress=cfg.progress, desc="orchard")
+    trained = [r for r in done.values() if isinstance(r, StageResult)]
     results = {row: done[f"evaluate {row}"] for row in ROWS}
     video = done.get("video")
     out = pathlib.Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    curves = plot_curves(dirs, out / "curves.png")
-    meta = {"seeds": cfg.seeds, "eval_episodes": cfg.eval_episodes, "episode_length": cfg.episode_length,
-            "wall_s": time.perf_counter() - t0, "phase_s": phase_s, "cpus": os.cpu_count(),
-            "code": code_fingerprint(), "config": {**dataclasses.asdict(cfg), "out": stages_lib.relative(cfg.out),
-                                                   "runs_dir": stages_lib.relative(cfg.runs_dir)},
-            "runs": {f"{e}/{a}": stages_lib.relative(d) for (e, a), d in dirs.items()},
+    curves = plot_curves({(r.stage.env, r.stage.algo): r.run_dir for r in trained}, out / "curves.png")
+    meta = {**_meta(cfg, trained, phase_s, time.perf_counter() - t0),
             "video": None if video is None else pathlib.Path(video).name, "curves": curves.name}
     meta["claims"] = check_claims(results)
     (out / "result.json").write_text(json.dumps({"provenance": made, "meta": meta, "results": results},
                                                 indent=1) + "\n")
     (out / "result.md").write_text(markdown(results, meta))
     print(markdown(results, meta))
-    print(written(out, stages_lib.relative(cfg.runs_dir)))
+    print(stages_lib.written(out, stages_lib.relative(cfg.runs_dir)))
     return 0
 
 
