@@ -139,87 +139,115 @@ def _step_key(key: jax.Array, steps: jax.Array) -> jax.Array:
 
 def families(loaded: LoadedRun, config: SweepConfig) -> list[Family]:
     """The families of `config` that apply to `loaded` (module docstring)."""
-    env, trainer, n = loaded.env, loaded.trainer, config.episodes
-    bounds = env.observation_bounds
-    noise = make_noise(bounds)
+    out = [_noise_family(loaded, config)] if "noise" in config.families else []
+    out += _fgsm_families(loaded, config)
+    if "env" in config.families and _has_env_params(loaded):
+        out.append(_env_family(loaded, config))
+    return out
+
+
+def _flat(loaded: LoadedRun, episodes: int) -> Callable:
+    """`evaluate(state, key, observe=None, env_params=None)` of a flat agent's greedy policy."""
+    def flat(state, key, observe=None, env_params=None):
+        return evaluate(loaded.env, loaded.trainer.act, state, key, episodes, env_params, observe)
+
+    return flat
+
+
+def _noise_family(loaded: LoadedRun, config: SweepConfig) -> Family:
+    """Observation noise at every ε: a flat agent's observation, or a hierarchy's views by
+    dependency type (`hrljax.attacks.TYPES`)."""
+    trainer, n = loaded.trainer, config.episodes
+    noise = make_noise(loaded.env.observation_bounds)
+    eps = [float(e) for e in config.epsilons]
+    if _is_hierarchy(loaded):
+        def run(hs, v, key):
+            k_obs = jax.random.fold_in(key, 7)
+
+            def observe(hs, obs, goal):
+                return dependency_views(noise, None, obs, _step_key(k_obs, hs.steps), v[0], v[1])
+            return trainer.evaluate(hs, key, n, None, observe)
+
+        levels = {1: "both", 2: "both", 3: "manager", 4: "worker"}
+        grid = [(e, t) for t in TYPES for e in eps]
+        rows = [dict(attack="noise", level=levels[t], type=t, param="eps", value=e) for e, t in grid]
+    else:
+        flat = _flat(loaded, n)
+
+        def run(state, v, key):
+            return flat(state, key, lambda p, obs, k: noise(p, obs, k, v[0]))
+
+        grid = [(e,) for e in eps]
+        rows = [dict(attack="noise", level="agent", type=None, param="eps", value=e) for e in eps]
+    return Family("noise", rows, np.asarray(grid, np.float32), run)
+
+
+def _fgsm_points(heads: Heads, level: str, eps: list[float]) -> tuple[list[dict], np.ndarray]:
+    """(rows, values): targeted at every ε, and non-targeted where `heads` allows it."""
+    kinds = (1.0, 0.0) if heads.untargeted else (1.0,)
+    grid = [(e, t) for t in kinds for e in eps]
+    rows = [dict(attack="fgsm_targeted" if t else "fgsm_untargeted", level=level, type=None, param="eps",
+                 value=e) for e, t in grid]
+    return rows, np.asarray(grid, np.float32)
+
+
+def _fgsm_families(loaded: LoadedRun, config: SweepConfig) -> list[Family]:
+    """FGSM on a hierarchy's manager and worker, or on a flat agent (as `fgsm_worker`), where
+    the level has heads to differentiate."""
+    trainer, n = loaded.trainer, config.episodes
+    bounds = loaded.env.observation_bounds
     eps = [float(e) for e in config.epsilons]
     out: list[Family] = []
-    hier = _is_hierarchy(loaded)
+    if not _is_hierarchy(loaded):
+        if "fgsm_worker" in config.families and trainer.heads is not None:
+            flat = _flat(loaded, n)
 
-    def flat(state, key, observe=None, env_params=None):
-        return evaluate(env, trainer.act, state, key, n, env_params, observe)
-
-    if "noise" in config.families:
-        if hier:
-            def run(hs, v, key):
-                k_obs = jax.random.fold_in(key, 7)
-
-                def observe(hs, obs, goal):
-                    return dependency_views(noise, None, obs, _step_key(k_obs, hs.steps), v[0], v[1])
-                return trainer.evaluate(hs, key, n, None, observe)
-
-            levels = {1: "both", 2: "both", 3: "manager", 4: "worker"}
-            grid = [(e, t) for t in TYPES for e in eps]
-            rows = [dict(attack="noise", level=levels[t], type=t, param="eps", value=e) for e, t in grid]
-        else:
             def run(state, v, key):
-                return flat(state, key, lambda p, obs, k: noise(p, obs, k, v[0]))
+                return flat(state, key, lambda p, obs, k: fgsm_attack(trainer.heads, p, obs, v[0], bounds, v[1] > 0.5))
 
-            grid = [(e,) for e in eps]
-            rows = [dict(attack="noise", level="agent", type=None, param="eps", value=e) for e in eps]
-        out.append(Family("noise", rows, np.asarray(grid, np.float32), run))
+            out.append(Family("fgsm_worker", *_fgsm_points(trainer.heads, "agent", eps), run))
+        return out
+    manager, worker = trainer.levels.manager, trainer.levels.worker
+    if "fgsm_manager" in config.families and manager.heads is not None:
+        def run(hs, v, key):
+            def observe(hs, obs, goal):
+                seen = fgsm_attack(manager.heads, hs.manager, obs, v[0], bounds, v[1] > 0.5)
+                return seen, seen
+            return trainer.evaluate(hs, key, n, None, observe)
 
-    def fgsm_points(heads: Heads, level: str):
-        """(rows, values): targeted at every ε, and non-targeted where `heads` allows it."""
-        kinds = (1.0, 0.0) if heads.untargeted else (1.0,)
-        grid = [(e, t) for t in kinds for e in eps]
-        rows = [dict(attack="fgsm_targeted" if t else "fgsm_untargeted", level=level, type=None, param="eps",
-                     value=e) for e, t in grid]
-        return rows, np.asarray(grid, np.float32)
+        out.append(Family("fgsm_manager", *_fgsm_points(manager.heads, "manager", eps), run))
+    if "fgsm_worker" in config.families:
+        # params of the worker's heads: (worker state, the goal it holds now)
+        heads = worker.heads or Heads(output=lambda p, o: worker.act(p[0], o, p[1]))
 
-    if hier:
-        manager, worker = trainer.levels.manager, trainer.levels.worker
-        if "fgsm_manager" in config.families and manager.heads is not None:
-            def run(hs, v, key):
-                def observe(hs, obs, goal):
-                    seen = fgsm_attack(manager.heads, hs.manager, obs, v[0], bounds, v[1] > 0.5)
-                    return seen, seen
-                return trainer.evaluate(hs, key, n, None, observe)
+        def run_worker(hs, v, key):
+            def observe(hs, obs, goal):
+                seen = fgsm_attack(heads, (hs.worker, goal), obs, v[0], bounds, v[1] > 0.5)
+                return seen, seen
+            return trainer.evaluate(hs, key, n, None, observe)
 
-            out.append(Family("fgsm_manager", *fgsm_points(manager.heads, "manager"), run))
-        if "fgsm_worker" in config.families:
-            # params of the worker's heads: (worker state, the goal it holds now)
-            heads = worker.heads or Heads(output=lambda p, o: worker.act(p[0], o, p[1]))
-
-            def run(hs, v, key):
-                def observe(hs, obs, goal):
-                    seen = fgsm_attack(heads, (hs.worker, goal), obs, v[0], bounds, v[1] > 0.5)
-                    return seen, seen
-                return trainer.evaluate(hs, key, n, None, observe)
-
-            out.append(Family("fgsm_worker", *fgsm_points(heads, "worker"), run))
-    elif "fgsm_worker" in config.families and trainer.heads is not None:
-        def run(state, v, key):
-            return flat(state, key, lambda p, obs, k: fgsm_attack(trainer.heads, p, obs, v[0], bounds, v[1] > 0.5))
-
-        out.append(Family("fgsm_worker", *fgsm_points(trainer.heads, "agent"), run))
-
-    if "env" in config.families and _has_env_params(loaded):
-        base = loaded.env.default_params()
-        s0, d0 = float(base.scale), float(base.start_range)
-        grid = [(float(s), d0) for s in config.scales] + [(s0, float(d)) for d in config.start_ranges]
-        rows = ([dict(attack="scale", level=None, type=None, param="scale", value=float(s)) for s in config.scales]
-                + [dict(attack="start_range", level=None, type=None, param="start_range", value=float(d))
-                   for d in config.start_ranges])
-
-        def run(state, v, key):
-            params = _env_params(loaded, v[0], v[1])
-            if hier:
-                return trainer.evaluate(state, key, n, params)
-            return flat(state, key, env_params=params)
-
-        out.append(Family("env", rows, np.asarray(grid, np.float32), run))
+        out.append(Family("fgsm_worker", *_fgsm_points(heads, "worker", eps), run_worker))
     return out
+
+
+def _env_family(loaded: LoadedRun, config: SweepConfig) -> Family:
+    """The env changes: each scale at the default start range, then each start range at the
+    default scale."""
+    trainer, n, hier, flat = loaded.trainer, config.episodes, _is_hierarchy(loaded), _flat(loaded, config.episodes)
+    base = loaded.env.default_params()
+    s0, d0 = float(base.scale), float(base.start_range)
+    grid = [(float(s), d0) for s in config.scales] + [(s0, float(d)) for d in config.start_ranges]
+    rows = ([dict(attack="scale", level=None, type=None, param="scale", value=float(s)) for s in config.scales]
+            + [dict(attack="start_range", level=None, type=None, param="start_range", value=float(d))
+               for d in config.start_ranges])
+
+    def run(state, v, key):
+        params = _env_params(loaded, v[0], v[1])
+        if hier:
+            return trainer.evaluate(state, key, n, params)
+        return flat(state, key, env_params=params)
+
+    return Family("env", rows, np.asarray(grid, np.float32), run)
 
 
 def compile_family(family: Family):

@@ -43,6 +43,7 @@ import dataclasses
 import json
 import pathlib
 import time
+import typing
 from typing import Literal
 
 import jax
@@ -50,7 +51,18 @@ import jax.numpy as jnp
 import numpy as np
 import tyro
 
+import hrljax
+from hrljax.agents.ddpg import DDPGConfig
+from hrljax.agents.registry import agent
+from hrljax.control.gradient import GradientTuningConfig, tune
+from hrljax.control.ziegler_nichols import ultimate_gain, zn_gains
+from hrljax.envs.control import HAND_GAINS, pid_config, pid_rollout
+from hrljax.eval.control_metrics import METRICS, response_metrics
+from hrljax.io.cache import enable_compilation_cache
+from hrljax.pipelines import control_report as report
 from hrljax.pipelines import stages as stages_lib
+from hrljax.pipelines.stages import Stage
+from hrljax.pipelines.tasks import log_line
 
 SCENARIO = "setpoint_change"
 
@@ -105,13 +117,12 @@ class PipelineConfig:
                              f"got {tuple(self.hidden)!r}")
 
 
-def ddpg_config(cfg: PipelineConfig, steps: int, **overrides):
+def ddpg_config(cfg: PipelineConfig, steps: int, **overrides) -> DDPGConfig:
     """Spinning Up's DDPG (batch 100, γ 0.99, polyak 0.995, lr 10⁻³, noise 0.1) at a small budget:
     `steps` env steps, a replay buffer of the whole run, `min(2000, steps/5)` random steps first,
     running-normalised observations, `cfg.hidden` networks, 20 chunks (the training curve);
-    `overrides` replace DDPGConfig fields (the extra stages)."""
-    from hrljax.agents.ddpg.train import DDPGConfig
-
+    `overrides` replace DDPGConfig fields (the extra stages); every row's agent config is built
+    here."""
     chunk = max(cfg.num_envs, (steps // 20) // cfg.num_envs * cfg.num_envs)
     base = dict(num_envs=cfg.num_envs, total_steps=chunk * 20, chunk_steps=chunk,
                 learning_starts=min(2000, steps // 5), batch_size=100, buffer_size=chunk * 20,
@@ -143,8 +154,6 @@ def policy_traces(env, act, keys: jax.Array) -> dict:
 
 def pid_traces(env, gains: jax.Array, keys: jax.Array) -> dict:
     """As `policy_traces` for the PID with `gains` float32 [3] on `env` (a ControlEnv)."""
-    from hrljax.envs.control import pid_config, pid_rollout
-
     def one(key):
         s0 = env.reset(key)
         traces = pid_rollout(env, pid_config(env.config), s0, gains)[1]
@@ -162,8 +171,6 @@ def summarise(traces: dict, dt: float) -> dict:
     """Per-seed metrics of traces with leading axes [seeds, N]: `{metric: [seeds]}` (mean over
     the scenarios where defined) plus `settled` (fraction of scenarios inside the 2 % band at
     the end)."""
-    from hrljax.eval.control_metrics import METRICS, response_metrics
-
     m = {k: np.asarray(v, np.float64) for k, v in
          response_metrics(traces["y"], traces["u"], traces["setpoint"], dt, traces["start"]).items()}
     out = {k: [float(x) for x in np.nanmean(m[k], axis=1)] for k in METRICS}
@@ -171,33 +178,8 @@ def summarise(traces: dict, dt: float) -> dict:
     return out
 
 
-def train_ddpg(name: str, steps: int, cfg: PipelineConfig, row: int, log=print, agent_overrides=None,
-               **env_overrides):
-    """(env, trainer, states [seeds], curve [seeds, 20], wall_s, config) of DDPG on `name`;
-    the seeds' keys come from `row` (each row its own); `agent_overrides` replace DDPGConfig fields."""
-    import hrljax
-    from hrljax.agents.registry import agent
-
-    env = hrljax.make(name, **env_overrides)
-    config = ddpg_config(cfg, steps, **(agent_overrides or {}))
-    trainer = agent("ddpg")[1](config, env)
-    t0 = time.perf_counter()
-    keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(100), row), cfg.seeds)
-    states, metrics = jax.block_until_ready(jax.jit(jax.vmap(trainer.train))(keys))
-    wall = time.perf_counter() - t0
-    log(f"[control] DDPG on {name}{' ' + str(env_overrides) if env_overrides else ''}"
-        f"{' ' + str(agent_overrides) if agent_overrides else ''}: "
-        f"{cfg.seeds} seeds × {config.total_steps:,} steps in {wall:.0f} s")
-    return env, trainer, states, np.asarray(metrics["episode_return"], np.float64), wall, config
-
-
 def pid_rows(cfg: PipelineConfig, keys: jax.Array, log=print) -> tuple[dict, dict, dict]:
     """Traces [seeds, N, T], gains and notes of the PID rows: hand, ZN, gradient."""
-    import hrljax
-    from hrljax.control.gradient import GradientTuningConfig, tune
-    from hrljax.control.ziegler_nichols import ultimate_gain, zn_gains
-    from hrljax.envs.control import HAND_GAINS
-
     env = hrljax.make(SCENARIO)
     ult = ultimate_gain(env.plant(env.default_params()), env.dt)
     zn = jnp.clip(jnp.asarray(zn_gains(ult), jnp.float32), 0.0, 10.0)
@@ -220,64 +202,113 @@ def pid_rows(cfg: PipelineConfig, keys: jax.Array, log=print) -> tuple[dict, dic
     return env, traces, {k: v.tolist() for k, v in gains.items()}, notes
 
 
-def _record(name, overrides, agent_overrides, config, wall, curve) -> dict:
-    """The training record of one DDPG row (`result.json["training"][row]`)."""
-    return {"env": name, "env_overrides": overrides, "agent_overrides": agent_overrides or {},
-            "total_steps": config.total_steps, "chunk_steps": config.chunk_steps, "wall_s": wall,
-            "episode_return": [[None if not np.isfinite(v) else float(v) for v in row] for row in curve]}
+@dataclasses.dataclass(frozen=True)
+class DDPGRow:
+    """One DDPG row of the table: its training `stage` (trained in this process, every seed in
+    one program; nothing is written under `runs/`), the index `key` its seeds' keys come from
+    (each row its own), and the `DDPGConfig` fields it changes from `ddpg_config` (the extra
+    stages)."""
+
+    key: int
+    """Seeds' keys: `split(fold_in(PRNGKey(100), key), seeds)`."""
+    stage: Stage
+    """What it trains: `algo` ddpg on `env` with `env_overrides`."""
+    agent_overrides: dict = dataclasses.field(default_factory=dict)
+    """`DDPGConfig` fields replaced in `stage.agent`."""
 
 
-def experiment_rows(cfg: PipelineConfig, keys: jax.Array, log=print) -> tuple[dict, dict]:
-    """Traces and training records of the extra stages `cfg.experiments` (DDPG direct control
-    on `SCENARIO` at `cfg.ddpg_steps`; each row's seeds fixed by its place in `EXPERIMENTS`, from 5 on)."""
-    traces, training = {}, {}
+class Trained(typing.NamedTuple):
+    """A trained DDPG row (`train_ddpg`)."""
+
+    env: typing.Any
+    """The bare env it trained on."""
+    trainer: typing.Any
+    """Its `Trainer` (`act` is the greedy policy)."""
+    states: typing.Any
+    """Training states, leaves [seeds, ...]."""
+    curve: np.ndarray
+    """float64 [seeds, chunks]: the training episode return per chunk."""
+    wall_s: float
+    """Training wall-clock [s], compilation included."""
+
+
+def _row(cfg: PipelineConfig, key: int, label: str, env: str, steps: int, env_overrides: dict | None = None,
+         **agent_overrides) -> DDPGRow:
+    """A `DDPGRow` of `steps` env steps per seed (`ddpg_config`)."""
+    stage = Stage(label, env, "ddpg", ddpg_config(cfg, steps, **agent_overrides), seeds=cfg.seeds,
+                  env_overrides=env_overrides or {})
+    return DDPGRow(key, stage, agent_overrides)
+
+
+def ddpg_rows(cfg: PipelineConfig) -> list[DDPGRow]:
+    """The DDPG rows: direct control, the Δu reward, one-step and online PID tuning, output
+    adjustment (keys 0–4), then the extra stages `cfg.experiments` (DDPG direct control on
+    `SCENARIO` at `cfg.ddpg_steps`; keys from 5 on, fixed by each row's place in `EXPERIMENTS`)."""
+    rows = [_row(cfg, 0, "DDPG direct", SCENARIO, cfg.ddpg_steps),
+            _row(cfg, 1, "DDPG Δu reward", SCENARIO, cfg.ddpg_steps * 3 // 2, {"reward": "squared_du"}),
+            _row(cfg, 2, "PID RL one-step", "pid_tuning", cfg.tuning_steps),
+            _row(cfg, 3, "PID RL online", "online_tuning", cfg.ddpg_steps),
+            _row(cfg, 4, "DDPG output adjustment", "output_adjustment", cfg.ddpg_steps)]
     every = [r for rows in EXPERIMENTS.values() for r in rows]
-    rows = [(5 + every.index(r), *r) for name in cfg.experiments for r in EXPERIMENTS[name]]
-    for row, label, agent_overrides in rows:
-        env, trainer, states, curve, wall, config = train_ddpg(SCENARIO, cfg.ddpg_steps, cfg, row, log,
-                                                               agent_overrides)
-        traces[label] = jax.jit(jax.vmap(lambda s, k: policy_traces(env, lambda o: trainer.act(s, o), k)))(states, keys)
-        training[label] = _record(SCENARIO, {}, {k: list(v) if isinstance(v, tuple) else v
-                                                 for k, v in agent_overrides.items()}, config, wall, curve)
-    return traces, training
+    rows += [_row(cfg, 5 + every.index(r), r[0], SCENARIO, cfg.ddpg_steps, **r[1])
+             for name in cfg.experiments for r in EXPERIMENTS[name]]
+    return rows
+
+
+def train_ddpg(row: DDPGRow, log=print) -> Trained:
+    """Trains `row`'s stage, every seed in one vmapped program."""
+    stage = row.stage
+    env = hrljax.make(stage.env, **stage.env_overrides)
+    trainer = agent(stage.algo)[1](stage.agent, env)
+    t0 = time.perf_counter()
+    keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(100), row.key), stage.seeds)
+    states, metrics = jax.block_until_ready(jax.jit(jax.vmap(trainer.train))(keys))
+    wall = time.perf_counter() - t0
+    log(f"[control] DDPG on {stage.env}{' ' + str(stage.env_overrides) if stage.env_overrides else ''}"
+        f"{' ' + str(row.agent_overrides) if row.agent_overrides else ''}: "
+        f"{stage.seeds} seeds × {stage.agent.total_steps:,} steps in {wall:.0f} s")
+    return Trained(env, trainer, states, np.asarray(metrics["episode_return"], np.float64), wall)
+
+
+def _record(row: DDPGRow, trained: Trained) -> dict:
+    """The training record of one DDPG row (`result.json["training"][row]`)."""
+    config = row.stage.agent
+    return {"env": row.stage.env, "env_overrides": row.stage.env_overrides,
+            "agent_overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in row.agent_overrides.items()},
+            "total_steps": config.total_steps, "chunk_steps": config.chunk_steps, "wall_s": trained.wall_s,
+            "episode_return": [[None if not np.isfinite(v) else float(v) for v in seed] for seed in trained.curve]}
 
 
 def rl_rows(cfg: PipelineConfig, keys: jax.Array, log=print) -> tuple[dict, dict, dict]:
-    """Traces, learned gains and training records of the DDPG rows."""
-    import hrljax
-
+    """Traces, learned gains and training records of the DDPG rows (`ddpg_rows`). A one-step
+    tuning row's gains are its actor's output at the first observation, run as a PID on
+    `SCENARIO`."""
     direct = hrljax.make(SCENARIO)
     traces, gains, training = {}, {}, {}
-    rows = (("DDPG direct", SCENARIO, cfg.ddpg_steps, {}),
-            ("DDPG Δu reward", SCENARIO, cfg.ddpg_steps * 3 // 2, {"reward": "squared_du"}),
-            ("PID RL one-step", "pid_tuning", cfg.tuning_steps, {}),
-            ("PID RL online", "online_tuning", cfg.ddpg_steps, {}),
-            ("DDPG output adjustment", "output_adjustment", cfg.ddpg_steps, {}))
-    for row, (label, name, steps, overrides) in enumerate(rows):
-        env, trainer, states, curve, wall, config = train_ddpg(name, steps, cfg, row, log, **overrides)
-        if name == "pid_tuning":
-            g = jax.vmap(lambda s: trainer.act(s, jnp.zeros(1, jnp.float32)))(states)
+    for row in ddpg_rows(cfg):
+        label = row.stage.name
+        trained = train_ddpg(row, log)
+        trainer = trained.trainer
+        if row.stage.env == "pid_tuning":
+            g = jax.vmap(lambda s: trainer.act(s, jnp.zeros(1, jnp.float32)))(trained.states)
             gains[label] = np.asarray(g).tolist()
             traces[label] = jax.jit(jax.vmap(lambda gg, k: pid_traces(direct, gg, k)))(g, keys)
         else:
-            traces[label] = jax.jit(jax.vmap(lambda s, k: policy_traces(env, lambda o: trainer.act(s, o), k)))(states, keys)
-        training[label] = _record(name, overrides, None, config, wall, curve)
+            env = trained.env
+            traces[label] = jax.jit(jax.vmap(lambda s, k: policy_traces(env, lambda o: trainer.act(s, o), k)))(
+                trained.states, keys)
+        training[label] = _record(row, trained)
     return traces, gains, training
 
 
 def run(cfg: PipelineConfig, log=print) -> tuple[dict, dict]:
     """Every row: `(result without provenance, traces)`."""
-    import hrljax
-
     env = hrljax.make(SCENARIO)
     keys = jnp.stack([scenario_keys(i, cfg.episodes) for i in range(cfg.seeds)])
     _, traces, gains, notes = pid_rows(cfg, keys, log)
     rl_traces, rl_gains, training = rl_rows(cfg, keys, log)
     traces.update(rl_traces)
     gains.update(rl_gains)
-    ex_traces, ex_training = experiment_rows(cfg, keys, log)
-    traces.update(ex_traces)
-    training.update(ex_training)
     rows = {label: summarise(tr, env.dt) for label, tr in traces.items()}
     for label, t in training.items():  # the training return of the last chunk, per seed
         rows[label]["final_return"] = [None if v is None else float(v) for v in (s[-1] for s in t["episode_return"])]
@@ -294,14 +325,11 @@ def parse(argv=None) -> PipelineConfig:
 
 
 def main(argv=None) -> int:
-    from hrljax.io.cache import enable_compilation_cache
-    from hrljax.pipelines import control_report as report
-
     cfg = parse(argv)
     enable_compilation_cache()
     made = stages_lib.provenance("hrljax.pipelines.control", argv)
     t0 = time.perf_counter()
-    res, traces = run(cfg, log=stages_lib.log_line)
+    res, traces = run(cfg, log=log_line)
     out = pathlib.Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     res = {"provenance": made, **res}

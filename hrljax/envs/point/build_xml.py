@@ -126,64 +126,83 @@ def _corners_inside(walls, lo, hi) -> list[tuple[float, float]]:
 def build(layout: Layout) -> str:
     """The MJCF text of one Point layout."""
     walls = wall_boxes(layout)
-    geoms, pairs = [], []
-    for i, (x0, y0, x1, y1) in enumerate(walls):
-        cx, cy = (x0 + x1 + 1) / 2, (y0 + y1 + 1) / 2
-        hx, hy = (x1 - x0 + 1) / 2, (y1 - y0 + 1) / 2
-        geoms.append(f'    <geom name="wall{i}" class="wall" pos="{cx:g} {cy:g} 0.5" size="{hx:g} {hy:g} 0.5"/>')
-        pairs.append(f'    <pair geom1="point" geom2="wall{i}"/>')
-    gx, gy = layout.goal_cell
-    x0, y0, th0 = layout.start
-    bodies = [
+    geoms = [f'    <geom name="wall{i}" class="wall" pos="{(x0 + x1 + 1) / 2:g} {(y0 + y1 + 1) / 2:g} 0.5" '
+             f'size="{(x1 - x0 + 1) / 2:g} {(y1 - y0 + 1) / 2:g} 0.5"/>' for i, (x0, y0, x1, y1) in enumerate(walls)]
+    pairs = [f'    <pair geom1="point" geom2="wall{i}"/>' for i in range(len(walls))]
+    bodies = _point_body(layout)
+    if layout.block_cell is not None:
+        _add_block(layout, walls, geoms, bodies, pairs)
+    if layout.chasm is not None:
+        _add_chasm(layout, geoms, bodies, pairs)
+    return _document(layout, geoms, bodies, pairs)
+
+
+def _point_body(layout: Layout) -> list[str]:
+    """The point: a sphere on x and y slides at the layout's start."""
+    x0, y0, _ = layout.start
+    return [
         f'    <body name="point" pos="{x0:g} {y0:g} 0.5">',
         '      <joint name="point_x" type="slide" axis="1 0 0"/>',
         '      <joint name="point_y" type="slide" axis="0 1 0"/>',
         f'      <geom name="point" type="sphere" size="{POINT_RADIUS:g}" mass="{POINT_MASS:g}" rgba="0.85 0.35 0.1 1"/>',
         '    </body>',
     ]
-    if layout.block_cell is not None:
-        bx, by = layout.block_cell
-        limits = block_limits(layout)
-        bodies.append(f'    <body name="block" pos="{bx + 0.5:g} {by + 0.5:g} 0.5">')
-        for axis in layout.block_axes:
-            lo, hi = limits[axis]
-            vec = "1 0 0" if axis == "x" else "0 1 0"
-            bodies.append(
-                f'      <joint name="block_{axis}" type="slide" axis="{vec}" limited="true" '
-                f'range="{lo:g} {hi:g}" damping="{BLOCK_DAMPING:g}"/>'
-            )
-        if layout.chasm is not None:
-            # Dropped into the chasm by the env (a kinematic event), never driven.
-            bodies.append('      <joint name="block_z" type="slide" axis="0 0 1"/>')
+
+
+def _add_block(layout: Layout, walls, geoms: list[str], bodies: list[str], pairs: list[str]) -> None:
+    """Appends the movable block (its limited slides, a z slide over a chasm) and its contacts:
+    with the point, and for a block that slides in x and y, with the walls in its reach."""
+    bx, by = layout.block_cell
+    limits = block_limits(layout)
+    bodies.append(f'    <body name="block" pos="{bx + 0.5:g} {by + 0.5:g} 0.5">')
+    for axis in layout.block_axes:
+        lo, hi = limits[axis]
+        vec = "1 0 0" if axis == "x" else "0 1 0"
         bodies.append(
-            f'      <geom name="block" type="box" size="{BLOCK_HALF:g} {BLOCK_HALF:g} 0.5" '
-            f'mass="{BLOCK_MASS:g}" rgba="0.55 0.35 0.2 1"/>'
+            f'      <joint name="block_{axis}" type="slide" axis="{vec}" limited="true" '
+            f'range="{lo:g} {hi:g}" damping="{BLOCK_DAMPING:g}"/>'
         )
-        bodies.append('    </body>')
-        pairs.append('    <pair geom1="point" geom2="block"/>')
-        if layout.block_axes == "xy":
-            lo = (bx + 0.5 + limits["x"][0] - BLOCK_HALF, by + 0.5 + limits["y"][0] - BLOCK_HALF)
-            hi = (bx + 0.5 + limits["x"][1] + BLOCK_HALF, by + 0.5 + limits["y"][1] + BLOCK_HALF)
-            # Block against walls without box-box tests (MJX's slowest primitive pair), exactly
-            # for an axis-aligned box that only translates: its inscribed sphere stops every face
-            # contact whose wall face spans the block's centre line, and a thin sphere at each
-            # wall corner inside the block's reach stops the block box where it straddles a
-            # wall's end. Both are cheap sphere-box pairs.
-            bodies.insert(-1, f'      <geom name="block_core" class="proxy" size="{BLOCK_HALF:g}"/>')
-            for i, box in enumerate(walls):
-                if _overlaps(box, lo, hi):
-                    pairs.append(f'    <pair geom1="block_core" geom2="wall{i}"/>')
-            for k, (cx, cy) in enumerate(_corners_inside(walls, lo, hi)):
-                geoms.append(f'    <geom name="corner{k}" class="proxy" pos="{cx:g} {cy:g} 0.5" size="{CORNER_RADIUS:g}"/>')
-                pairs.append(f'    <pair geom1="block" geom2="corner{k}"/>')
     if layout.chasm is not None:
-        cx, cy = layout.chasm
-        geoms.append(f'    <geom name="chasm_floor" class="visual" type="box" pos="{cx + 0.5:g} {cy + 0.5:g} -0.49" '
-                     'size="0.5 0.5 0.01" rgba="0.05 0.05 0.1 1"/>')
-        bodies.append(f'    <body name="chasm_barrier" mocap="true" pos="{cx + 0.5:g} {cy + 0.5:g} 0.5">')
-        bodies.append('      <geom name="chasm_barrier" type="box" size="0.5 0.5 0.5" rgba="0.1 0.1 0.3 0.25"/>')
-        bodies.append('    </body>')
-        pairs.append('    <pair geom1="point" geom2="chasm_barrier"/>')
+        # Dropped into the chasm by the env (a kinematic event), never driven.
+        bodies.append('      <joint name="block_z" type="slide" axis="0 0 1"/>')
+    bodies.append(
+        f'      <geom name="block" type="box" size="{BLOCK_HALF:g} {BLOCK_HALF:g} 0.5" '
+        f'mass="{BLOCK_MASS:g}" rgba="0.55 0.35 0.2 1"/>'
+    )
+    bodies.append('    </body>')
+    pairs.append('    <pair geom1="point" geom2="block"/>')
+    if layout.block_axes != "xy":
+        return
+    lo = (bx + 0.5 + limits["x"][0] - BLOCK_HALF, by + 0.5 + limits["y"][0] - BLOCK_HALF)
+    hi = (bx + 0.5 + limits["x"][1] + BLOCK_HALF, by + 0.5 + limits["y"][1] + BLOCK_HALF)
+    # Block against walls without box-box tests (MJX's slowest primitive pair), exactly
+    # for an axis-aligned box that only translates: its inscribed sphere stops every face
+    # contact whose wall face spans the block's centre line, and a thin sphere at each
+    # wall corner inside the block's reach stops the block box where it straddles a
+    # wall's end. Both are cheap sphere-box pairs.
+    bodies.insert(-1, f'      <geom name="block_core" class="proxy" size="{BLOCK_HALF:g}"/>')
+    for i, box in enumerate(walls):
+        if _overlaps(box, lo, hi):
+            pairs.append(f'    <pair geom1="block_core" geom2="wall{i}"/>')
+    for k, (cx, cy) in enumerate(_corners_inside(walls, lo, hi)):
+        geoms.append(f'    <geom name="corner{k}" class="proxy" pos="{cx:g} {cy:g} 0.5" size="{CORNER_RADIUS:g}"/>')
+        pairs.append(f'    <pair geom1="block" geom2="corner{k}"/>')
+
+
+def _add_chasm(layout: Layout, geoms: list[str], bodies: list[str], pairs: list[str]) -> None:
+    """Appends the chasm: a dark floor patch and a mocap barrier that keeps the point out."""
+    cx, cy = layout.chasm
+    geoms.append(f'    <geom name="chasm_floor" class="visual" type="box" pos="{cx + 0.5:g} {cy + 0.5:g} -0.49" '
+                 'size="0.5 0.5 0.01" rgba="0.05 0.05 0.1 1"/>')
+    bodies.append(f'    <body name="chasm_barrier" mocap="true" pos="{cx + 0.5:g} {cy + 0.5:g} 0.5">')
+    bodies.append('      <geom name="chasm_barrier" type="box" size="0.5 0.5 0.5" rgba="0.1 0.1 0.3 0.25"/>')
+    bodies.append('    </body>')
+    pairs.append('    <pair geom1="point" geom2="chasm_barrier"/>')
+
+
+def _document(layout: Layout, geoms: list[str], bodies: list[str], pairs: list[str]) -> str:
+    """The whole MJCF file around a layout's world geoms, bodies and contact pairs."""
+    gx, gy = layout.goal_cell
     lines = [
         "<!-- Generated by `python -m hrljax.envs.point.build_xml` from hrljax/envs/point/layouts.py. -->",
         f'<mujoco model="{layout.name}">',
