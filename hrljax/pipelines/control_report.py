@@ -172,7 +172,7 @@ def _example(traces: dict) -> tuple[int, int]:
 
 def plot_responses(traces: dict, dt: float, path: pathlib.Path) -> pathlib.Path:
     """Step responses of every controller on one axis, u(t) beneath (one scenario, seed 0)."""
-    import matplotlib
+    import matplotlib  # lazy: only the figures need matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -198,7 +198,7 @@ def plot_responses(traces: dict, dt: float, path: pathlib.Path) -> pathlib.Path:
 
 def plot_training(training: dict, path: pathlib.Path) -> pathlib.Path:
     """Training episode return of each DDPG row, mean ± std over seeds, against env steps."""
-    import matplotlib
+    import matplotlib  # lazy: only the figures need matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -222,7 +222,7 @@ def plot_training(training: dict, path: pathlib.Path) -> pathlib.Path:
 def plot_experiments(training: dict, path: pathlib.Path) -> pathlib.Path:
     """E1 and E2 training returns against env steps, mean ± std over seeds, each panel's rows on one
     axis (the study's Figs 4.1 and 4.2)."""
-    import matplotlib
+    import matplotlib  # lazy: only the figures need matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
