@@ -91,7 +91,7 @@ class PipelineConfig:
     reevaluate: bool = False
     """Evaluate every row again even when `<runs_dir>/orchard/_evaluations/` holds its result
     for the same runs, settings and code (an edited file of hrljax or envs_xml already makes
-    every row count as new: `hrljax.pipelines.stages.code_fingerprint`)."""
+    every row count as new: `hrljax.io.logging.code_fingerprint`)."""
     progress: bool = True
     """The pipeline's progress bar."""
     env_set: tuple[str, ...] = ()
@@ -101,7 +101,7 @@ class PipelineConfig:
     `--runs-dir`: the committed table is the defaults'."""
     jobs: int = 2
     """Stages (trainings, evaluations) run side by side, each in a process of its own, as their
-    inputs allow (`hrljax.pipelines.stages.run_tasks`); 1 runs them one after another in
+    inputs allow (`hrljax.pipelines.tasks.run_tasks`); 1 runs them one after another in
     this process."""
 
     def __post_init__(self):
