@@ -50,9 +50,9 @@ import numpy as np
 
 from hrljax.agents.common.acting import evaluate_trainer
 from hrljax.agents.registry import agent
+from hrljax.agents.runs import load_run, without_buffers
 from hrljax.agents.td3 import TD3Config
 from hrljax.batching import SEED_AXIS
-from hrljax.eval.runs import load_run, without_buffers
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer
 from hrljax.io.logging import write_config

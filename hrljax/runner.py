@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-import json
 import math
 import pathlib
 import signal
@@ -42,6 +41,7 @@ from hrljax.agents.common.acting import evaluate_trainer
 from hrljax.agents.registry import agent, algorithms
 from hrljax.batching import SEED_AXIS
 from hrljax.envs import make_config
+from hrljax.envs.overrides import parse_overrides
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer, NoReadableCheckpoint
 from hrljax.io.lock import RunLock
@@ -125,25 +125,6 @@ class RunConfig:
             raise ValueError(f"eval_every={self.eval_every!r}: expected an integer >= 0")
         self.env_config()  # names a bad override now
 
-
-def parse_overrides(items) -> dict:
-    """`("p_o=1", "tau_o=0.05")` → `{"p_o": 1, "tau_o": 0.05}` (see `RunConfig.env_overrides`)."""
-    out = {}
-    for item in items:
-        key, sep, value = str(item).partition("=")
-        if not sep or not key:
-            raise ValueError(f"env override {item!r}: expected KEY=VALUE")
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
-
-
-def resolved_env_config(env: str, env_overrides) -> object:
-    """The config `env` trains on: its registered defaults with `env_overrides`
-    (`KEY=VALUE` strings, `parse_overrides`) applied; ValueError naming a bad one."""
-    return make_config(env, **parse_overrides(env_overrides))
 
 def _run_dir(run: RunConfig) -> pathlib.Path:
     base = pathlib.Path(run.runs_dir) / run.env / run.algo

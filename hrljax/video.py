@@ -26,6 +26,10 @@ from collections.abc import Callable
 import jax
 import numpy as np
 
+from hrljax.agents.common.acting import WithMemory
+from hrljax.agents.runs import first_instance, load_run, seed_policy
+from hrljax.eval.episodes import episode_metrics
+
 
 class NoGL(RuntimeError):
     """Offscreen rendering is not available on this machine (the message says why)."""
@@ -49,8 +53,6 @@ def record_episode(env, policy: Callable, key: jax.Array, params=None, on_state:
     `qpos` [T, nq], `mocap_pos` [T, nmocap, 3], `mocap_quat` [T, nmocap, 4] (T = its length)
     and its `metrics` sums. `params` (the env's sweepable parameters, e.g. a fixed scenario)
     and `on_state` as in `hrljax.eval.episodes.episode_metrics`."""
-    from hrljax.eval.episodes import episode_metrics
-
     def record(state, action, nxt):  # the state each step reaches
         return {"qpos": nxt.data.qpos, "mocap_pos": nxt.data.mocap_pos, "mocap_quat": nxt.data.mocap_quat}
 
@@ -138,12 +140,9 @@ def default_suffix() -> str:
 
 
 def policy_of(loaded) -> Callable:
-    """The greedy `policy(obs, key)` of a loaded run's first seed (`hrljax.eval.runs.load_run`),
+    """The greedy `policy(obs, key)` of a loaded run's first seed (`hrljax.agents.runs.load_run`),
     or for a hierarchy that carries its goal (HIRO) a `WithMemory`
-    (`hrljax.eval.runs.seed_policy`)."""
-    from hrljax.eval.episodes import WithMemory
-    from hrljax.eval.runs import first_instance, seed_policy
-
+    (`hrljax.agents.runs.seed_policy`)."""
     params, policy = first_instance(loaded), seed_policy(loaded)
     if isinstance(policy, WithMemory):
         return policy.given(params)
@@ -158,7 +157,6 @@ def main(argv=None) -> int:
                    help="camera name or index in the MJCF, -1 for the free camera (default: the model's first camera)")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
-    from hrljax.eval.runs import load_run
 
     try:
         loaded = load_run(args.run)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from experiments import hrl_point
-from hrljax.eval.runs import load_run
+from hrljax.agents.runs import load_run
 
 # probe_goal's episodes last 30 steps, so 800-step chunks of 8 envs finish episodes every chunk
 TINY = dict(num_envs=8, segment_steps=5, chunk_steps=800, learning_starts=400, batch_size=16, updates_per_step=1,

@@ -47,7 +47,7 @@ def _fake_run(base, env: str, algo: str, name: str, chunks: list[int], total_ste
 
 
 def test_workers_come_from_finished_runs_only(tmp_path):
-    from hrljax.eval.runs import find_runs, run_progress
+    from hrljax.io.runs import find_runs, run_progress
 
     old = _fake_run(tmp_path, "orchard_arm_reach", "ddpg", "20260101-000000", [2, 3])
     new = _fake_run(tmp_path, "orchard_arm_reach", "ddpg", "20260102-000000", [1])  # stopped at 1 of 3

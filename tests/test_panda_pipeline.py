@@ -7,9 +7,10 @@ import json
 import pytest
 
 import hrljax
+from hrljax.envs.overrides import parse_overrides
 from hrljax.pipelines import panda as pipeline
 from hrljax.pipelines.stages import run_seconds
-from hrljax.runner import RunConfig, parse_overrides
+from hrljax.runner import RunConfig
 
 
 def test_panda_reach_avoid_declares_the_two_sub_controllers():

@@ -11,7 +11,7 @@ import jax
 import numpy as np
 import pytest
 
-from hrljax.eval.runs import load_run
+from hrljax.agents.runs import load_run
 from hrljax.io.checkpoint import Checkpointer
 from hrljax.runner import RunConfig, train
 from hrljax.train import main, parse

@@ -23,10 +23,11 @@ import time
 import numpy as np
 
 from experiments.report import with_provenance
+from hrljax.agents.runs import load_run
 from hrljax.eval import sweep as sw
 from hrljax.eval.plots import plot_sweep
-from hrljax.eval.runs import find_runs, load_run
 from hrljax.io.cache import enable_compilation_cache
+from hrljax.io.runs import find_runs
 from hrljax.runtime import use_host_devices
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]

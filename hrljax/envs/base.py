@@ -85,6 +85,14 @@ class Bounds:
         return jnp.all((x >= self.low - atol) & (x <= self.high + atol), axis=-1)
 
 
+def to_env_action(env: Env, action: jax.Array) -> jax.Array:
+    """Maps a normalised action `[..., act_dim]` in [−1, 1] to the env's declared action box
+    (`env.action_bounds`); values outside [−1, 1] are clipped first. Every agent and the Brax
+    adapter act through it, so an env's action scaling exists in one place."""
+    low, high = env.action_bounds.low, env.action_bounds.high
+    return low + (jnp.clip(action, -1.0, 1.0) + 1.0) * 0.5 * (high - low)
+
+
 @dataclasses.dataclass(frozen=True)
 class Hierarchy:
     """What each level of a hierarchy sees of an env, declared by the env (`Env.hierarchy`).

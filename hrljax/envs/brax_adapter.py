@@ -15,8 +15,7 @@ from __future__ import annotations
 import jax
 from brax.envs import base as brax_base
 
-from hrljax.agents.common.acting import to_env_action
-from hrljax.envs.base import Env
+from hrljax.envs.base import Env, to_env_action
 
 
 class BraxAdapter(brax_base.Env):

@@ -6,7 +6,8 @@ metrics summed over each episode. `episode_metrics` runs `n` episodes of one pol
 `seeds_episode_metrics` `n` episodes of each of a stack of trained seeds, in one jitted
 `lax.scan` over the env's full time limit, masking steps after each episode's end.
 
-A policy is a function of the observation (and a key), or a `WithMemory` that carries a
+A policy is a function of the observation (and a key), or a `WithMemory`
+(`hrljax.agents.common.acting`) that carries a
 memory from step to step of an episode: a hierarchy's current goal and the steps since its
 manager's last decision (`hrljax.agents.hrl.rollout.greedy_policy`).
 
@@ -19,28 +20,13 @@ with the same sums: lowering 55 s → 22 s, compiling 34 s → 25 s.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 
+from hrljax.agents.common.acting import WithMemory
 from hrljax.envs.base import Env
-
-
-class WithMemory(NamedTuple):
-    """A policy with a memory: `step(obs, key, memory) -> (action, memory)`, every episode
-    starting from `init` (a pytree of arrays for one episode, unbatched). For
-    `seeds_episode_metrics` `step` takes the seed's parameters first:
-    `step(params, obs, key, memory)`. `obs` is the whole State with `on_state`."""
-
-    init: Any
-    """The memory at an episode's first step."""
-    step: Callable
-    """One step: the action and the memory for the next step."""
-
-    def given(self, params: Any) -> WithMemory:
-        """This policy with its parameters bound (one seed's): `step(obs, key, memory)`."""
-        return WithMemory(init=self.init, step=lambda obs, key, memory: self.step(params, obs, key, memory))
 
 
 def _over(fn: Callable, depth: int, in_axes=0) -> Callable:

@@ -2,7 +2,7 @@
 
 `python -m hrljax.eval.sweep --env point_push [--agents td3 hiro] [--episodes 100]` (`make
 sweep ENV=point_push AGENTS="td3 hiro"`) evaluates the newest trained run of every agent found
-under `runs/<env>/` (`hrljax.eval.runs`) and writes tidy JSON rows and PNG figures. It
+under `runs/<env>/` (`hrljax.io.runs`) and writes tidy JSON rows and PNG figures. It
 asks XLA for one CPU device per core (`hrljax.runtime.use_host_devices`), so each point's
 episodes are split over the cores.
 
@@ -55,8 +55,11 @@ from tqdm import tqdm
 
 import hrljax
 from hrljax.agents.common.acting import EvalResult, evaluate
+from hrljax.agents.runs import LoadedRun, load_run, without_buffers
 from hrljax.attacks import TYPES, Heads, dependency_views, fgsm_attack, make_noise
-from hrljax.eval.runs import LoadedRun, find_runs, load_run, without_buffers
+from hrljax.eval.plots import plot_sweep
+from hrljax.io.cache import enable_compilation_cache
+from hrljax.io.runs import find_runs
 from hrljax.runtime import use_host_devices
 
 EPSILONS = tuple(round(0.02 * i, 2) for i in range(10))
@@ -290,9 +293,6 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.devices != 0:
         use_host_devices(args.devices)
-    from hrljax.eval.plots import plot_sweep
-    from hrljax.io.cache import enable_compilation_cache
-
     try:
         config = SweepConfig(episodes=args.episodes, families=tuple(args.families), seed=args.seed, block=args.block)
         run_dirs = find_runs(args.runs_dir, args.env, args.agents)

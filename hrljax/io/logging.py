@@ -14,12 +14,14 @@ import json
 import math
 import os
 import pathlib
+from importlib.metadata import version
 from typing import Any
 
 from tensorboardX import SummaryWriter
 from tqdm import tqdm
 
 from hrljax.io.errors import disk_full, is_disk_full
+from hrljax.runtime import host_cpu
 
 
 def jsonable(value: Any) -> Any:
@@ -64,10 +66,6 @@ def code_fingerprint() -> dict:
     fast-compile setting of `make test` gives other floats); and `cpu`,
     `hrljax.runtime.host_cpu` (XLA compiles for the machine, and two machines give other
     floats: the module docstring of `hrljax.runtime`). Computed once per process."""
-    from importlib.metadata import version
-
-    from hrljax.runtime import host_cpu
-
     return {"source": source_digest(REPO),
             **{name: version(name) for name in ("jax", "jaxlib", "mujoco", "mujoco-mjx")},
             "xla_flags": os.environ.get("XLA_FLAGS", ""), "cpu": host_cpu()}
@@ -102,7 +100,7 @@ def write_whole(path: str | pathlib.Path, text: str) -> None:
 
 def write_config(run_dir: pathlib.Path, **configs: Any) -> pathlib.Path:
     """Saves the resolved configs (dataclasses, dicts, scalars) as `<run_dir>/config.json`,
-    the file `hrljax.eval.runs.load_run` rebuilds a run from; returns its path."""
+    the file `hrljax.agents.runs.load_run` rebuilds a run from; returns its path."""
     path = pathlib.Path(run_dir) / "config.json"
     write_whole(path, json.dumps(jsonable(configs), indent=2) + "\n")
     return path

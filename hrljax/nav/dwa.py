@@ -48,7 +48,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from hrljax.eval.episodes import WithMemory
+from hrljax.agents.common.acting import WithMemory
+from hrljax.nav import planners
 
 N_RAYS = 360
 """Rays of the scan the policy reads from `house_nav`'s full observation."""
@@ -232,8 +233,6 @@ def grid_planner(free: jax.Array, origin: tuple[float, float], resolution: float
     `[x0 + j·res, x0 + (j+1)·res) × [y0 + i·res, y0 + (i+1)·res)`), the cells' centres
     resampled to `n_points` (every `max_len / n_points`-th of `max_len` cells) and the goal
     itself last. Without a path the plan stays at the start (DWA then holds still)."""
-    from hrljax.nav import planners
-
     H, W = free.shape
     x0 = jnp.asarray(origin, jnp.float32)
     stride = max(1, max_len // n_points)

@@ -1,7 +1,7 @@
 """MLP building blocks (flax linen).
 
 Actions are normalised: actors output `a ∈ [−1, 1]^act_dim` (tanh), and agents map them to the
-env's declared action box (`hrljax.agents.common.acting.to_env_action`).
+env's declared action box (`hrljax.envs.base.to_env_action`).
 """
 
 from __future__ import annotations

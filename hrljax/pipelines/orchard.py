@@ -162,8 +162,8 @@ def run_episodes(loaded, episodes: int, env=None):
     must take the same observation). `state` is any state of the run's structure with its buffers
     cut (`without_buffers`), so one compiled program serves every checkpoint
     of the run (the checkpoint-by-checkpoint evaluation of `docs/studies/orchard.md`)."""
+    from hrljax.agents.runs import seed_policy
     from hrljax.eval.episodes import seeds_episode_metrics
-    from hrljax.eval.runs import seed_policy
 
     policy, env = seed_policy(loaded), loaded.env if env is None else env
     return jax.jit(lambda st, k: seeds_episode_metrics(env, policy, st, k, episodes))
@@ -179,7 +179,7 @@ def policy_episodes(env, policy, episodes: int):
 
 def evaluate_run(run_dir: pathlib.Path, episodes: int, key: jax.Array) -> dict:
     """Per-seed means of the episode metrics of a trained run (greedy policy)."""
-    from hrljax.eval.runs import load_run, without_buffers
+    from hrljax.agents.runs import load_run, without_buffers
 
     loaded = load_run(run_dir)
     out, wall = stages_lib.timed(run_episodes(loaded, episodes), without_buffers(loaded.state, batch_dims=1), key)
@@ -341,7 +341,7 @@ def _row_inputs(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
     the settings, the trained run by its newest checkpoint, and, for the rows that act through
     the frozen workers (HDDPG, HPPO, the rule), the four worker runs."""
     import hrljax
-    from hrljax.eval.runs import find_runs, newest_checkpoint
+    from hrljax.io.runs import find_runs, newest_checkpoint
 
     def run_id(path) -> dict:
         path = pathlib.Path(path).resolve()
@@ -367,7 +367,7 @@ def _evaluate(cfg: PipelineConfig, name: str, run_dir: str | None) -> dict:
         if run_dir is not None:
             return evaluate_run(pathlib.Path(run_dir), cfg.eval_episodes, key)
         import hrljax
-        from hrljax.runner import parse_overrides
+        from hrljax.envs.overrides import parse_overrides
 
         full = hrljax.make("orchard", **parse_overrides(full_task_overrides(cfg)))
         policy = rule_policy(full, cfg.runs_dir) if name == "rule" else random_policy(full)
@@ -399,7 +399,7 @@ def _evaluate_row(cfg: PipelineConfig, name: str) -> dict:
 
 def _video(cfg: PipelineConfig) -> str | None:
     """One HDDPG episode rendered into `<out>` (None, with the reason logged, without GL)."""
-    from hrljax.eval.runs import load_run
+    from hrljax.agents.runs import load_run
     from hrljax.video import NoGL, default_suffix, policy_of, record_episode, render
 
     loaded = load_run(_trained_run(cfg, "orchard", "hddpg"))

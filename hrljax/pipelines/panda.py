@@ -148,7 +148,7 @@ def stages(cfg: PipelineConfig) -> list[dict]:
 
 def _seed_params(loaded) -> object:
     """The run's training state per seed without replay buffers ([seeds, ...] leaves)."""
-    from hrljax.eval.runs import without_buffers
+    from hrljax.agents.runs import without_buffers
 
     return without_buffers(loaded.state, batch_dims=1)
 
@@ -172,7 +172,7 @@ class Controllers:
     (`hrljax.envs.panda.evaluation_env`)."""
 
     def __init__(self, dirs: dict):
-        from hrljax.eval.runs import load_run
+        from hrljax.agents.runs import load_run
 
         self.loaded = {name: load_run(d) for name, d in dirs.items()}
         from hrljax.envs.panda import evaluation_env
@@ -362,7 +362,7 @@ def parse(argv=None) -> PipelineConfig:
 def main(argv=None) -> int:
     from tqdm import tqdm
 
-    from hrljax.eval.runs import load_run
+    from hrljax.agents.runs import load_run
     from hrljax.io.cache import enable_compilation_cache
 
     cfg = parse(argv)

@@ -52,7 +52,7 @@ def _same_env(saved: dict, env: str, env_overrides: tuple[str, ...]) -> bool:
     now. A run that saved its env config (`config.json`'s `env`) is compared field by field
     (`_same_config`), so a changed registered default retrains it; an older run by its
     overrides alone."""
-    from hrljax.runner import resolved_env_config
+    from hrljax.envs.overrides import resolved_env_config
 
     if "env" not in saved:
         return tuple(saved["run"].get("env_overrides", ())) == tuple(env_overrides)
@@ -64,7 +64,7 @@ def stage_run(runs_dir: str, env: str, algo: str, seeds: int, agent_config,
     """`(run directory, finished)` of the stage's run: the newest run under
     `<runs_dir>/<env>/<algo>/` if it has a checkpoint and the same agent config, seeds and env
     config; None if there is none (`run_stage` trains it afresh)."""
-    from hrljax.eval.runs import run_progress
+    from hrljax.io.runs import run_progress
 
     base = pathlib.Path(runs_dir) / env / algo
     runs = sorted(p for p in base.glob("*") if (p / "checkpoints").is_dir() and any((p / "checkpoints").glob("[0-9]*")))

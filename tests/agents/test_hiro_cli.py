@@ -30,8 +30,9 @@ def test_every_hierarchy_trains_through_the_cli(algo, tmp_path):
     config = json.loads((run_dir / "config.json").read_text())
     assert config["agent"]["manager"] == agent(algo)[0]().manager
     # what `make video` and per-step metrics act with: the first seed's greedy hierarchy, goal carried
-    from hrljax.eval.episodes import WithMemory, episode_metrics
-    from hrljax.eval.runs import load_run
+    from hrljax.agents.common.acting import WithMemory
+    from hrljax.agents.runs import load_run
+    from hrljax.eval.episodes import episode_metrics
     from hrljax.video import policy_of
 
     loaded = load_run(run_dir)
@@ -81,7 +82,7 @@ def test_hierarchy_checkpoint_holds_every_level_and_resumes_exactly(tmp_path):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     # an older checkpoint by its chunk (what experiments/orchard_eval_spread evaluates): the same
     # in both runs, not the newest, and a chunk that was never saved is named with those that were
-    from hrljax.eval.runs import load_run
+    from hrljax.agents.runs import load_run
     from hrljax.io.checkpoint import NoReadableCheckpoint
 
     old = [jax.tree.leaves(load_run(d, step=1).state) for d in (straight, resumed)]

@@ -20,9 +20,10 @@ from hrljax.agents.common.acting import EpisodeStats, evaluate
 from hrljax.agents.hrl.protocol import Manager, no_learning
 from hrljax.agents.hrl.rollout import HierarchyState, Worker, make_segment
 from hrljax.agents.registry import agent
+from hrljax.agents.runs import LoadedRun, load_run, without_buffers
 from hrljax.envs.wrappers import TimeLimit, VmapWrapper, Wrapper
 from hrljax.eval import sweep as sw
-from hrljax.eval.runs import LoadedRun, find_runs, load_run, without_buffers
+from hrljax.io.runs import find_runs
 from hrljax.runner import train
 from hrljax.train import parse
 

@@ -137,7 +137,7 @@ def test_restore_by_path_survives_a_new_state_field(tmp_path):
 
 
 def test_restore_into_an_abstract_target(tmp_path):
-    """`restore(jax.eval_shape(...), strict=False)` (what `hrljax.eval.runs.load_run` does,
+    """`restore(jax.eval_shape(...), strict=False)` (what `hrljax.agents.runs.load_run` does,
     skipping the init's compile): saved leaves come back, a zero-size leaf (orbax stores none) is
     rebuilt empty; a leaf the checkpoint lacks takes its value from `initial`, and without
     `initial` the restore refuses, naming why."""

@@ -1,5 +1,9 @@
-"""Acting: mapping normalised actions to an env's box, episode statistics, and a deterministic
-evaluator. Every agent acts through these, so an env's action scaling exists in one place."""
+"""Acting: episode statistics, a deterministic evaluator, policies with a memory (`WithMemory`)
+and exploration schedules.
+
+`to_env_action` (mapping a normalised action to an env's box) is defined in
+`hrljax.envs.base`, below the agents, and stays importable from here: every agent imports it
+from this module."""
 
 from __future__ import annotations
 
@@ -10,14 +14,27 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from hrljax.envs.base import Env
+from hrljax.envs.base import Env, to_env_action
 from hrljax.envs.wrappers import TimeLimit, VmapWrapper
 
+__all__ = ["EpisodeStats", "EvalResult", "WithMemory", "epsilon_greedy", "evaluate", "evaluate_trainer",
+           "linear_epsilon", "to_env_action"]
 
-def to_env_action(env: Env, action: jax.Array) -> jax.Array:
-    """Maps a normalised action `[..., act_dim]` in [−1, 1] to the env's declared action box."""
-    low, high = env.action_bounds.low, env.action_bounds.high
-    return low + (jnp.clip(action, -1.0, 1.0) + 1.0) * 0.5 * (high - low)
+
+class WithMemory(NamedTuple):
+    """A policy with a memory: `step(obs, key, memory) -> (action, memory)`, every episode
+    starting from `init` (a pytree of arrays for one episode, unbatched). For
+    `hrljax.eval.episodes.seeds_episode_metrics` `step` takes the seed's parameters first:
+    `step(params, obs, key, memory)`. `obs` is the whole State with `on_state`."""
+
+    init: Any
+    """The memory at an episode's first step."""
+    step: Callable
+    """One step: the action and the memory for the next step."""
+
+    def given(self, params: Any) -> WithMemory:
+        """This policy with its parameters bound (one seed's): `step(obs, key, memory)`."""
+        return WithMemory(init=self.init, step=lambda obs, key, memory: self.step(params, obs, key, memory))
 
 
 @struct.dataclass

@@ -18,7 +18,9 @@ from typing import Any
 
 from hrljax.agents.common.trainer import Trainer
 from hrljax.agents.hrl.select import FrozenWorker, SelectConfig, make_select
+from hrljax.agents.runs import first_instance, load_run
 from hrljax.envs.base import Env
+from hrljax.io.runs import find_runs, newest_checkpoint, run_progress
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,8 +51,6 @@ def load_workers(env: Env, workers_dir: str) -> tuple[FrozenWorker, ...]:
       ValueError: the env declares no workers, or a worker has no finished run (the message
         names the worker env and the command that trains it, or resumes its unfinished run).
     """
-    from hrljax.eval.runs import find_runs, newest_checkpoint, run_progress
-
     specs = env.unwrapped.workers
     if not specs:
         raise ValueError(f"env {env.name!r} declares no pre-trained workers (Env.workers); HDDPG/HPPO need them")
@@ -89,8 +89,6 @@ def _frozen_policy(run_dir: str, checkpoint: tuple[str, int]) -> tuple[tuple[int
     (two trainings, three evaluations, the video), and each load traces the worker's init (~6 s). `checkpoint`
     (`newest_checkpoint`) is in the cache key: a resumed or retrained run
     loads again."""
-    from hrljax.eval.runs import first_instance, load_run
-
     loaded = load_run(run_dir)
     sizes = (loaded.env.observation_size, loaded.env.action_size)
     return sizes, loaded.trainer.act, first_instance(loaded)

@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from hrljax.agents.common.acting import EpisodeStats, EvalResult
+from hrljax.agents.common.acting import EpisodeStats, EvalResult, WithMemory
 from hrljax.agents.common.replay import transition
 from hrljax.agents.common.trainer import Trainer
 from hrljax.agents.hrl.protocol import Manager, Segment, WorkerView
@@ -222,8 +222,6 @@ def greedy_policy(levels: Levels, obs_size: int, goal_size: int):
     `next_goal` (HIRO's h; the identity for selectors); the worker acts greedily on
     `(obs, goal)`. The memory is `(goal [goal_size], t, previous obs [obs_size])`, so per-step
     evaluations (the orchard's metrics, videos) take HIRO and selectors with `c > 1`."""
-    from hrljax.eval.episodes import WithMemory
-
     manager, worker, c = levels
 
     def step(hs, obs, key, memory):

@@ -2,7 +2,7 @@
 
 Source: "Application of deep reinforcement learning for control problems", NTNU 2019, §3.1 and
 Table 3.1. One control step of `dt` seconds, `u` float32 [1] ∈ [−10, 10] (a DDPG agent acting
-in [−1, 1] is scaled by `hrljax.agents.common.acting.to_env_action`):
+in [−1, 1] is scaled by `hrljax.envs.base.to_env_action`):
 
 1. the commanded input `u` passes the dead-time delay line (`dead_time` [s], 0 by default);
 2. an input disturbance (scenario `input_disturbance`) adds to it once its time has come;

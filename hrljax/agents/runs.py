@@ -1,10 +1,13 @@
-"""Trained runs on disk: finding them and rebuilding their trainer and final state.
+"""Trained runs rebuilt: a run directory's trainer and final state, and its greedy policy.
 
-A run directory (`make train`, or `experiments/hrl_point.py`) is
-`<runs_dir>/<env>/<algo>/<name>/` with `config.json` (`{"run": RunConfig, "agent": the
-agent's config}`) and `checkpoints/<chunk>/` (the whole vmapped training state, orbax). A run
-trained with `--num-seeds N` holds N instances; `load_run` returns them stacked on a
-leading axis, as they were trained.
+A run directory (`hrljax.runner.train`) is `<runs_dir>/<env>/<algo>/<name>/` with
+`config.json` (`{"run": RunConfig, "agent": the agent's config}`) and `checkpoints/<chunk>/`
+(the whole vmapped training state, orbax). A run trained with `--num-seeds N` holds N
+instances; `load_run` returns them stacked on a leading axis, as they were trained. Finding runs
+and reading their progress without loading them is `hrljax.io.runs`.
+
+It lives with the agents, below evaluation, because an agent loads runs too: HDDPG and HPPO
+freeze their pre-trained workers from them (`hrljax.agents.hrl.pretrained`).
 """
 
 from __future__ import annotations
@@ -22,8 +25,10 @@ import numpy as np
 import hrljax
 from hrljax.agents.common.replay import ReplayBuffer
 from hrljax.agents.common.trainer import Trainer
+from hrljax.agents.hrl.rollout import acts_on_observation, greedy_policy
 from hrljax.agents.registry import agent
 from hrljax.envs.base import Env
+from hrljax.envs.overrides import parse_overrides
 from hrljax.io.checkpoint import Checkpointer
 
 
@@ -57,56 +62,6 @@ class LoadedRun(NamedTuple):
         return int(jax.tree.leaves(self.state)[0].shape[0])
 
 
-def run_progress(run_dir: str | pathlib.Path) -> tuple[int, int]:
-    """`(chunk of the newest checkpoint, chunks in the run)` of a run directory; the run's
-    chunks are `ceil(total_steps / chunk_steps)` of the agent config in its `config.json`
-    (0 newest when it has no checkpoint)."""
-    run_dir = pathlib.Path(run_dir)
-    agent_values = json.loads((run_dir / "config.json").read_text())["agent"]
-    ckpt = Checkpointer(run_dir / "checkpoints")  # its steps: complete checkpoints only, not orbax's temporaries
-    try:
-        newest = max(ckpt.steps(), default=0)
-    finally:
-        ckpt.close()
-    return newest, -(-agent_values["total_steps"] // agent_values["chunk_steps"])
-
-
-def newest_checkpoint(run_dir: str | pathlib.Path) -> tuple[str, int]:
-    """Name (its chunk) and modification time [ns] of a run's newest checkpoint: what tells a
-    resumed or retrained run from the one a cached result was made from (ValueError if none)."""
-    run_dir = pathlib.Path(run_dir)
-    found = [p for p in (run_dir / "checkpoints").glob("[0-9]*") if p.name.isdigit()]
-    if not found:
-        raise ValueError(f"{run_dir}: no checkpoint under checkpoints/")
-    newest = max(found, key=lambda p: int(p.name))
-    return newest.name, newest.stat().st_mtime_ns
-
-
-def find_runs(runs_dir: str | pathlib.Path, env_name: str, algos: typing.Sequence[str] | None = None,
-              finished: bool = False) -> list[pathlib.Path]:
-    """Run directories with a checkpoint under `<runs_dir>/<env_name>/*/`, newest per algo only
-    (sorted by algo); `algos` restricts them (ValueError names one that has none). With
-    `finished`, only runs whose newest checkpoint is their last chunk (`run_progress`)
-    count: a run stopped half way does not stand in for a trained one."""
-    base = pathlib.Path(runs_dir) / env_name
-    found: dict[str, pathlib.Path] = {}
-    for cfg in sorted(base.glob("*/*/config.json")):
-        run_dir = cfg.parent
-        if any((run_dir / "checkpoints").glob("[0-9]*")):
-            if finished:
-                done, total = run_progress(run_dir)
-                if done < total:
-                    continue
-            found[run_dir.parent.name] = run_dir  # sorted: the newest name wins
-    if algos is not None:
-        missing = [a for a in algos if a not in found]
-        if missing:
-            what = "finished run" if finished else "trained run"
-            raise ValueError(f"no {what} of {', '.join(missing)} for env {env_name!r} under {base}")
-        found = {a: found[a] for a in algos}
-    return [found[a] for a in sorted(found)]
-
-
 def _typed(cls: type, values: dict) -> Any:
     """`cls(**values)` with JSON lists turned back into the tuples the fields declare."""
     hints = typing.get_type_hints(cls)
@@ -133,8 +88,6 @@ def load_run(run_dir: str | pathlib.Path, step: int | None = None) -> LoadedRun:
     run, agent_values = saved["run"], saved["agent"]
     config_cls, make_train = agent(run["algo"])
     config = _typed(config_cls, agent_values)
-    from hrljax.runner import parse_overrides
-
     env_overrides = tuple(run.get("env_overrides", ()))
     if run.get("physics") and not any(str(o).startswith("physics=") for o in env_overrides):
         env_overrides += (f"physics={run['physics']}",)  # the backend `--physics` chose
@@ -178,8 +131,6 @@ def seed_policy(loaded: LoadedRun):
     observation (flat agents, selectors deciding every step), else the hierarchy's
     `greedy_policy`, which carries its goal from step to step
     (HIRO, selectors with `segment_steps > 1`)."""
-    from hrljax.agents.hrl.rollout import acts_on_observation, greedy_policy
-
     trainer = loaded.trainer
     if acts_on_observation(trainer):
         return lambda params, obs, key: trainer.act(params, obs)
