@@ -25,38 +25,37 @@ to `curves_variants.png`. A config trained on several draws of seeds (`--seed S`
 gets a table of its draws in the markdown and, per draw, how many seeds are solved after each
 chunk in `curves_draws.png` (`draws`): whether it solves every draw, and when.
 
-The trained seeds are kept as a run directory, `<runs-dir>/<env>/<algo>/<time>-hrl_point/`
-(`config.json`, a checkpoint of the final state, the layout of `make train`, and
-`returns.json`, the window), so `make sweep` (`hrljax.eval.sweep`) finds them as five
-instances. `--resume RUN_DIR --extend LABEL --total-steps N --label NEW` continues such a run
-from its checkpoint to `N` steps per seed (its algo, env, env overrides, seeds and config are
-read from the run directory) and writes row `NEW`: row `LABEL`'s curve followed by the new
+Each run is one `hrljax.runner.train` run, `<runs-dir>/<env>/<algo>/<time>/` (`config.json`,
+`metrics.jsonl`, `tb/`, a checkpoint of the final state), so `make sweep` (`hrljax.eval.sweep`)
+finds its seeds as five instances. The script's `Window` monitor adds each seed's 100-episode
+average (`per_seed.avg100`) and the wall-clock (`wall_s`) to every chunk's `metrics.jsonl` row and
+ends the run once every seed is solved; a row's curve is read back from those rows.
+`--resume RUN_DIR --extend LABEL --total-steps N --label NEW` continues such a run in place
+from its newest checkpoint to `N` steps per seed (its algo, env, env overrides, seeds and config
+are read from the run directory) and writes row `NEW`: row `LABEL`'s curve followed by the new
 chunks. A chunk does not depend on the step budget, so the result is bit for bit the run that
-the longer budget would have made, without training its first part again.
+the longer budget would have made, without training its first part again. Each row names its
+checkpoint (`checkpoint`), which `--greedy` and `--windows` load.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import datetime
 import functools
 import json
 import pathlib
+import tempfile
 import time
 
 import jax
 import numpy as np
 
 from hrljax.agents.common.acting import evaluate_trainer
-from hrljax.agents.registry import agent
-from hrljax.agents.runs import load_run, without_buffers
-from hrljax.agents.td3 import TD3Config
-from hrljax.batching import SEED_AXIS
-from hrljax.io.cache import enable_compilation_cache
-from hrljax.io.checkpoint import Checkpointer
-from hrljax.io.logging import write_config
-from hrljax.runner import RunConfig
+from hrljax.agents.registry import agent, config_overrides
+from hrljax.agents.runs import load_run, saved_configs, without_buffers
+from hrljax.io.runs import run_progress
+from hrljax.runner import RunConfig, train
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "hrl_point" / "result.json"
@@ -70,51 +69,27 @@ RING = 100
 """Length of HIRO's own ring of finished episodes' returns (`HIROWorkerState.recent`)."""
 
 
+TD3_POINT = dict(num_envs=16, chunk_steps=8_000, learning_starts=10_000, batch_size=64, buffer_size=100_000,
+                 actor_lr=3e-4, critic_lr=1e-3, actor_hidden=(128, 128), critic_hidden=(128, 128),
+                 exploration_noise=0.2, updates_per_step=4)
+"""TD3's Point settings over its registered defaults (those of `experiments/point_maze_td3.py`)."""
+
+
 def config_for(algo: str, total_steps: int, overrides: dict | None = None):
-    """The run's config: the algorithm's defaults, or the dissertation TD3 settings for `td3`,
-    with `overrides` (field → value) on top."""
-    if algo == "td3":
-        config = TD3Config(num_envs=16, total_steps=total_steps, chunk_steps=8_000, learning_starts=10_000,
-                           batch_size=64, buffer_size=100_000, actor_lr=3e-4, critic_lr=1e-3,
-                           actor_hidden=(128, 128), critic_hidden=(128, 128), exploration_noise=0.2,
-                           updates_per_step=4)
-    else:
-        config = agent(algo)[0](total_steps=total_steps)
+    """The run's config: the registered algorithm's config class at its defaults (TD3 with
+    `TD3_POINT`), `total_steps` per seed, and `overrides` (field → value) on top."""
+    config_class = agent(algo)[0]
+    config = config_class(total_steps=total_steps, **(TD3_POINT if algo == "td3" else {}))
     return dataclasses.replace(config, **(overrides or {}))
 
 
 def parse_overrides(items: list[str], algo: str) -> dict:
-    """`["critic_lr=1e-3", …]` → typed field values of `algo`'s config (ValueError names a bad one)."""
-    fields = {f.name: f for f in dataclasses.fields(agent(algo)[0])}
-    out = {}
-    for item in items:
-        name, sep, text = item.partition("=")
-        if not sep or name not in fields:
-            raise ValueError(f"--set {item!r}: expected field=value with a field of {algo}'s config")
-        default = fields[name].default
-        out[name] = json.loads(text) if not isinstance(default, str) else text
-        if isinstance(default, tuple):
-            out[name] = tuple(out[name])
-    return out
-
-
-def save_run(runs_dir: pathlib.Path, algo: str, env_name: str, seeds: int, config, state, num_chunks: int,
-             env_overrides: tuple[str, ...] = (), returns: list[list[float]] | None = None,
-             seed: int = 0) -> pathlib.Path:
-    """The trained seeds as a `make train`-style run directory (config + final checkpoint), with
-    `returns.json`: per seed, the episode returns of the last window, as `run` counts them
-    (what `--resume` carries on from)."""
-    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    run_dir = runs_dir / env_name / algo / f"{stamp}-hrl_point"
-    write_config(run_dir, run=RunConfig(env=env_name, algo=algo, seed=seed, num_seeds=seeds, runs_dir=str(runs_dir),
-                                        env_overrides=tuple(env_overrides)),
-                 agent=config)
-    ckpt = Checkpointer(run_dir / "checkpoints", max_to_keep=1)
-    ckpt.save(num_chunks, state)
-    ckpt.close()
-    if returns is not None:
-        (run_dir / "returns.json").write_text(json.dumps({"chunk": num_chunks, "returns": returns}) + "\n")
-    return run_dir
+    """`["critic_lr=1e-3", …]` (`--set`) → typed field values of `algo`'s config
+    (`hrljax.agents.registry.config_overrides`; ValueError names a bad one)."""
+    try:
+        return config_overrides(algo, items)
+    except ValueError as err:
+        raise ValueError(f"--set: {err}") from None
 
 
 def window_from_ring(state, window: int) -> list[list[float]] | None:
@@ -139,101 +114,144 @@ def _overrides_of(algo: str, config) -> dict:
             if getattr(config, f.name) != getattr(base, f.name)}
 
 
+def _metrics_rows(run_dir: pathlib.Path) -> list[dict]:
+    """The rows of a run's `metrics.jsonl` (none when it has no such file)."""
+    path = run_dir / "metrics.jsonl"
+    return [json.loads(line) for line in path.read_text().splitlines()] if path.is_file() else []
+
+
+def _nan(values: list) -> list[float]:
+    """A per-seed list as read back from JSON: null (a non-finite value) → NaN."""
+    return [float("nan") if v is None else float(v) for v in values]
+
+
+class Window:
+    """The `Monitor` of a run (`hrljax.runner.Monitor`): after each chunk, each seed's average
+    return over its last `window` finished episodes (`per_seed["avg100"]`) and the wall-clock so
+    far (`wall_s` [s]) go into the chunk's `metrics.jsonl` row; it ends the run once every seed's
+    average is ≥ `SOLVED` when `stop_when_solved`.
+
+    The average is exact for a trainer that keeps a ring of its last 100 returns (HIRO's
+    worker, `window_from_ring`); otherwise each chunk's mean return counts once per episode the
+    chunk finished (`returns`, carried over on resume)."""
+
+    def __init__(self, label: str, window: int, returns: list[list[float]], stop_when_solved: bool,
+                 wall_before: float = 0.0):
+        self.label, self.window, self.returns, self.stop_when_solved = label, window, returns, stop_when_solved
+        self.t0 = time.perf_counter() - wall_before
+        self.exact: bool | None = None
+
+    def __call__(self, state, row: dict) -> bool:
+        ring = window_from_ring(state, self.window) if self.window == RING else None
+        self.exact = ring is not None
+        if ring is None:
+            per_seed = row["per_seed"]
+            for s, (ended, ret) in enumerate(zip(per_seed["episodes"], per_seed["episode_return"])):
+                if ended > 0 and np.isfinite(ret):
+                    self.returns[s].extend([float(ret)] * int(ended))
+        windows = ring if ring is not None else self.returns
+        avg = [float(np.mean(r[-self.window:])) if r else float("nan") for r in windows]
+        row["per_seed"]["avg100"] = avg
+        row["wall_s"] = time.perf_counter() - self.t0
+        print(f"{self.label} steps {int(row['steps']):,} {row['wall_s']:6.0f} s  "
+              f"avg100 {' '.join(f'{a:6.1f}' for a in avg)}", flush=True)
+        return self.stop_when_solved and all(np.isfinite(avg)) and min(avg) >= SOLVED
+
+
+def _carried_window(run_dir: pathlib.Path, seeds: int, steps_done: int) -> tuple[list[list[float]], str]:
+    """The chunk-means window a resumed run carries on with: every seed's chunk means up to
+    `steps_done`, from its `metrics.jsonl` (or, in a run directory without per-seed rows, its
+    `returns.json`), and where it came from."""
+    rows = [r for r in _metrics_rows(run_dir) if "per_seed" in r and r["steps"] <= steps_done]
+    if rows:
+        returns = [[] for _ in range(seeds)]
+        for r in rows:
+            for s, (ended, ret) in enumerate(zip(_nan(r["per_seed"]["episodes"]), _nan(r["per_seed"]["episode_return"]))):
+                if ended > 0 and np.isfinite(ret):
+                    returns[s].extend([ret] * int(ended))
+        return returns, "metrics.jsonl"
+    saved = run_dir / "returns.json"
+    if saved.exists():
+        return json.loads(saved.read_text())["returns"], "returns.json"
+    return [[] for _ in range(seeds)], "nothing (an empty window)"
+
+
+def _resumed(resume: pathlib.Path, total_steps: int, previous: dict | None):
+    """`(RunConfig fields, agent config, start chunk, steps done)` of a run to continue to
+    `total_steps` per seed; ValueError when `previous` (the row it extends) does not end where its
+    checkpoint is, or when `total_steps` adds no chunk."""
+    saved, config = saved_configs(resume)
+    config = dataclasses.replace(config, total_steps=total_steps)
+    start = run_progress(resume)[0]
+    steps_done = start * config.chunk_steps
+    curve = previous["curve"] if previous else []
+    if curve and curve[-1]["steps"] != steps_done:
+        raise ValueError(f"--resume {resume}: its checkpoint is at {steps_done:,} steps per seed, but the row "
+                         f"it extends ends at {curve[-1]['steps']:,}")
+    if start >= -(-total_steps // config.chunk_steps):
+        raise ValueError(f"--resume {resume}: already at chunk {start}; --total-steps {total_steps:,} "
+                         f"adds no chunk of {config.chunk_steps:,} steps")
+    return saved, config, start, steps_done
+
+
 def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 100, overrides: dict | None = None,
         runs_dir: pathlib.Path | None = None, env_overrides: tuple[str, ...] = (),
         resume: pathlib.Path | None = None, previous: dict | None = None, stop_when_solved: bool = True,
         seed: int = 0) -> dict:
     """Trains `seeds` seeds of `algo` on `env_name` (its config changed by `env_overrides`,
-    `"field=value"` strings as `make train`'s) in one vmapped program (saved under
-    `runs_dir` when given). It stops after the first chunk at which every seed's average is
+    `"field=value"` strings as `make train`'s) as one `hrljax.runner.train` run under `runs_dir`
+    (a scratch directory, deleted afterwards, when None) and returns its row, read from the run's
+    `metrics.jsonl`. It stops after the first chunk at which every seed's average is
     ≥ `SOLVED` (the row's `solved_at`), unless `stop_when_solved` is False: then it
     trains to `total_steps`, so the row shows whether the seeds stay there. Seed i of the run
     starts from `split(PRNGKey(seed), seeds)[i]` (as `make train`'s `--seed`), so another
     `seed` is another draw of every seed.
 
-    With `resume` (a run directory of this script), the run's own algo, env, env overrides,
-    seeds and config are used instead (`total_steps` replaced), training continues from its
-    checkpoint, and `previous` (its row) supplies the curve and wall-clock so far.
+    With `resume` (a run directory), the run's own algo, env, env overrides, seeds and config are
+    used instead (`total_steps` replaced), and the run continues in place from its newest
+    checkpoint; `previous` (its row) supplies the curve and wall-clock so far. Each row names the
+    checkpoint it ended at (`checkpoint`), so a row a later resume extended still loads its own.
     """
-    resumed_from = None
+    returns, resumed_from, start_steps, physics = [[] for _ in range(seeds)], None, 0, None
     if resume is not None:
-        loaded = load_run(resume)
-        algo, env_name, env = loaded.algo, loaded.env_name, loaded.env
-        seeds = loaded.instances
-        seed = loaded.seed
-        env_overrides = loaded.env_overrides
-        config = dataclasses.replace(loaded.config, total_steps=total_steps)
+        resume = pathlib.Path(resume)
+        saved, config, start, start_steps = _resumed(resume, total_steps, previous)
+        algo, env_name, seed, seeds = saved["algo"], saved["env"], saved.get("seed", 0), saved.get("num_seeds", 1)
+        env_overrides, physics = tuple(saved.get("env_overrides", ())), saved.get("physics")
         overrides = _overrides_of(algo, config)
-    else:
-        env = RunConfig(env=env_name, algo=algo, num_seeds=seeds, env_overrides=tuple(env_overrides)).make_env()
-        config = config_for(algo, total_steps, overrides)
-    trainer = agent(algo)[1](config, env)
-    chunk = jax.jit(jax.vmap(trainer.chunk, axis_name=SEED_AXIS))  # hrljax.batching
-    t0 = time.perf_counter()
-    if resume is None:
-        state, start = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(seed), seeds)), 0
-    else:
-        state, start = loaded.state, loaded.step
-    # HIRO keeps the exact last 100 returns; other trainers' windows count each chunk's mean return
-    # once per episode it finished
-    exact = window == RING and window_from_ring(state, window) is not None
-    returns, curve = [[] for _ in range(seeds)], []
-    if resume is not None:
-        steps_done = int(np.asarray(state.steps)[0]) if hasattr(state, "steps") else None
-        curve = list(previous["curve"]) if previous else []
-        if curve and steps_done is not None and curve[-1]["steps"] != steps_done:
-            raise ValueError(f"--resume {resume}: its checkpoint is at {steps_done:,} steps per seed, but the row "
-                             f"it extends ends at {curve[-1]['steps']:,}")
-        if start >= trainer.num_chunks:
-            raise ValueError(f"--resume {resume}: already at chunk {start}; --total-steps {total_steps:,} "
-                             f"adds no chunk of {config.chunk_steps:,} steps")
-        t0 -= previous["wall_s"] if previous else 0.0
-        saved = resume / "returns.json"
-        if exact:
-            source = "the trainer's ring of the last 100 returns"
-        elif saved.exists():
-            returns, source = json.loads(saved.read_text())["returns"], "returns.json"
-        else:
-            source = "nothing (an empty window)"
-        resumed_from = {"run_dir": str(resume), "chunk": start, "steps": steps_done,
+        returns, source = _carried_window(resume, seeds, start_steps)
+        resumed_from = {"run_dir": str(resume), "chunk": start, "steps": start_steps,
                         "extends": previous.get("label") if previous else None,
-                        "extends_window": previous.get("window", "chunk means") if previous else None,
-                        "window_from": source}
-        print(f"resumed {resume} at chunk {start}/{trainer.num_chunks}; the 100-episode window from {source}",
-              flush=True)
+                        "extends_window": previous.get("window", "chunk means") if previous else None}
+    else:
+        config = config_for(algo, total_steps, overrides)
+    monitor = Window(f"{algo} {env_name}", window, returns, stop_when_solved, previous["wall_s"] if previous else 0.0)
+    with tempfile.TemporaryDirectory() as scratch:
+        run_config = RunConfig(env=env_name, algo=algo, seed=seed, num_seeds=seeds,
+                               runs_dir=str(scratch if runs_dir is None else runs_dir),
+                               resume=None if resume is None else str(resume),
+                               checkpoint_every=-(-total_steps // config.chunk_steps), max_checkpoints=10,
+                               eval_every=0, progress=False, env_overrides=tuple(env_overrides), physics=physics)
+        run_dir = train(run_config, config, monitor=monitor)
+        rows = [r for r in _metrics_rows(run_dir) if r["steps"] > start_steps]
+        checkpoint = run_progress(run_dir)[0]
+    if resumed_from is not None:
+        resumed_from["window_from"] = "the trainer's ring of the last 100 returns" if monitor.exact else source
+    curve = list(previous["curve"]) if previous else []
+    curve += [{"steps": int(r["steps"]), "wall_s": r["wall_s"], "avg100": _nan(r["per_seed"]["avg100"])} for r in rows]
     solved_at = previous.get("solved_at") if previous else None
-    for i in range(start, trainer.num_chunks):
-        state, m = chunk(state)
-        jax.block_until_ready(state)
-        if exact:
-            returns = window_from_ring(state, window)
-        else:
-            ended, ret = np.asarray(m["episodes"]), np.asarray(m["episode_return"])
-            for s in range(seeds):
-                if ended[s] > 0 and np.isfinite(ret[s]):
-                    returns[s].extend([float(ret[s])] * int(ended[s]))
-        avg = [float(np.mean(r[-window:])) if r else float("nan") for r in returns]
-        steps = int(np.asarray(m["steps"])[0])
-        wall = time.perf_counter() - t0
-        curve.append({"steps": steps, "wall_s": wall, "avg100": avg})
-        print(f"{algo} {env_name} chunk {i + 1}/{trainer.num_chunks} steps {steps:,} {wall:6.0f} s  "
-              f"avg100 {' '.join(f'{a:6.1f}' for a in avg)}", flush=True)
-        if all(np.isfinite(avg)) and min(avg) >= SOLVED:
-            solved_at = solved_at or {"steps": steps, "wall_s": wall}
-            if stop_when_solved:
-                break
+    if solved_at is None and crossing(curve) is not None:
+        solved_at = next({"steps": c["steps"], "wall_s": c["wall_s"]} for c in curve if c["steps"] == crossing(curve))
     final = curve[-1]["avg100"]
-    wall = time.perf_counter() - t0
-    saved = None if runs_dir is None else str(save_run(runs_dir, algo, env_name, seeds, config, state, i + 1,
-                                                       env_overrides, [r[-window:] for r in returns], seed))
+    kept = runs_dir is not None or resume is not None
     return {"algo": algo, "env": env_name, "seeds": seeds, "seed": seed, "total_steps": total_steps, "solved_at": solved_at,
             "stop_when_solved": stop_when_solved,
-            "resumed_from": resumed_from, "window": "exact" if exact else "chunk means",
+            "resumed_from": resumed_from, "window": "exact" if monitor.exact else "chunk means",
             "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in (overrides or {}).items()},
             "env_overrides": list(env_overrides),
-            "run_dir": saved,
+            "run_dir": str(run_dir) if kept else None, "checkpoint": checkpoint if kept else None,
             "seeds_solved": int(sum(a >= SOLVED for a in final if np.isfinite(a))), "final_avg100": final,
-            "first_solved_steps": first_solved(curve), "wall_s": wall, "curve": curve}
+            "first_solved_steps": first_solved(curve), "wall_s": time.perf_counter() - monitor.t0, "curve": curve}
 
 
 def first_solved(curve: list[dict]) -> list[int | None]:
@@ -302,7 +320,7 @@ def exact_finals(rows: list[dict]) -> list[dict]:
         d = r.get("run_dir")
         if r.get("window") == "exact" or not d or not pathlib.Path(d).is_dir():
             continue
-        ring = window_from_ring(load_run(d).state, RING)
+        ring = window_from_ring(load_run(d, step=r.get("checkpoint")).state, RING)
         if ring is None:
             continue
         exact = [float(np.mean(x)) if x else float("nan") for x in ring]
@@ -316,12 +334,13 @@ def exact_finals(rows: list[dict]) -> list[dict]:
     return out
 
 
-def greedy(run_dir: str | pathlib.Path, episodes: int, seed: int = 0) -> dict:
+def greedy(run_dir: str | pathlib.Path, episodes: int, seed: int = 0, step: int | None = None) -> dict:
     """Per trained seed of `run_dir`, the greedy policy (no exploration noise, no learning) on
     `episodes` fresh episodes: its success rate (the task ended the episode) and mean return.
     The training average mixes in exploration and a policy that changes as it learns; this is
-    what the policy that training stopped with does."""
-    loaded = load_run(run_dir)
+    what the policy that training stopped with does. `step`: the checkpoint (a chunk) to load,
+    a row's `checkpoint` (default: the newest)."""
+    loaded = load_run(run_dir, step=step)
     keys = jax.random.split(jax.random.PRNGKey(seed), loaded.instances)
     one = functools.partial(evaluate_trainer, loaded.trainer, loaded.env, num_episodes=episodes)
     result = jax.jit(jax.vmap(one))(without_buffers(loaded.state, batch_dims=1), keys)
@@ -546,7 +565,6 @@ def main(argv=None) -> int:
     else:
         jobs = [(algo, env, {}) for env in args.envs or DEFAULT_ENVS for algo in args.algos or DEFAULT_ALGOS]
     if not args.plot_only:
-        enable_compilation_cache()
         for algo, env, resuming in jobs:
             row = run(algo, env, args.seeds, args.total_steps,
                       overrides=None if resuming else parse_overrides(args.set, algo),
@@ -569,7 +587,7 @@ def main(argv=None) -> int:
             r = by_key.get(key)
             if r is None or not r.get("run_dir") or not pathlib.Path(r["run_dir"]).is_dir():
                 raise SystemExit(f"--greedy {key}: no row with a run directory on disk in {out}")
-            r["greedy"] = greedy(r["run_dir"], args.episodes)
+            r["greedy"] = greedy(r["run_dir"], args.episodes, step=r.get("checkpoint"))
             print(f"{key}: greedy success {np.round(r['greedy']['success_rate'], 2).tolist()}, "
                   f"mean return {np.round(r['greedy']['mean_return'], 1).tolist()}", flush=True)
         out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")

@@ -30,7 +30,8 @@ import math
 import pathlib
 import signal
 import time
-from typing import Literal
+from collections.abc import Callable
+from typing import Any, Literal
 
 import jax
 import jax.numpy as jnp
@@ -162,9 +163,30 @@ def stop_requested() -> bool:
     return _Stop.requested
 
 
-def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
+Monitor = Callable[[Any, dict], bool]
+"""`monitor(state, row) -> stop`, called on the host after every chunk: `state` is the vmapped
+training state (leading axis [num_seeds]), `row` the `metrics.jsonl` row about to be written
+(`steps`, the scalars, `per_seed`: each metric's list of num_seeds floats). It may add scalars or
+`per_seed` lists to `row`, which are logged with it; returning True ends the run after this
+chunk, checkpointed (a stopping rule such as every seed's windowed return reaching a threshold)."""
+
+
+def _row(metrics: dict, seconds: float, chunk_steps: int, num_seeds: int, previous_updates: float) -> dict:
+    """The logged values of one chunk: each metric's mean over seeds (NaN-skipping), the
+    throughput, and `per_seed` (each metric's value per seed, NaN where a seed has none)."""
+    row = {k: float(np.nanmean(v)) if np.isfinite(v).any() else math.nan for k, v in metrics.items()}
+    metrics = {k: v if v.ndim == 1 else v.reshape(num_seeds, -1).mean(axis=1) for k, v in metrics.items()}
+    row["env_steps_per_s"] = chunk_steps * num_seeds / seconds
+    if "updates" in row:
+        row["updates_per_s"] = (row["updates"] - previous_updates) / seconds
+    row["per_seed"] = {k: [float(x) for x in v] for k, v in metrics.items()}
+    return row
+
+
+def train(run: RunConfig, agent_config, log=print, monitor: Monitor | None = None) -> pathlib.Path:
     """Runs (or resumes) one training run of `run.algo` with `agent_config` (that algorithm's config
-    class) on `run.env`; returns its directory. `log(message)` receives the one-line notes."""
+    class) on `run.env`; returns its directory. `log(message)` receives the one-line notes;
+    `monitor` (`Monitor`) sees the state after every chunk and may add to its row or end the run."""
     enable_compilation_cache()
     env = run.make_env()
     _, make_train = agent(run.algo)
@@ -201,19 +223,20 @@ def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
             t0 = time.perf_counter()
             state, metrics = chunk(state)
             metrics = jax.tree.map(lambda x: np.asarray(x), metrics)
-            seconds = time.perf_counter() - t0
-            scalars = {k: float(np.nanmean(v)) if np.isfinite(v).any() else math.nan for k, v in metrics.items()}
-            scalars["env_steps_per_s"] = chunk_steps * run.num_seeds / seconds
-            if "updates" in scalars:
-                scalars["updates_per_s"] = (scalars["updates"] - previous_updates) / seconds
-                previous_updates = scalars["updates"]
+            row = _row(metrics, time.perf_counter() - t0, chunk_steps, run.num_seeds, previous_updates)
+            previous_updates = row.get("updates", previous_updates)
             last = i + 1 == trainer.num_chunks
             if run.eval_every and ((i + 1) % run.eval_every == 0 or last):
                 eval_keys = jax.vmap(jax.random.fold_in, (None, 0))(jax.random.PRNGKey(run.seed + 1), jnp.arange(run.num_seeds) + i)
-                scalars["eval_return"] = float(np.mean(evaluate_all(state, eval_keys)))
-            logger.log((i + 1) * chunk_steps, scalars)
-            if (i + 1) % run.checkpoint_every == 0 or last or _Stop.requested:
+                row["eval_return"] = float(np.mean(evaluate_all(state, eval_keys)))
+            stop = bool(monitor(state, row)) if monitor is not None else False
+            per_seed = row.pop("per_seed")
+            logger.log((i + 1) * chunk_steps, row, per_seed)
+            if (i + 1) % run.checkpoint_every == 0 or last or stop or _Stop.requested:
                 ckpt.save(i + 1, state)
+            if stop:
+                log(f"stopped by its monitor after chunk {i + 1}/{trainer.num_chunks}; saved in {run_dir / 'checkpoints'}")
+                break
             if _Stop.requested:
                 log(f"SIGTERM: saved chunk {i + 1} in {run_dir / 'checkpoints'}; exiting")
                 break

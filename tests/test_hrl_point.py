@@ -56,10 +56,15 @@ def test_resume_continues_the_run_bit_for_bit_and_extends_its_row(tmp_path):
     assert len(g["success_rate"]) == len(g["mean_return"]) == 2 and all(0 <= x <= 1 for x in g["success_rate"])
     assert g == hrl_point.greedy(straight["run_dir"], episodes=4)  # the same final state, the same episodes
 
-    with pytest.raises(ValueError, match="ends at 1,600"):  # a row that is not the run's
-        hrl_point.run("hiro", "probe_goal", 2, 2_400, resume=tmp_path / first["run_dir"], previous=straight)
+    # the run went on in place: its checkpoint is now at 1,600 steps, where row `first` does not end
+    assert resumed["run_dir"] == first["run_dir"] and (first["checkpoint"], resumed["checkpoint"]) == (1, 2)
+    with pytest.raises(ValueError, match="ends at 800"):  # a row that is not the run's
+        hrl_point.run("hiro", "probe_goal", 2, 2_400, resume=tmp_path / first["run_dir"], previous=first)
     with pytest.raises(ValueError, match="adds no chunk"):
-        hrl_point.run("hiro", "probe_goal", 2, 800, resume=tmp_path / first["run_dir"], previous=first)
+        hrl_point.run("hiro", "probe_goal", 2, 1_600, resume=tmp_path / first["run_dir"], previous=resumed)
+    # row `first` still loads the state it ended at
+    early = hrl_point.greedy(first["run_dir"], episodes=4, step=first["checkpoint"])
+    assert early != g and early == hrl_point.greedy(first["run_dir"], episodes=4, step=1)
 
 
 def test_evaluation_flags_alone_train_nothing(tmp_path, monkeypatch):

@@ -75,19 +75,25 @@ def _typed(cls: type, values: dict) -> Any:
     return cls(**kwargs)
 
 
+def saved_configs(run_dir: str | pathlib.Path) -> tuple[dict, Any]:
+    """`(run, agent config)` of a run directory's `config.json`: the `RunConfig` fields as a dict
+    (`algo`, `env`, `seed`, `num_seeds`, `env_overrides`, …) and the agent's config as its
+    algorithm's config class. FileNotFoundError when `run_dir` has no `config.json`."""
+    path = pathlib.Path(run_dir) / "config.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: not a run directory (no config.json)")
+    saved = json.loads(path.read_text())
+    return saved["run"], _typed(agent(saved["run"]["algo"])[0], saved["agent"])
+
+
 def load_run(run_dir: str | pathlib.Path, step: int | None = None) -> LoadedRun:
     """Rebuilds the run in `run_dir` from its `config.json` and newest readable checkpoint, or
     checkpoint `step` (a chunk number under `checkpoints/`; an error names the saved ones),
     matched by leaf path: a run still loads after its env's state gained a field, see
     `hrljax.io.checkpoint.Checkpointer.restore`."""
     run_dir = pathlib.Path(run_dir)
-    path = run_dir / "config.json"
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: not a run directory (no config.json)")
-    saved = json.loads(path.read_text())
-    run, agent_values = saved["run"], saved["agent"]
-    config_cls, make_train = agent(run["algo"])
-    config = _typed(config_cls, agent_values)
+    run, config = saved_configs(run_dir)
+    make_train = agent(run["algo"])[1]
     env_overrides = tuple(run.get("env_overrides", ()))
     if run.get("physics") and not any(str(o).startswith("physics=") for o in env_overrides):
         env_overrides += (f"physics={run['physics']}",)  # the backend `--physics` chose

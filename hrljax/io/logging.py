@@ -159,9 +159,13 @@ class RunLogger:
         """Saves the resolved configs as `config.json` (`write_config`)."""
         write_config(self.run_dir, **configs)
 
-    def log(self, steps: int, scalars: dict[str, float]) -> None:
-        """Appends one `metrics.jsonl` row and TensorBoard scalars at x = `steps`; moves the bar."""
+    def log(self, steps: int, scalars: dict[str, float], per_seed: dict[str, list[float]] | None = None) -> None:
+        """Appends one `metrics.jsonl` row and TensorBoard scalars at x = `steps`; moves the bar.
+        `per_seed` (metric → one float per seed) goes into the row as `per_seed`, not to
+        TensorBoard (non-finite values are written as null)."""
         row = {"steps": int(steps), **{k: jsonable(float(v)) for k, v in scalars.items()}}
+        if per_seed is not None:
+            row["per_seed"] = {k: [jsonable(float(x)) for x in v] for k, v in per_seed.items()}
         try:
             self._metrics.write(json.dumps(row) + "\n")
             self._metrics.flush()
