@@ -72,7 +72,7 @@ RING = 100
 TD3_POINT = dict(num_envs=16, chunk_steps=8_000, learning_starts=10_000, batch_size=64, buffer_size=100_000,
                  actor_lr=3e-4, critic_lr=1e-3, actor_hidden=(128, 128), critic_hidden=(128, 128),
                  exploration_noise=0.2, updates_per_step=4)
-"""TD3's Point settings over its registered defaults (those of `experiments/point_maze_td3.py`)."""
+"""TD3's Point settings over its registered defaults (`experiments/point_maze_td3.py` trains them too)."""
 
 
 def config_for(algo: str, total_steps: int, overrides: dict | None = None):
@@ -114,13 +114,13 @@ def _overrides_of(algo: str, config) -> dict:
             if getattr(config, f.name) != getattr(base, f.name)}
 
 
-def _metrics_rows(run_dir: pathlib.Path) -> list[dict]:
+def metrics_rows(run_dir: pathlib.Path) -> list[dict]:
     """The rows of a run's `metrics.jsonl` (none when it has no such file)."""
     path = run_dir / "metrics.jsonl"
     return [json.loads(line) for line in path.read_text().splitlines()] if path.is_file() else []
 
 
-def _nan(values: list) -> list[float]:
+def as_floats(values: list) -> list[float]:
     """A per-seed list as read back from JSON: null (a non-finite value) → NaN."""
     return [float("nan") if v is None else float(v) for v in values]
 
@@ -162,11 +162,11 @@ def _carried_window(run_dir: pathlib.Path, seeds: int, steps_done: int) -> tuple
     """The chunk-means window a resumed run carries on with: every seed's chunk means up to
     `steps_done`, from its `metrics.jsonl` (or, in a run directory without per-seed rows, its
     `returns.json`), and where it came from."""
-    rows = [r for r in _metrics_rows(run_dir) if "per_seed" in r and r["steps"] <= steps_done]
+    rows = [r for r in metrics_rows(run_dir) if "per_seed" in r and r["steps"] <= steps_done]
     if rows:
         returns = [[] for _ in range(seeds)]
         for r in rows:
-            for s, (ended, ret) in enumerate(zip(_nan(r["per_seed"]["episodes"]), _nan(r["per_seed"]["episode_return"]))):
+            for s, (ended, ret) in enumerate(zip(as_floats(r["per_seed"]["episodes"]), as_floats(r["per_seed"]["episode_return"]))):
                 if ended > 0 and np.isfinite(ret):
                     returns[s].extend([ret] * int(ended))
         return returns, "metrics.jsonl"
@@ -233,12 +233,12 @@ def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 10
                                checkpoint_every=-(-total_steps // config.chunk_steps), max_checkpoints=10,
                                eval_every=0, progress=False, env_overrides=tuple(env_overrides), physics=physics)
         run_dir = train(run_config, config, monitor=monitor)
-        rows = [r for r in _metrics_rows(run_dir) if r["steps"] > start_steps]
+        rows = [r for r in metrics_rows(run_dir) if r["steps"] > start_steps]
         checkpoint = run_progress(run_dir)[0]
     if resumed_from is not None:
         resumed_from["window_from"] = "the trainer's ring of the last 100 returns" if monitor.exact else source
     curve = list(previous["curve"]) if previous else []
-    curve += [{"steps": int(r["steps"]), "wall_s": r["wall_s"], "avg100": _nan(r["per_seed"]["avg100"])} for r in rows]
+    curve += [{"steps": int(r["steps"]), "wall_s": r["wall_s"], "avg100": as_floats(r["per_seed"]["avg100"])} for r in rows]
     solved_at = previous.get("solved_at") if previous else None
     if solved_at is None and crossing(curve) is not None:
         solved_at = next({"steps": c["steps"], "wall_s": c["wall_s"]} for c in curve if c["steps"] == crossing(curve))

@@ -2,7 +2,7 @@
 
 `python -m experiments.mountain_car [--algos td3 ddpg ...] [--seeds N]`
 
-Each entry trains with the host loop's chunk function and, after every chunk, evaluates the
+Each entry is one `hrljax.runner.train` run that, after every chunk, evaluates the
 deterministic policy on 100 episodes (`docs/studies/mountain_car.md`: solved = mean ≥ 90 on the continuous env, ≥ −110
 on the discrete one). It records the env steps and the wall-clock (compile included and
 excluded) at which the threshold was first met, or the best evaluation if the budget ran out.
@@ -16,16 +16,12 @@ import argparse
 import dataclasses
 import json
 import pathlib
+import tempfile
 import time
 
-import jax
-import numpy as np
-
-import hrljax
 from experiments.report import with_provenance
-from hrljax.agents.common.acting import evaluate
 from hrljax.agents.registry import agent, algorithms
-from hrljax.io.cache import enable_compilation_cache
+from hrljax.runner import RunConfig, train
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -54,37 +50,42 @@ ENTRIES = {
 }
 
 
+class _Threshold:
+    """The run's `Monitor` (`hrljax.runner.Monitor`): ends it at the first chunk whose
+    evaluation (`eval_return`, the runner's greedy episodes after every chunk) reaches
+    `threshold`, noting that chunk's steps, wall-clock since `t_start` and episodes so far."""
+
+    def __init__(self, threshold: float, t_start: float):
+        self.threshold, self.t_start, self.solved_at = threshold, t_start, None
+
+    def __call__(self, state, row: dict) -> bool:
+        if row["eval_return"] < self.threshold:
+            return False
+        self.solved_at = {"steps": int(row["steps"]), "wall_s": time.perf_counter() - self.t_start,
+                          "episodes": int(row["episodes_total"]) if "episodes_total" in row else None}
+        return True
+
+
 def run_entry(algo: str, seed: int, eval_episodes: int) -> dict:
+    """One `hrljax.runner.train` run of `algo` on its entry's env (in a scratch run directory),
+    evaluated on `eval_episodes` greedy episodes after every chunk, until the threshold or the
+    budget; the row is read from the run's `metrics.jsonl`."""
     env_name, threshold, budget, overrides = ENTRIES[algo]
-    env = hrljax.make(env_name)
-    config_cls, make_train = agent(algo)
+    config_cls = agent(algo)[0]
     fields = {f.name for f in dataclasses.fields(config_cls)}
     config = config_cls(**{k: v for k, v in overrides.items() if k in fields}, total_steps=budget)
-    trainer = make_train(config, env)
-    chunk = jax.jit(trainer.chunk)
-    score = jax.jit(lambda s, k: evaluate(env, trainer.act, s, k, eval_episodes).returns.mean())
-    t_start = time.perf_counter()
-    state = jax.jit(trainer.init)(jax.random.PRNGKey(seed))
-    jax.block_until_ready(state)
-    compile_s, best, solved_at, curve = 0.0, -np.inf, None, []
-    for i in range(trainer.num_chunks):
-        t0 = time.perf_counter()
-        state, metrics = chunk(state)
-        jax.block_until_ready(state)
-        if i == 0:
-            compile_s = time.perf_counter() - t0  # the first call compiles (upper bound)
-        ret = float(score(state, jax.random.PRNGKey(10_000 + i)))
-        steps = int(np.asarray(metrics["steps"]))
-        curve.append((steps, ret))
-        best = max(best, ret)
-        if ret >= threshold:
-            solved_at = {"steps": steps, "wall_s": time.perf_counter() - t_start,
-                         "episodes": None if "episodes_total" not in metrics else int(metrics["episodes_total"])}
-            break
+    monitor = _Threshold(threshold, time.perf_counter())
+    with tempfile.TemporaryDirectory() as scratch:
+        run = RunConfig(env=env_name, algo=algo, seed=seed, runs_dir=scratch, eval_every=1,
+                        eval_episodes=eval_episodes, checkpoint_every=-(-budget // config.chunk_steps), progress=False)
+        run_dir = train(run, config, monitor=monitor)
+        rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    curve = [(int(r["steps"]), r["eval_return"]) for r in rows]
     return {"algo": algo, "env": env_name, "seed": seed, "threshold": threshold, "budget_steps": budget,
-            "solved": solved_at is not None, "solved_at": solved_at, "best_eval": best,
-            "first_chunk_s": compile_s, "wall_s": time.perf_counter() - t_start, "curve": curve,
-            "config": dataclasses.asdict(config)}
+            "solved": monitor.solved_at is not None, "solved_at": monitor.solved_at,
+            "best_eval": max(ret for _, ret in curve),
+            "first_chunk_s": config.chunk_steps / rows[0]["env_steps_per_s"],  # the first call compiles (upper bound)
+            "wall_s": time.perf_counter() - monitor.t_start, "curve": curve, "config": dataclasses.asdict(config)}
 
 
 def main(argv=None) -> int:
@@ -94,7 +95,6 @@ def main(argv=None) -> int:
     p.add_argument("--eval-episodes", type=int, default=100)
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "mountain_car" / "result.json"))
     args = p.parse_args(argv)
-    enable_compilation_cache()
     out = pathlib.Path(args.out)
     rows = json.loads(out.read_text())["runs"] if out.exists() else []
     for algo in args.algos:

@@ -13,44 +13,43 @@ import argparse
 import dataclasses
 import json
 import pathlib
+import tempfile
 import time
 
-import jax
 import numpy as np
 
-import hrljax
+from experiments.hrl_point import TD3_POINT, Window, as_floats, crossing, metrics_rows
 from experiments.report import with_provenance
-from hrljax.agents.td3 import TD3Config, make_train
-from hrljax.batching import SEED_AXIS
-from hrljax.io.cache import enable_compilation_cache
+from hrljax.agents.td3 import TD3Config
+from hrljax.runner import RunConfig, train
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def run(seeds: int, config: TD3Config, window: int = 100, max_chunks: int | None = None) -> dict:
-    env = hrljax.make("point_maze")
-    trainer = make_train(config, env)
-    chunk = jax.jit(jax.vmap(trainer.chunk, axis_name=SEED_AXIS))  # hrljax.batching
-    t0 = time.perf_counter()
-    state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(0), seeds))
-    returns = [[] for _ in range(seeds)]  # per-seed episode returns, in chunk order (chunk means)
-    curve, solved_at, durations = [], None, []
-    for _ in range(min(trainer.num_chunks, max_chunks or trainer.num_chunks)):
-        tc = time.perf_counter()
-        state, m = chunk(state)
-        jax.block_until_ready(state)
-        durations.append(time.perf_counter() - tc)
-        ended, ret = np.asarray(m["episodes"]), np.asarray(m["episode_return"])
-        for s in range(seeds):  # each chunk's mean return stands for its `ended` episodes
-            returns[s].extend([float(ret[s])] * int(ended[s]))
-        avg = [float(np.mean(r[-window:])) if r else float("nan") for r in returns]
-        steps = int(np.asarray(m["steps"])[0])
-        curve.append({"steps": steps, "wall_s": time.perf_counter() - t0, "avg100": avg})
-        if solved_at is None and all(a >= 90 for a in avg if np.isfinite(a)) and all(np.isfinite(avg)):
-            solved_at = {"steps": steps, "wall_s": time.perf_counter() - t0}
-            break
+    """`seeds` seeds of `config` on PointMaze as one `hrljax.runner.train` run (in a scratch run
+    directory) until every seed's 100-episode average is ≥ 90 (`hrl_point.Window`, chunk means),
+    the budget, or `max_chunks` chunks; the curve and each chunk's seconds are read from the
+    run's `metrics.jsonl`."""
+    window_monitor = Window(f"td3 point_maze {seeds} seeds", window, [[] for _ in range(seeds)], stop_when_solved=True)
+    chunks = []
+
+    def monitor(state, row):
+        chunks.append(row["steps"])
+        solved = window_monitor(state, row)
+        return solved or (max_chunks is not None and len(chunks) >= max_chunks)
+
+    with tempfile.TemporaryDirectory() as scratch:
+        run_config = RunConfig(env="point_maze", algo="td3", num_seeds=seeds, runs_dir=scratch, eval_every=0,
+                               checkpoint_every=-(-config.total_steps // config.chunk_steps), progress=False)
+        rows = metrics_rows(train(run_config, config, monitor=monitor))
+    curve = [{"steps": int(r["steps"]), "wall_s": r["wall_s"], "avg100": as_floats(r["per_seed"]["avg100"])}
+             for r in rows]
+    crossed = crossing(curve)
+    solved_at = next(({"steps": c["steps"], "wall_s": c["wall_s"]} for c in curve if c["steps"] == crossed), None)
+    durations = [config.chunk_steps * seeds / r["env_steps_per_s"] for r in rows]
     steady = durations[1:] or durations
-    return {"seeds": seeds, "solved_at": solved_at, "curve": curve, "wall_s": time.perf_counter() - t0,
+    return {"seeds": seeds, "solved_at": solved_at, "curve": curve, "wall_s": time.perf_counter() - window_monitor.t0,
             "chunk_s": float(np.mean(steady)), "first_chunk_s": durations[0]}
 
 
@@ -60,13 +59,9 @@ def main(argv=None) -> int:
     p.add_argument("--total-steps", type=int, default=400_000)
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "point_maze_td3" / "result.json"))
     args = p.parse_args(argv)
-    enable_compilation_cache()
     # Dissertation Point settings where they fit (`docs/studies/hrl.md`): 2x128 hidden, batch 64, γ 0.99,
     # τ 0.005, target noise 0.2 clip 0.5, delay 2; exploration noise 0.2 instead of its ε-decay.
-    config = TD3Config(num_envs=16, total_steps=args.total_steps, chunk_steps=8_000, learning_starts=10_000,
-                       batch_size=64, buffer_size=100_000, actor_lr=3e-4, critic_lr=1e-3,
-                       actor_hidden=(128, 128), critic_hidden=(128, 128), exploration_noise=0.2,
-                       updates_per_step=4)
+    config = TD3Config(total_steps=args.total_steps, **TD3_POINT)
     many = run(args.seeds, config)
     one = run(1, config, max_chunks=6)  # timing only: steady-state seconds per chunk
     result = {"config": dataclasses.asdict(config), "vmapped": many, "single": one,
