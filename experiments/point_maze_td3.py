@@ -18,7 +18,8 @@ import time
 
 import numpy as np
 
-from experiments.hrl_point import TD3_POINT, Window, as_floats, crossing, metrics_rows
+from experiments.hrl_point import TD3_POINT, Window, as_floats, metrics_rows
+from experiments.hrl_point_report import crossing
 from experiments.report import with_provenance
 from hrljax.agents.td3 import TD3Config
 from hrljax.runner import RunConfig, train

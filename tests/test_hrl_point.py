@@ -9,7 +9,7 @@ import jax
 import numpy as np
 import pytest
 
-from experiments import hrl_point
+from experiments import hrl_point, hrl_point_report
 from hrljax.agents.runs import load_run
 
 # probe_goal's episodes last 30 steps, so 800-step chunks of 8 envs finish episodes every chunk
@@ -51,7 +51,7 @@ def test_resume_continues_the_run_bit_for_bit_and_extends_its_row(tmp_path):
         np.testing.assert_array_equal(x, y)
     assert resumed["overrides"] == straight["overrides"]  # read back from the run's config.json
     assert resumed["resumed_from"]["chunk"] == 1 and resumed["resumed_from"]["extends"] == "first"
-    assert hrl_point.window_of(resumed) == "exact"
+    assert hrl_point_report.window_of(resumed) == "exact"
     g = hrl_point.greedy(resumed["run_dir"], episodes=4)
     assert len(g["success_rate"]) == len(g["mean_return"]) == 2 and all(0 <= x <= 1 for x in g["success_rate"])
     assert g == hrl_point.greedy(straight["run_dir"], episodes=4)  # the same final state, the same episodes
