@@ -1,12 +1,14 @@
 """One training run, the library's one path: `train(RunConfig, agent_config) -> run directory`.
 
 Every run goes through `train`: the CLI (`hrljax.train`), the pipelines (`hrljax.pipelines`) and
-the `experiments/` scripts. It builds the env and the agent's `Trainer`, vmaps it over
+the `experiments/` scripts that train. It builds the env and the agent's `Trainer`, vmaps it over
 `num_seeds`, and moves only between compiled chunks: after each chunk it logs
 `metrics.jsonl` and TensorBoard, updates the progress bar, evaluates every `eval_every` chunks and
-checkpoints every `checkpoint_every` chunks (and at the end). SIGTERM finishes the current
-chunk, saves a checkpoint and returns; `RunConfig.resume` continues a run from its newest
-readable checkpoint (`NoReadableCheckpoint` if none can be read).
+checkpoints every `checkpoint_every` chunks (and at the end). A `Monitor` passed to `train` sees
+the state after each chunk, may add values to its `metrics.jsonl` row and may end the run (then
+checkpointed). SIGTERM finishes the current chunk, saves a checkpoint and returns;
+`RunConfig.resume` continues a run from its newest readable checkpoint (`NoReadableCheckpoint`
+if none can be read).
 
 Multi-device and multi-host: with several devices (on CPU:
 `XLA_FLAGS=--xla_force_host_platform_device_count=<cores>`) every agent's env batch is sharded

@@ -79,6 +79,29 @@ def test_run_directory_records(tmp_path):
     assert list((run_dir / "tb").glob("events.out.tfevents.*"))
 
 
+def test_a_monitor_adds_to_the_rows_and_ends_the_run_checkpointed(tmp_path):
+    run, agent = parse([*SMALL, "--num-seeds", "2", "--eval-every", "0", "--checkpoint-every", "10",
+                        "--runs-dir", str(tmp_path)])
+    seen = []
+
+    def monitor(state, row):
+        assert jax.tree.leaves(state)[0].shape[0] == 2  # the vmapped state, one instance per seed
+        seen.append(row["steps"])
+        row["per_seed"]["twice"] = [2 * x for x in row["per_seed"]["critic_loss"]]
+        return len(seen) == 3
+
+    run_dir = train(run, agent, monitor=monitor)
+    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    assert [r["steps"] for r in rows] == [100, 200, 300] == seen
+    for r in rows:
+        per_seed = r["per_seed"]
+        assert len(per_seed["critic_loss"]) == 2 and per_seed["twice"] == [2 * x for x in per_seed["critic_loss"]]
+        np.testing.assert_allclose(np.mean(per_seed["critic_loss"]), r["critic_loss"], rtol=1e-6)
+    ckpt = Checkpointer(run_dir / "checkpoints")
+    assert ckpt.steps() == [3]  # not a checkpoint chunk (every 10): saved because the monitor ended the run
+    ckpt.close()
+
+
 def _spawn(args, tmp_path):
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     return subprocess.Popen([sys.executable, "-m", "hrljax.train", *args, "--runs-dir", str(tmp_path)],
