@@ -1,1 +1,3 @@
-"""Input/output: the persistent compilation cache (and later checkpoints, logging, rendering)."""
+"""Input/output: the persistent compilation cache, checkpoints with integrity manifests, run
+records (`config.json`, `metrics.jsonl`, TensorBoard), finding runs on disk (`.runs`) and the
+run lock."""
