@@ -55,12 +55,8 @@ import numpy as np
 from experiments.hrl_point_report import (
     SOLVED,
     crossing,
-    draws,
     first_solved,
-    plot,
-    plot_draws,
-    plot_seeds,
-    summary,
+    write_outputs,
 )
 from hrljax.agents.common.acting import evaluate_trainer
 from hrljax.agents.registry import agent, config_overrides
@@ -312,7 +308,8 @@ def _by_key(rows: list[dict]) -> dict[str, dict]:
     return {f"{r['env']}:{r.get('label', r['algo'])}": r for r in rows}
 
 
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
+    """The command line (`--help`)."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--algos", nargs="+", default=None, help=f"algorithms to train (default: {' '.join(DEFAULT_ALGOS)})")
     p.add_argument("--envs", nargs="+", default=None, help=f"envs to train on (default: {' '.join(DEFAULT_ENVS)})")
@@ -341,7 +338,11 @@ def main(argv=None) -> int:
                    help="train to --total-steps even after every seed's average is >= 90 (default: stop there)")
     p.add_argument("--seed-lines", nargs="*", default=[], metavar="ENV:LABEL",
                    help="rows drawn seed by seed, one panel each, into <plot stem>_seeds.png")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
     out = pathlib.Path(args.out)
     rows = _read_rows(out)
     if args.resume is not None:
@@ -393,29 +394,7 @@ def main(argv=None) -> int:
         out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")
     if args.windows is not None:
         pathlib.Path(args.windows).write_text(json.dumps({"rows": exact_finals(rows)}, indent=1) + "\n")
-    out.with_suffix(".md").write_text(summary(rows))
-    main_rows = [r for r in rows if r.get("label", r["algo"]) == r["algo"]]
-    variants = pathlib.Path(args.plot).with_name(pathlib.Path(args.plot).stem + "_variants.png")
-    wrote = [str(out), str(out.with_suffix(".md"))]
-    if main_rows:  # a JSON of labelled variants only has no current-defaults figure
-        plot(main_rows, pathlib.Path(args.plot))
-        wrote.append(f"{args.plot} (current defaults)")
-    if len(main_rows) < len(rows):
-        plot([r for r in rows if r not in main_rows], variants)
-        wrote.append(f"{variants} (labelled variants)")
-    groups = draws(rows)
-    if groups:
-        draws_png = pathlib.Path(args.plot).with_name(pathlib.Path(args.plot).stem + "_draws.png")
-        plot_draws(groups, draws_png)
-        wrote.append(f"{draws_png} (draws of seeds)")
-    if args.seed_lines:
-        by_key = _by_key(rows)
-        missing = [k for k in args.seed_lines if k not in by_key]
-        if missing:
-            raise SystemExit(f"--seed-lines: no row {', '.join(missing)} in {out}")
-        seeds_png = pathlib.Path(args.plot).with_name(pathlib.Path(args.plot).stem + "_seeds.png")
-        plot_seeds([by_key[k] for k in args.seed_lines], seeds_png)
-        wrote.append(f"{seeds_png} (seed by seed)")
+    wrote = write_outputs(rows, out, pathlib.Path(args.plot), args.seed_lines)
     print("wrote " + ", ".join(wrote))
     return 0
 

@@ -223,3 +223,33 @@ def plot_draws(groups: list[dict], path: pathlib.Path) -> None:
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False, ncol=2)
     axes[0][0].set_ylabel(f"seeds with 100-episode average ≥ {SOLVED:g}")
     save_figure(fig, path)
+
+
+def write_outputs(rows: list[dict], out: pathlib.Path, plot_path: pathlib.Path, seed_lines: list[str]) -> list[str]:
+    """Writes `out`'s markdown summary beside it and every figure of `rows` beside `plot_path`
+    (the current defaults, the labelled variants, the draws of seeds, and `seed_lines`'
+    `ENV:LABEL` rows seed by seed); returns what was written (SystemExit names a missing row)."""
+    out.with_suffix(".md").write_text(summary(rows))
+    main_rows = [r for r in rows if r.get("label", r["algo"]) == r["algo"]]
+    variants = plot_path.with_name(plot_path.stem + "_variants.png")
+    wrote = [str(out), str(out.with_suffix(".md"))]
+    if main_rows:  # a JSON of labelled variants only has no current-defaults figure
+        plot(main_rows, plot_path)
+        wrote.append(f"{plot_path} (current defaults)")
+    if len(main_rows) < len(rows):
+        plot([r for r in rows if r not in main_rows], variants)
+        wrote.append(f"{variants} (labelled variants)")
+    groups = draws(rows)
+    if groups:
+        draws_png = plot_path.with_name(plot_path.stem + "_draws.png")
+        plot_draws(groups, draws_png)
+        wrote.append(f"{draws_png} (draws of seeds)")
+    if seed_lines:
+        by_key = {f"{r['env']}:{r.get('label', r['algo'])}": r for r in rows}
+        missing = [k for k in seed_lines if k not in by_key]
+        if missing:
+            raise SystemExit(f"--seed-lines: no row {', '.join(missing)} in {out}")
+        seeds_png = plot_path.with_name(plot_path.stem + "_seeds.png")
+        plot_seeds([by_key[k] for k in seed_lines], seeds_png)
+        wrote.append(f"{seeds_png} (seed by seed)")
+    return wrote

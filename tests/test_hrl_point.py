@@ -107,7 +107,7 @@ def test_plot_draws_one_distinct_line_per_row_however_many_rows(monkeypatch, tmp
     curve = [{"steps": s, "avg100": [float(s), 0.0]} for s in (8_000, 16_000)]
     rows = [{"env": "point_push", "algo": "hiro", "label": f"v{i:02d}", "seeds": 2, "seeds_solved": 0,
              "curve": curve} for i in range(22)]
-    hrl_point.plot(rows, tmp_path / "p.png")
+    hrl_point_report.plot(rows, tmp_path / "p.png")
     (ax,) = figures[0].axes
     lines = [ln for ln in ax.get_lines() if ln.get_label().startswith("v")]
     assert [ln.get_label().split()[0] for ln in lines] == [f"v{i:02d}" for i in range(22)]
@@ -140,20 +140,20 @@ def test_draws_groups_a_config_over_its_seed_draws_and_counts_the_crossings(monk
             row("a1", [[95, nan], [95, 85]], seed=1, solved=1),
             row("b1", [[95, 95]], seed=1, env_overrides=["obs_lags=[10]"], solved=2)]
     rows[2]["greedy"] = {"episodes": 10, "success_rate": [1.0, 0.5], "mean_return": [95.0, 20.0]}
-    (group,) = hrl_point.draws(rows)
+    (group,) = hrl_point_report.draws(rows)
     assert group["sets"] == "freeze_worker_at=70"
     assert [d["label"] for d in group["draws"]] == ["a0_long", "a1"]
     assert [d["crossed_at"] for d in group["draws"]] == [16_000, None]
     assert [d["budget"] for d in group["draws"]] == [24_000, 24_000]
     assert group["draws"][1]["greedy_success"] == [1.0, 0.5] and group["draws"][0]["greedy_success"] is None
-    text = hrl_point.summary(rows)
+    text = hrl_point_report.summary(rows)
     assert "| point_push | freeze_worker_at=70 | 1 | a1 | 24,000 | 16,000 | never | 1/2 | 1.00 0.50 |" in text
     assert "**1 of 2 draws crossed** (at 16,000 steps)" in text
     assert "obs_lags=[10]" not in text.split("Draws of seeds")[1]
 
     figures = []
     monkeypatch.setattr(plots, "save_figure", lambda fig, path: figures.append(fig))
-    hrl_point.plot_draws([group], tmp_path / "d.png")
+    hrl_point_report.plot_draws([group], tmp_path / "d.png")
     (ax,) = figures[0].axes
     counts = [list(ln.get_ydata()) for ln in ax.get_lines()]
     assert counts == [[1, 2, 1], [1, 1]]
