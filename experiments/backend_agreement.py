@@ -26,7 +26,7 @@ import hrljax
 from experiments.report import cell, with_provenance
 from hrljax.agents.common.acting import evaluate_trainer
 from hrljax.agents.registry import agent
-from hrljax.eval.runs import load_run
+from hrljax.agents.runs import load_run
 from hrljax.eval.stats import interval
 from hrljax.runner import RunConfig, train
 

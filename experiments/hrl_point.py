@@ -24,44 +24,49 @@ std over seeds, as the dissertation's Figure 4.1) is redrawn from all rows, and 
 to `curves_variants.png`. A config trained on several draws of seeds (`--seed S`)
 gets a table of its draws in the markdown and, per draw, how many seeds are solved after each
 chunk in `curves_draws.png` (`draws`): whether it solves every draw, and when.
+The table, the draws and the figures are drawn by `experiments/hrl_point_report.py`.
 
-The trained seeds are kept as a run directory, `<runs-dir>/<env>/<algo>/<time>-hrl_point/`
-(`config.json`, a checkpoint of the final state, the layout of `make train`, and
-`returns.json`, the window), so `make sweep` (`hrljax.eval.sweep`) finds them as five
-instances. `--resume RUN_DIR --extend LABEL --total-steps N --label NEW` continues such a run
-from its checkpoint to `N` steps per seed (its algo, env, env overrides, seeds and config are
-read from the run directory) and writes row `NEW`: row `LABEL`'s curve followed by the new
+Each run is one `hrljax.runner.train` run, `<runs-dir>/<env>/<algo>/<time>/` (`config.json`,
+`metrics.jsonl`, `tb/`, a checkpoint of the final state), so `make sweep` (`hrljax.eval.sweep`)
+finds its seeds as five instances. The script's `Window` monitor adds each seed's 100-episode
+average (`per_seed.avg100`) and the wall-clock (`wall_s`) to every chunk's `metrics.jsonl` row and
+ends the run once every seed is solved; a row's curve is read back from those rows.
+`--resume RUN_DIR --extend LABEL --total-steps N --label NEW` continues such a run in place
+from its newest checkpoint to `N` steps per seed (its algo, env, env overrides, seeds and config
+are read from the run directory) and writes row `NEW`: row `LABEL`'s curve followed by the new
 chunks. A chunk does not depend on the step budget, so the result is bit for bit the run that
-the longer budget would have made, without training its first part again.
+the longer budget would have made, without training its first part again. Each row names its
+checkpoint (`checkpoint`), which `--greedy` and `--windows` load.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import datetime
 import functools
 import json
 import pathlib
+import tempfile
 import time
 
 import jax
 import numpy as np
 
+from experiments.hrl_point_report import (
+    SOLVED,
+    crossing,
+    first_solved,
+    write_outputs,
+)
 from hrljax.agents.common.acting import evaluate_trainer
-from hrljax.agents.registry import agent
-from hrljax.agents.td3 import TD3Config
-from hrljax.batching import SEED_AXIS
-from hrljax.eval.runs import load_run, without_buffers
-from hrljax.io.cache import enable_compilation_cache
-from hrljax.io.checkpoint import Checkpointer
-from hrljax.io.logging import write_config
-from hrljax.runner import RunConfig
+from hrljax.agents.registry import agent, config_overrides
+from hrljax.agents.runs import load_run, saved_configs, without_buffers
+from hrljax.io.runs import run_progress
+from hrljax.runner import RunConfig, train
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "hrl_point" / "result.json"
 PLOT = ROOT / "benchmarks" / "hrl_point" / "curves.png"
-SOLVED = 90.0
 DEFAULT_ALGOS = ["hiro"]
 """What a run trains when `--algos` is not given (and `--envs` is, or no evaluation flag is)."""
 DEFAULT_ENVS = ["point_maze"]
@@ -70,51 +75,27 @@ RING = 100
 """Length of HIRO's own ring of finished episodes' returns (`HIROWorkerState.recent`)."""
 
 
+TD3_POINT = dict(num_envs=16, chunk_steps=8_000, learning_starts=10_000, batch_size=64, buffer_size=100_000,
+                 actor_lr=3e-4, critic_lr=1e-3, actor_hidden=(128, 128), critic_hidden=(128, 128),
+                 exploration_noise=0.2, updates_per_step=4)
+"""TD3's Point settings over its registered defaults (`experiments/point_maze_td3.py` trains them too)."""
+
+
 def config_for(algo: str, total_steps: int, overrides: dict | None = None):
-    """The run's config: the algorithm's defaults, or the dissertation TD3 settings for `td3`,
-    with `overrides` (field → value) on top."""
-    if algo == "td3":
-        config = TD3Config(num_envs=16, total_steps=total_steps, chunk_steps=8_000, learning_starts=10_000,
-                           batch_size=64, buffer_size=100_000, actor_lr=3e-4, critic_lr=1e-3,
-                           actor_hidden=(128, 128), critic_hidden=(128, 128), exploration_noise=0.2,
-                           updates_per_step=4)
-    else:
-        config = agent(algo)[0](total_steps=total_steps)
+    """The run's config: the registered algorithm's config class at its defaults (TD3 with
+    `TD3_POINT`), `total_steps` per seed, and `overrides` (field → value) on top."""
+    config_class = agent(algo)[0]
+    config = config_class(total_steps=total_steps, **(TD3_POINT if algo == "td3" else {}))
     return dataclasses.replace(config, **(overrides or {}))
 
 
 def parse_overrides(items: list[str], algo: str) -> dict:
-    """`["critic_lr=1e-3", …]` → typed field values of `algo`'s config (ValueError names a bad one)."""
-    fields = {f.name: f for f in dataclasses.fields(agent(algo)[0])}
-    out = {}
-    for item in items:
-        name, sep, text = item.partition("=")
-        if not sep or name not in fields:
-            raise ValueError(f"--set {item!r}: expected field=value with a field of {algo}'s config")
-        default = fields[name].default
-        out[name] = json.loads(text) if not isinstance(default, str) else text
-        if isinstance(default, tuple):
-            out[name] = tuple(out[name])
-    return out
-
-
-def save_run(runs_dir: pathlib.Path, algo: str, env_name: str, seeds: int, config, state, num_chunks: int,
-             env_overrides: tuple[str, ...] = (), returns: list[list[float]] | None = None,
-             seed: int = 0) -> pathlib.Path:
-    """The trained seeds as a `make train`-style run directory (config + final checkpoint), with
-    `returns.json`: per seed, the episode returns of the last window, as `run` counts them
-    (what `--resume` carries on from)."""
-    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    run_dir = runs_dir / env_name / algo / f"{stamp}-hrl_point"
-    write_config(run_dir, run=RunConfig(env=env_name, algo=algo, seed=seed, num_seeds=seeds, runs_dir=str(runs_dir),
-                                        env_overrides=tuple(env_overrides)),
-                 agent=config)
-    ckpt = Checkpointer(run_dir / "checkpoints", max_to_keep=1)
-    ckpt.save(num_chunks, state)
-    ckpt.close()
-    if returns is not None:
-        (run_dir / "returns.json").write_text(json.dumps({"chunk": num_chunks, "returns": returns}) + "\n")
-    return run_dir
+    """`["critic_lr=1e-3", …]` (`--set`) → typed field values of `algo`'s config
+    (`hrljax.agents.registry.config_overrides`; ValueError names a bad one)."""
+    try:
+        return config_overrides(algo, items)
+    except ValueError as err:
+        raise ValueError(f"--set: {err}") from None
 
 
 def window_from_ring(state, window: int) -> list[list[float]] | None:
@@ -139,158 +120,145 @@ def _overrides_of(algo: str, config) -> dict:
             if getattr(config, f.name) != getattr(base, f.name)}
 
 
+def metrics_rows(run_dir: pathlib.Path) -> list[dict]:
+    """The rows of a run's `metrics.jsonl` (none when it has no such file)."""
+    path = run_dir / "metrics.jsonl"
+    return [json.loads(line) for line in path.read_text().splitlines()] if path.is_file() else []
+
+
+def as_floats(values: list) -> list[float]:
+    """A per-seed list as read back from JSON: null (a non-finite value) → NaN."""
+    return [float("nan") if v is None else float(v) for v in values]
+
+
+class Window:
+    """The `Monitor` of a run (`hrljax.runner.Monitor`): after each chunk, each seed's average
+    return over its last `window` finished episodes (`per_seed["avg100"]`) and the wall-clock so
+    far (`wall_s` [s]) go into the chunk's `metrics.jsonl` row; it ends the run once every seed's
+    average is ≥ `SOLVED` when `stop_when_solved`.
+
+    The average is exact for a trainer that keeps a ring of its last 100 returns (HIRO's
+    worker, `window_from_ring`); otherwise each chunk's mean return counts once per episode the
+    chunk finished (`returns`, carried over on resume)."""
+
+    def __init__(self, label: str, window: int, returns: list[list[float]], stop_when_solved: bool,
+                 wall_before: float = 0.0):
+        self.label, self.window, self.returns, self.stop_when_solved = label, window, returns, stop_when_solved
+        self.t0 = time.perf_counter() - wall_before
+        self.exact: bool | None = None
+
+    def __call__(self, state, row: dict) -> bool:
+        ring = window_from_ring(state, self.window) if self.window == RING else None
+        self.exact = ring is not None
+        if ring is None:
+            per_seed = row["per_seed"]
+            for s, (ended, ret) in enumerate(zip(per_seed["episodes"], per_seed["episode_return"])):
+                if ended > 0 and np.isfinite(ret):
+                    self.returns[s].extend([float(ret)] * int(ended))
+        windows = ring if ring is not None else self.returns
+        avg = [float(np.mean(r[-self.window:])) if r else float("nan") for r in windows]
+        row["per_seed"]["avg100"] = avg
+        row["wall_s"] = time.perf_counter() - self.t0
+        print(f"{self.label} steps {int(row['steps']):,} {row['wall_s']:6.0f} s  "
+              f"avg100 {' '.join(f'{a:6.1f}' for a in avg)}", flush=True)
+        return self.stop_when_solved and all(np.isfinite(avg)) and min(avg) >= SOLVED
+
+
+def _carried_window(run_dir: pathlib.Path, seeds: int, steps_done: int) -> tuple[list[list[float]], str]:
+    """The chunk-means window a resumed run carries on with: every seed's chunk means up to
+    `steps_done`, from its `metrics.jsonl` (or, in a run directory without per-seed rows, its
+    `returns.json`), and where it came from."""
+    rows = [r for r in metrics_rows(run_dir) if "per_seed" in r and r["steps"] <= steps_done]
+    if rows:
+        returns = [[] for _ in range(seeds)]
+        for r in rows:
+            for s, (ended, ret) in enumerate(zip(as_floats(r["per_seed"]["episodes"]), as_floats(r["per_seed"]["episode_return"]))):
+                if ended > 0 and np.isfinite(ret):
+                    returns[s].extend([ret] * int(ended))
+        return returns, "metrics.jsonl"
+    saved = run_dir / "returns.json"
+    if saved.exists():
+        return json.loads(saved.read_text())["returns"], "returns.json"
+    return [[] for _ in range(seeds)], "nothing (an empty window)"
+
+
+def _resumed(resume: pathlib.Path, total_steps: int, previous: dict | None):
+    """`(RunConfig fields, agent config, start chunk, steps done)` of a run to continue to
+    `total_steps` per seed; ValueError when `previous` (the row it extends) does not end where its
+    checkpoint is, or when `total_steps` adds no chunk."""
+    saved, config = saved_configs(resume)
+    config = dataclasses.replace(config, total_steps=total_steps)
+    start = run_progress(resume)[0]
+    steps_done = start * config.chunk_steps
+    curve = previous["curve"] if previous else []
+    if curve and curve[-1]["steps"] != steps_done:
+        raise ValueError(f"--resume {resume}: its checkpoint is at {steps_done:,} steps per seed, but the row "
+                         f"it extends ends at {curve[-1]['steps']:,}")
+    if start >= -(-total_steps // config.chunk_steps):
+        raise ValueError(f"--resume {resume}: already at chunk {start}; --total-steps {total_steps:,} "
+                         f"adds no chunk of {config.chunk_steps:,} steps")
+    return saved, config, start, steps_done
+
+
 def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 100, overrides: dict | None = None,
         runs_dir: pathlib.Path | None = None, env_overrides: tuple[str, ...] = (),
         resume: pathlib.Path | None = None, previous: dict | None = None, stop_when_solved: bool = True,
         seed: int = 0) -> dict:
     """Trains `seeds` seeds of `algo` on `env_name` (its config changed by `env_overrides`,
-    `"field=value"` strings as `make train`'s) in one vmapped program (saved under
-    `runs_dir` when given). It stops after the first chunk at which every seed's average is
+    `"field=value"` strings as `make train`'s) as one `hrljax.runner.train` run under `runs_dir`
+    (a scratch directory, deleted afterwards, when None) and returns its row, read from the run's
+    `metrics.jsonl`. It stops after the first chunk at which every seed's average is
     ≥ `SOLVED` (the row's `solved_at`), unless `stop_when_solved` is False: then it
     trains to `total_steps`, so the row shows whether the seeds stay there. Seed i of the run
     starts from `split(PRNGKey(seed), seeds)[i]` (as `make train`'s `--seed`), so another
     `seed` is another draw of every seed.
 
-    With `resume` (a run directory of this script), the run's own algo, env, env overrides,
-    seeds and config are used instead (`total_steps` replaced), training continues from its
-    checkpoint, and `previous` (its row) supplies the curve and wall-clock so far.
+    With `resume` (a run directory), the run's own algo, env, env overrides, seeds and config are
+    used instead (`total_steps` replaced), and the run continues in place from its newest
+    checkpoint; `previous` (its row) supplies the curve and wall-clock so far. Each row names the
+    checkpoint it ended at (`checkpoint`), so a row a later resume extended still loads its own.
     """
-    resumed_from = None
+    returns, resumed_from, start_steps, physics = [[] for _ in range(seeds)], None, 0, None
     if resume is not None:
-        loaded = load_run(resume)
-        algo, env_name, env = loaded.algo, loaded.env_name, loaded.env
-        seeds = loaded.instances
-        seed = loaded.seed
-        env_overrides = loaded.env_overrides
-        config = dataclasses.replace(loaded.config, total_steps=total_steps)
+        resume = pathlib.Path(resume)
+        saved, config, start, start_steps = _resumed(resume, total_steps, previous)
+        algo, env_name, seed, seeds = saved["algo"], saved["env"], saved.get("seed", 0), saved.get("num_seeds", 1)
+        env_overrides, physics = tuple(saved.get("env_overrides", ())), saved.get("physics")
         overrides = _overrides_of(algo, config)
-    else:
-        env = RunConfig(env=env_name, algo=algo, num_seeds=seeds, env_overrides=tuple(env_overrides)).make_env()
-        config = config_for(algo, total_steps, overrides)
-    trainer = agent(algo)[1](config, env)
-    chunk = jax.jit(jax.vmap(trainer.chunk, axis_name=SEED_AXIS))  # hrljax.batching
-    t0 = time.perf_counter()
-    if resume is None:
-        state, start = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(seed), seeds)), 0
-    else:
-        state, start = loaded.state, loaded.step
-    # HIRO keeps the exact last 100 returns; other trainers' windows count each chunk's mean return
-    # once per episode it finished
-    exact = window == RING and window_from_ring(state, window) is not None
-    returns, curve = [[] for _ in range(seeds)], []
-    if resume is not None:
-        steps_done = int(np.asarray(state.steps)[0]) if hasattr(state, "steps") else None
-        curve = list(previous["curve"]) if previous else []
-        if curve and steps_done is not None and curve[-1]["steps"] != steps_done:
-            raise ValueError(f"--resume {resume}: its checkpoint is at {steps_done:,} steps per seed, but the row "
-                             f"it extends ends at {curve[-1]['steps']:,}")
-        if start >= trainer.num_chunks:
-            raise ValueError(f"--resume {resume}: already at chunk {start}; --total-steps {total_steps:,} "
-                             f"adds no chunk of {config.chunk_steps:,} steps")
-        t0 -= previous["wall_s"] if previous else 0.0
-        saved = resume / "returns.json"
-        if exact:
-            source = "the trainer's ring of the last 100 returns"
-        elif saved.exists():
-            returns, source = json.loads(saved.read_text())["returns"], "returns.json"
-        else:
-            source = "nothing (an empty window)"
-        resumed_from = {"run_dir": str(resume), "chunk": start, "steps": steps_done,
+        returns, source = _carried_window(resume, seeds, start_steps)
+        resumed_from = {"run_dir": str(resume), "chunk": start, "steps": start_steps,
                         "extends": previous.get("label") if previous else None,
-                        "extends_window": previous.get("window", "chunk means") if previous else None,
-                        "window_from": source}
-        print(f"resumed {resume} at chunk {start}/{trainer.num_chunks}; the 100-episode window from {source}",
-              flush=True)
+                        "extends_window": previous.get("window", "chunk means") if previous else None}
+    else:
+        config = config_for(algo, total_steps, overrides)
+    monitor = Window(f"{algo} {env_name}", window, returns, stop_when_solved, previous["wall_s"] if previous else 0.0)
+    with tempfile.TemporaryDirectory() as scratch:
+        run_config = RunConfig(env=env_name, algo=algo, seed=seed, num_seeds=seeds,
+                               runs_dir=str(scratch if runs_dir is None else runs_dir),
+                               resume=None if resume is None else str(resume),
+                               checkpoint_every=-(-total_steps // config.chunk_steps), max_checkpoints=10,
+                               eval_every=0, progress=False, env_overrides=tuple(env_overrides), physics=physics)
+        run_dir = train(run_config, config, monitor=monitor)
+        rows = [r for r in metrics_rows(run_dir) if r["steps"] > start_steps]
+        checkpoint = run_progress(run_dir)[0]
+    if resumed_from is not None:
+        resumed_from["window_from"] = "the trainer's ring of the last 100 returns" if monitor.exact else source
+    curve = list(previous["curve"]) if previous else []
+    curve += [{"steps": int(r["steps"]), "wall_s": r["wall_s"], "avg100": as_floats(r["per_seed"]["avg100"])} for r in rows]
     solved_at = previous.get("solved_at") if previous else None
-    for i in range(start, trainer.num_chunks):
-        state, m = chunk(state)
-        jax.block_until_ready(state)
-        if exact:
-            returns = window_from_ring(state, window)
-        else:
-            ended, ret = np.asarray(m["episodes"]), np.asarray(m["episode_return"])
-            for s in range(seeds):
-                if ended[s] > 0 and np.isfinite(ret[s]):
-                    returns[s].extend([float(ret[s])] * int(ended[s]))
-        avg = [float(np.mean(r[-window:])) if r else float("nan") for r in returns]
-        steps = int(np.asarray(m["steps"])[0])
-        wall = time.perf_counter() - t0
-        curve.append({"steps": steps, "wall_s": wall, "avg100": avg})
-        print(f"{algo} {env_name} chunk {i + 1}/{trainer.num_chunks} steps {steps:,} {wall:6.0f} s  "
-              f"avg100 {' '.join(f'{a:6.1f}' for a in avg)}", flush=True)
-        if all(np.isfinite(avg)) and min(avg) >= SOLVED:
-            solved_at = solved_at or {"steps": steps, "wall_s": wall}
-            if stop_when_solved:
-                break
+    crossed = crossing(curve, SOLVED)
+    if solved_at is None and crossed is not None:
+        solved_at = next({"steps": c["steps"], "wall_s": c["wall_s"]} for c in curve if c["steps"] == crossed)
     final = curve[-1]["avg100"]
-    wall = time.perf_counter() - t0
-    saved = None if runs_dir is None else str(save_run(runs_dir, algo, env_name, seeds, config, state, i + 1,
-                                                       env_overrides, [r[-window:] for r in returns], seed))
+    kept = runs_dir is not None or resume is not None
     return {"algo": algo, "env": env_name, "seeds": seeds, "seed": seed, "total_steps": total_steps, "solved_at": solved_at,
             "stop_when_solved": stop_when_solved,
-            "resumed_from": resumed_from, "window": "exact" if exact else "chunk means",
+            "resumed_from": resumed_from, "window": "exact" if monitor.exact else "chunk means",
             "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in (overrides or {}).items()},
             "env_overrides": list(env_overrides),
-            "run_dir": saved,
+            "run_dir": str(run_dir) if kept else None, "checkpoint": checkpoint if kept else None,
             "seeds_solved": int(sum(a >= SOLVED for a in final if np.isfinite(a))), "final_avg100": final,
-            "first_solved_steps": first_solved(curve), "wall_s": wall, "curve": curve}
-
-
-def first_solved(curve: list[dict]) -> list[int | None]:
-    """Per seed, the env steps at which its 100-episode average first reached `SOLVED`
-    (None: never). The dissertation trains each model "until a set solution threshold" (its
-    §4.1), so this is when its protocol would have stopped that seed; `seeds_solved` counts the
-    seeds still at or above it at the end (or when every seed was at once)."""
-    out: list[int | None] = [None] * len(curve[0]["avg100"])
-    for point in curve:
-        for s, a in enumerate(point["avg100"]):
-            if out[s] is None and np.isfinite(a) and a >= SOLVED:
-                out[s] = point["steps"]
-    return out
-
-
-def _sets(row: dict) -> str:
-    """`row`'s agent and env overrides as `--set` and `--env-set` words ("" for none)."""
-    return " ".join([f"{k}={v}" for k, v in row.get("overrides", {}).items()] + list(row.get("env_overrides", [])))
-
-
-def crossing(curve: list[dict]) -> int | None:
-    """The env steps of the first chunk at which every seed's 100-episode average was ≥ `SOLVED`
-    at once, the script's stopping rule (None: never)."""
-    for point in curve:
-        if np.all(np.asarray(point["avg100"], float) >= SOLVED):  # NaN (no episode finished yet) is not
-            return point["steps"]
-    return None
-
-
-def draws(rows: list[dict], min_draws: int = 2) -> list[dict]:
-    """The configs trained on at least `min_draws` draws of seeds (`--seed S`: seed i trains
-    from `split(PRNGKey(S), seeds)[i]`; rows before `--seed` existed are draw 0). A config is
-    (env, algo, agent overrides, env overrides); the label and the budget are not part of it. Per
-    draw the row that trained furthest stands for it (a resumed row's curve includes the run it
-    extends). Each entry: `env`, `algo`, `sets` (the overrides as `--set`/`--env-set`
-    words) and `draws`, one dict per draw in seed order with its row's `label`, `curve`,
-    `budget` and `trained` [env steps per seed], `crossed_at` (`crossing`),
-    `solved_at_end` and `seeds`, and `greedy_success` (per seed, or None if not evaluated)."""
-    groups: dict[tuple, dict[int, dict]] = {}
-    for r in rows:
-        key = (r["env"], r["algo"], json.dumps(r.get("overrides", {}), sort_keys=True),
-               tuple(sorted(r.get("env_overrides", []))))
-        by_draw = groups.setdefault(key, {})
-        held = by_draw.get(r.get("seed", 0))
-        if held is None or r["curve"][-1]["steps"] > held["curve"][-1]["steps"]:
-            by_draw[r.get("seed", 0)] = r
-    out = []
-    for (env, algo, *_), by_draw in sorted(groups.items()):
-        if len(by_draw) < min_draws:
-            continue
-        out.append({"env": env, "algo": algo, "sets": _sets(next(iter(by_draw.values()))), "draws": [
-            {"draw": d, "label": r.get("label", r["algo"]), "curve": r["curve"], "budget": r["total_steps"],
-             "trained": r["curve"][-1]["steps"], "crossed_at": crossing(r["curve"]),
-             "solved_at_end": r["seeds_solved"], "seeds": r["seeds"],
-             "greedy_success": r.get("greedy", {}).get("success_rate")}
-            for d, r in sorted(by_draw.items())]})
-    return out
+            "first_solved_steps": first_solved(curve, SOLVED), "wall_s": time.perf_counter() - monitor.t0, "curve": curve}
 
 
 def exact_finals(rows: list[dict]) -> list[dict]:
@@ -302,7 +270,7 @@ def exact_finals(rows: list[dict]) -> list[dict]:
         d = r.get("run_dir")
         if r.get("window") == "exact" or not d or not pathlib.Path(d).is_dir():
             continue
-        ring = window_from_ring(load_run(d).state, RING)
+        ring = window_from_ring(load_run(d, step=r.get("checkpoint")).state, RING)
         if ring is None:
             continue
         exact = [float(np.mean(x)) if x else float("nan") for x in ring]
@@ -316,171 +284,18 @@ def exact_finals(rows: list[dict]) -> list[dict]:
     return out
 
 
-def greedy(run_dir: str | pathlib.Path, episodes: int, seed: int = 0) -> dict:
+def greedy(run_dir: str | pathlib.Path, episodes: int, seed: int = 0, step: int | None = None) -> dict:
     """Per trained seed of `run_dir`, the greedy policy (no exploration noise, no learning) on
     `episodes` fresh episodes: its success rate (the task ended the episode) and mean return.
     The training average mixes in exploration and a policy that changes as it learns; this is
-    what the policy that training stopped with does."""
-    loaded = load_run(run_dir)
+    what the policy that training stopped with does. `step`: the checkpoint (a chunk) to load,
+    a row's `checkpoint` (default: the newest)."""
+    loaded = load_run(run_dir, step=step)
     keys = jax.random.split(jax.random.PRNGKey(seed), loaded.instances)
     one = functools.partial(evaluate_trainer, loaded.trainer, loaded.env, num_episodes=episodes)
     result = jax.jit(jax.vmap(one))(without_buffers(loaded.state, batch_dims=1), keys)
     return {"episodes": episodes, "seed": seed, "success_rate": np.asarray(result.success).mean(axis=1).tolist(),
             "mean_return": np.asarray(result.returns).mean(axis=1).tolist()}
-
-
-def window_of(row: dict) -> str:
-    """How `row`'s 100-episode averages were counted (`summary`'s "window" column)."""
-    if row.get("window") != "exact":
-        return "chunks"
-    resumed = row.get("resumed_from")
-    if resumed and resumed.get("extends_window") == "chunk means":
-        return f"exact from {resumed['steps']:,}"
-    return "exact"
-
-
-def summary(rows: list[dict]) -> str:
-    """A markdown table of every row: seeds at or above 90 at the end, seeds that ever reached it,
-    each seed's peak and final 100-episode average, wall-clock."""
-    lines = ["# HIRO, its managers and TD3 on the Point envs (`python -m experiments.hrl_point`)", "",
-             f"5 vmapped seeds per row on 2 cores; \"solved at end\": seeds whose 100-episode average is ≥ {SOLVED:g} "
-             "when the run stopped (at its step budget, or once every seed was at once); \"ever ≥ 90\": seeds whose "
-             "average reached it at some point (where the dissertation's train-until-threshold protocol would have "
-             "stopped them). Overrides are `--set` (agent) and `--env-set` (env) fields; rows without are the "
-             "defaults. \"window\": `exact` averages each seed's last 100 episodes (HIRO's own ring, the "
-             "newer rows), `chunks` counts each chunk's mean return once per episode it finished (earlier rows, TD3); "
-             "`exact from N` is a resumed row whose curve is exact from N steps on.", "",
-             "| env | label | overrides | steps/seed | solved at end | ever ≥ 90 | peak avg100 per seed | "
-             "final avg100 per seed | window | wall s |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for r in sorted(rows, key=lambda r: (r["env"], r.get("label", r["algo"]) != r["algo"], r.get("label", r["algo"]))):
-        ever = [s for s in first_solved(r["curve"]) if s is not None]
-        peak = np.nanmax(np.array([c["avg100"] for c in r["curve"]], float), axis=0)
-        steps = r["curve"][-1]["steps"]
-        lines.append(f"| {r['env']} | {r.get('label', r['algo'])} | {_sets(r) or '–'} | {steps:,} | "
-                     f"{r['seeds_solved']}/{r['seeds']} | {len(ever)}/{r['seeds']} | "
-                     f"{' '.join(f'{a:.0f}' for a in peak)} | {' '.join(f'{a:.0f}' for a in r['final_avg100'])} | "
-                     f"{window_of(r)} | {r['wall_s']:.0f} |")
-    evaluated = [r for r in rows if "greedy" in r]
-    if evaluated:
-        lines += ["", "Greedy evaluation (`--greedy ENV:LABEL`): each seed's final policy without exploration noise "
-                  "or learning, on fresh episodes.", "",
-                  "| env | label | episodes per seed | success rate per seed | mean return per seed |",
-                  "|---|---|---|---|---|"]
-        for r in sorted(evaluated, key=lambda r: (r["env"], r.get("label", r["algo"]))):
-            g = r["greedy"]
-            lines.append(f"| {r['env']} | {r.get('label', r['algo'])} | {g['episodes']} | "
-                         f"{' '.join(f'{x:.2f}' for x in g['success_rate'])} | "
-                         f"{' '.join(f'{x:.1f}' for x in g['mean_return'])} |")
-    groups = draws(rows)
-    if groups:
-        lines += ["", "Draws of seeds (`--seed S`): each config run on more than one draw of its seeds, one line per "
-                  "draw, the row that trained furthest standing for it (a resumed row includes the run it extends). "
-                  f"\"crossed\": the first chunk at which every seed was ≥ {SOLVED:g} at once, the stopping rule. "
-                  "Curves: `*_draws.png`.", "",
-                  "| env | overrides | draw | row | budget | trained | crossed at | solved at end | "
-                  "greedy success per seed |", "|---|---|---|---|---|---|---|---|---|"]
-        for g in groups:
-            for d in g["draws"]:
-                crossed = f"{d['crossed_at']:,}" if d["crossed_at"] is not None else "never"
-                success = " ".join(f"{x:.2f}" for x in d["greedy_success"]) if d["greedy_success"] else "–"
-                lines.append(f"| {g['env']} | {g['sets'] or '–'} | {d['draw']} | {d['label']} | {d['budget']:,} | "
-                             f"{d['trained']:,} | {crossed} | {d['solved_at_end']}/{d['seeds']} | {success} |")
-        lines.append("")
-        for g in groups:
-            at = [d["crossed_at"] for d in g["draws"] if d["crossed_at"] is not None]
-            lines.append(f"- {g['env']}, {g['algo']} {g['sets'] or '(defaults)'}: **{len(at)} of {len(g['draws'])} "
-                         f"draws crossed**{' (at ' + ', '.join(f'{a:,}' for a in at) + ' steps)' if at else ''}.")
-    return "\n".join(lines) + "\n"
-
-
-def plot(rows: list[dict], path: pathlib.Path) -> None:
-    """One panel per env, one line per row (an algo or a labelled variant): mean ± std over seeds of
-    the 100-episode average."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from hrljax.eval.plots import save_figure
-
-    envs = sorted({r["env"] for r in rows})
-    panels = {env: sorted((r for r in rows if r["env"] == env), key=lambda r: r.get("label", r["algo"]))
-              for env in envs}
-    most = max(len(p) for p in panels.values())
-    # The legend goes below the axes, where it hides no curve; the figure grows with its entries.
-    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.8 + 0.17 * most), squeeze=False)
-    colours = plt.get_cmap("tab10" if most <= 10 else "tab20").colors
-    for ax, env in zip(axes[0], envs):
-        for i, r in enumerate(panels[env]):
-            colour = colours[i % len(colours)]
-            steps = np.array([p["steps"] for p in r["curve"]])
-            avg = np.array([p["avg100"] for p in r["curve"]], dtype=float)
-            mean, std = np.nanmean(avg, axis=1), np.nanstd(avg, axis=1)
-            ax.plot(steps, mean, color=colour,
-                    label=f"{r.get('label', r['algo'])} ({r['seeds_solved']}/{r['seeds']} solved)")
-            ax.fill_between(steps, mean - std, mean + std, color=colour, alpha=0.2 if most <= 4 else 0.08)
-        ax.axhline(SOLVED, color="grey", lw=0.8, ls="--")
-        ax.set(title=env, xlabel="env steps per seed", ylabel="100-episode average return")
-        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
-    save_figure(fig, path)
-
-
-def plot_seeds(rows: list[dict], path: pathlib.Path) -> None:
-    """One panel per row, one line per seed: where the mean ± std of `plot` hides whether
-    seeds learn and stay, or learn and collapse."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from hrljax.eval.plots import save_figure
-
-    fig, axes = plt.subplots(1, len(rows), figsize=(4.2 * len(rows), 3.4), squeeze=False, sharey=True)
-    for ax, r in zip(axes[0], rows):
-        steps = np.array([p["steps"] for p in r["curve"]])
-        avg = np.array([p["avg100"] for p in r["curve"]], dtype=float)
-        for s in range(avg.shape[1]):
-            ax.plot(steps, avg[:, s], lw=1, label=f"seed {s}")
-        ax.axhline(SOLVED, color="grey", lw=0.8, ls="--")
-        ever = sum(x is not None for x in first_solved(r["curve"]))
-        ax.set(title=f"{r['env']}: {r.get('label', r['algo'])}\n{r['seeds_solved']}/{r['seeds']} at the end, "
-                     f"{ever}/{r['seeds']} ever ≥ {SOLVED:g}", xlabel="env steps per seed")
-        ax.title.set_fontsize(8)
-    axes[0][0].set_ylabel("100-episode average return")
-    axes[0][-1].legend(fontsize=6)
-    save_figure(fig, path)
-
-
-def plot_draws(groups: list[dict], path: pathlib.Path) -> None:
-    """One panel per config of `draws`, one step line per draw of seeds: how many of its seeds
-    had a 100-episode average ≥ `SOLVED` after each chunk. It shows what the mean ± std of
-    `plot` cannot: whether a config solves every draw, and when."""
-    import textwrap
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from hrljax.eval.plots import save_figure
-
-    fig, axes = plt.subplots(1, len(groups), figsize=(4.6 * len(groups), 4.6), squeeze=False, sharey=True)
-    colours = plt.get_cmap("tab10").colors
-    for ax, g in zip(axes[0], groups):
-        for i, d in enumerate(g["draws"]):
-            steps = np.array([p["steps"] for p in d["curve"]])
-            avg = np.array([p["avg100"] for p in d["curve"]], dtype=float)
-            crossed = f"{d['crossed_at'] / 1e6:.2f}M" if d["crossed_at"] is not None else "never"
-            ax.step(steps / 1e6, np.sum(avg >= SOLVED, axis=1), where="post", lw=1.2,
-                    color=colours[i % len(colours)], label=f"draw {d['draw']}: crossed {crossed}")
-        n = len(g["draws"])
-        crossed_draws = sum(d["crossed_at"] is not None for d in g["draws"])
-        title = f"{g['env']}, {g['algo']} {g['sets'] or '(defaults)'}"
-        ax.set_title("\n".join(textwrap.wrap(title, 48)) + f"\n{crossed_draws} of {n} draws crossed", fontsize=8)
-        ax.set(xlabel="env steps per seed [millions]", yticks=range(g["draws"][0]["seeds"] + 1))
-        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False, ncol=2)
-    axes[0][0].set_ylabel(f"seeds with 100-episode average ≥ {SOLVED:g}")
-    save_figure(fig, path)
 
 
 def _read_rows(out: pathlib.Path) -> list[dict]:
@@ -493,7 +308,8 @@ def _by_key(rows: list[dict]) -> dict[str, dict]:
     return {f"{r['env']}:{r.get('label', r['algo'])}": r for r in rows}
 
 
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
+    """The command line (`--help`)."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--algos", nargs="+", default=None, help=f"algorithms to train (default: {' '.join(DEFAULT_ALGOS)})")
     p.add_argument("--envs", nargs="+", default=None, help=f"envs to train on (default: {' '.join(DEFAULT_ENVS)})")
@@ -522,7 +338,11 @@ def main(argv=None) -> int:
                    help="train to --total-steps even after every seed's average is >= 90 (default: stop there)")
     p.add_argument("--seed-lines", nargs="*", default=[], metavar="ENV:LABEL",
                    help="rows drawn seed by seed, one panel each, into <plot stem>_seeds.png")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
     out = pathlib.Path(args.out)
     rows = _read_rows(out)
     if args.resume is not None:
@@ -546,7 +366,6 @@ def main(argv=None) -> int:
     else:
         jobs = [(algo, env, {}) for env in args.envs or DEFAULT_ENVS for algo in args.algos or DEFAULT_ALGOS]
     if not args.plot_only:
-        enable_compilation_cache()
         for algo, env, resuming in jobs:
             row = run(algo, env, args.seeds, args.total_steps,
                       overrides=None if resuming else parse_overrides(args.set, algo),
@@ -569,35 +388,13 @@ def main(argv=None) -> int:
             r = by_key.get(key)
             if r is None or not r.get("run_dir") or not pathlib.Path(r["run_dir"]).is_dir():
                 raise SystemExit(f"--greedy {key}: no row with a run directory on disk in {out}")
-            r["greedy"] = greedy(r["run_dir"], args.episodes)
+            r["greedy"] = greedy(r["run_dir"], args.episodes, step=r.get("checkpoint"))
             print(f"{key}: greedy success {np.round(r['greedy']['success_rate'], 2).tolist()}, "
                   f"mean return {np.round(r['greedy']['mean_return'], 1).tolist()}", flush=True)
         out.write_text(json.dumps({"runs": rows}, indent=1) + "\n")
     if args.windows is not None:
         pathlib.Path(args.windows).write_text(json.dumps({"rows": exact_finals(rows)}, indent=1) + "\n")
-    out.with_suffix(".md").write_text(summary(rows))
-    main_rows = [r for r in rows if r.get("label", r["algo"]) == r["algo"]]
-    variants = pathlib.Path(args.plot).with_name(pathlib.Path(args.plot).stem + "_variants.png")
-    wrote = [str(out), str(out.with_suffix(".md"))]
-    if main_rows:  # a JSON of labelled variants only has no current-defaults figure
-        plot(main_rows, pathlib.Path(args.plot))
-        wrote.append(f"{args.plot} (current defaults)")
-    if len(main_rows) < len(rows):
-        plot([r for r in rows if r not in main_rows], variants)
-        wrote.append(f"{variants} (labelled variants)")
-    groups = draws(rows)
-    if groups:
-        draws_png = pathlib.Path(args.plot).with_name(pathlib.Path(args.plot).stem + "_draws.png")
-        plot_draws(groups, draws_png)
-        wrote.append(f"{draws_png} (draws of seeds)")
-    if args.seed_lines:
-        by_key = _by_key(rows)
-        missing = [k for k in args.seed_lines if k not in by_key]
-        if missing:
-            raise SystemExit(f"--seed-lines: no row {', '.join(missing)} in {out}")
-        seeds_png = pathlib.Path(args.plot).with_name(pathlib.Path(args.plot).stem + "_seeds.png")
-        plot_seeds([by_key[k] for k in args.seed_lines], seeds_png)
-        wrote.append(f"{seeds_png} (seed by seed)")
+    wrote = write_outputs(rows, out, pathlib.Path(args.plot), args.seed_lines)
     print("wrote " + ", ".join(wrote))
     return 0
 

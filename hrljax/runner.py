@@ -1,12 +1,14 @@
 """One training run, the library's one path: `train(RunConfig, agent_config) -> run directory`.
 
 Every run goes through `train`: the CLI (`hrljax.train`), the pipelines (`hrljax.pipelines`) and
-the `experiments/` scripts. It builds the env and the agent's `Trainer`, vmaps it over
+the `experiments/` scripts that train. It builds the env and the agent's `Trainer`, vmaps it over
 `num_seeds`, and moves only between compiled chunks: after each chunk it logs
 `metrics.jsonl` and TensorBoard, updates the progress bar, evaluates every `eval_every` chunks and
-checkpoints every `checkpoint_every` chunks (and at the end). SIGTERM finishes the current
-chunk, saves a checkpoint and returns; `RunConfig.resume` continues a run from its newest
-readable checkpoint (`NoReadableCheckpoint` if none can be read).
+checkpoints every `checkpoint_every` chunks (and at the end). A `Monitor` passed to `train` sees
+the state after each chunk, may add values to its `metrics.jsonl` row and may end the run (then
+checkpointed). SIGTERM finishes the current chunk, saves a checkpoint and returns;
+`RunConfig.resume` continues a run from its newest readable checkpoint (`NoReadableCheckpoint`
+if none can be read).
 
 Multi-device and multi-host: with several devices (on CPU:
 `XLA_FLAGS=--xla_force_host_platform_device_count=<cores>`) every agent's env batch is sharded
@@ -26,12 +28,12 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-import json
 import math
 import pathlib
 import signal
 import time
-from typing import Literal
+from collections.abc import Callable
+from typing import Any, Literal
 
 import jax
 import jax.numpy as jnp
@@ -42,6 +44,7 @@ from hrljax.agents.common.acting import evaluate_trainer
 from hrljax.agents.registry import agent, algorithms
 from hrljax.batching import SEED_AXIS
 from hrljax.envs import make_config
+from hrljax.envs.overrides import parse_overrides
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.checkpoint import Checkpointer, NoReadableCheckpoint
 from hrljax.io.lock import RunLock
@@ -126,25 +129,6 @@ class RunConfig:
         self.env_config()  # names a bad override now
 
 
-def parse_overrides(items) -> dict:
-    """`("p_o=1", "tau_o=0.05")` → `{"p_o": 1, "tau_o": 0.05}` (see `RunConfig.env_overrides`)."""
-    out = {}
-    for item in items:
-        key, sep, value = str(item).partition("=")
-        if not sep or not key:
-            raise ValueError(f"env override {item!r}: expected KEY=VALUE")
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
-
-
-def resolved_env_config(env: str, env_overrides) -> object:
-    """The config `env` trains on: its registered defaults with `env_overrides`
-    (`KEY=VALUE` strings, `parse_overrides`) applied; ValueError naming a bad one."""
-    return make_config(env, **parse_overrides(env_overrides))
-
 def _run_dir(run: RunConfig) -> pathlib.Path:
     base = pathlib.Path(run.runs_dir) / run.env / run.algo
     if run.resume is None:
@@ -181,9 +165,30 @@ def stop_requested() -> bool:
     return _Stop.requested
 
 
-def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
+Monitor = Callable[[Any, dict], bool]
+"""`monitor(state, row) -> stop`, called on the host after every chunk: `state` is the vmapped
+training state (leading axis [num_seeds]), `row` the `metrics.jsonl` row about to be written
+(`steps`, the scalars, `per_seed`: each metric's list of num_seeds floats). It may add scalars or
+`per_seed` lists to `row`, which are logged with it; returning True ends the run after this
+chunk, checkpointed (a stopping rule such as every seed's windowed return reaching a threshold)."""
+
+
+def _row(metrics: dict, seconds: float, chunk_steps: int, num_seeds: int, previous_updates: float) -> dict:
+    """The logged values of one chunk: each metric's mean over seeds (NaN-skipping), the
+    throughput, and `per_seed` (each metric's value per seed, NaN where a seed has none)."""
+    row = {k: float(np.nanmean(v)) if np.isfinite(v).any() else math.nan for k, v in metrics.items()}
+    metrics = {k: v if v.ndim == 1 else v.reshape(num_seeds, -1).mean(axis=1) for k, v in metrics.items()}
+    row["env_steps_per_s"] = chunk_steps * num_seeds / seconds
+    if "updates" in row:
+        row["updates_per_s"] = (row["updates"] - previous_updates) / seconds
+    row["per_seed"] = {k: [float(x) for x in v] for k, v in metrics.items()}
+    return row
+
+
+def train(run: RunConfig, agent_config, log=print, monitor: Monitor | None = None) -> pathlib.Path:
     """Runs (or resumes) one training run of `run.algo` with `agent_config` (that algorithm's config
-    class) on `run.env`; returns its directory. `log(message)` receives the one-line notes."""
+    class) on `run.env`; returns its directory. `log(message)` receives the one-line notes;
+    `monitor` (`Monitor`) sees the state after every chunk and may add to its row or end the run."""
     enable_compilation_cache()
     env = run.make_env()
     _, make_train = agent(run.algo)
@@ -220,19 +225,20 @@ def train(run: RunConfig, agent_config, log=print) -> pathlib.Path:
             t0 = time.perf_counter()
             state, metrics = chunk(state)
             metrics = jax.tree.map(lambda x: np.asarray(x), metrics)
-            seconds = time.perf_counter() - t0
-            scalars = {k: float(np.nanmean(v)) if np.isfinite(v).any() else math.nan for k, v in metrics.items()}
-            scalars["env_steps_per_s"] = chunk_steps * run.num_seeds / seconds
-            if "updates" in scalars:
-                scalars["updates_per_s"] = (scalars["updates"] - previous_updates) / seconds
-                previous_updates = scalars["updates"]
+            row = _row(metrics, time.perf_counter() - t0, chunk_steps, run.num_seeds, previous_updates)
+            previous_updates = row.get("updates", previous_updates)
             last = i + 1 == trainer.num_chunks
             if run.eval_every and ((i + 1) % run.eval_every == 0 or last):
                 eval_keys = jax.vmap(jax.random.fold_in, (None, 0))(jax.random.PRNGKey(run.seed + 1), jnp.arange(run.num_seeds) + i)
-                scalars["eval_return"] = float(np.mean(evaluate_all(state, eval_keys)))
-            logger.log((i + 1) * chunk_steps, scalars)
-            if (i + 1) % run.checkpoint_every == 0 or last or _Stop.requested:
+                row["eval_return"] = float(np.mean(evaluate_all(state, eval_keys)))
+            stop = bool(monitor(state, row)) if monitor is not None else False
+            per_seed = row.pop("per_seed")
+            logger.log((i + 1) * chunk_steps, row, per_seed)
+            if (i + 1) % run.checkpoint_every == 0 or last or stop or _Stop.requested:
                 ckpt.save(i + 1, state)
+            if stop:
+                log(f"stopped by its monitor after chunk {i + 1}/{trainer.num_chunks}; saved in {run_dir / 'checkpoints'}")
+                break
             if _Stop.requested:
                 log(f"SIGTERM: saved chunk {i + 1} in {run_dir / 'checkpoints'}; exiting")
                 break

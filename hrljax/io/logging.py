@@ -14,12 +14,14 @@ import json
 import math
 import os
 import pathlib
+from importlib.metadata import version
 from typing import Any
 
 from tensorboardX import SummaryWriter
 from tqdm import tqdm
 
 from hrljax.io.errors import disk_full, is_disk_full
+from hrljax.runtime import host_cpu
 
 
 def jsonable(value: Any) -> Any:
@@ -64,10 +66,6 @@ def code_fingerprint() -> dict:
     fast-compile setting of `make test` gives other floats); and `cpu`,
     `hrljax.runtime.host_cpu` (XLA compiles for the machine, and two machines give other
     floats: the module docstring of `hrljax.runtime`). Computed once per process."""
-    from importlib.metadata import version
-
-    from hrljax.runtime import host_cpu
-
     return {"source": source_digest(REPO),
             **{name: version(name) for name in ("jax", "jaxlib", "mujoco", "mujoco-mjx")},
             "xla_flags": os.environ.get("XLA_FLAGS", ""), "cpu": host_cpu()}
@@ -102,7 +100,7 @@ def write_whole(path: str | pathlib.Path, text: str) -> None:
 
 def write_config(run_dir: pathlib.Path, **configs: Any) -> pathlib.Path:
     """Saves the resolved configs (dataclasses, dicts, scalars) as `<run_dir>/config.json`,
-    the file `hrljax.eval.runs.load_run` rebuilds a run from; returns its path."""
+    the file `hrljax.agents.runs.load_run` rebuilds a run from; returns its path."""
     path = pathlib.Path(run_dir) / "config.json"
     write_whole(path, json.dumps(jsonable(configs), indent=2) + "\n")
     return path
@@ -161,9 +159,13 @@ class RunLogger:
         """Saves the resolved configs as `config.json` (`write_config`)."""
         write_config(self.run_dir, **configs)
 
-    def log(self, steps: int, scalars: dict[str, float]) -> None:
-        """Appends one `metrics.jsonl` row and TensorBoard scalars at x = `steps`; moves the bar."""
+    def log(self, steps: int, scalars: dict[str, float], per_seed: dict[str, list[float]] | None = None) -> None:
+        """Appends one `metrics.jsonl` row and TensorBoard scalars at x = `steps`; moves the bar.
+        `per_seed` (metric → one float per seed) goes into the row as `per_seed`, not to
+        TensorBoard (non-finite values are written as null)."""
         row = {"steps": int(steps), **{k: jsonable(float(v)) for k, v in scalars.items()}}
+        if per_seed is not None:
+            row["per_seed"] = {k: [jsonable(float(x)) for x in v] for k, v in per_seed.items()}
         try:
             self._metrics.write(json.dumps(row) + "\n")
             self._metrics.flush()

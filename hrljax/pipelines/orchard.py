@@ -48,16 +48,18 @@ import hrljax
 from hrljax.agents.hrl.pretrained import load_workers
 from hrljax.agents.hrl.select import ensemble_worker, rule_manager
 from hrljax.agents.registry import agent
+from hrljax.agents.runs import load_run, seed_policy, without_buffers
 from hrljax.envs.orchard import OrchardConfig, OrchardEnv, harvest_rule
+from hrljax.envs.overrides import parse_overrides
 from hrljax.eval.episodes import episode_metrics, seeds_episode_metrics
-from hrljax.eval.runs import find_runs, load_run, newest_checkpoint, seed_policy, without_buffers
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.logging import code_fingerprint
+from hrljax.io.runs import find_runs, newest_checkpoint
 from hrljax.pipelines import stages as stages_lib
 from hrljax.pipelines.orchard_report import check_claims, markdown, plot_curves, summarise
 from hrljax.pipelines.stages import Stage, StageResult
 from hrljax.pipelines.tasks import Task, log_line, run_tasks
-from hrljax.runner import parse_overrides
+from hrljax.video import NoGL, default_suffix, policy_of, record_episode, render
 
 
 @dataclasses.dataclass(frozen=True)
@@ -281,8 +283,6 @@ def _evaluate_row(cfg: PipelineConfig, name: str) -> dict:
 
 def _video(cfg: PipelineConfig) -> str | None:
     """One HDDPG episode rendered into `<out>` (None, with the reason logged, without GL)."""
-    # lazy: the renderer lives in the `make video` module, and only a pipeline with a video needs it
-    from hrljax.video import NoGL, default_suffix, policy_of, record_episode, render
 
     loaded = load_run(_trained_run(cfg, "orchard", "hddpg"))
     episode = record_episode(loaded.env, policy_of(loaded), jax.random.PRNGKey(EVAL_KEY))

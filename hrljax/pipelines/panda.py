@@ -43,8 +43,8 @@ import tyro
 from tqdm import tqdm
 
 from hrljax.agents.ddpg import DDPGConfig
+from hrljax.agents.runs import load_run
 from hrljax.envs import train_defaults
-from hrljax.eval.runs import load_run
 from hrljax.io.cache import enable_compilation_cache
 from hrljax.io.logging import code_fingerprint
 from hrljax.pipelines import stages as stages_lib

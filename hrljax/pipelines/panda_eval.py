@@ -13,10 +13,11 @@ import numpy as np
 
 from hrljax.agents.hrl.hybrid import hybrid_action
 from hrljax.agents.hrl.select import FrozenWorker
+from hrljax.agents.runs import load_run, without_buffers
 from hrljax.envs.panda import SCENARIOS, evaluation_env, scenario_params
 from hrljax.eval.episodes import episode_metrics, seeds_episode_metrics
-from hrljax.eval.runs import load_run, without_buffers
 from hrljax.pipelines.stages import timed
+from hrljax.video import NoGL, default_suffix, record_episode, render
 
 
 def seed_params(loaded) -> object:
@@ -97,8 +98,6 @@ def evaluate_scenarios(env, policy, params, key: jax.Array) -> dict:
 
 def render_both(ctrl: Controllers, out_dir: pathlib.Path, tau_hyb: float, log=print) -> str | None:
     """One video, both controllers in fixed scenario 0 (seed 0 of each), one after the other."""
-    # lazy: the renderer lives in the `make video` module, and only a pipeline with a video needs it
-    from hrljax.video import NoGL, default_suffix, record_episode, render
 
     env = ctrl.env
     first = lambda tree: jax.tree.map(lambda x: x[0], tree)  # noqa: E731

@@ -21,9 +21,10 @@ import jax
 import numpy as np
 
 from hrljax.agents.registry import agent
-from hrljax.eval.runs import run_progress
+from hrljax.envs.overrides import parse_overrides
 from hrljax.io.logging import code_fingerprint, jsonable, write_whole
-from hrljax.runner import RunConfig, parse_overrides, stop_requested, train
+from hrljax.io.runs import run_progress
+from hrljax.runner import RunConfig, stop_requested, train
 from hrljax.runtime import host_cpu
 
 PATH_FIELDS = ("workers_dir",)
