@@ -36,9 +36,12 @@ test-slow:
 bench:
 	$(BIN)/python -m experiments.bench_envs $(BENCH_ARGS)
 
-## profile: where an MJX env step's time goes (ablation) -> benchmarks/envs/profile.json
+## profile: where an env step's time goes: MJX by ablation -> benchmarks/envs/profile.json; the C
+##          backend split into C physics, frame sensors, host conversion, callback, env logic
+##          -> benchmarks/envs/profile_c.json
 profile:
 	$(BIN)/python -m experiments.profile_envs $(PROFILE_ARGS)
+	$(BIN)/python -m experiments.profile_c $(PROFILE_C_ARGS)
 
 ## xml: regenerate the generated MJCF files (envs_xml/point, envs_xml/orchard, envs_xml/panda)
 xml:
