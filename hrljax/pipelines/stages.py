@@ -37,12 +37,10 @@ working directory)."""
 class Stage:
     """One training run of a pipeline: `algo` with the agent config `agent` on `env` (its
     registered config with `env_overrides` applied), `seeds` seeds in one vmapped program, under
-    `<runs_dir>/<env>/<algo>/`.
+    `<runs_dir>/<env>/<algo>/`. For example:
 
-    ```python
-    Stage("penalty 1,10", "panda_reach_avoid", "ddpg", DDPGConfig(total_steps=200_000), seeds=2,
-          env_overrides={"p_o": 1.0, "p_s": 10.0}, runs_dir="runs/panda_penalties/po1_ps10")
-    ```
+        Stage("penalty 1,10", "panda_reach_avoid", "ddpg", DDPGConfig(total_steps=200_000), seeds=2,
+              env_overrides={"p_o": 1.0, "p_s": 10.0}, runs_dir="runs/panda_penalties/po1_ps10")
     """
 
     name: str
