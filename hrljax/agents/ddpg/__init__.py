@@ -1,5 +1,5 @@
 """DDPG (Lillicrap et al. 2016) trained under jit; see `.train`."""
 
-from hrljax.agents.ddpg.train import DDPGConfig, OffPolicyState, make_train
+from hrljax.agents.ddpg.train import DDPGConfig, DDPGLearnerConfig, OffPolicyState, make_train
 
-__all__ = ["DDPGConfig", "OffPolicyState", "make_train"]
+__all__ = ["DDPGConfig", "DDPGLearnerConfig", "OffPolicyState", "make_train"]

@@ -32,15 +32,12 @@ from hrljax.validation import validate
 
 
 @dataclasses.dataclass(frozen=True)
-class DDPGConfig:
-    """DDPG hyperparameters; defaults from Spinning Up's DDPG (docs/studies/control.md, the control study's reference)."""
+class DDPGLearnerConfig:
+    """One DDPG learner's hyperparameters: networks, optimisers, replay, exploration; everything of
+    `DDPGConfig` but the run's length and env batch. A level of a hierarchy holds one (the
+    hierarchy owns `num_envs`, `total_steps` and `chunk_steps`). Defaults from Spinning Up's DDPG
+    (docs/studies/control.md, the control study's reference)."""
 
-    num_envs: int = 1
-    """Environments stepped in parallel (one vectorised step adds `num_envs` transitions)."""
-    total_steps: int = 100_000
-    """Env steps to train for, summed over the parallel envs."""
-    chunk_steps: int = 1_000
-    """Env steps per compiled chunk (a multiple of `num_envs`); the host logs between chunks."""
     learning_starts: int = 10_000
     """Env steps of uniform random actions before the policy acts and updates begin (Spinning Up `start_steps`)."""
     batch_size: int = 100
@@ -62,15 +59,18 @@ class DDPGConfig:
     exploration_noise: float = 0.1
     """Std of the exploration noise, in normalised action units ([−1, 1])."""
     exploration_noise_final: float | None = None
-    """Std of the exploration noise at the end of training: it decays linearly from
-    `exploration_noise` over the steps after `learning_starts` (the Panda study §3.2: "we gradually
-    decrease the randomness in the noise"). `None`: constant. Measured on `panda_reach_avoid`
-    (5 seeds, 400k steps, experiments/README.md): 0.1 → 0 gave 96.2 % success and 10.2 %
-    collisions against 96.8 % and 10.6 % with a constant 0.1."""
+    """Std of the exploration noise once `exploration_decay_steps` have passed: it decays
+    linearly from `exploration_noise` from the first update on (the Panda study §3.2: "we
+    gradually decrease the randomness in the noise"). `None`: constant. Measured on
+    `panda_reach_avoid` (5 seeds, 400k steps, experiments/README.md): 0.1 → 0 gave 96.2 % success
+    and 10.2 % collisions against 96.8 % and 10.6 % with a constant 0.1."""
+    exploration_decay_steps: int | None = None
+    """Env steps, from `learning_starts`, over which the std falls to `exploration_noise_final`;
+    None: the rest of the run (`total_steps − learning_starts`)."""
     noise: str = "gaussian"
     """Exploration noise process: `"gaussian"` or `"ou"` (Ornstein–Uhlenbeck, θ 0.15, dt 0.01)."""
     updates_per_step: int = 1
-    """Gradient updates after each vectorised env step."""
+    """Gradient updates after each vectorised env step (a hierarchy's manager: after each decision)."""
     normalise_obs: bool = False
     """Feed the actor and critic running-normalised observations `(obs − mean) / std` (clipped
     to ±10), the statistics taken over every observation the run has seen
@@ -91,25 +91,42 @@ class DDPGConfig:
         validate(self)  # types, finiteness and each field's range (hrljax.validation)
         check_fields(
             self,
-            positive=["num_envs", "total_steps", "chunk_steps", "batch_size", "buffer_size", "actor_lr",
-                      "critic_lr", "updates_per_step", "policy_delay"],
+            positive=["batch_size", "buffer_size", "actor_lr", "critic_lr", "updates_per_step", "policy_delay"],
             unit=["gamma", "tau"],
             nonnegative=["learning_starts", "exploration_noise", "target_noise", "target_noise_clip"],
             choices={"noise": ("gaussian", "ou")},
         )
-        check_chunk_multiple(self)
         if self.exploration_noise_final is not None and not self.exploration_noise_final >= 0:
             raise ValueError(f"exploration_noise_final={self.exploration_noise_final!r}: expected >= 0 or None")
 
 
-def noise_std(config: DDPGConfig, steps: jax.Array) -> jax.Array:
+@dataclasses.dataclass(frozen=True)
+class DDPGConfig(DDPGLearnerConfig):
+    """DDPG hyperparameters: the learner's (`DDPGLearnerConfig`) and the run's; defaults from
+    Spinning Up's DDPG (docs/studies/control.md, the control study's reference)."""
+
+    num_envs: int = 1
+    """Environments stepped in parallel (one vectorised step adds `num_envs` transitions)."""
+    total_steps: int = 100_000
+    """Env steps to train for, summed over the parallel envs."""
+    chunk_steps: int = 1_000
+    """Env steps per compiled chunk (a multiple of `num_envs`); the host logs between chunks."""
+
+    def __post_init__(self):
+        super().__post_init__()
+        check_fields(self, positive=["num_envs", "total_steps", "chunk_steps"])
+        check_chunk_multiple(self)
+
+
+def noise_std(config: DDPGLearnerConfig, steps: jax.Array, total_steps: int) -> jax.Array:
     """float32 [] — the exploration noise std after `steps` env steps (int32 []):
-    `exploration_noise`, decaying linearly to `exploration_noise_final` between
-    `learning_starts` and `total_steps` when that is set."""
+    `exploration_noise`, decaying linearly to `exploration_noise_final` over the
+    `exploration_decay_steps` after `learning_starts` (None: up to `total_steps`) when that is set."""
     start = jnp.float32(config.exploration_noise)
     if config.exploration_noise_final is None:
         return start
-    span = max(config.total_steps - config.learning_starts, 1)
+    span = (max(total_steps - config.learning_starts, 1) if config.exploration_decay_steps is None
+            else max(config.exploration_decay_steps, 1))
     frac = jnp.clip((steps - config.learning_starts) / span, 0.0, 1.0)
     return start + (config.exploration_noise_final - start) * frac
 
@@ -169,7 +186,7 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
         """Normalised exploratory actions [num_envs, act_dim] and the new OU state."""
         k_rand, k_noise = jax.random.split(key)
         greedy = learner.act(ts.learner, inputs(ts, ts.env_state.obs))
-        sigma = noise_std(config, ts.steps)
+        sigma = noise_std(config, ts.steps, config.total_steps)
         if config.noise == "ou":
             noise_state, noise = ou_step(ts.noise, k_noise, sigma=sigma)
         else:

@@ -10,7 +10,8 @@ iterations, each three nested `lax.scan` stages:
    (`info["final_obs"]`) bootstraps it unless it truly terminated, so time-limit ends
    bootstrap;
 3. `update_epochs` epochs, each a fresh shuffle split into `num_minibatches` minibatches, of
-   clipped-surrogate updates (`.losses`) through `clip_by_global_norm → adam`.
+   clipped-surrogate updates (`.losses`) through `clip_by_global_norm → adam` (`.update`,
+   shared with the HPPO selector).
 
 The host loop only moves between chunks; `train(key)` runs every chunk inside one jit, and
 `jax.vmap(train)` trains several seeds at once. All randomness comes from the key given to
@@ -24,7 +25,6 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
-import optax
 from flax import struct
 
 from hrljax.agents.common.acting import EpisodeStats, to_env_action
@@ -33,8 +33,9 @@ from hrljax.agents.common.gae import gae
 from hrljax.agents.common.normalise import RunningStats, stats_init, stats_update
 from hrljax.agents.common.replay import transition
 from hrljax.agents.common.trainer import Trainer
-from hrljax.agents.ppo.losses import Batch, ppo_loss
+from hrljax.agents.ppo.losses import Batch
 from hrljax.agents.ppo.networks import Networks, init_params, make_networks, mode, sample
+from hrljax.agents.ppo.update import ppo_optimizer, ppo_update
 from hrljax.attacks import Heads
 from hrljax.envs.base import Env
 from hrljax.envs.wrappers import wrap
@@ -42,20 +43,16 @@ from hrljax.validation import validate
 
 
 @dataclasses.dataclass(frozen=True)
-class PPOConfig:
-    """PPO hyperparameters; defaults from CleanRL's `ppo_continuous_action.py` (Huang et al.
-    2022, "The 37 implementation details of PPO"), except that its 2048-step rollout of one env
-    is spread over 16 envs × 128 steps (the same 2048 transitions per iteration) so the env
-    batch vectorises. For discrete actions CleanRL's `ppo.py` uses `ent_coef` 0.01."""
+class PPOLearnerConfig:
+    """One PPO learner's hyperparameters: everything of `PPOConfig` but the run's length and env
+    batch (a hierarchy's PPO manager holds one; the hierarchy owns `num_envs`, `total_steps`
+    and `chunk_steps`). Defaults from CleanRL's `ppo_continuous_action.py` (Huang et al. 2022,
+    "The 37 implementation details of PPO"). For discrete actions CleanRL's `ppo.py` uses
+    `ent_coef` 0.01."""
 
-    num_envs: int = 16
-    """Environments stepped in parallel."""
     num_steps: int = 128
-    """Vectorised steps per rollout; an iteration collects `num_envs * num_steps` transitions."""
-    total_steps: int = 1_000_000
-    """Env steps to train for, summed over the parallel envs (CleanRL `total_timesteps`)."""
-    chunk_steps: int = 20_480
-    """Env steps per compiled chunk, a multiple of `num_envs * num_steps` (default: 10 iterations)."""
+    """Vectorised steps per rollout (a manager: decisions per env); an iteration collects
+    `num_envs * num_steps` transitions."""
     lr: float = 3e-4
     """Adam learning rate (the initial one when annealed)."""
     anneal_lr: bool = True
@@ -99,8 +96,7 @@ class PPOConfig:
         validate(self)  # types, finiteness and each field's range (hrljax.validation)
         check_fields(
             self,
-            positive=["num_envs", "num_steps", "total_steps", "chunk_steps", "lr", "adam_eps",
-                      "update_epochs", "num_minibatches", "clip_eps"],
+            positive=["num_steps", "lr", "adam_eps", "update_epochs", "num_minibatches", "clip_eps"],
             unit=["gamma", "gae_lambda"],
             nonnegative=["vf_coef", "ent_coef"],
         )
@@ -110,6 +106,24 @@ class PPOConfig:
             widths = getattr(self, name)
             if not widths or any(int(w) < 1 for w in widths):
                 raise ValueError(f"{name} must be non-empty positive widths, got {widths!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig(PPOLearnerConfig):
+    """PPO hyperparameters: the learner's (`PPOLearnerConfig`) and the run's. CleanRL's 2048-step
+    rollout of one env is spread over 16 envs × 128 steps (the same 2048 transitions per
+    iteration) so the env batch vectorises."""
+
+    num_envs: int = 16
+    """Environments stepped in parallel."""
+    total_steps: int = 1_000_000
+    """Env steps to train for, summed over the parallel envs (CleanRL `total_timesteps`)."""
+    chunk_steps: int = 20_480
+    """Env steps per compiled chunk, a multiple of `num_envs * num_steps` (default: 10 iterations)."""
+
+    def __post_init__(self):
+        super().__post_init__()
+        check_fields(self, positive=["num_envs", "total_steps", "chunk_steps"])
         if self.batch_size % self.num_minibatches:
             raise ValueError(f"num_minibatches ({self.num_minibatches}) must divide num_envs * num_steps "
                              f"({self.batch_size})")
@@ -184,47 +198,18 @@ def value(nets: Networks, state: PPOState, obs: jax.Array) -> jax.Array:
     return nets.critic.apply(state.critic, nets.inputs(state.obs_stats, obs))
 
 
-def make_train(config: PPOConfig, env: Env) -> Trainer:
-    """Builds the PPO run of `config` on the bare `env` (wrapped here for training)."""
-    stack = wrap(env, batch_size=config.num_envs)
-    obs_dim = env.observation_size
-    nets = make_networks(env.action_size, env.discrete_actions, config.actor_hidden, config.critic_hidden,
-                         config.init_log_std, config.normalise_obs)
-    num_chunks = -(-config.total_steps // config.chunk_steps)
-    updates_per_iteration = config.update_epochs * config.num_minibatches
-    num_iterations = num_chunks * config.iterations_per_chunk
-
-    def learning_rate(count):
-        done_iterations = count // updates_per_iteration
-        return config.lr * (1.0 - done_iterations / num_iterations)
-
-    clip = optax.clip_by_global_norm(config.max_grad_norm) if config.max_grad_norm is not None else optax.identity()
-    tx = optax.chain(clip,
-                     optax.adam(learning_rate if config.anneal_lr else config.lr, eps=config.adam_eps))
-
-    def observe(stats: RunningStats, obs: jax.Array) -> RunningStats:
-        return stats_update(stats, obs) if config.normalise_obs else stats
-
-    def init(key: jax.Array) -> PPOState:
-        k_net, k_env, key = jax.random.split(key, 3)
-        actor, critic = init_params(nets, k_net, obs_dim)
-        env_state = stack.reset(k_env)
-        return PPOState(
-            actor=actor, critic=critic, opt=tx.init({"actor": actor, "critic": critic}),
-            env_state=env_state, obs_stats=observe(stats_init(obs_dim), env_state.obs),
-            episodes=EpisodeStats.create(config.num_envs, env.episode_metrics), key=key,
-            steps=jnp.zeros((), jnp.int32), updates=jnp.zeros((), jnp.int32),
-        )
+def _rollout_step(config: PPOConfig, env: Env, stack: Env, nets: Networks):
+    """`env_step(ts, _) -> (ts, Step)`: one vectorised step under the stochastic policy; the
+    observation statistics then take in the new observations."""
 
     def env_step(ts: PPOState, _):
-        """One vectorised step under the stochastic policy; the stats then take in the new obs."""
         key, k_act = jax.random.split(ts.key)
         x = nets.inputs(ts.obs_stats, ts.env_state.obs)
         action, log_prob = sample(nets, ts.actor, x, k_act)
         env_action = action if nets.discrete else to_env_action(env, action)
         next_state = stack.step(ts.env_state, env_action)
         tr = transition(ts.env_state, action, next_state)
-        stats = observe(ts.obs_stats, next_state.obs)
+        stats = _observe(config, ts.obs_stats, next_state.obs)
         step = Step(obs=x, action=action, log_prob=log_prob, value=nets.critic.apply(ts.critic, x),
                     reward=tr.reward, done=next_state.done, terminal=tr.terminal,
                     next_value=nets.critic.apply(ts.critic, nets.inputs(stats, tr.next_obs)))
@@ -233,33 +218,57 @@ def make_train(config: PPOConfig, env: Env) -> Trainer:
                         steps=ts.steps + config.num_envs)
         return ts, step
 
-    def minibatch_update(ts: PPOState, batch: Batch):
-        params = {"actor": ts.actor, "critic": ts.critic}
-        (loss, logs), grads = jax.value_and_grad(ppo_loss, has_aux=True)(
-            params, batch, nets, config.clip_eps, config.vf_coef, config.ent_coef, config.clip_value,
-            config.normalise_advantage)
-        updates, opt = tx.update(grads, ts.opt, params)
-        params = optax.apply_updates(params, updates)
-        ts = ts.replace(actor=params["actor"], critic=params["critic"], opt=opt, updates=ts.updates + 1)
-        return ts, {**logs, "loss": loss, "grad_norm": optax.global_norm(grads)}
+    return env_step
 
-    def epoch(ts: PPOState, batch: Batch):
-        """One shuffled pass over the iteration's `batch` [batch_size, ...]."""
-        key, k_perm = jax.random.split(ts.key)
-        perm = jax.random.permutation(k_perm, config.batch_size)
-        shuffled = jax.tree.map(
-            lambda x: jnp.reshape(x[perm], (config.num_minibatches, config.minibatch_size) + x.shape[1:]), batch)
-        return jax.lax.scan(minibatch_update, ts.replace(key=key), shuffled)
+
+def _observe(config: PPOConfig, stats: RunningStats, obs: jax.Array) -> RunningStats:
+    return stats_update(stats, obs) if config.normalise_obs else stats
+
+
+def _epoch_keys(key: jax.Array, epochs: int) -> tuple[jax.Array, jax.Array]:
+    """`(key after, [epochs, 2] shuffle keys)`: `key, k = split(key)` once per epoch, in order."""
+
+    def split(key, _):
+        key, k_perm = jax.random.split(key)
+        return key, k_perm
+
+    return jax.lax.scan(split, key, None, length=epochs)
+
+
+def make_train(config: PPOConfig, env: Env) -> Trainer:
+    """Builds the PPO run of `config` on the bare `env` (wrapped here for training)."""
+    stack = wrap(env, batch_size=config.num_envs)
+    obs_dim = env.observation_size
+    nets = make_networks(env.action_size, env.discrete_actions, config.actor_hidden, config.critic_hidden,
+                         config.init_log_std, config.normalise_obs)
+    num_chunks = -(-config.total_steps // config.chunk_steps)
+    tx = ppo_optimizer(config, num_chunks * config.iterations_per_chunk)
+    env_step = _rollout_step(config, env, stack, nets)
+
+    def init(key: jax.Array) -> PPOState:
+        k_net, k_env, key = jax.random.split(key, 3)
+        actor, critic = init_params(nets, k_net, obs_dim)
+        env_state = stack.reset(k_env)
+        return PPOState(
+            actor=actor, critic=critic, opt=tx.init({"actor": actor, "critic": critic}),
+            env_state=env_state, obs_stats=_observe(config, stats_init(obs_dim), env_state.obs),
+            episodes=EpisodeStats.create(config.num_envs, env.episode_metrics), key=key,
+            steps=jnp.zeros((), jnp.int32), updates=jnp.zeros((), jnp.int32),
+        )
 
     def iteration(ts: PPOState, _):
-        """Rollout → GAE → `update_epochs` epochs; logs averaged over the minibatch updates."""
+        """Rollout → GAE → `update_epochs` epochs (`ppo_update`); logs averaged over the minibatch updates."""
         ts, steps = jax.lax.scan(env_step, ts, None, length=config.num_steps)
         advantage, target = gae(steps.reward, steps.value, steps.next_value, steps.terminal, steps.done,
                                 config.gamma, config.gae_lambda)
         batch = Batch(obs=steps.obs, action=steps.action, log_prob=steps.log_prob, value=steps.value,
                       advantage=advantage, target=target)
         batch = jax.tree.map(lambda x: jnp.reshape(x, (config.batch_size,) + x.shape[2:]), batch)
-        ts, logs = jax.lax.scan(lambda ts, _: epoch(ts, batch), ts, None, length=config.update_epochs)
+        key, keys = _epoch_keys(ts.key, config.update_epochs)
+        params, opt, logs = ppo_update({"actor": ts.actor, "critic": ts.critic}, ts.opt, batch, keys, nets, tx,
+                                       config)
+        ts = ts.replace(actor=params["actor"], critic=params["critic"], opt=opt, key=key,
+                        updates=ts.updates + config.update_epochs * config.num_minibatches)
         return ts, jax.tree.map(jnp.mean, logs)
 
     def chunk(ts: PPOState):
@@ -272,15 +281,22 @@ def make_train(config: PPOConfig, env: Env) -> Trainer:
     def train(key: jax.Array):
         return jax.lax.scan(lambda ts, _: chunk(ts), init(key), None, length=num_chunks)
 
-    def act(ts: PPOState, obs: jax.Array) -> jax.Array:
-        action = mode(nets, ts.actor, nets.inputs(ts.obs_stats, obs))
-        return action if nets.discrete else to_env_action(env, action)
+    return Trainer(init=init, chunk=chunk, train=train, act=lambda ts, obs: _act(nets, env, ts, obs),
+                   num_chunks=num_chunks, networks=nets, heads=_heads(nets))
+
+
+def _act(nets: Networks, env: Env, ts: PPOState, obs: jax.Array) -> jax.Array:
+    """The greedy env action of raw observations `obs` [..., obs_dim]."""
+    action = mode(nets, ts.actor, nets.inputs(ts.obs_stats, obs))
+    return action if nets.discrete else to_env_action(env, action)
+
+
+def _heads(nets: Networks) -> Heads:
+    """The policy's logits [..., num_actions] (discrete) or unclipped mean [..., act_dim]; continuous
+    PPO has no action-value critic, so only the targeted attack applies to it."""
 
     def output(ts: PPOState, obs: jax.Array) -> jax.Array:
-        """The policy's logits [..., num_actions] (discrete) or unclipped mean [..., act_dim]."""
         out = nets.actor.apply(ts.actor, nets.inputs(ts.obs_stats, obs))
         return out if nets.discrete else out[0]
 
-    # continuous PPO has no action-value critic: only the targeted attack applies to it
-    return Trainer(init=init, chunk=chunk, train=train, act=act, num_chunks=num_chunks, networks=nets,
-                   heads=Heads(output=output, discrete=nets.discrete))
+    return Heads(output=output, discrete=nets.discrete)

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import dataclasses
 
-from hrljax.agents.ddpg.train import DDPGConfig, make_train
+from hrljax.agents.ddpg.train import DDPGConfig, DDPGLearnerConfig, make_train
 
 
 @dataclasses.dataclass(frozen=True)
-class TD3Config(DDPGConfig):
-    """TD3 hyperparameters; defaults from the TD3 settings of HIRO's original code (docs/studies/hrl.md):
-    actor lr 1e-4, critic lr 1e-3, τ 0.005, delay 2, batch 100, target noise 0.2 clipped ±0.5."""
+class TD3LearnerConfig(DDPGLearnerConfig):
+    """One TD3 learner (a level of a hierarchy holds one); defaults from the TD3 settings of HIRO's
+    original code (docs/studies/hrl.md): actor lr 1e-4, critic lr 1e-3, τ 0.005, delay 2, batch
+    100, target noise 0.2 clipped ±0.5."""
 
     actor_lr: float = 1e-4
     """Adam learning rate of the actor (HIRO code)."""
@@ -25,4 +26,9 @@ class TD3Config(DDPGConfig):
     """Clip of the target policy smoothing noise."""
 
 
-__all__ = ["TD3Config", "make_train"]
+@dataclasses.dataclass(frozen=True)
+class TD3Config(TD3LearnerConfig, DDPGConfig):
+    """TD3 hyperparameters: `TD3LearnerConfig`'s defaults and `DDPGConfig`'s run fields."""
+
+
+__all__ = ["TD3Config", "TD3LearnerConfig", "make_train"]
