@@ -4,7 +4,9 @@ Every env config and agent config calls `validate(self)` first in its `__post_in
 bad value from Python, `hrljax.make(name, **overrides)`, `--env-overrides` or an agent flag
 fails at construction with `ValueError("<Config>.<field>=<value>: must be ...")`, never deep
 inside a compiled program. Each config's own `__post_init__` then checks what spans several
-fields (`chunk_steps` a multiple of `num_envs`, shares that add up to at most 1).
+fields (`chunk_steps` a multiple of `num_envs`, shares that add up to at most 1). A field that
+holds another config (a hierarchy's levels) must be of its declared config type; that config
+checked its own fields when it was built.
 
 A field's range is `RANGES[f"{Config}.{field}"]` if given, else `RANGES[field]` (one meaning
 per name across configs: `gamma` is always a discount in [0, 1]). Every `int` and `float`
@@ -104,7 +106,8 @@ RANGES: dict[str, Range] = {
     "target_update_every": COUNT, "worker_pretrain_steps": COUNT0, "correction_samples": COUNT0,
     "exploration_decay_steps": COUNT0, "manager_updates": COUNT, "dqn_grid": Range(2, 1000),
     "dqn_epsilon_steps": COUNT, "dqn_target_every": COUNT, "pheromone_top_k": COUNT,
-    "blend_decay_steps": COUNT, "actor_hidden": COUNT, "critic_hidden": COUNT, "hidden": COUNT,
+    "blend_decay_steps": COUNT, "top_k": COUNT, "grid": Range(2, 1000), "epsilon_steps": COUNT,
+    "target_every": COUNT, "actor_hidden": COUNT, "critic_hidden": COUNT, "hidden": COUNT,
     "buckets": Range(1, 10_000),
     # agents: rates and coefficients
     "gamma": UNIT, "tau": UNIT, "DQNConfig.tau": UNIT_OPEN_LOW, "gae_lambda": UNIT,
@@ -115,6 +118,7 @@ RANGES: dict[str, Range] = {
     "epsilon_start": UNIT, "epsilon_end": UNIT, "exploration_fraction": UNIT, "alpha": UNIT_OPEN_LOW,
     "init_log_std": Range(-20.0, 2.0), "initial_q": ANY, "preferences": POSITIVE,
     "freeze_worker_at": ANY, "manager_reward_scale": ANY, "manager_preact_penalty": NONNEGATIVE,
+    "preact_penalty": NONNEGATIVE,
     # the command line's run options (`hrljax.runner.RunConfig`); eval keys use seed + 1
     "RunConfig.seed": Range(0, INT_MAX - 1), "num_seeds": COUNT, "checkpoint_every": COUNT,
     "max_checkpoints": COUNT, "eval_every": COUNT0, "eval_episodes": COUNT,
@@ -190,6 +194,11 @@ def validate(config: Any) -> None:
                 continue
             for v in value:
                 _check_number(config, field.name, v, float if item is float else int, where, tuple(value), True)
+            continue
+        nested = tuple(k for k in kinds if dataclasses.is_dataclass(k))
+        if nested:  # a level's config validated itself when it was built
+            if not isinstance(value, nested):
+                raise _fail(config, field.name, value, "a " + " or ".join(k.__name__ for k in nested))
             continue
         if bool in kinds and not isinstance(value, bool):
             raise _fail(config, field.name, value, "True or False")

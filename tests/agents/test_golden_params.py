@@ -11,6 +11,7 @@ To re-record after a change that is meant to change the numbers (say why in the 
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import pathlib
 
@@ -23,6 +24,7 @@ from hrljax.agents.ddpg import DDPGConfig
 from hrljax.agents.ddpg import make_train as ddpg_train
 from hrljax.agents.dqn import DQNConfig
 from hrljax.agents.dqn import make_train as dqn_train
+from hrljax.agents.hrl.hiro import DQNManagerConfig, TD3ManagerConfig
 from hrljax.agents.hrl.select import SelectConfig, make_select_train
 from hrljax.agents.ppo import PPOConfig
 from hrljax.agents.ppo import make_train as ppo_train
@@ -38,8 +40,9 @@ OFF = dict(num_envs=2, total_steps=800, chunk_steps=400, learning_starts=100, ba
            buffer_size=1_000, **NET)
 RTOL, ATOL = 1e-5, 1e-6
 """Float tolerance: the same program on another CPU's vector width may round differently."""
-HIRO = dict(num_envs=2, segment_steps=5, total_steps=800, chunk_steps=400, learning_starts=100,
-            batch_size=16, buffer_size=1_000, manager_updates=1, **NET)
+HIRO = dict(num_envs=2, segment_steps=5, total_steps=800, chunk_steps=400)
+HIRO_LEVEL = dict(learning_starts=100, batch_size=16, buffer_size=1_000, **NET)
+"""Both levels' settings; a learned manager also makes one update per decision."""
 
 
 def _cases():
@@ -63,14 +66,23 @@ def _cases():
                                                              **NET), SignProbe(), WORKERS),
     }
     for algo in ("hiro", "hiro_dqn", "hiro_frozen", "hiro_random", "hiro_pheromone", "hiro_blend"):
-        cases[algo] = (lambda a: lambda: _registered(a, HIRO, "probe_goal"))(algo)
+        cases[algo] = (lambda a: lambda: _hiro(a, "probe_goal"))(algo)
     return cases
 
 
-def _registered(algo: str, fields: dict, env: str):
-    """The registered `algo`'s trainer with `fields` on `env`."""
+def _hiro(algo: str, env: str):
+    """The registered hierarchy `algo`'s trainer on `env`: `HIRO`, and `HIRO_LEVEL` on each level
+    that learns."""
     config_class, make_train = agent(algo)
-    return make_train(config_class(**fields), hrljax.make(env))
+    default = config_class()
+    manager = default.manager
+    if isinstance(manager, TD3ManagerConfig):
+        manager = dataclasses.replace(manager, updates_per_step=1, **HIRO_LEVEL)
+    elif isinstance(manager, DQNManagerConfig):
+        manager = dataclasses.replace(manager, learning_starts=100, batch_size=16, buffer_size=1_000,
+                                      updates_per_step=1, hidden=NET["critic_hidden"])
+    config = config_class(**HIRO, worker=dataclasses.replace(default.worker, **HIRO_LEVEL), manager=manager)
+    return make_train(config, hrljax.make(env))
 
 
 CASES = _cases()
