@@ -20,12 +20,12 @@ import numpy as np
 import pytest
 
 import hrljax
-from hrljax.agents.ddpg import DDPGConfig
+from hrljax.agents.ddpg import DDPGConfig, DDPGLearnerConfig
 from hrljax.agents.ddpg import make_train as ddpg_train
 from hrljax.agents.dqn import DQNConfig
 from hrljax.agents.dqn import make_train as dqn_train
 from hrljax.agents.hrl.hiro import DQNManagerConfig, TD3ManagerConfig
-from hrljax.agents.hrl.select import SelectConfig, make_select_train
+from hrljax.agents.hrl.select import HPPO_LEARNER, SelectConfig, make_select_train
 from hrljax.agents.ppo import PPOConfig
 from hrljax.agents.ppo import make_train as ppo_train
 from hrljax.agents.qlearning import QLearningConfig
@@ -58,12 +58,13 @@ def _cases():
                                  hrljax.make("mountain_car")),
         "qlearning": lambda: qlearning_train(QLearningConfig(num_envs=2, total_steps=800, chunk_steps=400),
                                              hrljax.make("mountain_car")),
-        "select_ddpg": lambda: make_select_train(SelectConfig(manager="ddpg", chunk_steps=40, total_steps=80,
-                                                              learning_starts=10, batch_size=8, buffer_size=100,
-                                                              **NET), SignProbe(), WORKERS),
-        "select_ppo": lambda: make_select_train(SelectConfig(manager="ppo", chunk_steps=32, total_steps=64,
-                                                             num_segments=16, num_minibatches=2, update_epochs=2,
-                                                             **NET), SignProbe(), WORKERS),
+        "select_ddpg": lambda: make_select_train(SelectConfig(
+            chunk_steps=40, total_steps=80,
+            learner=DDPGLearnerConfig(learning_starts=10, batch_size=8, buffer_size=100, **NET)), SignProbe(), WORKERS),
+        "select_ppo": lambda: make_select_train(SelectConfig(
+            chunk_steps=32, total_steps=64,
+            learner=dataclasses.replace(HPPO_LEARNER, num_steps=16, num_minibatches=2, update_epochs=2, **NET)),
+            SignProbe(), WORKERS),
     }
     for algo in ("hiro", "hiro_dqn", "hiro_frozen", "hiro_random", "hiro_pheromone", "hiro_blend"):
         cases[algo] = (lambda a: lambda: _hiro(a, "probe_goal"))(algo)

@@ -17,8 +17,11 @@ import numpy as np
 import pytest
 from flax import struct
 
+from hrljax.agents.ddpg import DDPGLearnerConfig
+from hrljax.agents.dqn import DQNConfig
 from hrljax.agents.hrl.protocol import Manager, Segment, no_learning, selected, selection
 from hrljax.agents.hrl.select import (
+    HPPO_LEARNER,
     FrozenWorker,
     SelectConfig,
     ensemble_worker,
@@ -31,6 +34,7 @@ from hrljax.agents.hrl.select import (
     select_from_output,
     threshold_rule,
 )
+from hrljax.agents.ppo import PPOLearnerConfig
 from hrljax.envs.base import Bounds, Env, State
 
 LENGTH = 4
@@ -95,12 +99,14 @@ PLUS = FrozenWorker("plus", _constant(1.0), obs_index=(0,), action_index=(0,))
 MINUS = FrozenWorker("minus", _constant(-1.0), obs_index=(0,), action_index=(0,))
 WORKERS = (MINUS, PLUS)  # index 0 acts −1, index 1 acts +1
 
-BASE = dict(num_envs=8, segment_steps=1, gamma=0.5, actor_hidden=(16, 16), critic_hidden=(16, 16))
-DDPG = SelectConfig(manager="ddpg", total_steps=3_200, chunk_steps=800, learning_starts=400, batch_size=64,
-                    buffer_size=2_000, actor_lr=3e-3, critic_lr=3e-3, tau=0.05, exploration_noise=0.3,
-                    **BASE)
-PPO = SelectConfig(manager="ppo", total_steps=3_200, chunk_steps=800, ppo_lr=1e-2, num_segments=16,
-                   update_epochs=4, num_minibatches=4, ent_coef=0.0, **BASE)
+BASE = dict(num_envs=8, segment_steps=1, total_steps=3_200, chunk_steps=800)
+NET = dict(gamma=0.5, actor_hidden=(16, 16), critic_hidden=(16, 16))
+DDPG = SelectConfig(**BASE, learner=DDPGLearnerConfig(learning_starts=400, batch_size=64, buffer_size=2_000,
+                                                      actor_lr=3e-3, critic_lr=3e-3, tau=0.05,
+                                                      exploration_noise=0.3, **NET))
+PPO = SelectConfig(**BASE, learner=dataclasses.replace(HPPO_LEARNER, lr=1e-2, num_steps=16, update_epochs=4,
+                                                       num_minibatches=4, ent_coef=0.0, **NET))
+TINY = DDPGLearnerConfig(actor_hidden=(4,), critic_hidden=(4,))
 
 
 def random_selector(num_workers: int) -> Manager:
@@ -237,14 +243,14 @@ def test_ppo_selector_updates_when_its_rollout_is_full():
     manager = make_ppo_selector(PPO, 1, 2)
     learn = jax.jit(manager.learn)
     ms = manager.init(jax.random.PRNGKey(0))
-    for i in range(PPO.num_segments):
+    for i in range(PPO.learner.num_steps):
         ms, logs = learn(ms, _segment(jax.random.PRNGKey(i), PPO.num_envs), None, jax.random.PRNGKey(100 + i),
                          jnp.int32(0))
-        full = i == PPO.num_segments - 1
+        full = i == PPO.learner.num_steps - 1
         assert float(logs["manager_updated"]) == float(full)
         assert np.isfinite(float(logs["manager_policy_loss"])) == full
         assert int(ms.rollout.count) == (0 if full else i + 1)
-    assert int(ms.updates) == PPO.update_epochs * PPO.num_minibatches
+    assert int(ms.updates) == PPO.learner.update_epochs * PPO.learner.num_minibatches
     with pytest.raises(ValueError, match="num_envs"):
         manager.learn(ms, _segment(jax.random.PRNGKey(0), 3), None, jax.random.PRNGKey(0), jnp.int32(0))
 
@@ -292,7 +298,7 @@ def run_manager_act(run, hs, obs):
 def test_rule_manager_gives_the_hand_expected_return():
     follow = rule_manager(threshold_rule(0, 0.0, below=0, above=1))     # s < 0 → minus, else plus
     contrary = rule_manager(threshold_rule(0, 0.0, below=1, above=0))
-    config = SelectConfig(num_envs=4, total_steps=64, chunk_steps=32, actor_hidden=(4,), critic_hidden=(4,))
+    config = SelectConfig(num_envs=4, total_steps=64, chunk_steps=32, learner=TINY)
     for manager, expected in ((follow, float(LENGTH)), (contrary, 0.0)):
         trainer = make_select_train(config, SignProbe(), WORKERS, manager=manager)
         hs, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0))
@@ -306,12 +312,15 @@ def test_rule_manager_gives_the_hand_expected_return():
 
 
 def test_config_checks_name_the_field():
-    with pytest.raises(ValueError, match="manager"):
-        SelectConfig(manager="dqn")
+    with pytest.raises(ValueError, match="SelectConfig.learner"):
+        SelectConfig(learner=DQNConfig())
     with pytest.raises(ValueError, match="chunk_steps"):
         SelectConfig(num_envs=3, chunk_steps=100)
     with pytest.raises(ValueError, match="num_minibatches"):
-        SelectConfig(num_envs=3, chunk_steps=99, num_segments=5, num_minibatches=4)
+        SelectConfig(num_envs=3, chunk_steps=99, learner=dataclasses.replace(HPPO_LEARNER, num_steps=5,
+                                                                             num_minibatches=4))
+    with pytest.raises(ValueError, match="learner.normalise_obs"):
+        SelectConfig(learner=PPOLearnerConfig())
     trainer = make_select_train(SelectConfig(segment_steps=2, chunk_steps=10), SignProbe(), WORKERS,
                                 manager=rule_manager(threshold_rule(0, 0.0, 0, 1)))
     with pytest.raises(NotImplementedError, match="evaluate"):
@@ -326,8 +335,7 @@ def test_a_selector_deciding_every_second_step_holds_its_choice_in_per_step_epis
     from hrljax.eval.episodes import episode_metrics
 
     follow = rule_manager(threshold_rule(0, 0.0, below=0, above=1))
-    config = SelectConfig(num_envs=4, total_steps=64, chunk_steps=32, segment_steps=2, actor_hidden=(4,),
-                          critic_hidden=(4,))
+    config = SelectConfig(num_envs=4, total_steps=64, chunk_steps=32, segment_steps=2, learner=TINY)
     trainer = make_select_train(config, SignProbe(), WORKERS, manager=follow)
     every_step = make_select_train(dataclasses.replace(config, segment_steps=1), SignProbe(), WORKERS, manager=follow)
     assert not acts_on_observation(trainer) and acts_on_observation(every_step)

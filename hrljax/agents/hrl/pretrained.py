@@ -17,27 +17,32 @@ from collections.abc import Callable
 from typing import Any
 
 from hrljax.agents.common.trainer import Trainer
-from hrljax.agents.hrl.select import FrozenWorker, SelectConfig, make_select
+from hrljax.agents.ddpg.train import DDPGLearnerConfig
+from hrljax.agents.hrl.select import HPPO_LEARNER, FrozenWorker, SelectConfig, make_select
+from hrljax.agents.ppo.train import PPOLearnerConfig
 from hrljax.envs.base import Env
 
 
 @dataclasses.dataclass(frozen=True)
 class HDDPGConfig(SelectConfig):
     """HDDPG (the orchard study): a DDPG manager whose output range picks one of the env's pre-trained
-    workers. Fields as `SelectConfig`, plus `workers_dir`."""
+    workers. Fields as `SelectConfig` (its `learner` a `DDPGLearnerConfig`), plus `workers_dir`."""
 
-    manager: str = "ddpg"
-    """`"ddpg"` (see `SelectConfig`)."""
+    learner: DDPGLearnerConfig = DDPGLearnerConfig()
+    """The DDPG manager's learner (see `SelectConfig`)."""
     workers_dir: str = "runs"
     """Root of run directories holding the trained workers (`<workers_dir>/<worker env>/<algo>/*`)."""
 
 
 @dataclasses.dataclass(frozen=True)
-class HPPOConfig(HDDPGConfig):
-    """HPPO (the orchard study): a PPO manager with a categorical over the env's pre-trained workers."""
+class HPPOConfig(SelectConfig):
+    """HPPO (the orchard study): a PPO manager with a categorical over the env's pre-trained workers.
+    Fields as `SelectConfig` (its `learner` a `PPOLearnerConfig`), plus `workers_dir`."""
 
-    manager: str = "ppo"
-    """`"ppo"` (see `SelectConfig`)."""
+    learner: PPOLearnerConfig = HPPO_LEARNER
+    """The PPO manager's learner (see `SelectConfig`)."""
+    workers_dir: str = "runs"
+    """Root of run directories holding the trained workers (`<workers_dir>/<worker env>/<algo>/*`)."""
 
 
 def load_workers(env: Env, workers_dir: str) -> tuple[FrozenWorker, ...]:
@@ -96,7 +101,7 @@ def _frozen_policy(run_dir: str, checkpoint: tuple[str, int]) -> tuple[tuple[int
     return sizes, loaded.trainer.act, first_instance(loaded)
 
 
-def make_train(config: HDDPGConfig, env: Env) -> Trainer:
+def make_train(config: HDDPGConfig | HPPOConfig, env: Env) -> Trainer:
     """The selector run over `env`'s pre-trained workers (see the module docstring)."""
     run = make_select(config, env, load_workers(env, config.workers_dir))
     return run.trainer
