@@ -4,6 +4,8 @@ frozen-worker regime, the nested-scan rollout against a Python loop, and learnin
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -11,7 +13,7 @@ import pytest
 
 import hrljax
 from hrljax.agents.common.acting import EpisodeStats
-from hrljax.agents.hrl import hiro
+from hrljax.agents.hrl import hiro, hiro_managers, levels
 from hrljax.agents.hrl.goals import (
     candidate_goals,
     correction_scores,
@@ -21,14 +23,47 @@ from hrljax.agents.hrl.goals import (
     relabel,
     to_goal,
 )
-from hrljax.agents.hrl.hiro import HIROConfig, grid_goals, make_random_manager, make_train
+from hrljax.agents.hrl.hiro import (
+    DQNManagerConfig,
+    HIROBlendConfig,
+    HIROConfig,
+    HIRODQNConfig,
+    HIROPheromoneConfig,
+    HIRORandomConfig,
+    TD3ManagerConfig,
+    grid_goals,
+    make_random_manager,
+    make_train,
+)
 from hrljax.agents.hrl.rollout import HierarchyState, make_segment
+from hrljax.agents.td3 import TD3LearnerConfig
 from hrljax.envs.base import Bounds, Hierarchy
 from hrljax.envs.wrappers import wrap
 
-SMALL = dict(num_envs=8, segment_steps=5, chunk_steps=4_000, learning_starts=2_000, batch_size=64,
-             updates_per_step=1, manager_updates=1,
-             buffer_size=20_000, actor_hidden=(32, 32), critic_hidden=(32, 32), actor_lr=1e-3, critic_lr=1e-3)
+TOP = dict(num_envs=8, segment_steps=5, chunk_steps=4_000)
+LEVEL = dict(learning_starts=2_000, batch_size=64, updates_per_step=1, buffer_size=20_000, actor_hidden=(32, 32),
+             critic_hidden=(32, 32), actor_lr=1e-3, critic_lr=1e-3)
+"""Test-sized settings of the hierarchy (`TOP`) and of each level that learns (`LEVEL`)."""
+CLASSES = {"td3": HIROConfig, "dqn": HIRODQNConfig, "random": HIRORandomConfig, "pheromone": HIROPheromoneConfig,
+           "blend": HIROBlendConfig}
+
+
+def _hiro(manager: str = "td3", level: dict | None = None, manager_over: dict | None = None, **top) -> HIROConfig:
+    """The `manager` kind's HIRO config at test size: `TOP` and `top` on the hierarchy, `LEVEL` and
+    `level` on the worker and on a learned manager (the DQN manager's net and rate: the critic's),
+    then `manager_over` on the manager."""
+    cls = CLASSES[manager]
+    default = cls()
+    lv = {**LEVEL, **(level or {})}
+    m = default.manager
+    if isinstance(m, TD3ManagerConfig):
+        m = dataclasses.replace(m, **lv)
+    elif isinstance(m, DQNManagerConfig):
+        m = dataclasses.replace(m, learning_starts=lv["learning_starts"], batch_size=lv["batch_size"],
+                                buffer_size=lv["buffer_size"], updates_per_step=lv["updates_per_step"],
+                                hidden=lv["critic_hidden"], lr=lv["critic_lr"])
+    m = dataclasses.replace(m, **(manager_over or {}))
+    return cls(**{**TOP, **top}, worker=dataclasses.replace(default.worker, **lv), manager=m)
 
 
 def test_goal_transition_and_intrinsic_reward_by_hand():
@@ -128,7 +163,7 @@ def test_dqn_manager_goals_are_the_121_grid_vertices():
     np.testing.assert_allclose(goals, want, atol=1e-6)
     # and the manager only ever proposes them
     env = hrljax.make("point_maze")
-    m = hiro.make_dqn_manager(HIROConfig(manager="dqn", **SMALL), env, hier)
+    m = hiro_managers.make_dqn_manager(_hiro("dqn"), env, hier)
     ms = m.init(jax.random.PRNGKey(0))
     proposed = m.propose(ms, jax.random.normal(jax.random.PRNGKey(1), (64, 4)), jax.random.PRNGKey(2), jnp.int32(0))
     dist = np.min(np.abs(np.asarray(proposed)[:, None, :] - goals[None]).sum(-1), axis=1)
@@ -137,7 +172,7 @@ def test_dqn_manager_goals_are_the_121_grid_vertices():
 
 def test_frozen_worker_stops_changing():
     # A threshold every return exceeds: the worker freezes once 100 episodes have finished.
-    cfg = HIROConfig(freeze_worker_at=-1e9, total_steps=12_000, **{**SMALL, "learning_starts": 800})
+    cfg = _hiro(freeze_worker_at=-1e9, total_steps=12_000, level={"learning_starts": 800})
     trainer = make_train(cfg, hrljax.make("probe_goal"))
     chunk = jax.jit(trainer.chunk)
     hs = jax.jit(trainer.init)(jax.random.PRNGKey(0))
@@ -155,7 +190,7 @@ def test_frozen_worker_stops_changing():
 
 def test_scan_rollout_equals_python_loop():
     env = hrljax.make("probe_goal")
-    cfg = HIROConfig(manager="random", **SMALL)
+    cfg = _hiro("random")
     hier = env.hierarchy
     worker = hiro.make_hiro_worker(cfg, env, hier)
     manager = make_random_manager(hier)
@@ -212,7 +247,7 @@ def trained():
     env = hrljax.make("probe_goal")
     out = {}
     for manager in ("td3", "random"):
-        trainer = make_train(HIROConfig(manager=manager, total_steps=80_000, **SMALL), env)
+        trainer = make_train(_hiro(manager, total_steps=80_000), env)
         hs, _ = jax.jit(trainer.train)(jax.random.PRNGKey(0))
         out[manager] = float(jnp.mean(jax.jit(trainer.evaluate, static_argnums=2)(hs, jax.random.PRNGKey(7), 64).returns))
         if manager == "td3":
@@ -238,7 +273,7 @@ def test_the_per_step_greedy_policy_decides_every_c_steps_and_carries_the_goal_b
     from hrljax.eval.episodes import episode_metrics
 
     env = hrljax.make("probe_goal", episode_length=12)
-    trainer = make_train(HIROConfig(manager="td3", total_steps=4_000, **SMALL), env)  # untrained: any goals
+    trainer = make_train(_hiro("td3", total_steps=4_000), env)  # untrained: any goals
     hs = jax.jit(trainer.init)(jax.random.PRNGKey(0))
     manager, worker, c = trainer.levels
     assert c == 5
@@ -265,8 +300,8 @@ def test_the_per_step_greedy_policy_decides_every_c_steps_and_carries_the_goal_b
 @pytest.mark.parametrize("manager", ["td3", "dqn", "pheromone", "blend"])
 def test_every_manager_trains_a_chunk_and_without_a_threshold_the_worker_never_freezes(manager):
     # the learned managers also run with scaled network inputs (the raw path: the learning test)
-    trainer = make_train(HIROConfig(manager=manager, total_steps=4_000, scale_inputs=manager in ("td3", "dqn"),
-                                    **{**SMALL, "learning_starts": 800}),
+    trainer = make_train(_hiro(manager, total_steps=4_000, scale_inputs=manager in ("td3", "dqn"),
+                               level={"learning_starts": 800}),
                          hrljax.make("probe_goal"))
     hs, metrics = jax.jit(trainer.chunk)(jax.jit(trainer.init)(jax.random.PRNGKey(0)))
     assert int(hs.steps) == 4_000
@@ -279,42 +314,52 @@ def test_scaled_inputs_map_the_declared_box_to_the_unit_box():
     env = hrljax.make("point_push")
     b = env.observation_bounds
     low, high = np.asarray(b.low, np.float32), np.asarray(b.high, np.float32)
-    seen = hiro._net_input(env, None, True)
+    seen = levels.net_input(env, None, True)
     np.testing.assert_allclose(seen(jnp.stack([low, high, (low + high) / 2])),
                                [[-1.0] * 4, [1.0] * 4, [0.0] * 4], atol=1e-6)
     # a view keeps its own dimensions' scaling: t/10 = 25 is the middle of [0, 50]
     obs = jnp.asarray([0.0, 0.0, 0.0, 25.0])
-    np.testing.assert_allclose(hiro._net_input(env, (3,), True)(obs), [(25.0 - (low[3] + high[3]) / 2) * 2 / (high[3] - low[3])],
+    np.testing.assert_allclose(levels.net_input(env, (3,), True)(obs), [(25.0 - (low[3] + high[3]) / 2) * 2 / (high[3] - low[3])],
                                atol=1e-6)
-    np.testing.assert_array_equal(hiro._net_input(env, (0, 3), False)(obs), [0.0, 25.0])
+    np.testing.assert_array_equal(levels.net_input(env, (0, 3), False)(obs), [0.0, 25.0])
 
     class Unbounded:
         name = "unbounded"
         observation_bounds = Bounds(low=np.array([-np.inf], np.float32), high=np.array([1.0], np.float32))
 
     with pytest.raises(ValueError, match="unbounded"):
-        hiro._net_input(Unbounded(), None, True)
+        levels.net_input(Unbounded(), None, True)
 
 
 def test_exploration_std_is_constant_or_decays_linearly_after_the_first_update():
-    std = hiro._exploration_std
-    assert float(std(HIROConfig(**SMALL), jnp.int32(10**6), 100)) == pytest.approx(0.1)
-    cfg = HIROConfig(exploration_noise=0.2, exploration_decay_steps=1_000, exploration_noise_final=0.05, **SMALL)
-    got = [float(std(cfg, jnp.int32(s), 100)) for s in (0, 100, 600, 1_100, 5_000)]
+    std = levels.exploration_std
+    assert float(std(HIROConfig().worker, jnp.int32(10**6), 10**7)) == pytest.approx(0.1)
+    level = TD3LearnerConfig(learning_starts=100, exploration_noise=0.2, exploration_decay_steps=1_000,
+                             exploration_noise_final=0.05)
+    got = [float(std(level, jnp.int32(s), 10**7)) for s in (0, 100, 600, 1_100, 5_000)]
     np.testing.assert_allclose(got, [0.2, 0.2, 0.125, 0.05, 0.05], rtol=1e-6)
+    # no decay length: over the rest of the run (here 2100 steps after learning_starts)
+    rest = dataclasses.replace(level, exploration_decay_steps=None)
+    np.testing.assert_allclose(float(std(rest, jnp.int32(1_150), 2_200)), 0.125, rtol=1e-6)
     with pytest.raises(ValueError, match="exploration_decay_steps"):
-        HIROConfig(exploration_decay_steps=-1)
+        TD3LearnerConfig(exploration_decay_steps=-1)
 
 
 def test_bad_configs_name_the_field():
-    with pytest.raises(ValueError, match="manager"):
+    with pytest.raises(ValueError, match="HIROConfig.manager"):
         HIROConfig(manager="oracle")
+    with pytest.raises(ValueError, match="HIROConfig.manager=.*TD3ManagerConfig"):
+        HIROConfig(manager=DQNManagerConfig())  # the DQN manager is hiro_dqn's
+    with pytest.raises(ValueError, match="HIROConfig.worker.noise"):
+        HIROConfig(worker=dataclasses.replace(HIROConfig().worker, noise="ou"))
+    with pytest.raises(ValueError, match="HIRODQNConfig.worker"):
+        HIRODQNConfig(worker=TD3ManagerConfig(normalise_obs=True))
     with pytest.raises(ValueError, match="chunk_steps"):
         HIROConfig(num_envs=16, segment_steps=10, chunk_steps=1000)
     with pytest.raises(ValueError, match="hierarchy"):
-        make_train(HIROConfig(**SMALL), hrljax.make("mountain_car_continuous"))
+        make_train(_hiro(), hrljax.make("mountain_car_continuous"))
     with pytest.raises(ValueError, match="continuous"):
-        make_train(HIROConfig(**SMALL), hrljax.make("mountain_car"))
+        make_train(_hiro(), hrljax.make("mountain_car"))
 
 
 def test_point_envs_declare_the_dissertation_goal_ranges():
@@ -328,16 +373,16 @@ def test_point_envs_declare_the_dissertation_goal_ranges():
 
 
 @pytest.mark.parametrize("manager", ["td3", "dqn"])
-def test_the_manager_buffer_holds_manager_buffer_size_transitions_and_the_worker_buffer_size(manager):
+def test_each_level_buffer_holds_its_own_buffer_size_transitions(manager):
     env = hrljax.make("probe_goal")
 
     def capacities(**over):
-        shapes = jax.eval_shape(make_train(HIROConfig(manager=manager, **{**SMALL, **over}), env).init,
+        shapes = jax.eval_shape(make_train(_hiro(manager, manager_over=over), env).init,
                                 jax.random.PRNGKey(0))
         return ({x.shape[0] for x in jax.tree.leaves(shapes.manager.buffer.data)},
                 {x.shape[0] for x in jax.tree.leaves(shapes.worker.buffer.data)})
 
-    assert capacities() == ({20_000}, {20_000})  # None: buffer_size, both levels
-    assert capacities(manager_buffer_size=300) == ({300}, {20_000})
-    with pytest.raises(ValueError, match="manager_buffer_size"):
-        HIROConfig(manager_buffer_size=0)
+    assert capacities() == ({20_000}, {20_000})
+    assert capacities(buffer_size=300) == ({300}, {20_000})
+    with pytest.raises(ValueError, match="buffer_size"):
+        CLASSES[manager]().manager.__class__(buffer_size=0)
