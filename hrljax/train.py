@@ -43,8 +43,12 @@ def parse(argv: list[str] | None = None):
     # the env's registered settings for this algorithm, if any, replace the generic defaults
     defaults = train_defaults(known.env, known.algo) if known.env in hrljax.registered() else {}
 
-    Args = dataclasses.make_dataclass("Args", [("run", RunConfig), ("agent", config_cls)], frozen=True)
-    args = tyro.cli(tyro.conf.OmitArgPrefixes[Args], args=argv,
+    # the run's and the agent's fields are top-level flags (`--seed`, `--actor-lr`); a hierarchy's
+    # levels keep their own prefix (`--worker.batch-size`, `--manager.actor-lr`)
+    top = tyro.conf.arg(name="")
+    Args = dataclasses.make_dataclass("Args", [("run", typing.Annotated[RunConfig, top]),
+                                               ("agent", typing.Annotated[config_cls, top])], frozen=True)
+    args = tyro.cli(Args, args=argv,
                     default=Args(run=RunConfig(env=known.env, algo=known.algo), agent=config_cls(**defaults)),
                     description=help_description(known.env), prog="python -m hrljax.train")
     return args.run, args.agent

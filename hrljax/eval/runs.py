@@ -108,7 +108,9 @@ def find_runs(runs_dir: str | pathlib.Path, env_name: str, algos: typing.Sequenc
 
 
 def _typed(cls: type, values: dict) -> Any:
-    """`cls(**values)` with JSON lists turned back into the tuples the fields declare."""
+    """`cls(**values)` with JSON lists turned back into the tuples the fields declare and dicts
+    into the configs they hold (a hierarchy's levels: the first of the field's declared config
+    types that has every saved key)."""
     hints = typing.get_type_hints(cls)
     kwargs = {}
     for f in dataclasses.fields(cls):
@@ -116,8 +118,25 @@ def _typed(cls: type, values: dict) -> Any:
             v = values[f.name]
             if isinstance(v, list) and "tuple" in str(hints.get(f.name, "")):
                 v = tuple(v)
+            elif isinstance(v, dict):
+                kinds = [k for k in typing.get_args(hints[f.name]) or (hints[f.name],) if dataclasses.is_dataclass(k)]
+                fits = [k for k in kinds if set(v) <= {g.name for g in dataclasses.fields(k)}]
+                if fits:
+                    v = _typed(fits[0], v)
             kwargs[f.name] = v
     return cls(**kwargs)
+
+
+def agent_config(algo: str, values: dict) -> Any:
+    """The agent config of `algo` that a run's `config.json` saved as `values`. A hierarchy saved
+    in the flat form that predates the levels' own configs is converted field by field
+    (`hrljax.agents.hrl.flat`), so the run trains, resumes and evaluates as it did."""
+    config_cls, _ = agent(algo)
+    from hrljax.agents.hrl.flat import from_flat, is_flat
+
+    if is_flat(config_cls, values):
+        return from_flat(config_cls, values)
+    return _typed(config_cls, values)
 
 
 def load_run(run_dir: str | pathlib.Path, step: int | None = None) -> LoadedRun:
@@ -131,8 +150,8 @@ def load_run(run_dir: str | pathlib.Path, step: int | None = None) -> LoadedRun:
         raise FileNotFoundError(f"{path}: not a run directory (no config.json)")
     saved = json.loads(path.read_text())
     run, agent_values = saved["run"], saved["agent"]
-    config_cls, make_train = agent(run["algo"])
-    config = _typed(config_cls, agent_values)
+    _, make_train = agent(run["algo"])
+    config = agent_config(run["algo"], agent_values)
     from hrljax.runner import parse_overrides
 
     env_overrides = tuple(run.get("env_overrides", ()))
