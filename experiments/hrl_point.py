@@ -49,6 +49,7 @@ import jax
 import numpy as np
 
 from hrljax.agents.common.acting import evaluate_trainer
+from hrljax.agents.hrl.flat import field_default, with_overrides
 from hrljax.agents.registry import agent
 from hrljax.agents.td3 import TD3Config
 from hrljax.batching import SEED_AXIS
@@ -72,26 +73,25 @@ RING = 100
 
 def config_for(algo: str, total_steps: int, overrides: dict | None = None):
     """The run's config: the algorithm's defaults, or the dissertation TD3 settings for `td3`,
-    with `overrides` (field → value) on top."""
+    with `overrides` (field → value; a hierarchy's also `level.field`, `with_overrides`) on top."""
     if algo == "td3":
         config = TD3Config(num_envs=16, total_steps=total_steps, chunk_steps=8_000, learning_starts=10_000,
                            batch_size=64, buffer_size=100_000, actor_lr=3e-4, critic_lr=1e-3,
                            actor_hidden=(128, 128), critic_hidden=(128, 128), exploration_noise=0.2,
                            updates_per_step=4)
-    else:
-        config = agent(algo)[0](total_steps=total_steps)
-    return dataclasses.replace(config, **(overrides or {}))
+        return dataclasses.replace(config, **(overrides or {}))
+    # a hierarchy: `worker.critic_lr`-style names, or the flat config's names in their old meaning
+    return with_overrides(agent(algo)[0], overrides or {}, total_steps=total_steps)
 
 
 def parse_overrides(items: list[str], algo: str) -> dict:
     """`["critic_lr=1e-3", …]` → typed field values of `algo`'s config (ValueError names a bad one)."""
-    fields = {f.name: f for f in dataclasses.fields(agent(algo)[0])}
     out = {}
     for item in items:
         name, sep, text = item.partition("=")
-        if not sep or name not in fields:
+        known, default = field_default(agent(algo)[0], name) if sep else (False, None)
+        if not known:
             raise ValueError(f"--set {item!r}: expected field=value with a field of {algo}'s config")
-        default = fields[name].default
         out[name] = json.loads(text) if not isinstance(default, str) else text
         if isinstance(default, tuple):
             out[name] = tuple(out[name])
@@ -135,8 +135,15 @@ def window_from_ring(state, window: int) -> list[list[float]] | None:
 def _overrides_of(algo: str, config) -> dict:
     """The fields of `config` that differ from `config_for`'s (`total_steps` aside)."""
     base = config_for(algo, config.total_steps)
-    return {f.name: getattr(config, f.name) for f in dataclasses.fields(config)
-            if getattr(config, f.name) != getattr(base, f.name)}
+    out = {}
+    for f in dataclasses.fields(config):
+        new, old = getattr(config, f.name), getattr(base, f.name)
+        if dataclasses.is_dataclass(new) and type(new) is type(old):  # a level: its own changed fields
+            out.update({f"{f.name}.{g.name}": getattr(new, g.name) for g in dataclasses.fields(new)
+                        if getattr(new, g.name) != getattr(old, g.name)})
+        elif new != old:
+            out[f.name] = new
+    return out
 
 
 def run(algo: str, env_name: str, seeds: int, total_steps: int, window: int = 100, overrides: dict | None = None,

@@ -24,6 +24,9 @@ BOUNDED = settings(max_examples=25, deadline=None, suppress_health_check=[Health
 
 ENV_CONFIGS = {name: make_config(name) for name in hrljax.registered()}
 AGENT_CONFIGS = {name: agent(name)[0]() for name in algorithms()}
+LEVEL_CONFIGS = {f"{algo}.{f.name}": getattr(config, f.name) for algo, config in AGENT_CONFIGS.items()
+                 for f in dataclasses.fields(config) if dataclasses.is_dataclass(getattr(config, f.name))}
+"""A hierarchy's levels' own configs (`hiro.worker`, `hppo.learner`, …), by algo and field."""
 
 
 def _numeric_fields(config) -> list[tuple[str, type, bool]]:
@@ -88,7 +91,8 @@ def _check(config_cls, name, kind, is_tuple, value, build):
 
 
 def test_every_numeric_field_has_a_declared_range():
-    missing = [f"{type(c).__name__}.{name}" for c in [*ENV_CONFIGS.values(), *AGENT_CONFIGS.values(), RunConfig()]
+    configs = [*ENV_CONFIGS.values(), *AGENT_CONFIGS.values(), *LEVEL_CONFIGS.values(), RunConfig()]
+    missing = [f"{type(c).__name__}.{name}" for c in configs
                for name, _, _ in _numeric_fields(c) if range_of(type(c), name) is None]
     assert not missing, missing
 
@@ -108,11 +112,11 @@ def test_env_fields_work_or_name_the_field_and_range(env, data):
     _check(type(ENV_CONFIGS[env]), name, kind, is_tuple, value, lambda: make_config(env, **{name: value}))
 
 
-@pytest.mark.parametrize("algo", algorithms())
+@pytest.mark.parametrize("algo", algorithms() + sorted(k for k, c in LEVEL_CONFIGS.items() if _numeric_fields(c)))
 @BOUNDED
 @given(data=st.data())
 def test_agent_fields_work_or_name_the_field_and_range(algo, data):
-    config = AGENT_CONFIGS[algo]
+    config = AGENT_CONFIGS[algo] if algo in AGENT_CONFIGS else LEVEL_CONFIGS[algo]
     name, kind, is_tuple = data.draw(st.sampled_from(_numeric_fields(config)), label="field")
     value = data.draw(_values(kind, is_tuple), label="value")
     _check(type(config), name, kind, is_tuple, value, lambda: dataclasses.replace(config, **{name: value}))
@@ -146,3 +150,24 @@ def test_agent_and_run_flags_work_or_exit_2_naming_the_field(data, capsys):
         assert name in " ".join(err.replace("│", " ").split()) or name.replace("_", "-") in err, err
         return
     assert _in_range(type(config), name, kind, False, value) is not False, f"{name}={value!r} accepted"
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_level_flags_work_or_exit_2_naming_the_field(data, capsys):
+    capsys.readouterr()  # one example's output at a time
+    where = data.draw(st.sampled_from(sorted(k for k, c in LEVEL_CONFIGS.items() if _numeric_fields(c))),
+                      label="level")
+    algo, level = where.split(".")
+    config = LEVEL_CONFIGS[where]
+    name, kind, _ = data.draw(st.sampled_from([f for f in _numeric_fields(config) if not f[2]]), label="field")
+    value = data.draw(_numbers(kind), label="value")
+    try:
+        run, agent_config = parse(["--algo", algo, f"--{level}.{name.replace('_', '-')}", str(value)])
+    except SystemExit as stop:
+        assert stop.code == 2
+        err = " ".join(capsys.readouterr().err.replace("│", " ").split())
+        assert name in err or name.replace("_", "-") in err, err
+        return
+    assert getattr(getattr(agent_config, level), name) == value
+    assert _in_range(type(config), name, kind, False, value) is not False, f"{where}.{name}={value!r} accepted"

@@ -119,8 +119,9 @@ def _off_policy(steps: int, chunk: int, starts: int, **over):
 
 def stages(cfg: PipelineConfig) -> list[tuple[str, str, int, object]]:
     """`(env, algo, num_seeds, agent config)` of every training stage, in order."""
-    from hrljax.agents.ddpg import DDPGConfig
+    from hrljax.agents.ddpg import DDPGConfig, DDPGLearnerConfig
     from hrljax.agents.hrl.pretrained import HDDPGConfig, HPPOConfig
+    from hrljax.agents.hrl.select import HPPO_LEARNER
     from hrljax.agents.ppo import PPOConfig
     from hrljax.envs.orchard.orchard import OrchardEnv
 
@@ -136,10 +137,11 @@ def stages(cfg: PipelineConfig) -> list[tuple[str, str, int, object]]:
     # the workers' folder saved absolute, so the run loads them from any working directory
     select = dict(num_envs=16, total_steps=m, chunk_steps=chunk_of(m, 16),
                   workers_dir=str(pathlib.Path(cfg.runs_dir).resolve()))
-    out.append(("orchard", "hddpg", cfg.seeds, HDDPGConfig(
-        **select, learning_starts=min(4_000, m // 4), batch_size=128, actor_hidden=(128, 128),
-        critic_hidden=(128, 128), buffer_size=200_000, updates_per_segment=2)))
-    out.append(("orchard", "hppo", cfg.seeds, HPPOConfig(**select, num_segments=64, num_minibatches=4)))
+    out.append(("orchard", "hddpg", cfg.seeds, HDDPGConfig(**select, learner=DDPGLearnerConfig(
+        learning_starts=min(4_000, m // 4), batch_size=128, actor_hidden=(128, 128), critic_hidden=(128, 128),
+        buffer_size=200_000, updates_per_step=2))))
+    out.append(("orchard", "hppo", cfg.seeds, HPPOConfig(
+        **select, learner=dataclasses.replace(HPPO_LEARNER, num_steps=64, num_minibatches=4))))
     f = cfg.flat_steps
     out.append(("orchard", "ddpg", cfg.seeds, DDPGConfig(**_off_policy(f, chunk_of(f, 16), min(4_000, f // 4),
                                                                          updates_per_step=4))))

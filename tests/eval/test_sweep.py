@@ -17,6 +17,7 @@ import pytest
 
 import hrljax
 from hrljax.agents.common.acting import EpisodeStats, evaluate
+from hrljax.agents.hrl.flat import with_overrides
 from hrljax.agents.hrl.protocol import Manager, no_learning
 from hrljax.agents.hrl.rollout import HierarchyState, Worker, make_segment
 from hrljax.agents.registry import agent
@@ -31,6 +32,7 @@ TINY_DDPG = dict(num_envs=4, total_steps=4_800, chunk_steps=1_200, learning_star
                  critic_hidden=(32, 32), updates_per_step=2)
 TINY_HIRO = dict(num_envs=4, segment_steps=5, total_steps=800, chunk_steps=400, learning_starts=200,
                  batch_size=16, buffer_size=512, actor_hidden=(8,), critic_hidden=(8,))
+"""Both levels' settings in the flat spelling `with_overrides` reads (each learned level gets them)."""
 
 
 def _loaded(env, algo, config, state=None, seeds=1) -> LoadedRun:
@@ -94,7 +96,7 @@ def test_eps_zero_points_equal_clean_evaluation_flat():
 
 def test_eps_zero_points_equal_clean_evaluation_hierarchy():
     env = hrljax.make("probe_goal")
-    run = _loaded(env, "hiro", agent("hiro")[0](**TINY_HIRO), seeds=2)
+    run = _loaded(env, "hiro", with_overrides(agent("hiro")[0], TINY_HIRO), seeds=2)
     state = run.state
     key = jax.random.PRNGKey(3)
     clean = jax.vmap(lambda s: run.trainer.evaluate(s, key, 16))(state)
@@ -112,7 +114,7 @@ def test_eps_zero_points_equal_clean_evaluation_hierarchy():
 def test_deterministic_managers_get_no_manager_fgsm():
     env = hrljax.make("probe_goal")
     for algo in ("hiro_random", "hiro_pheromone"):
-        run = _loaded(env, algo, agent(algo)[0](**TINY_HIRO))
+        run = _loaded(env, algo, with_overrides(agent(algo)[0], TINY_HIRO))
         assert [f.name for f in sw.families(run, sw.SweepConfig(episodes=2))] == ["noise", "fgsm_worker"]
 
 

@@ -139,3 +139,55 @@ def from_flat(config_cls: type, values: dict) -> Any:
     if issubclass(config_cls, SelectConfig):
         return _select(config_cls, values)
     raise ValueError(f"{config_cls.__name__} has no flat form")
+
+
+def _flat_fields(config_cls: type) -> dict:
+    if issubclass(config_cls, HIROConfig):
+        return HIRO_FLAT
+    if issubclass(config_cls, SelectConfig):
+        return SELECT_FLAT
+    return {}
+
+
+def flat_defaults(config_cls: type) -> dict:
+    """What the flat form of hierarchy `config_cls` set apart from the flat base config's
+    defaults: its manager's name (and `hiro_frozen`'s threshold)."""
+    if issubclass(config_cls, HIROConfig):
+        default = config_cls()
+        return {"manager": manager_kind(default.manager), "freeze_worker_at": default.freeze_worker_at}
+    if issubclass(config_cls, SelectConfig):
+        return {"manager": config_cls().manager_kind}
+    return {}
+
+
+def field_default(config_cls: type, name: str) -> tuple[bool, Any]:
+    """`(known, default)` of an override name for `with_overrides`: a field of `config_cls`, a
+    level's field `level.field`, or a field only the flat form of a hierarchy had."""
+    top = {f.name: f.default for f in dataclasses.fields(config_cls)}
+    level, dot, rest = name.partition(".")
+    if dot and dataclasses.is_dataclass(top.get(level)):
+        inner = {f.name: getattr(top[level], f.name) for f in dataclasses.fields(top[level])}
+        return (rest in inner), inner.get(rest)
+    if name in top:
+        return True, top[name]
+    flat = _flat_fields(config_cls)
+    return (name in flat), flat.get(name)
+
+
+def with_overrides(config_cls: type, overrides: dict, **base: Any) -> Any:
+    """`config_cls(**base)` with `overrides` (name → value): a dotted name sets a level's field
+    (`worker.critic_lr`), a bare one a top-level field; for a hierarchy, a name only its flat form
+    had keeps that meaning (`critic_lr`: both levels' critic rate, `manager_updates`: the manager's
+    updates per decision), as scripts and records written against the flat config spell them."""
+    top = {f.name for f in dataclasses.fields(config_cls)}
+    legacy = {k: v for k, v in overrides.items() if "." not in k and k not in top}
+    plain = {k: v for k, v in overrides.items() if "." not in k and k in top}
+    if legacy:
+        config = from_flat(config_cls, {**flat_defaults(config_cls), **base, **plain, **legacy})
+    else:
+        config = config_cls(**base, **plain)
+    for name, value in overrides.items():
+        if "." in name:
+            level, _, field = name.partition(".")
+            config = dataclasses.replace(config, **{level: dataclasses.replace(getattr(config, level), **{field: value})})
+    return config
