@@ -159,6 +159,42 @@ class OffPolicyState:
         return self.learner.updates
 
 
+def _make_explore(config: DDPGConfig, learner: Any, inputs: Any):
+    """`explore(ts, key) -> (action [num_envs, act_dim], OU state)`: uniform actions before
+    `learning_starts`, then the actor's plus Gaussian or OU noise (`noise_std`), clipped to [−1, 1]."""
+
+    def explore(ts: OffPolicyState, key: jax.Array):
+        """Normalised exploratory actions [num_envs, act_dim] and the new OU state."""
+        k_rand, k_noise = jax.random.split(key)
+        greedy = learner.act(ts.learner, inputs(ts, ts.env_state.obs))
+        sigma = noise_std(config, ts.steps, config.total_steps)
+        if config.noise == "ou":
+            noise_state, noise = ou_step(ts.noise, k_noise, sigma=sigma)
+        else:
+            noise_state = ts.noise
+            noise = gaussian_noise(k_noise, greedy.shape, sigma)
+        uniform = jax.random.uniform(k_rand, greedy.shape, minval=-1.0, maxval=1.0)
+        action = jnp.where(ts.steps < config.learning_starts, uniform, jnp.clip(greedy + noise, -1.0, 1.0))
+        return action, noise_state
+
+    return explore
+
+
+def _make_update(config: DDPGConfig, learner: Any, inputs: Any):
+    """`update(ts, key) -> (ts, logs)`: one learner update on a replay batch, its observations
+    seen through `inputs`."""
+
+    def update(ts: OffPolicyState, key: jax.Array):
+        """One learner update (critic; actor and targets every `policy_delay`) on a replay batch."""
+        k_batch, k_target = jax.random.split(key)
+        batch = replay_sample(ts.buffer, k_batch, config.batch_size)
+        batch = batch.replace(obs=inputs(ts, batch.obs), next_obs=inputs(ts, batch.next_obs))
+        ls, logs = learner.update(ts.learner, batch, k_target)
+        return ts.replace(learner=ls), logs
+
+    return update
+
+
 def make_train(config: DDPGConfig, env: Env) -> Trainer:
     """Builds the DDPG/TD3 run of `config` on the bare `env` (wrapped here for training)."""
     if env.discrete_actions:
@@ -182,27 +218,7 @@ def make_train(config: DDPGConfig, env: Env) -> Trainer:
             obs_stats=stats_update(stats_init(obs_dim), env_state.obs) if config.normalise_obs else None,
         )
 
-    def explore(ts: OffPolicyState, key: jax.Array):
-        """Normalised exploratory actions [num_envs, act_dim] and the new OU state."""
-        k_rand, k_noise = jax.random.split(key)
-        greedy = learner.act(ts.learner, inputs(ts, ts.env_state.obs))
-        sigma = noise_std(config, ts.steps, config.total_steps)
-        if config.noise == "ou":
-            noise_state, noise = ou_step(ts.noise, k_noise, sigma=sigma)
-        else:
-            noise_state = ts.noise
-            noise = gaussian_noise(k_noise, greedy.shape, sigma)
-        uniform = jax.random.uniform(k_rand, greedy.shape, minval=-1.0, maxval=1.0)
-        action = jnp.where(ts.steps < config.learning_starts, uniform, jnp.clip(greedy + noise, -1.0, 1.0))
-        return action, noise_state
-
-    def update(ts: OffPolicyState, key: jax.Array):
-        """One learner update (critic; actor and targets every `policy_delay`) on a replay batch."""
-        k_batch, k_target = jax.random.split(key)
-        batch = replay_sample(ts.buffer, k_batch, config.batch_size)
-        batch = batch.replace(obs=inputs(ts, batch.obs), next_obs=inputs(ts, batch.next_obs))
-        ls, logs = learner.update(ts.learner, batch, k_target)
-        return ts.replace(learner=ls), logs
+    explore, update = _make_explore(config, learner, inputs), _make_update(config, learner, inputs)
 
     def env_step(ts: OffPolicyState, _):
         key, k_act, k_update = jax.random.split(ts.key, 3)

@@ -125,6 +125,27 @@ class DQNState:
     """int32 [] gradient updates so far."""
 
 
+def _make_update(config: DQNConfig, nets: Any, tx: optax.GradientTransformation):
+    """`update(ts, key) -> (ts, {"loss", "q"})`: one gradient update on a replay batch, then the
+    target update when it is due."""
+
+    def update(ts: DQNState, key: jax.Array):
+        """One gradient update, then the target update when it is due."""
+        batch = replay_sample(ts.buffer, key, config.batch_size)
+        (loss, q), grads = jax.value_and_grad(losses.q_loss, has_aux=True)(
+            ts.params, ts.target_params, batch, nets, config.gamma, config.loss, config.double_q)
+        updates, opt_state = tx.update(grads, ts.opt_state, ts.params)
+        params = optax.apply_updates(ts.params, updates)
+        count = ts.updates + 1
+        target = jax.lax.cond(seed_schedule(count % config.target_update_every == 0),
+                              lambda: polyak(ts.target_params, params, config.tau),
+                              lambda: ts.target_params)
+        ts = ts.replace(params=params, target_params=target, opt_state=opt_state, updates=count)
+        return ts, {"loss": loss, "q": q}
+
+    return update
+
+
 def make_train(config: DQNConfig, env: Env) -> Trainer:
     """Builds the double-DQN run of `config` on the bare discrete-action `env`."""
     if not env.discrete_actions:
@@ -148,19 +169,7 @@ def make_train(config: DQNConfig, env: Env) -> Trainer:
             steps=jnp.zeros((), jnp.int32), updates=jnp.zeros((), jnp.int32),
         )
 
-    def update(ts: DQNState, key: jax.Array):
-        """One gradient update, then the target update when it is due."""
-        batch = replay_sample(ts.buffer, key, config.batch_size)
-        (loss, q), grads = jax.value_and_grad(losses.q_loss, has_aux=True)(
-            ts.params, ts.target_params, batch, nets, config.gamma, config.loss, config.double_q)
-        updates, opt_state = tx.update(grads, ts.opt_state, ts.params)
-        params = optax.apply_updates(ts.params, updates)
-        count = ts.updates + 1
-        target = jax.lax.cond(seed_schedule(count % config.target_update_every == 0),
-                              lambda: polyak(ts.target_params, params, config.tau),
-                              lambda: ts.target_params)
-        ts = ts.replace(params=params, target_params=target, opt_state=opt_state, updates=count)
-        return ts, {"loss": loss, "q": q}
+    update = _make_update(config, nets, tx)
 
     def env_step(ts: DQNState, _):
         key, k_act, k_update = jax.random.split(ts.key, 3)

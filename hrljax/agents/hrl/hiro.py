@@ -191,6 +191,20 @@ class HIROWorkerState:
     """float32 [] — 1 once the worker is frozen (it then never updates again)."""
 
 
+def _track(ws: HIROWorkerState, step: WorkerStep, freeze_at: float | None) -> HIROWorkerState:
+    """The 100-episode ring of env returns and the freeze decision (`HIROConfig.freeze_worker_at`)."""
+    ret = ws.episode_return + step.reward
+    ended = step.done > 0
+    slot = (ws.recent_count + jnp.cumsum(ended) - 1) % 100
+    recent = ws.recent.at[jnp.where(ended, slot, 100)].set(ret, mode="drop")
+    count = ws.recent_count + jnp.sum(ended).astype(jnp.int32)
+    frozen = ws.frozen
+    if freeze_at is not None:
+        full = count >= 100
+        frozen = jnp.maximum(frozen, (full & (jnp.mean(recent) > freeze_at)).astype(jnp.float32))
+    return ws.replace(episode_return=jnp.where(ended, 0.0, ret), recent=recent, recent_count=count, frozen=frozen)
+
+
 def make_hiro_worker(config: HIROConfig, env: Env, hier: Hierarchy) -> Worker:
     """HIRO's goal-following TD3 worker (`config.worker`, a `TD3LearnerConfig`)."""
     wc = config.worker
@@ -222,25 +236,11 @@ def make_hiro_worker(config: HIROConfig, env: Env, hier: Hierarchy) -> Worker:
         uniform = jax.random.uniform(k_rand, greedy.shape, minval=-1.0, maxval=1.0)
         return jnp.where(steps < wc.learning_starts, uniform, noisy)
 
-    def track(ws, step: WorkerStep):
-        """The 100-episode ring of env returns and the freeze decision."""
-        ret = ws.episode_return + step.reward
-        ended = step.done > 0
-        slot = (ws.recent_count + jnp.cumsum(ended) - 1) % 100
-        recent = ws.recent.at[jnp.where(ended, slot, 100)].set(ret, mode="drop")
-        count = ws.recent_count + jnp.sum(ended).astype(jnp.int32)
-        frozen = ws.frozen
-        if config.freeze_worker_at is not None:
-            full = count >= 100
-            frozen = jnp.maximum(frozen, (full & (jnp.mean(recent) > config.freeze_worker_at)).astype(jnp.float32))
-        return ws.replace(episode_return=jnp.where(ended, 0.0, ret), recent=recent, recent_count=count,
-                          frozen=frozen)
-
     def learn(ws, step: WorkerStep, key, steps):
         tr = Transition(obs=inputs(step.obs, step.goal), action=step.action,
                         reward=intrinsic_reward(step.obs, step.goal, step.next_obs, dims),
                         terminal=step.terminal, next_obs=inputs(step.next_obs, step.next_goal))
-        ws = track(ws.replace(buffer=replay_add(ws.buffer, tr)), step)
+        ws = _track(ws.replace(buffer=replay_add(ws.buffer, tr)), step, config.freeze_worker_at)
 
         def update(ws, k):
             k_batch, k_target = jax.random.split(k)

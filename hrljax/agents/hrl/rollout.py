@@ -124,6 +124,7 @@ def _where_rows(mask: jax.Array, new: jax.Array, old: jax.Array) -> jax.Array:
     return jnp.where(jnp.reshape(mask > 0, mask.shape + (1,) * (new.ndim - mask.ndim)), new, old)
 
 
+# one function over 60 lines: the segment's numbered steps (module docstring) read in order in one place
 def make_segment(manager: Manager, worker: Worker, stack: Env, c: int, learn: bool = True,
                  observe: Observe = see_true, fresh_goals: bool = True):
     """`segment(hs) -> (hs, logs)`: one manager decision and `c` worker steps (module doc).

@@ -244,6 +244,22 @@ def _selector_networks(config: Any, num_workers: int) -> Networks:
                     critic=ValueCritic(tuple(lc.critic_hidden)), discrete=True, normalise_obs=False)
 
 
+def _rollout_update(ms: PPOSelectorState, key: jax.Array, nets: Networks, tx: Any, lc: Any):
+    """GAE over the full rollout, then PPO's update (`ppo_update`, learner `lc`); empties the rollout."""
+    r = ms.rollout
+    advantage, target = gae(r.reward, r.value, nets.critic.apply(ms.critic, r.next_obs), r.terminal, r.done,
+                            lc.gamma, lc.gae_lambda)
+    batch = Batch(obs=r.obs, action=r.action, log_prob=r.log_prob, value=r.value, advantage=advantage,
+                  target=target)
+    batch = jax.tree.map(lambda x: jnp.reshape(x, (-1,) + x.shape[2:]), batch)
+    params, opt, logs = ppo_update({"actor": ms.actor, "critic": ms.critic}, ms.opt, batch,
+                                   jax.random.split(key, lc.update_epochs), nets, tx, lc)
+    ms = ms.replace(actor=params["actor"], critic=params["critic"], opt=opt,
+                    updates=ms.updates + lc.update_epochs * lc.num_minibatches,
+                    rollout=r.replace(count=jnp.zeros((), jnp.int32)))
+    return ms, {**{k: jnp.mean(logs[k]) for k in _PPO_LOGS}, "updated": jnp.float32(1)}
+
+
 def make_ppo_selector(config: Any, obs_dim: int, num_workers: int) -> Manager:
     """The HPPO manager: a categorical policy over `num_workers` workers, trained by PPO;
     `config` a `SelectConfig` whose `learner` is a `PPOLearnerConfig`.
@@ -281,19 +297,7 @@ def make_ppo_selector(config: Any, obs_dim: int, num_workers: int) -> Manager:
         return selection(index.astype(jnp.int32))
 
     def update(ms: PPOSelectorState, key: jax.Array):
-        """GAE over the full rollout, then PPO's update; empties the rollout."""
-        r = ms.rollout
-        advantage, target = gae(r.reward, r.value, nets.critic.apply(ms.critic, r.next_obs), r.terminal, r.done,
-                                lc.gamma, lc.gae_lambda)
-        batch = Batch(obs=r.obs, action=r.action, log_prob=r.log_prob, value=r.value, advantage=advantage,
-                      target=target)
-        batch = jax.tree.map(lambda x: jnp.reshape(x, (n * batch_envs,) + x.shape[2:]), batch)
-        params, opt, logs = ppo_update({"actor": ms.actor, "critic": ms.critic}, ms.opt, batch,
-                                       jax.random.split(key, lc.update_epochs), nets, tx, lc)
-        ms = ms.replace(actor=params["actor"], critic=params["critic"], opt=opt,
-                        updates=ms.updates + lc.update_epochs * lc.num_minibatches,
-                        rollout=r.replace(count=jnp.zeros((), jnp.int32)))
-        return ms, {**{k: jnp.mean(logs[k]) for k in _PPO_LOGS}, "updated": jnp.float32(1)}
+        return _rollout_update(ms, key, nets, tx, lc)
 
     def skip(ms: PPOSelectorState, key: jax.Array):
         return ms, {**{k: jnp.float32(jnp.nan) for k in _PPO_LOGS}, "updated": jnp.float32(0)}
