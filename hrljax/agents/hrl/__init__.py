@@ -1,21 +1,25 @@
 """Hierarchies: one manager protocol (`.protocol`), one nested-scan rollout (`.rollout`),
-HIRO and the dissertation's managers (`.hiro`, `.pheromone`), and selection / rule
-switching over frozen workers (`.select`)."""
+HIRO and the dissertation's managers (`.hiro`, `.hiro_managers`, `.pheromone`), and selection /
+rule switching over frozen workers (`.select`, `.selectors`)."""
 
 from hrljax.agents.hrl.hiro import (
+    DQNManagerConfig,
     HIROBlendConfig,
     HIROConfig,
     HIRODQNConfig,
     HIROFrozenConfig,
     HIROPheromoneConfig,
     HIRORandomConfig,
+    PheromoneManagerConfig,
+    RandomManagerConfig,
+    TD3ManagerConfig,
     make_train,
 )
 from hrljax.agents.hrl.protocol import Manager, Segment, WorkerView
 from hrljax.agents.hrl.rollout import HierarchyState, Worker, WorkerStep
 
 __all__ = [
-    "HIROBlendConfig", "HIROConfig", "HIRODQNConfig", "HIROFrozenConfig", "HIROPheromoneConfig",
+    "DQNManagerConfig", "HIROBlendConfig", "HIROConfig", "HIRODQNConfig", "HIROFrozenConfig", "HIROPheromoneConfig",
     "HIRORandomConfig", "HierarchyState", "Manager", "Segment", "Worker", "WorkerStep", "WorkerView",
-    "make_train",
+    "PheromoneManagerConfig", "RandomManagerConfig", "TD3ManagerConfig", "make_train",
 ]
