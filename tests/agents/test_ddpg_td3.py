@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import jax
@@ -112,9 +113,14 @@ def test_exploration_noise_decays_linearly_to_its_final_value():
     span = cfg.total_steps - cfg.learning_starts
     for steps, want in ((0, 0.4), (cfg.learning_starts, 0.4), (cfg.learning_starts + span // 2, 0.2),
                         (cfg.total_steps, 0.0), (2 * cfg.total_steps, 0.0)):
-        np.testing.assert_allclose(float(noise_std(cfg, jnp.int32(steps))), want, atol=1e-6)
+        np.testing.assert_allclose(float(noise_std(cfg, jnp.int32(steps), cfg.total_steps)), want, atol=1e-6)
     constant = DDPGConfig(**dict(TINY, exploration_noise=0.4))
-    assert float(noise_std(constant, jnp.int32(cfg.total_steps))) == pytest.approx(0.4)
+    assert float(noise_std(constant, jnp.int32(cfg.total_steps), cfg.total_steps)) == pytest.approx(0.4)
+    # a decay length of its own: the final std that many steps after learning_starts
+    short = dataclasses.replace(cfg, exploration_decay_steps=span // 4)
+    np.testing.assert_allclose(float(noise_std(short, jnp.int32(cfg.learning_starts + span // 8), cfg.total_steps)),
+                               0.2, atol=1e-6)
+    assert float(noise_std(short, jnp.int32(cfg.learning_starts + span // 4), cfg.total_steps)) == pytest.approx(0.0)
 
     env = hrljax.make("probe_obs_reward")
     for c, greedy in ((cfg, True), (constant, False)):
