@@ -33,7 +33,8 @@ from hrljax.runner import RunConfig, train
 
 
 def parse(argv: list[str] | None = None):
-    """`(RunConfig, agent config)` from command-line `argv`; raises ValueError on bad values."""
+    """`(RunConfig, agent config)` from command-line `argv`; a bad value exits 2 (SystemExit) with a
+    message naming the field, the value and what was expected."""
     argv = list(sys.argv[1:] if argv is None else argv)
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--algo", default=RunConfig.algo)
@@ -48,9 +49,13 @@ def parse(argv: list[str] | None = None):
     top = tyro.conf.arg(name="")
     Args = dataclasses.make_dataclass("Args", [("run", typing.Annotated[RunConfig, top]),
                                                ("agent", typing.Annotated[config_cls, top])], frozen=True)
-    args = tyro.cli(Args, args=argv,
-                    default=Args(run=RunConfig(env=known.env, algo=known.algo), agent=config_cls(**defaults)),
-                    description=help_description(known.env), prog="python -m hrljax.train")
+    default = Args(run=RunConfig(env=known.env, algo=known.algo), agent=config_cls(**defaults))
+    try:
+        args = tyro.cli(Args, args=argv, default=default, description=help_description(known.env),
+                        prog="python -m hrljax.train")
+    except ValueError as err:  # a bad run or agent field; tyro reports a level's (`--worker.*`) itself
+        print(f"error: {err}", file=sys.stderr)
+        raise SystemExit(2) from None
     return args.run, args.agent
 
 
