@@ -3,6 +3,7 @@ and `--resume`, which must continue a run bit for bit and extend its row, and wh
 
 from __future__ import annotations
 
+import json
 import types
 
 import jax
@@ -49,7 +50,10 @@ def test_resume_continues_the_run_bit_for_bit_and_extends_its_row(tmp_path):
     a, b = load_run(straight["run_dir"]).state, load_run(resumed["run_dir"]).state
     for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
         np.testing.assert_array_equal(x, y)
-    assert resumed["overrides"] == straight["overrides"]  # read back from the run's config.json
+    # read back from the run's config.json: the same config (a level's fields spelt `worker.batch_size`)
+    assert hrl_point.config_for("hiro", 1_600, hrl_point.parse_overrides(
+        [f"{k}={json.dumps(v)}" for k, v in resumed["overrides"].items()], "hiro")) == \
+        hrl_point.config_for("hiro", 1_600, straight["overrides"])
     assert resumed["resumed_from"]["chunk"] == 1 and resumed["resumed_from"]["extends"] == "first"
     assert hrl_point.window_of(resumed) == "exact"
     g = hrl_point.greedy(resumed["run_dir"], episodes=4)
