@@ -59,7 +59,8 @@ from experiments.hrl_point_report import (
     write_outputs,
 )
 from hrljax.agents.common.acting import evaluate_trainer
-from hrljax.agents.registry import agent, config_overrides
+from hrljax.agents.hrl.flat import field_default, with_overrides
+from hrljax.agents.registry import agent
 from hrljax.agents.runs import load_run, saved_configs, without_buffers
 from hrljax.io.runs import run_progress
 from hrljax.runner import RunConfig, train
@@ -83,19 +84,28 @@ TD3_POINT = dict(num_envs=16, chunk_steps=8_000, learning_starts=10_000, batch_s
 
 def config_for(algo: str, total_steps: int, overrides: dict | None = None):
     """The run's config: the registered algorithm's config class at its defaults (TD3 with
-    `TD3_POINT`), `total_steps` per seed, and `overrides` (field → value) on top."""
-    config_class = agent(algo)[0]
-    config = config_class(total_steps=total_steps, **(TD3_POINT if algo == "td3" else {}))
-    return dataclasses.replace(config, **(overrides or {}))
+    `TD3_POINT`), `total_steps` per seed, and `overrides` (field → value; a hierarchy's also
+    `level.field`, `hrljax.agents.hrl.flat.with_overrides`) on top."""
+    if algo == "td3":
+        config = agent(algo)[0](total_steps=total_steps, **TD3_POINT)
+        return dataclasses.replace(config, **(overrides or {}))
+    # a hierarchy: `worker.critic_lr`-style names, or the flat config's names in their old meaning
+    return with_overrides(agent(algo)[0], overrides or {}, total_steps=total_steps)
 
 
 def parse_overrides(items: list[str], algo: str) -> dict:
-    """`["critic_lr=1e-3", …]` (`--set`) → typed field values of `algo`'s config
-    (`hrljax.agents.registry.config_overrides`; ValueError names a bad one)."""
-    try:
-        return config_overrides(algo, items)
-    except ValueError as err:
-        raise ValueError(f"--set: {err}") from None
+    """`["critic_lr=1e-3", …]` (`--set`) → typed field values of `algo`'s config, a hierarchy's
+    `level.field` names included (ValueError names a bad one)."""
+    out = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        known, default = field_default(agent(algo)[0], name) if sep else (False, None)
+        if not known:
+            raise ValueError(f"--set {item!r}: expected field=value with a field of {algo}'s config")
+        out[name] = json.loads(text) if not isinstance(default, str) else text
+        if isinstance(default, tuple):
+            out[name] = tuple(out[name])
+    return out
 
 
 def window_from_ring(state, window: int) -> list[list[float]] | None:
@@ -116,8 +126,15 @@ def window_from_ring(state, window: int) -> list[list[float]] | None:
 def _overrides_of(algo: str, config) -> dict:
     """The fields of `config` that differ from `config_for`'s (`total_steps` aside)."""
     base = config_for(algo, config.total_steps)
-    return {f.name: getattr(config, f.name) for f in dataclasses.fields(config)
-            if getattr(config, f.name) != getattr(base, f.name)}
+    out = {}
+    for f in dataclasses.fields(config):
+        new, old = getattr(config, f.name), getattr(base, f.name)
+        if dataclasses.is_dataclass(new) and type(new) is type(old):  # a level: its own changed fields
+            out.update({f"{f.name}.{g.name}": getattr(new, g.name) for g in dataclasses.fields(new)
+                        if getattr(new, g.name) != getattr(old, g.name)})
+        elif new != old:
+            out[f.name] = new
+    return out
 
 
 def metrics_rows(run_dir: pathlib.Path) -> list[dict]:

@@ -33,7 +33,8 @@ from hrljax.runner import RunConfig, train
 
 
 def parse(argv: list[str] | None = None):
-    """`(RunConfig, agent config)` from command-line `argv`; raises ValueError on bad values."""
+    """`(RunConfig, agent config)` from command-line `argv`; a bad value exits 2 (SystemExit) with a
+    message naming the field, the value and what was expected."""
     argv = list(sys.argv[1:] if argv is None else argv)
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--algo", default=RunConfig.algo)
@@ -43,10 +44,18 @@ def parse(argv: list[str] | None = None):
     # the env's registered settings for this algorithm, if any, replace the generic defaults
     defaults = train_defaults(known.env, known.algo) if known.env in hrljax.registered() else {}
 
-    Args = dataclasses.make_dataclass("Args", [("run", RunConfig), ("agent", config_cls)], frozen=True)
-    args = tyro.cli(tyro.conf.OmitArgPrefixes[Args], args=argv,
-                    default=Args(run=RunConfig(env=known.env, algo=known.algo), agent=config_cls(**defaults)),
-                    description=help_description(known.env), prog="python -m hrljax.train")
+    # the run's and the agent's fields are top-level flags (`--seed`, `--actor-lr`); a hierarchy's
+    # levels keep their own prefix (`--worker.batch-size`, `--manager.actor-lr`)
+    top = tyro.conf.arg(name="")
+    Args = dataclasses.make_dataclass("Args", [("run", typing.Annotated[RunConfig, top]),
+                                               ("agent", typing.Annotated[config_cls, top])], frozen=True)
+    default = Args(run=RunConfig(env=known.env, algo=known.algo), agent=config_cls(**defaults))
+    try:
+        args = tyro.cli(Args, args=argv, default=default, description=help_description(known.env),
+                        prog="python -m hrljax.train")
+    except ValueError as err:  # a bad run or agent field; tyro reports a level's (`--worker.*`) itself
+        print(f"error: {err}", file=sys.stderr)
+        raise SystemExit(2) from None
     return args.run, args.agent
 
 

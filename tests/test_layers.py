@@ -25,9 +25,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 RANK = {name: i for i, (name, _) in enumerate(LAYERS)}
 
-_PENDING = "pending: a module owned elsewhere right now; move the import to the top of the file"
 LAZY_ALLOWED: dict[tuple[str, str], str] = {
-    ("hrljax.agents.hrl.hiro", "hrljax.agents.hrl.pheromone"): _PENDING,
 }
 """Function-level `hrljax` imports that may stay, `(module, imported module)` → the reason."""
 

@@ -25,6 +25,7 @@ import numpy as np
 import hrljax
 from hrljax.agents.common.replay import ReplayBuffer
 from hrljax.agents.common.trainer import Trainer
+from hrljax.agents.hrl.flat import from_flat, is_flat
 from hrljax.agents.hrl.rollout import acts_on_observation, greedy_policy
 from hrljax.agents.registry import agent
 from hrljax.envs.base import Env
@@ -63,7 +64,9 @@ class LoadedRun(NamedTuple):
 
 
 def _typed(cls: type, values: dict) -> Any:
-    """`cls(**values)` with JSON lists turned back into the tuples the fields declare."""
+    """`cls(**values)` with JSON lists turned back into the tuples the fields declare and dicts
+    into the configs they hold (a hierarchy's levels: the first of the field's declared config
+    types that has every saved key)."""
     hints = typing.get_type_hints(cls)
     kwargs = {}
     for f in dataclasses.fields(cls):
@@ -71,19 +74,34 @@ def _typed(cls: type, values: dict) -> Any:
             v = values[f.name]
             if isinstance(v, list) and "tuple" in str(hints.get(f.name, "")):
                 v = tuple(v)
+            elif isinstance(v, dict):
+                kinds = [k for k in typing.get_args(hints[f.name]) or (hints[f.name],) if dataclasses.is_dataclass(k)]
+                fits = [k for k in kinds if set(v) <= {g.name for g in dataclasses.fields(k)}]
+                if fits:
+                    v = _typed(fits[0], v)
             kwargs[f.name] = v
     return cls(**kwargs)
+
+
+def agent_config(algo: str, values: dict) -> Any:
+    """The agent config of `algo` that a run's `config.json` saved as `values`. A hierarchy saved
+    in the flat form that predates the levels' own configs is converted field by field
+    (`hrljax.agents.hrl.flat`), so the run trains, resumes and evaluates as it did."""
+    config_cls, _ = agent(algo)
+    if is_flat(config_cls, values):
+        return from_flat(config_cls, values)
+    return _typed(config_cls, values)
 
 
 def saved_configs(run_dir: str | pathlib.Path) -> tuple[dict, Any]:
     """`(run, agent config)` of a run directory's `config.json`: the `RunConfig` fields as a dict
     (`algo`, `env`, `seed`, `num_seeds`, `env_overrides`, …) and the agent's config as its
-    algorithm's config class. FileNotFoundError when `run_dir` has no `config.json`."""
+    algorithm's config class (`agent_config`). FileNotFoundError when `run_dir` has no `config.json`."""
     path = pathlib.Path(run_dir) / "config.json"
     if not path.exists():
         raise FileNotFoundError(f"{path}: not a run directory (no config.json)")
     saved = json.loads(path.read_text())
-    return saved["run"], _typed(agent(saved["run"]["algo"])[0], saved["agent"])
+    return saved["run"], agent_config(saved["run"]["algo"], saved["agent"])
 
 
 def load_run(run_dir: str | pathlib.Path, step: int | None = None) -> LoadedRun:

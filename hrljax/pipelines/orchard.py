@@ -45,8 +45,9 @@ import jax
 import tyro
 
 import hrljax
+from hrljax.agents.ddpg import DDPGLearnerConfig
 from hrljax.agents.hrl.pretrained import load_workers
-from hrljax.agents.hrl.select import ensemble_worker, rule_manager
+from hrljax.agents.hrl.select import HPPO_LEARNER, ensemble_worker, rule_manager
 from hrljax.agents.registry import agent
 from hrljax.agents.runs import load_run, seed_policy, without_buffers
 from hrljax.envs.orchard import OrchardConfig, OrchardEnv, harvest_rule
@@ -157,9 +158,11 @@ def stages(cfg: PipelineConfig) -> list[Stage]:
     # the workers' folder saved absolute, so the run loads them from any working directory
     select = dict(num_envs=16, total_steps=m, chunk_steps=_chunk_of(m, 16),
                   workers_dir=str(pathlib.Path(cfg.runs_dir).resolve()))
-    out.append(stage("orchard", "hddpg", cfg.seeds, **select, learning_starts=min(4_000, m // 4), batch_size=128,
-                     actor_hidden=(128, 128), critic_hidden=(128, 128), buffer_size=200_000, updates_per_segment=2))
-    out.append(stage("orchard", "hppo", cfg.seeds, **select, num_segments=64, num_minibatches=4))
+    out.append(stage("orchard", "hddpg", cfg.seeds, **select, learner=DDPGLearnerConfig(
+        learning_starts=min(4_000, m // 4), batch_size=128, actor_hidden=(128, 128), critic_hidden=(128, 128),
+        buffer_size=200_000, updates_per_step=2)))
+    out.append(stage("orchard", "hppo", cfg.seeds, **select,
+                     learner=dataclasses.replace(HPPO_LEARNER, num_steps=64, num_minibatches=4)))
     out.append(stage("orchard", "ddpg", cfg.seeds, **_off_policy(f, _chunk_of(f, 16), min(4_000, f // 4),
                                                                  updates_per_step=4)))
     ppo_chunk = 16 * 128
