@@ -29,18 +29,24 @@ from hrljax.envs.base import Env
 
 class WithMemory(NamedTuple):
     """A policy with a memory: `step(obs, key, memory) -> (action, memory)`, every episode
-    starting from `init` (a pytree of arrays for one episode, unbatched). For
-    `seeds_episode_metrics` `step` takes the seed's parameters first:
+    starting from `init` (a pytree of arrays for one episode, unbatched), or, with `begin`, from
+    `begin(first_obs)`. For `seeds_episode_metrics` `step` takes the seed's parameters first:
     `step(params, obs, key, memory)`. `obs` is the whole State with `on_state`."""
 
     init: Any
-    """The memory at an episode's first step."""
+    """The memory at an episode's first step (its shapes, when `begin` is given)."""
     step: Callable
     """One step: the action and the memory for the next step."""
+    begin: Callable | None = None
+    """Optional `begin(first_obs) -> memory` (one episode's, unbatched; no policy parameters): the
+    memory computed once per episode from its reset observation, before the rollout's scan, so
+    per-episode work (a global plan) is not redone inside every step (under `vmap` a `lax.cond`
+    in the step evaluates both branches every step)."""
 
     def given(self, params: Any) -> WithMemory:
         """This policy with its parameters bound (one seed's): `step(obs, key, memory)`."""
-        return WithMemory(init=self.init, step=lambda obs, key, memory: self.step(params, obs, key, memory))
+        return WithMemory(init=self.init, step=lambda obs, key, memory: self.step(params, obs, key, memory),
+                          begin=self.begin)
 
 
 def _over(fn: Callable, depth: int, in_axes=0) -> Callable:
@@ -51,11 +57,12 @@ def _over(fn: Callable, depth: int, in_axes=0) -> Callable:
 
 
 def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable | None, on_state: bool,
-             memory: Any = None) -> dict:
+             memory: Any = None, begin: Callable | None = None) -> dict:
     """Episodes for the keys `keys` [*lead, 2]: `act(obs or state [*lead, ...], keys [*lead, 2])
     -> actions [*lead, action_size]`, or with a `memory` (one episode's, unbatched)
-    `act(obs or state, keys, memory [*lead, ...]) -> (actions, memory)`. Returns the sums of
-    `episode_metrics`, [*lead]."""
+    `act(obs or state, keys, memory [*lead, ...]) -> (actions, memory)`; with `begin` the memory
+    starts as `begin(first obs or state)` per episode. Returns the sums of `episode_metrics`,
+    [*lead]."""
     depth = keys.ndim - 1
     T = env.episode_length
     split = _over(jax.random.split, depth)(keys)
@@ -65,7 +72,9 @@ def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable 
     fold = _over(jax.random.fold_in, depth, in_axes=(0, None))
     record = _over(record, depth) if record is not None else None
     lead = keys.shape[:-1]
-    if memory is not None:
+    if begin is not None:
+        memory = _over(begin, depth)(state if on_state else state.obs)
+    elif memory is not None:
         memory = jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x), lead + jnp.shape(x)), memory)
 
     def body(carry, t):
@@ -95,14 +104,16 @@ def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable 
 
 
 def episode_metrics(env: Env, policy: Callable[[jax.Array, jax.Array], jax.Array] | WithMemory, key: jax.Array,
-                    n: int, record: Callable | None = None, params=None, on_state: bool = False) -> dict:
+                    n: int, record: Callable | None = None, params=None, on_state: bool = False,
+                    keys: jax.Array | None = None) -> dict:
     """`n` episodes of `policy(obs [obs_dim], key) -> action` (or a `WithMemory`) on
     the bare `env`.
 
     With `on_state` the policy gets the whole `State` instead of its
     `obs` (a rule-based controller reading the env's sensed `info`, e.g. the Panda's hybrid).
     `params`: the env's sweepable parameters for every episode (default: its defaults).
-    Episode i resets with, and draws its action keys from, `split(key, n)[i]`.
+    Episode i resets with, and draws its action keys from, `split(key, n)[i]`, or `keys[i]`
+    when `keys` [n, 2] is given (chosen episodes, e.g. start–goal pairs filtered beforehand).
 
     Returns a dict of float32 [n]: `return`, `length` [steps] and, for every key of the env's
     `metrics`, its sum over the episode. With `record(state, action, next_state) -> pytree`
@@ -111,9 +122,12 @@ def episode_metrics(env: Env, policy: Callable[[jax.Array, jax.Array], jax.Array
     limit: steps after an episode's end step on from its last state, so mask them with the
     recorded `done`.
     """
-    keys = jax.random.split(key, n)
+    if keys is None:
+        keys = jax.random.split(key, n)
+    elif keys.shape[0] != n:
+        raise ValueError(f"keys must hold n = {n} keys, got shape {tuple(keys.shape)}")
     if isinstance(policy, WithMemory):
-        return _rollout(env, jax.vmap(policy.step), keys, params, record, on_state, policy.init)
+        return _rollout(env, jax.vmap(policy.step), keys, params, record, on_state, policy.init, policy.begin)
     return _rollout(env, jax.vmap(policy), keys, params, record, on_state)
 
 
@@ -132,6 +146,6 @@ def seeds_episode_metrics(env: Env, policy: Callable[[Any, jax.Array, jax.Array]
     if isinstance(policy, WithMemory):
         act = jax.vmap(lambda p, obs, k, m: jax.vmap(lambda o, kk, mm: policy.step(p, o, kk, mm))(obs, k, m))
         return _rollout(env, lambda obs, k, m: act(policy_params, obs, k, m), keys, params, record, on_state,
-                        policy.init)
+                        policy.init, policy.begin)
     act = jax.vmap(lambda p, obs, k: jax.vmap(lambda o, kk: policy(p, o, kk))(obs, k))
     return _rollout(env, lambda obs, k: act(policy_params, obs, k), keys, params, record, on_state)

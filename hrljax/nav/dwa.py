@@ -25,7 +25,11 @@ Choices, each written down in `DWAConfig`:
   d ≤ `inflation_radius`, else 0.
 * Distances are Euclidean at the trajectory's end (ROS uses a grid wavefront in the local
   costmap): to the nearest path point, and to the local goal, the furthest path point ahead of
-  the robot within `local_goal_distance` (the TurtleBot3 local costmap's 3 m window, halved).
+  the robot within `local_goal_distance` (the TurtleBot3 local costmap's 3 m window, halved),
+  both in a straight line and along the path. The bound along the path stands in for the
+  wavefront's way round obstacles: with the straight-line bound alone, at the end of a long wall
+  the local goal lies behind the wall and every way round it first increases the Euclidean
+  goal distance, so DWA stalls there.
 * ROS adds the same two distances measured at a point `forward_point_distance` (the Waffle's
   0.325 m) ahead of the end pose, with the same biases ("alignment" and "goal front"): without
   them turning in place never changes the cost, and a robot facing away from its path stays put.
@@ -35,8 +39,9 @@ Choices, each written down in `DWAConfig`:
   ROS's oscillation guard is not modelled.
 
 `dwa_policy` wraps it as a `WithMemory` policy of `house_nav` (`observe_full=True`) for
-`hrljax.eval.episodes.episode_metrics`: on an episode's first step it asks a global planner for
-a path (default: the straight segment to the goal, the plan of an empty map) and keeps it.
+`hrljax.eval.episodes.episode_metrics`: once per episode, from its reset observation, it asks a
+global planner for a path (default: the straight segment to the goal, the plan of an empty map)
+and keeps it in the memory.
 """
 
 from __future__ import annotations
@@ -49,6 +54,7 @@ import jax
 import jax.numpy as jnp
 
 from hrljax.eval.episodes import WithMemory
+from hrljax.nav import planners
 
 N_RAYS = 360
 """Rays of the scan the policy reads from `house_nav`'s full observation."""
@@ -181,11 +187,13 @@ def obstacle_cost(d: jax.Array, cfg: DWAConfig) -> jax.Array:
 
 def local_goal(xy: jax.Array, path: jax.Array, cfg: DWAConfig) -> jax.Array:
     """float32 [2] the furthest point of `path` [L, 2] at or after its point nearest `xy` [2]
-    that lies within `local_goal_distance` of `xy` (the nearest point itself if none does)."""
+    that lies within `local_goal_distance` of `xy` and no further than that along the path
+    from the nearest point (the nearest point itself if none does)."""
     d = jnp.linalg.norm(path - xy, axis=-1)
     i0 = jnp.argmin(d)
+    along = jnp.concatenate([jnp.zeros(1), jnp.cumsum(jnp.linalg.norm(jnp.diff(path, axis=0), axis=-1))])
     idx = jnp.arange(path.shape[0])
-    ahead = (idx >= i0) & (d <= cfg.local_goal_distance)
+    ahead = (idx >= i0) & (d <= cfg.local_goal_distance) & (along - along[i0] <= cfg.local_goal_distance)
     return path[jnp.max(jnp.where(ahead, idx, i0))]
 
 
@@ -225,15 +233,16 @@ def straight_line(n_points: int = 64) -> Callable[[jax.Array, jax.Array], jax.Ar
 
 
 def grid_planner(free: jax.Array, origin: tuple[float, float], resolution: float, max_len: int = 400,
-                 connectivity: int = 8, n_points: int = 64) -> Callable[[jax.Array, jax.Array], jax.Array]:
-    """A global planner on a map: `plan(start [2], goal [2]) -> [n_points, 2]` [m], navfn's
-    Dijkstra (`planners.distance_field` from the goal's cell, then steepest descent from the
-    start's) on `free` bool [H, W] (the inflated costmap's free cells; cell (i, j) spans
-    `[x0 + j·res, x0 + (j+1)·res) × [y0 + i·res, y0 + (i+1)·res)`), the cells' centres
-    resampled to `n_points` (every `max_len / n_points`-th of `max_len` cells) and the goal
-    itself last. Without a path the plan stays at the start (DWA then holds still)."""
-    from hrljax.nav import planners
-
+                 connectivity: int = 8, n_points: int = 64, method: str = "navfn") -> Callable[[jax.Array, jax.Array], jax.Array]:
+    """A global planner on a map: `plan(start [2], goal [2]) -> [n_points, 2]` [m] on `free` bool
+    [H, W] (the inflated costmap's free cells; cell (i, j) spans `[x0 + j·res, x0 + (j+1)·res) ×
+    [y0 + i·res, y0 + (i+1)·res)`). `method`: `"navfn"`, navfn's Dijkstra (`planners.distance_field`
+    from the goal's cell, then steepest descent from the start's), or `"astar"`
+    (`planners.astar`, its path read back from the parents). The path's cells (at most `max_len`)
+    are resampled to `n_points` (every `max_len / n_points`-th cell), their centres in metres with
+    the goal itself last. Without a path the plan stays at the start (DWA then holds still)."""
+    if method not in ("navfn", "astar"):
+        raise ValueError(f"method must be 'navfn' or 'astar', got {method!r}")
     H, W = free.shape
     x0 = jnp.asarray(origin, jnp.float32)
     stride = max(1, max_len // n_points)
@@ -242,12 +251,20 @@ def grid_planner(free: jax.Array, origin: tuple[float, float], resolution: float
         ij = jnp.floor((xy - x0) / resolution).astype(jnp.int32)
         return jnp.stack([jnp.clip(ij[1], 0, H - 1), jnp.clip(ij[0], 0, W - 1)])
 
+    def cells_of(start, goal):
+        if method == "navfn":
+            field = planners.distance_field(free, cell(goal), connectivity)
+            cells = planners.descend(field, cell(start), max_len, connectivity)
+            return cells, jnp.isfinite(field[cell(start)[0], cell(start)[1]])
+        found = planners.astar(free, cell(start), cell(goal), connectivity)
+        return (planners.extract_path(found.parent, cell(start), cell(goal), W, max_len),
+                jnp.isfinite(found.cost))
+
     def plan(start, goal):
-        field = planners.distance_field(free, cell(goal), connectivity)
-        cells = planners.descend(field, cell(start), max_len, connectivity)[::stride][:n_points]
+        cells, reached = cells_of(start, goal)
+        cells = cells[::stride][:n_points]
         pts = x0 + (cells[:, ::-1].astype(jnp.float32) + 0.5) * resolution
         pts = jnp.concatenate([pts, jnp.broadcast_to(pts[-1], (n_points - pts.shape[0], 2))])
-        reached = jnp.isfinite(field[cell(start)[0], cell(start)[1]])
         return jnp.where(reached, pts.at[-1].set(goal), start[None] * jnp.ones((n_points, 1)))
 
     return plan
@@ -265,16 +282,20 @@ def split_observation(obs: jax.Array, v_max: float = 0.26, w_max: float = 1.82) 
 def dwa_policy(cfg: DWAConfig = DWAConfig(), planner: Callable | None = None, path_points: int = 64) -> WithMemory:
     """DWA as a `WithMemory` policy of `house_nav` with `observe_full=True`: `step(obs, key,
     memory) -> (action [2], memory)`. The memory holds the episode's global path [path_points, 2]
-    [m], planned on the first step by `planner(start [2], goal [2]) -> [path_points, 2]`
-    (default `straight_line`). Under a vmapped evaluation a `lax.cond` runs both branches, so
-    the planner is evaluated every step there: keep it cheap."""
+    [m], planned once per episode by its `begin`, from the reset observation, with
+    `planner(start [2], goal [2]) -> [path_points, 2]` (default `straight_line`): the episode
+    evaluator calls `begin` on the batch of reset observations before its scan, so the planner
+    runs once per episode, never inside a step."""
     plan = planner or straight_line(path_points)
+
+    def begin(obs):
+        pose, goal, _, _ = split_observation(obs, cfg.v_max, cfg.w_max)
+        return {"path": plan(pose[:2], goal).astype(jnp.float32)}
 
     def step(obs, key, memory):
         del key
-        pose, goal, ranges, vel = split_observation(obs, cfg.v_max, cfg.w_max)
-        path = jax.lax.cond(memory["planned"], lambda: memory["path"], lambda: plan(pose[:2], goal).astype(jnp.float32))
-        return choose(pose, vel, ranges, path, cfg).command, {"path": path, "planned": jnp.array(True)}
+        pose, _, ranges, vel = split_observation(obs, cfg.v_max, cfg.w_max)
+        return choose(pose, vel, ranges, memory["path"], cfg).command, memory
 
-    init = {"path": jnp.zeros((path_points, 2), jnp.float32), "planned": jnp.array(False)}
-    return WithMemory(init=init, step=step)
+    init = {"path": jnp.zeros((path_points, 2), jnp.float32)}
+    return WithMemory(init=init, step=step, begin=begin)

@@ -55,18 +55,28 @@ def test_never_collides_and_stops_at_a_wall_it_cannot_pass(y0, heading):
 
 
 @pytest.mark.slow
-def test_with_a_planned_path_it_follows_the_plan_towards_the_wall_end():
+@pytest.mark.parametrize("method", ["navfn", "astar"])
+def test_with_a_planned_path_it_gets_round_the_wall_end(method):
     origin, res = (-1.0, -3.0), 0.05                       # a 5 m × 6 m map around the wall
     occ = geometry.occupancy(np.asarray(WALL) + [1.0, 3.0, 0.0, 0.0], np.zeros((0, 3)), res, 5.0, 6.0)
     free = ~planners.inflate(occ, 0.4 / res)                # keep the plan 0.4 m off the wall
-    plan = D.grid_planner(free, origin, res)
+    plan = D.grid_planner(free, origin, res, method=method)
     path = np.asarray(plan(jnp.zeros(2), jnp.array([3.0, 0.0])))
     assert np.abs(path[:, 1]).max() > 2.0                  # the plan rounds an end of the wall
     poses, _, traj_clear, clear = drive(WALL, jnp.array([0.0, 0.0, 0.0]), jnp.array([3.0, 0.0]), 160, plan)
     assert (traj_clear >= CFG.robot_radius).all() and (clear >= CFG.robot_radius).all()
     assert poses[:, 1].max() > 1.5                         # it leaves the straight line for the plan
-    # (with the Waffle's weights it then stalls by the wall's end, in a local minimum of the cost:
-    # docs/studies/navigation.md)
+    assert (poses[:, 0] > 1.55).any()                      # gets past the wall's end
+    assert np.linalg.norm(poses[:, :2] - [3.0, 0.0], axis=-1).min() < 0.25   # and reaches the goal
+
+
+def test_the_local_goal_is_bounded_along_the_path():
+    # a U-turn: its far leg is 0.3 m from the robot in a straight line but 2.3 m along the path
+    legs = [((0.0, 0.0), (1.0, 0.0)), ((1.0, 0.0), (1.0, 0.3)), ((1.0, 0.3), (0.0, 0.3))]
+    path = jnp.concatenate([jnp.linspace(jnp.array(a), jnp.array(b), 11)[:-1] for a, b in legs] + [jnp.array([[0.0, 0.3]])])
+    target = np.asarray(D.local_goal(jnp.array([0.0, 0.0]), path, CFG))
+    # 1.5 m along the path: (0.8, 0.3) on the return leg, not its end (0, 0.3), 0.3 m away in a line
+    np.testing.assert_allclose(target, [0.8, 0.3], atol=0.11)
 
 
 def test_a_boxed_in_robot_stops():
@@ -85,9 +95,19 @@ def test_samples_stay_in_the_dynamic_window_and_wheel_limits():
     assert v[-1] == 0.0 and w[-1] == pytest.approx(-1.5 + CFG.acc_w * CFG.dt)   # the stop-nearest sample
 
 
-def test_runs_as_a_policy_under_episode_metrics_without_collisions():
+def test_runs_as_a_policy_under_episode_metrics_planning_once_per_episode():
+    calls = []                                            # plans made, counted where they run
+    straight = D.straight_line()
+
+    def counted(start, goal):
+        jax.debug.callback(lambda s: calls.append(np.asarray(s).reshape(-1, 2).shape[0]), start)
+        return straight(start, goal)
+
     env = hrljax.make("house_nav", observe_full=True, episode_length=60, max_goal_distance=2.5)
-    out = episode_metrics(env, D.dwa_policy(CFG), jax.random.PRNGKey(0), 2)
+    out = episode_metrics(env, D.dwa_policy(CFG, counted), jax.random.PRNGKey(0), 2)
+    jax.block_until_ready(out)
+    jax.effects_barrier()
+    assert sum(calls) == 2                                # once per episode, not once per step (120)
     assert (np.asarray(out["collision"]) == 0).all()
     # the default plan is the straight segment, which a wall can block: some goals are reached
     assert np.asarray(out["goal"]).sum() >= 1
