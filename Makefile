@@ -101,8 +101,8 @@ ssg:
 	$(BIN)/python -m experiments.ssg $(ARGS)
 
 ## reproduce: a study's canonical result, updated in place -> benchmarks/$(STUDY)/
-##            (make reproduce STUDY=orchard|panda|control; `make train` writes under runs/)
-STUDIES := orchard panda control
+##            (make reproduce STUDY=orchard|panda|control|navigation; `make train` writes under runs/)
+STUDIES := orchard panda control navigation
 STUDY ?=
 reproduce:
 	@case " $(STUDIES) " in *" $(STUDY) "*) ;; *) echo "make reproduce needs STUDY=<one of: $(STUDIES)>"; exit 2;; esac
