@@ -222,6 +222,8 @@ def run(cfg: NavigationConfig, log=print) -> dict:
     mapped = map_house(env, cfg)
     run_fns = runners(env, mapped, dwa_cfg, cfg)
     results, pair_info, times = {}, {}, None
+    out = pathlib.Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
     for w, (world, params) in enumerate(worlds(cfg).items()):
         pairs = draw_pairs(env, params, jax.random.fold_in(jax.random.PRNGKey(cfg.seed), w), cfg)
         times = times or timing(env, mapped, pairs, dwa_cfg, cfg)
@@ -229,14 +231,12 @@ def run(cfg: NavigationConfig, log=print) -> dict:
         pair_info[world] = {"shortest_m": interval(pairs["shortest_m"]), "n": len(pairs["keys"])}
         log(f"{world}: " + ", ".join(f"{k} success {v['intervals']['success']['mean']:.2f}" for k, v in results[world].items())
             + f" ({time.perf_counter() - t0:.0f} s)")
-    result = {"provenance": prov, "config": dataclasses.asdict(cfg), "dwa": dataclasses.asdict(dwa_cfg),
-              "map": {k: mapped[k] for k in ("iou", "seen", "tour_clearance_m")} | {"tour_poses": len(mapped["poses"])},
-              "pairs": pair_info, "timing": times, "results": results,
-              "seconds": time.perf_counter() - t0}
-    out = pathlib.Path(cfg.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "result.json").write_text(json.dumps(result, indent=1, allow_nan=True) + "\n")
-    (out / "result.md").write_text(markdown(result))
+        result = {"provenance": prov, "config": dataclasses.asdict(cfg), "dwa": dataclasses.asdict(dwa_cfg),
+                  "map": {k: mapped[k] for k in ("iou", "seen", "tour_clearance_m")} | {"tour_poses": len(mapped["poses"])},
+                  "pairs": pair_info, "timing": times, "results": results, "complete": w == len(worlds(cfg)) - 1,
+                  "seconds": time.perf_counter() - t0}
+        (out / "result.json").write_text(json.dumps(result, indent=1, allow_nan=True) + "\n")   # after every world
+        (out / "result.md").write_text(markdown(result))
     return result
 
 
