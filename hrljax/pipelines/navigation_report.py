@@ -43,6 +43,8 @@ def markdown(result: dict) -> str:
         "average the successful episodes; compute per decision is one DWA decision "
         f"({t['dwa_decision_ms']:.2f} ms) plus the planner's query time spread over the episode's decisions.", "",
     ]
+    if not result.get("complete", True):
+        head += ["Partial record: the worlds below only, of the three the pipeline runs.", ""]
     plans = [f"- {k.removesuffix(' plan_ms')}: {v:.1f} ms per query" for k, v in t.items() if k.endswith("plan_ms")]
     return "\n".join(head + table(result) + ["", "Planner query times (unbatched, jitted, mean of five pairs' medians):",
                                               ""] + plans) + "\n"
