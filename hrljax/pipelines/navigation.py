@@ -80,6 +80,10 @@ class NavigationConfig:
     """Longest path the planners read back [cells]."""
     timing_repeats: int = 20
     """Timed calls per measured compute figure."""
+    vx_samples: int = 20
+    """DWA's linear-speed samples (the Waffle's 20)."""
+    vth_samples: int = 40
+    """DWA's angular-speed samples (the Waffle's 40)."""
 
     def __post_init__(self):
         if self.pairs < 1:
@@ -218,7 +222,7 @@ def run(cfg: NavigationConfig, log=print) -> dict:
     t0 = time.perf_counter()
     prov = provenance("hrljax.pipelines.navigation")
     env = hrljax.make("house_nav", observe_full=True, episode_length=cfg.episode_length)
-    dwa_cfg = D.DWAConfig()
+    dwa_cfg = D.DWAConfig(vx_samples=cfg.vx_samples, vth_samples=cfg.vth_samples)
     mapped = map_house(env, cfg)
     run_fns = runners(env, mapped, dwa_cfg, cfg)
     results, pair_info, times = {}, {}, None
