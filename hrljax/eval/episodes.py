@@ -37,11 +37,12 @@ def _over(fn: Callable, depth: int, in_axes=0) -> Callable:
 
 
 def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable | None, on_state: bool,
-             memory: Any = None) -> dict:
+             memory: Any = None, begin: Callable | None = None) -> dict:
     """Episodes for the keys `keys` [*lead, 2]: `act(obs or state [*lead, ...], keys [*lead, 2])
     -> actions [*lead, action_size]`, or with a `memory` (one episode's, unbatched)
-    `act(obs or state, keys, memory [*lead, ...]) -> (actions, memory)`. Returns the sums of
-    `episode_metrics`, [*lead]."""
+    `act(obs or state, keys, memory [*lead, ...]) -> (actions, memory)`; with `begin` the memory
+    starts as `begin(first obs or state)` per episode. Returns the sums of `episode_metrics`,
+    [*lead]."""
     depth = keys.ndim - 1
     T = env.episode_length
     split = _over(jax.random.split, depth)(keys)
@@ -51,7 +52,9 @@ def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable 
     fold = _over(jax.random.fold_in, depth, in_axes=(0, None))
     record = _over(record, depth) if record is not None else None
     lead = keys.shape[:-1]
-    if memory is not None:
+    if begin is not None:
+        memory = _over(begin, depth)(state if on_state else state.obs)
+    elif memory is not None:
         memory = jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x), lead + jnp.shape(x)), memory)
 
     def body(carry, t):
@@ -81,14 +84,16 @@ def _rollout(env: Env, act: Callable, keys: jax.Array, params, record: Callable 
 
 
 def episode_metrics(env: Env, policy: Callable[[jax.Array, jax.Array], jax.Array] | WithMemory, key: jax.Array,
-                    n: int, record: Callable | None = None, params=None, on_state: bool = False) -> dict:
+                    n: int, record: Callable | None = None, params=None, on_state: bool = False,
+                    keys: jax.Array | None = None) -> dict:
     """`n` episodes of `policy(obs [obs_dim], key) -> action` (or a `WithMemory`) on
     the bare `env`.
 
     With `on_state` the policy gets the whole `State` instead of its
     `obs` (a rule-based controller reading the env's sensed `info`, e.g. the Panda's hybrid).
     `params`: the env's sweepable parameters for every episode (default: its defaults).
-    Episode i resets with, and draws its action keys from, `split(key, n)[i]`.
+    Episode i resets with, and draws its action keys from, `split(key, n)[i]`, or `keys[i]`
+    when `keys` [n, 2] is given (chosen episodes, e.g. start–goal pairs filtered beforehand).
 
     Returns a dict of float32 [n]: `return`, `length` [steps] and, for every key of the env's
     `metrics`, its sum over the episode. With `record(state, action, next_state) -> pytree`
@@ -97,9 +102,12 @@ def episode_metrics(env: Env, policy: Callable[[jax.Array, jax.Array], jax.Array
     limit: steps after an episode's end step on from its last state, so mask them with the
     recorded `done`.
     """
-    keys = jax.random.split(key, n)
+    if keys is None:
+        keys = jax.random.split(key, n)
+    elif keys.shape[0] != n:
+        raise ValueError(f"keys must hold n = {n} keys, got shape {tuple(keys.shape)}")
     if isinstance(policy, WithMemory):
-        return _rollout(env, jax.vmap(policy.step), keys, params, record, on_state, policy.init)
+        return _rollout(env, jax.vmap(policy.step), keys, params, record, on_state, policy.init, policy.begin)
     return _rollout(env, jax.vmap(policy), keys, params, record, on_state)
 
 
@@ -118,6 +126,6 @@ def seeds_episode_metrics(env: Env, policy: Callable[[Any, jax.Array, jax.Array]
     if isinstance(policy, WithMemory):
         act = jax.vmap(lambda p, obs, k, m: jax.vmap(lambda o, kk, mm: policy.step(p, o, kk, mm))(obs, k, m))
         return _rollout(env, lambda obs, k, m: act(policy_params, obs, k, m), keys, params, record, on_state,
-                        policy.init)
+                        policy.init, policy.begin)
     act = jax.vmap(lambda p, obs, k: jax.vmap(lambda o, kk: policy(p, o, kk))(obs, k))
     return _rollout(env, lambda obs, k: act(policy_params, obs, k), keys, params, record, on_state)

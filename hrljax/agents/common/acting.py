@@ -23,18 +23,24 @@ __all__ = ["EpisodeStats", "EvalResult", "WithMemory", "epsilon_greedy", "evalua
 
 class WithMemory(NamedTuple):
     """A policy with a memory: `step(obs, key, memory) -> (action, memory)`, every episode
-    starting from `init` (a pytree of arrays for one episode, unbatched). For
-    `hrljax.eval.episodes.seeds_episode_metrics` `step` takes the seed's parameters first:
-    `step(params, obs, key, memory)`. `obs` is the whole State with `on_state`."""
+    starting from `init` (a pytree of arrays for one episode, unbatched), or, with `begin`, from
+    `begin(first_obs)`. For `hrljax.eval.episodes.seeds_episode_metrics` `step` takes the seed's
+    parameters first: `step(params, obs, key, memory)`. `obs` is the whole State with `on_state`."""
 
     init: Any
-    """The memory at an episode's first step."""
+    """The memory at an episode's first step (its shapes, when `begin` is given)."""
     step: Callable
     """One step: the action and the memory for the next step."""
+    begin: Callable | None = None
+    """Optional `begin(first_obs) -> memory` (one episode's, unbatched; no policy parameters): the
+    memory computed once per episode from its reset observation, before the rollout's scan, so
+    per-episode work (a global plan) is not redone inside every step (under `vmap` a `lax.cond`
+    in the step evaluates both branches every step)."""
 
     def given(self, params: Any) -> WithMemory:
         """This policy with its parameters bound (one seed's): `step(obs, key, memory)`."""
-        return WithMemory(init=self.init, step=lambda obs, key, memory: self.step(params, obs, key, memory))
+        return WithMemory(init=self.init, step=lambda obs, key, memory: self.step(params, obs, key, memory),
+                          begin=self.begin)
 
 
 @struct.dataclass
