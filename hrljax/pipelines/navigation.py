@@ -63,7 +63,7 @@ class NavigationConfig:
     """Settings of the planner half of the navigation study."""
 
     out: str = "runs/studies/navigation"
-    """Where `result.json` and `result.md` go (`make reproduce` passes benchmarks/navigation)."""
+    """Where `result.json` and `result.md` go (`make reproduce` passes the study's folder under `benchmarks/`)."""
     pairs: int = 100
     """Start–goal pairs per world (the same pairs for both planners)."""
     seed: int = 0
