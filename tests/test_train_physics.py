@@ -1,6 +1,6 @@
-"""Training on the C physics backend: `--physics c` reaches the env, a TD3 run under the seed vmap
-trains, checkpoints and resumes from a checkpoint to the same arrays and metrics as a run that was
-never interrupted; `load_run` rebuilds the run on the backend it trained on."""
+"""Training on the C physics backend: `--physics c` reaches the env; a TD3 run and a HIRO run
+under the seed vmap train, checkpoint and resume from a checkpoint to the same arrays and metrics
+as a run that was never interrupted; `load_run` rebuilds the run on the backend it trained on."""
 
 from __future__ import annotations
 
@@ -21,6 +21,15 @@ TINY = ["--env", "point_maze", "--algo", "td3", "--physics", "c", "--num-seeds",
         "--buffer-size", "64", "--actor-hidden", "8", "--critic-hidden", "8", "--eval-every", "2",
         "--eval-episodes", "1", "--checkpoint-every", "1", "--max-checkpoints", "4", "--no-progress",
         "--env-overrides", "episode_length=30"]
+HIRO = ["--env", "point_maze", "--algo", "hiro", "--physics", "c", "--num-seeds", "2", "--num-envs", "2",
+        "--segment-steps", "5", "--total-steps", "160", "--chunk-steps", "40", "--worker.learning-starts", "20",
+        "--worker.batch-size", "8", "--worker.buffer-size", "64", "--worker.actor-hidden", "8",
+        "--worker.critic-hidden", "8", "--manager.learning-starts", "20", "--manager.batch-size", "8",
+        "--manager.buffer-size", "64", "--manager.actor-hidden", "8", "--manager.critic-hidden", "8",
+        "--eval-every", "2", "--eval-episodes", "1", "--checkpoint-every", "1", "--max-checkpoints", "4",
+        "--no-progress", "--env-overrides", "episode_length=30"]
+FLAGS = {"td3": TINY, "hiro": HIRO}
+"""Tiny runs of a flat agent and of a hierarchy on the C backend, under the seed vmap."""
 TIMING = ("env_steps_per_s", "updates_per_s")
 
 
@@ -43,19 +52,22 @@ def test_physics_flag_and_its_errors(tmp_path, capsys):
     assert code == 2 and "unknown override(s) physics for env 'probe_two_step'" in capsys.readouterr().err
 
 
-def test_td3_on_c_trains_checkpoints_and_resumes_to_the_same_run(tmp_path):
-    run, agent = parse([*TINY, "--runs-dir", str(tmp_path / "straight")])
+@pytest.mark.parametrize("algo", sorted(FLAGS))
+def test_training_on_c_checkpoints_and_resumes_to_the_same_run(algo, tmp_path):
+    flags = FLAGS[algo]
+    run, agent = parse([*flags, "--runs-dir", str(tmp_path / "straight")])
     straight = train(run, agent)
     # the same run stopped after chunk 2: its later checkpoints removed, then resumed
     resumed = tmp_path / "resumed"
     shutil.copytree(straight, resumed)
     for step in (3, 4):
         shutil.rmtree(resumed / "checkpoints" / str(step))
-    train(*parse([*TINY, "--runs-dir", str(tmp_path / "resumed"), "--resume", str(resumed)]))
+    train(*parse([*flags, "--runs-dir", str(tmp_path / "resumed"), "--resume", str(resumed)]))
 
     a, b = _rows(straight), _rows(resumed)
     assert sorted(a) == sorted(b) == [40, 80, 120, 160]
-    assert a == b and np.isfinite(a[160]["eval_return"]) and a[160]["critic_loss"] > 0
+    loss = "critic_loss" if algo == "td3" else "worker_critic_loss"
+    assert a == b and np.isfinite(a[160]["eval_return"]) and a[160][loss] > 0
     loaded = load_run(straight)
     assert loaded.env.unwrapped.physics == "c" and loaded.step == 4
     ckpt = Checkpointer(resumed / "checkpoints")

@@ -7,7 +7,6 @@ import dataclasses
 import json
 
 import pytest
-from hrljax.eval.runs import agent_config
 
 from hrljax.agents.ddpg import DDPGLearnerConfig
 from hrljax.agents.hrl.hiro import (
@@ -20,6 +19,7 @@ from hrljax.agents.hrl.hiro import (
 )
 from hrljax.agents.hrl.pretrained import HDDPGConfig, HPPOConfig
 from hrljax.agents.hrl.select import HPPO_LEARNER
+from hrljax.agents.runs import agent_config
 from hrljax.agents.td3 import TD3LearnerConfig
 
 OLD_HIRO = """{"manager": "td3", "num_envs": 8, "total_steps": 4000, "chunk_steps": 800, "segment_steps": 5,

@@ -4,7 +4,7 @@ Such a `config.json` holds one flat `HIROConfig` (both levels' learner settings 
 `manager` name, `manager_*` and `dqn_*`/`pheromone_*` fields) or one flat `SelectConfig` (the
 DDPG manager's fields bare, the PPO manager's under `ppo_lr`, `num_segments`, …). `from_flat`
 builds today's nested config with the same values, so such a run loads, resumes and evaluates
-as it trained (`hrljax.eval.runs.load_run`).
+as it trained (`hrljax.agents.runs.load_run`).
 """
 
 from __future__ import annotations
