@@ -12,4 +12,4 @@ runtime.configure()  # XLA flags must be set before JAX starts its backend; see 
 from hrljax.envs import make, registered, wrap  # noqa: E402
 
 __all__ = ["make", "registered", "wrap"]
-__version__ = "0.2.0"
+__version__ = "0.3.0"

@@ -64,7 +64,8 @@ class RunConfig:
     env: EnvName = "point_maze"
     """The env to train on; `--env NAME --help` lists its override fields."""
     algo: AlgoName = "td3"
-    """The algorithm; its hyperparameters appear under "agent options"."""
+    """The algorithm; `--algo NAME --help` lists its hyperparameters (a hierarchy's under `--worker.*`,
+    `--manager.*` or `--learner.*`)."""
     seed: int = 0
     """Seed of the first run; seed i of `num_seeds` uses `split(PRNGKey(seed), num_seeds)[i]`."""
     num_seeds: int = 1
@@ -185,6 +186,7 @@ def _row(metrics: dict, seconds: float, chunk_steps: int, num_seeds: int, previo
     return row
 
 
+# 63 lines: the host loop reads top to bottom as one run's life (build, restore, chunks, save); split, its state would travel between helpers
 def train(run: RunConfig, agent_config, log=print, monitor: Monitor | None = None) -> pathlib.Path:
     """Runs (or resumes) one training run of `run.algo` with `agent_config` (that algorithm's config
     class) on `run.env`; returns its directory. `log(message)` receives the one-line notes;

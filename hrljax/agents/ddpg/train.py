@@ -195,6 +195,7 @@ def _make_update(config: DDPGConfig, learner: Any, inputs: Any):
     return update
 
 
+# 63 lines: the closures share the networks, optimisers and env stack it builds; split, they would travel as arguments
 def make_train(config: DDPGConfig, env: Env) -> Trainer:
     """Builds the DDPG/TD3 run of `config` on the bare `env` (wrapped here for training)."""
     if env.discrete_actions:

@@ -146,6 +146,7 @@ def _make_update(config: DQNConfig, nets: Any, tx: optax.GradientTransformation)
     return update
 
 
+# 62 lines: the closures share the network, optimiser and env stack it builds; split, they would travel as arguments
 def make_train(config: DQNConfig, env: Env) -> Trainer:
     """Builds the double-DQN run of `config` on the bare discrete-action `env`."""
     if not env.discrete_actions:
