@@ -87,6 +87,7 @@ def test_evaluation_flags_alone_train_nothing(tmp_path, monkeypatch):
     assert trained == [("hiro", "point_fall", 5, 1_000_000)]
 
 
+@pytest.mark.slow
 def test_a_run_stops_at_the_first_solved_chunk_unless_told_to_keep_going_and_seed_draws_others(monkeypatch):
     monkeypatch.setattr(hrl_point, "SOLVED", -1e9)  # every finite average counts as solved
     stopped = hrl_point.run("hiro", "probe_goal", 2, 1_600, overrides=TINY)

@@ -73,6 +73,7 @@ def test_make_train_point_push_hiro_runs(tmp_path):
     assert list((run_dir / "tb").glob("events.out.tfevents.*"))
 
 
+@pytest.mark.slow
 def test_hierarchy_checkpoint_holds_every_level_and_resumes_exactly(tmp_path):
     args = ["--env", "probe_goal", "--algo", "hiro", *TINY, *MANAGER["hiro"]]
     straight = train(*parse([*args, "--runs-dir", str(tmp_path / "a")]))

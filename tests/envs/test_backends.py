@@ -95,6 +95,7 @@ def test_full_env_step_agrees_on_point_maze():
         np.testing.assert_allclose(float(s_c.reward), float(s_m.reward), atol=1e-5)
 
 
+@pytest.mark.slow
 def test_full_env_step_agrees_with_a_joint_limit_acting():
     """PointPush's block driven into its joint limit (±1.05 m): the limit constraint stops it;
     both backends agree over the first steps."""

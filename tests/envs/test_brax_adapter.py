@@ -23,6 +23,7 @@ def test_adapter_steps_like_the_env():
     assert adapter.observation_size == 4 and adapter.action_size == 2
 
 
+@pytest.mark.slow
 def test_brax_ppo_learns_probe_action_reward():
     # learning rate 1e-3: with 3e-3, seed 0 learned the wrong sign (action -1) once LLVM compiled
     # without its optimisations (HRLJAX_FAST_COMPILE, hrljax/runtime.py); with 1e-3, seeds 0-5

@@ -243,6 +243,7 @@ def test_an_idle_arm_is_stowed_at_home_and_a_commanded_one_is_not():
         hrljax.make("orchard", idle_arm="fold")
 
 
+@pytest.mark.slow
 def test_observe_humans_appends_the_nearest_humans_relative_position_and_velocity():
     """`observe_humans`: the full task's observation gains 4 variables (not the study's state); the
     first 49, the dynamics and the workers' blocks are unchanged."""
@@ -276,6 +277,7 @@ def test_observe_humans_appends_the_nearest_humans_relative_position_and_velocit
     np.testing.assert_allclose(np.asarray(s.obs[OBS_SIZE:]), want, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_yielding_humans_stop_short_of_a_still_robot_and_blind_ones_walk_into_it():
     """`humans_yield`: a human walking at the still robot stops at `human_yield_gap` from it
     and never touches it, one walking away is not held, and without the option (the default)
@@ -314,6 +316,7 @@ def test_yielding_humans_stop_short_of_a_still_robot_and_blind_ones_walk_into_it
         hrljax.make("orchard", human_yield_gap=-0.1)
 
 
+@pytest.mark.slow
 def test_a_lane_start_puts_w4_where_the_humans_walk_clear_of_every_obstacle():
     """`avoid_start="lane"`: W4's env starts the platform inside the lane, at least
     `START_CLEARANCE` from every obstacle; the default starts it at the lane's end. With

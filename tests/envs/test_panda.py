@@ -46,6 +46,7 @@ def _programs():
     return jax.jit(env.reset), jax.jit(env.step)
 
 
+@pytest.mark.slow
 def test_panda_reach_avoid_meets_the_sibling_contract():
     # the registry contract of this sibling (tests/envs/__init__.py), on this file's programs
     env, (reset, step) = _env(), _programs()

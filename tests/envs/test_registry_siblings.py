@@ -54,6 +54,7 @@ def _sibling_rollout(name: str):
 
 
 @pytest.mark.parametrize("name", HERE)
+@pytest.mark.slow
 def test_sibling_task_reset_and_steps_are_finite_shaped_bounded_and_seeded(name):
     env, rollout = _sibling_rollout(name)
     check_sibling(name, env, rollout)
