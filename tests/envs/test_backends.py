@@ -112,6 +112,7 @@ def test_full_env_step_agrees_with_a_joint_limit_acting():
     assert 1.0 < float(d_c.qpos[3]) < 1.07 and abs(float(d_c.qvel[3])) < 0.5
 
 
+@pytest.mark.slow
 def test_full_env_step_agrees_with_the_point_pushing_the_block():
     """PointPush's point 5 cm from the block, driven into it at 1 m/s (their contact pair), for
     four control steps of 0.1 s: both push the block about as far. The model's solver runs one

@@ -160,6 +160,7 @@ def test_d_min_against_a_hand_computed_case():
     assert float(state.info["d_min"]) == pytest.approx(dist.min(), abs=1e-4)
 
 
+@pytest.mark.slow
 def test_obstacle_moves_carries_over_across_auto_resets_and_keeps_clear_of_the_target():
     """Also: every state's data holds the kinematics of its own qpos, across auto-resets too."""
     env = _env()
