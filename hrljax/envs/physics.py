@@ -122,6 +122,10 @@ class CPhysics:
         self._datas = [mujoco.MjData(self.model) for _ in range(self.nthread)]
         self._spec = _CONTROL | (_MOCAP if model.nmocap else 0)
         self._h = float(model.opt.timestep)
+        m = self.model
+        self._sizes = ((1, m.nq, m.nv, m.na, m.nv, m.nu, 3 * m.nmocap, 4 * m.nmocap),
+                       (1, m.nq, m.nv, m.na, m.nv, 16 * (m.nbody - 1) + 12 * m.nsite))
+        self._in_edges = np.cumsum((0,) + self._sizes[0])
         # with several XLA devices each device calls back with its shard, concurrently: the
         # MjData and the persistent pool serve one call at a time (each call threads over the cores)
         self._lock = threading.Lock()
@@ -131,9 +135,7 @@ class CPhysics:
     def sizes(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
         """Column counts of the packed callback input `(time, qpos, qvel, act, warm, ctrl, mocap_pos,
         mocap_quat)` and output `(time, qpos, qvel, act, warm, frames)` rows."""
-        m = self.model
-        nf = 16 * (m.nbody - 1) + 12 * m.nsite
-        return (1, m.nq, m.nv, m.na, m.nv, m.nu, 3 * m.nmocap, 4 * m.nmocap), (1, m.nq, m.nv, m.na, m.nv, nf)
+        return self._sizes
 
     def host_step(self, packed: np.ndarray) -> np.ndarray:
         """The callback: `packed` float32 [L..., sum(sizes()[0])], the input fields side by side
@@ -148,7 +150,7 @@ class CPhysics:
         m, lead = self.model, np.shape(packed)[:-1]
         n = int(np.prod(lead))
         x = np.asarray(packed, np.float64).reshape(n, -1)
-        ins = np.cumsum((0,) + self.sizes()[0])
+        ins = self._in_edges
         t0, w = x[:, :1], x[:, ins[4]:ins[5]]
         state = np.ascontiguousarray(x[:, :ins[4]])  # time, qpos, qvel, act: mjSTATE_FULLPHYSICS
         u = x[:, ins[5]:] if m.nmocap else x[:, ins[5]:ins[6]]
@@ -161,7 +163,7 @@ class CPhysics:
         # an element MuJoCo reset (its state went non-finite) restarts its clock: report NaN instead
         bad = ~(np.abs(last[:, 0] - t0[:, 0] - self.n_frames * self._h) < 0.5 * self._h)
         bad |= ~np.all(np.isfinite(state), 1)
-        out = np.empty((n, sum(self.sizes()[1])), np.float32)
+        out = np.empty((n, sum(self._sizes[1])), np.float32)
         k = 1 + m.nq + m.nv + m.na
         out[:, :k] = last[:, :k]
         out[bad, 1:1 + m.nq + m.nv] = np.nan
